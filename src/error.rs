@@ -1,0 +1,44 @@
+//! Errors of the library, one enum per layer, each naming where the fault is (file, key, value).
+//!
+//! `main` turns any of them into one line on stderr and exit status 2 for bad input.
+
+use std::path::PathBuf;
+
+/// A parameter set that cannot be read or that the model rejects.
+#[derive(Debug, thiserror::Error)]
+pub enum ParamError {
+    #[error("{}: cannot read: {source}", path.display())]
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("{origin}: {message}")]
+    Parse { origin: String, message: String },
+    #[error("{origin}: unknown key `{key}` (value {value}); known keys: {known}")]
+    UnknownKey {
+        origin: String,
+        key: String,
+        value: String,
+        known: String,
+    },
+    #[error("{origin}: key `{key}` = {value}: {reason}")]
+    Invalid {
+        origin: String,
+        key: String,
+        value: String,
+        reason: String,
+    },
+}
+
+/// A simulation that cannot run as asked.
+#[derive(Debug, thiserror::Error)]
+pub enum SimError {
+    #[error(transparent)]
+    Params(#[from] ParamError),
+    #[error("{0}")]
+    Model(String),
+    #[error("gpu: {0}")]
+    Gpu(String),
+    #[error("{}: {message}", path.display())]
+    Output { path: PathBuf, message: String },
+}

@@ -1,0 +1,338 @@
+//! The floating-point abstraction shared by the f64 reference path and the f32 lanes.
+//!
+//! The GPU kernel (`shaders/linear.wgsl`) cannot call `cos` or `tanh` in f64 (SPIR-V's
+//! GLSL.std.450 offers them in 32 bits only, and Vulkan allows 2⁻¹¹ absolute error even there),
+//! so the model evaluates its few transcendental functions with the polynomials below, in both
+//! precisions, on both engines. They are accurate to about 1e-12 in f64 and to the last bits of
+//! f32, branch-free, and vectorise when the CPU engine runs instances in lockstep lanes.
+
+use std::ops::{Add, AddAssign, Div, Mul, Neg, Sub};
+
+/// A real scalar (`f32`, `f64`) or a lockstep bundle of them ([`Lanes`]).
+///
+/// Comparisons give a [`Real::Mask`] and [`Real::select`] picks per element, so one generic
+/// function is both the scalar reference and the SIMD lane kernel.
+pub trait Real:
+    Copy
+    + Send
+    + Sync
+    + Default
+    + std::fmt::Debug
+    + Add<Output = Self>
+    + Sub<Output = Self>
+    + Mul<Output = Self>
+    + Div<Output = Self>
+    + Neg<Output = Self>
+    + AddAssign
+    + 'static
+{
+    /// A per-element truth value.
+    type Mask: Copy + std::fmt::Debug;
+    const ZERO: Self;
+    const ONE: Self;
+    /// Rounds from f64 (the host's precision) to this precision, in every element.
+    fn of(x: f64) -> Self;
+    /// Round to nearest, ties to even (WGSL's `round`).
+    fn round(self) -> Self;
+    fn abs(self) -> Self;
+    fn max(self, other: Self) -> Self;
+    fn min(self, other: Self) -> Self;
+    fn mul_add(self, a: Self, b: Self) -> Self;
+    fn gt(self, other: Self) -> Self::Mask;
+    fn lt(self, other: Self) -> Self::Mask;
+    fn and(a: Self::Mask, b: Self::Mask) -> Self::Mask;
+    /// `a` where `mask`, else `b`.
+    fn select(mask: Self::Mask, a: Self, b: Self) -> Self;
+}
+
+/// A real scalar with conversions to the host's f64.
+pub trait Scalar: Real<Mask = bool> + PartialOrd {
+    fn to_f64(self) -> f64;
+    fn is_finite(self) -> bool;
+}
+
+macro_rules! impl_real {
+    ($t:ty, $magic:expr) => {
+        impl Real for $t {
+            type Mask = bool;
+            const ZERO: Self = 0.0;
+            const ONE: Self = 1.0;
+            #[inline(always)]
+            fn of(x: f64) -> Self {
+                x as $t
+            }
+            #[inline(always)]
+            fn round(self) -> Self {
+                // 1.5·2^(mantissa bits) shifts the fraction out: ties to even, branch-free and
+                // vectorisable on any SIMD level; exact for |x| < 2^(mantissa bits − 1).
+                (self + $magic) - $magic
+            }
+            #[inline(always)]
+            fn abs(self) -> Self {
+                <$t>::abs(self)
+            }
+            #[inline(always)]
+            fn max(self, other: Self) -> Self {
+                if self > other { self } else { other }
+            }
+            #[inline(always)]
+            fn min(self, other: Self) -> Self {
+                if self < other { self } else { other }
+            }
+            #[inline(always)]
+            fn mul_add(self, a: Self, b: Self) -> Self {
+                self * a + b
+            }
+            #[inline(always)]
+            fn gt(self, other: Self) -> bool {
+                self > other
+            }
+            #[inline(always)]
+            fn lt(self, other: Self) -> bool {
+                self < other
+            }
+            #[inline(always)]
+            fn and(a: bool, b: bool) -> bool {
+                a & b
+            }
+            #[inline(always)]
+            fn select(mask: bool, a: Self, b: Self) -> Self {
+                if mask { a } else { b }
+            }
+        }
+        impl Scalar for $t {
+            #[inline(always)]
+            fn to_f64(self) -> f64 {
+                self as f64
+            }
+            #[inline(always)]
+            fn is_finite(self) -> bool {
+                <$t>::is_finite(self)
+            }
+        }
+    };
+}
+impl_real!(f32, 12_582_912.0_f32);
+impl_real!(f64, 6_755_399_441_055_744.0_f64);
+
+/// `W` instances of a scalar in lockstep (structure of arrays): element-wise arithmetic that the
+/// compiler turns into SIMD.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[repr(C, align(32))]
+pub struct Lanes<T, const W: usize>(pub [T; W]);
+
+impl<T: Scalar, const W: usize> Default for Lanes<T, W> {
+    fn default() -> Self {
+        Lanes([T::ZERO; W])
+    }
+}
+
+impl<T: Scalar, const W: usize> Lanes<T, W> {
+    /// Element-wise map.
+    #[inline(always)]
+    pub fn map(self, f: impl Fn(T) -> T) -> Self {
+        let mut out = self.0;
+        for x in out.iter_mut() {
+            *x = f(*x);
+        }
+        Lanes(out)
+    }
+    #[inline(always)]
+    fn zip(self, other: Self, f: impl Fn(T, T) -> T) -> Self {
+        let mut out = self.0;
+        for i in 0..W {
+            out[i] = f(self.0[i], other.0[i]);
+        }
+        Lanes(out)
+    }
+}
+
+macro_rules! lanes_op {
+    ($tr:ident, $f:ident, $op:tt) => {
+        impl<T: Scalar, const W: usize> std::ops::$tr for Lanes<T, W> {
+            type Output = Self;
+            #[inline(always)]
+            fn $f(self, o: Self) -> Self {
+                self.zip(o, |a, b| a $op b)
+            }
+        }
+    };
+}
+lanes_op!(Add, add, +);
+lanes_op!(Sub, sub, -);
+lanes_op!(Mul, mul, *);
+lanes_op!(Div, div, /);
+
+impl<T: Scalar, const W: usize> Neg for Lanes<T, W> {
+    type Output = Self;
+    #[inline(always)]
+    fn neg(self) -> Self {
+        self.map(|a| -a)
+    }
+}
+
+impl<T: Scalar, const W: usize> AddAssign for Lanes<T, W> {
+    #[inline(always)]
+    fn add_assign(&mut self, o: Self) {
+        *self = *self + o;
+    }
+}
+
+impl<T: Scalar, const W: usize> Real for Lanes<T, W> {
+    type Mask = [bool; W];
+    const ZERO: Self = Lanes([T::ZERO; W]);
+    const ONE: Self = Lanes([T::ONE; W]);
+    #[inline(always)]
+    fn of(x: f64) -> Self {
+        Lanes([T::of(x); W])
+    }
+    #[inline(always)]
+    fn round(self) -> Self {
+        self.map(T::round)
+    }
+    #[inline(always)]
+    fn abs(self) -> Self {
+        self.map(T::abs)
+    }
+    #[inline(always)]
+    fn max(self, o: Self) -> Self {
+        self.zip(o, T::max)
+    }
+    #[inline(always)]
+    fn min(self, o: Self) -> Self {
+        self.zip(o, T::min)
+    }
+    #[inline(always)]
+    fn mul_add(self, a: Self, b: Self) -> Self {
+        self * a + b
+    }
+    #[inline(always)]
+    fn gt(self, o: Self) -> [bool; W] {
+        std::array::from_fn(|i| self.0[i] > o.0[i])
+    }
+    #[inline(always)]
+    fn lt(self, o: Self) -> [bool; W] {
+        std::array::from_fn(|i| self.0[i] < o.0[i])
+    }
+    #[inline(always)]
+    fn and(a: [bool; W], b: [bool; W]) -> [bool; W] {
+        std::array::from_fn(|i| a[i] & b[i])
+    }
+    #[inline(always)]
+    fn select(mask: [bool; W], a: Self, b: Self) -> Self {
+        Lanes(std::array::from_fn(|i| if mask[i] { a.0[i] } else { b.0[i] }))
+    }
+}
+
+/// cos(2π p) for any real `p` (in cycles).
+///
+/// Range reduction to r ∈ [−¼, ¼] cycle by symmetry, then the Taylor series of cos to y¹⁶
+/// (|y| ≤ π/2, truncation error < 6e-13).
+#[inline(always)]
+pub fn cos_cycles<T: Real>(p: T) -> T {
+    let r = p - p.round(); // [−½, ½]
+    let a = r.abs(); // [0, ½]
+    let flip = a.gt(T::of(0.25));
+    let a = T::select(flip, T::of(0.5) - a, a); // [0, ¼]
+    let y = T::of(std::f64::consts::TAU) * a;
+    let y2 = y * y;
+    // Horner in y²: Σ (−1)^k y^{2k} / (2k)!, k = 0..8
+    let mut c = T::of(1.0 / 20_922_789_888_000.0); // 1/16!
+    c = c.mul_add(y2, T::of(-1.0 / 87_178_291_200.0)); // −1/14!
+    c = c.mul_add(y2, T::of(1.0 / 479_001_600.0)); // 1/12!
+    c = c.mul_add(y2, T::of(-1.0 / 3_628_800.0)); // −1/10!
+    c = c.mul_add(y2, T::of(1.0 / 40_320.0)); // 1/8!
+    c = c.mul_add(y2, T::of(-1.0 / 720.0)); // −1/6!
+    c = c.mul_add(y2, T::of(1.0 / 24.0)); // 1/4!
+    c = c.mul_add(y2, T::of(-0.5)); // −1/2!
+    c = c.mul_add(y2, T::ONE);
+    T::select(flip, -c, c)
+}
+
+/// sin(2π p) for any real `p` (in cycles): cos(2π (p − ¼)).
+#[inline(always)]
+pub fn sin_cycles<T: Real>(p: T) -> T {
+    cos_cycles(p - T::of(0.25))
+}
+
+/// tanh(x), branch-free, for any finite x.
+///
+/// tanh|x| = (1 − e)/(1 + e) with e = exp(−2|x|), |x| clamped to 20 (tanh 20 = 1 − 8e-18).
+/// exp(y) for y ∈ [−40, 0] is (exp(y/64))⁶⁴: the Taylor series of exp to order 12 on
+/// [−0.625, 0] (error 4e-13) and six squarings (relative error × 64: 2e-11).
+#[inline(always)]
+pub fn tanh<T: Real>(x: T) -> T {
+    let ax = x.abs().min(T::of(20.0));
+    let y = ax * T::of(-2.0 / 64.0);
+    let mut e = T::of(1.0 / 479_001_600.0); // 1/12!
+    e = e.mul_add(y, T::of(1.0 / 39_916_800.0));
+    e = e.mul_add(y, T::of(1.0 / 3_628_800.0));
+    e = e.mul_add(y, T::of(1.0 / 362_880.0));
+    e = e.mul_add(y, T::of(1.0 / 40_320.0));
+    e = e.mul_add(y, T::of(1.0 / 5_040.0));
+    e = e.mul_add(y, T::of(1.0 / 720.0));
+    e = e.mul_add(y, T::of(1.0 / 120.0));
+    e = e.mul_add(y, T::of(1.0 / 24.0));
+    e = e.mul_add(y, T::of(1.0 / 6.0));
+    e = e.mul_add(y, T::of(0.5));
+    e = e.mul_add(y, T::ONE);
+    e = e.mul_add(y, T::ONE);
+    for _ in 0..6 {
+        e = e * e;
+    }
+    let t = (T::ONE - e) / (T::ONE + e);
+    T::select(x.lt(T::ZERO), -t, t)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn cos_and_sin_match_std_in_f64() {
+        for i in -4000..4000 {
+            let p = i as f64 * 0.001_37 + 0.000_3;
+            let exact = (std::f64::consts::TAU * p).cos();
+            assert!((cos_cycles(p) - exact).abs() < 1e-12, "cos at p = {p}");
+            let exact = (std::f64::consts::TAU * p).sin();
+            assert!((sin_cycles(p) - exact).abs() < 1e-12, "sin at p = {p}");
+        }
+    }
+
+    #[test]
+    fn cos_in_f32_is_accurate_to_a_few_ulp() {
+        for i in 0..2000 {
+            let p = i as f32 * 0.000_61;
+            let exact = (std::f64::consts::TAU * p as f64).cos();
+            assert!((cos_cycles(p) as f64 - exact).abs() < 5e-7, "cos at p = {p}");
+        }
+    }
+
+    #[test]
+    fn tanh_matches_std() {
+        for i in -3000..3000 {
+            let x = i as f64 * 0.011;
+            assert!((tanh(x) - x.tanh()).abs() < 1e-10, "tanh at x = {x}");
+            assert!((tanh(x as f32) as f64 - x.tanh()).abs() < 2e-6, "f32 tanh at {x}");
+        }
+    }
+}
+
+#[cfg(test)]
+mod lane_tests {
+    use super::*;
+
+    #[test]
+    fn lanes_agree_with_scalars_elementwise() {
+        let xs = [-3.7_f64, -0.5, 0.25, 0.49, 0.5, 1.5, 2.5, 11.3];
+        let lanes = Lanes(xs);
+        let c = cos_cycles(lanes);
+        let t = tanh(lanes);
+        let r = lanes.round();
+        for i in 0..8 {
+            assert_eq!(c.0[i], cos_cycles(xs[i]));
+            assert_eq!(t.0[i], tanh(xs[i]));
+            assert_eq!(r.0[i], xs[i].round_ties_even());
+        }
+    }
+}

@@ -1,0 +1,487 @@
+//! Parameter sets: the TOML file of MODEL.md's "Parameter file" table, with units.
+//!
+//! One mechanism serves the user's file, `--set section.key=VALUE` on the command line and the
+//! axes of a sweep: a [`ParamsBuilder`] holds the TOML table and where each key came from, and
+//! [`ParamsBuilder::build`] turns it into validated [`Params`]. The shipped default collector,
+//! `sweeps/collector.toml`, is compiled in and is the only place the default values live.
+
+use crate::error::ParamError;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::path::Path;
+
+/// The shipped default collector (see the comments in the file for every value and unit).
+pub const DEFAULT_COLLECTOR_TOML: &str = include_str!("../sweeps/collector.toml");
+/// The origin named in messages about the built-in defaults.
+pub const DEFAULT_ORIGIN: &str = "sweeps/collector.toml (built-in defaults)";
+
+/// The lumped, linearised 2-DOF pantograph (MODEL.md, "Linear pantograph").
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PantographParams {
+    /// M_H, head mass, kg.
+    pub m_head: f64,
+    /// K_H, head suspension stiffness, N/m.
+    pub k_head: f64,
+    /// C_H, head suspension damping, N·s/m.
+    pub c_head: f64,
+    /// M_F, equivalent frame mass at G, kg.
+    pub m_frame: f64,
+    /// K_F, equivalent frame stiffness about the static equilibrium, N/m.
+    pub k_frame: f64,
+    /// C_F, equivalent frame damping, N·s/m.
+    pub c_frame: f64,
+    /// B_F, equivalent frame dry friction, N.
+    pub friction_frame: f64,
+    /// v_ε of the regularised sign s(v) = tanh(v / v_ε), m/s.
+    pub friction_velocity: f64,
+    /// F_s, static contact force (uplift), N.
+    pub static_force: f64,
+}
+
+/// The rigid catenary as a spring of periodic stiffness (MODEL.md, Eq. 12–13).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CatenaryParams {
+    /// K_max, point stiffness at a support, N/m.
+    pub k_max: f64,
+    /// K_min, point stiffness at mid-span, N/m.
+    pub k_min: f64,
+    /// L, span (support spacing), m.
+    pub span: f64,
+}
+
+/// Track beams and their finger plates (MODEL.md, "Track excitation").
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TrackParams {
+    /// L_b, beam length (joint spacing), m.
+    pub beam_length: f64,
+    /// e, lateral installation tolerance of a finger plate (bump height), m.
+    pub tolerance: f64,
+    /// l_p, length of the raised-cosine bump centred on a joint, m.
+    pub plate_length: f64,
+}
+
+/// The bogie's lateral suspension (MODEL.md, Eq. 15–18).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BogieParams {
+    /// M_b, bogie mass, kg.
+    pub mass: f64,
+    /// K_AS, lateral stiffness of the air springs, N/m.
+    pub k_air_spring: f64,
+    /// K_OD, lateral stiffness of the oil-pressure damper, N/m.
+    pub k_oil_damper: f64,
+    /// K_RT, lateral stiffness of one running tyre (four act), N/m.
+    pub k_running_tyre: f64,
+    /// K_GT, radial stiffness of one guide tyre (two act), N/m.
+    pub k_guide_tyre: f64,
+    /// K_ST, radial stiffness of the stabilising tyres, N/m.
+    pub k_stabilizing_tyre: f64,
+    /// C_AS, N·s/m.
+    pub c_air_spring: f64,
+    /// C_OD, N·s/m.
+    pub c_oil_damper: f64,
+    /// C_RT (each of four), N·s/m.
+    pub c_running_tyre: f64,
+    /// C_GT (each of two), N·s/m.
+    pub c_guide_tyre: f64,
+    /// C_ST, N·s/m.
+    pub c_stabilizing_tyre: f64,
+    /// Extension: the bogie as a mass on its springs, ζ = ÿ_b. Default false (paper Eq. 18).
+    #[serde(default)]
+    pub dynamic: bool,
+}
+
+/// Time stepping, speed and the evaluation window.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SimulationParams {
+    /// Running speed, km/h.
+    pub speed_kmh: f64,
+    /// Time step Δt, s.
+    pub dt: f64,
+    /// Simulated time, s.
+    pub duration: f64,
+    /// Start-up time left out of the statistics, s.
+    pub skip: f64,
+    /// Extension: apply the bogie's inertial load −m ζ to every body (χ = 1), not the head only.
+    #[serde(default)]
+    pub full_base_excitation: bool,
+    /// Extension: highest frequency kept for the spectrum, Hz. The contact force is averaged
+    /// over blocks of [`SimulationParams::spectrum_decimation`] steps, a rate of at least twice
+    /// this. Default 250 Hz (above the seed's 48.5 Hz mode).
+    #[serde(default = "default_spectrum_max_hz")]
+    pub spectrum_max_hz: f64,
+}
+
+fn default_spectrum_max_hz() -> f64 {
+    250.0
+}
+
+impl SimulationParams {
+    /// V, running speed, m/s.
+    pub fn speed_mps(&self) -> f64 {
+        self.speed_kmh / 3.6
+    }
+    /// The last step index: N = round(duration / dt).
+    pub fn steps(&self) -> u64 {
+        (self.duration / self.dt).round() as u64
+    }
+    /// The first step in the statistics: the smallest n with n·dt ≥ skip.
+    pub fn first_counted_step(&self) -> u64 {
+        ((self.skip / self.dt) - 1e-9).ceil().max(0.0) as u64
+    }
+    /// Steps averaged into one spectrum sample.
+    pub fn spectrum_decimation(&self) -> u32 {
+        ((1.0 / (2.0 * self.spectrum_max_hz * self.dt)).floor() as u32).max(1)
+    }
+}
+
+/// A complete, validated parameter set.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Params {
+    pub pantograph: PantographParams,
+    pub catenary: CatenaryParams,
+    pub track: TrackParams,
+    pub bogie: BogieParams,
+    pub simulation: SimulationParams,
+}
+
+impl Default for Params {
+    fn default() -> Self {
+        ParamsBuilder::defaults()
+            .build()
+            .expect("the built-in default collector is valid")
+    }
+}
+
+impl Params {
+    /// Reads and validates a parameter file.
+    pub fn from_file(path: &Path) -> Result<Self, ParamError> {
+        ParamsBuilder::from_file(path)?.build()
+    }
+}
+
+/// A parameter table being assembled from a file and overrides, before validation.
+#[derive(Debug, Clone)]
+pub struct ParamsBuilder {
+    table: toml::Table,
+    origin: String,
+    /// dotted key → where its value was set, for keys set after the file was read.
+    overridden: BTreeMap<String, String>,
+}
+
+impl ParamsBuilder {
+    /// The built-in default collector.
+    pub fn defaults() -> Self {
+        let table = DEFAULT_COLLECTOR_TOML
+            .parse::<toml::Table>()
+            .expect("built-in defaults parse");
+        ParamsBuilder {
+            table,
+            origin: DEFAULT_ORIGIN.to_string(),
+            overridden: BTreeMap::new(),
+        }
+    }
+
+    /// A parameter file. Only MODEL.md's keys are required; extension keys default.
+    pub fn from_file(path: &Path) -> Result<Self, ParamError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ParamError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        Self::from_toml_str(&text, &path.display().to_string())
+    }
+
+    /// A parameter table given as TOML text; `origin` names it in messages.
+    pub fn from_toml_str(text: &str, origin: &str) -> Result<Self, ParamError> {
+        let table = text.parse::<toml::Table>().map_err(|e| ParamError::Parse {
+            origin: origin.to_string(),
+            message: one_line(&e.to_string()),
+        })?;
+        let mut builder = ParamsBuilder {
+            table: toml::Table::new(),
+            origin: origin.to_string(),
+            overridden: BTreeMap::new(),
+        };
+        for (section, body) in table {
+            let Some(body) = body.as_table() else {
+                return Err(ParamError::Parse {
+                    origin: origin.to_string(),
+                    message: format!("`{section}` must be a [section] table"),
+                });
+            };
+            for (key, value) in body {
+                builder.insert(&format!("{section}.{key}"), value.clone(), origin)?;
+            }
+        }
+        Ok(builder)
+    }
+
+    /// Where the file's values came from.
+    pub fn origin(&self) -> &str {
+        &self.origin
+    }
+
+    /// Sets `section.key` to `value`; `origin` (e.g. `--set`, a sweep file) names it in messages.
+    pub fn set(&mut self, dotted: &str, value: toml::Value, origin: &str) -> Result<(), ParamError> {
+        self.insert(dotted, value, origin)?;
+        self.overridden.insert(dotted.to_string(), origin.to_string());
+        Ok(())
+    }
+
+    /// Parses `section.key=VALUE` (VALUE in TOML syntax; a bare word is taken as a string).
+    pub fn set_assignment(&mut self, assignment: &str, origin: &str) -> Result<(), ParamError> {
+        let Some((key, value)) = assignment.split_once('=') else {
+            return Err(ParamError::Parse {
+                origin: origin.to_string(),
+                message: format!("`{assignment}` is not of the form section.key=VALUE"),
+            });
+        };
+        let (key, value) = (key.trim(), value.trim());
+        self.set(key, parse_value(value), origin)
+    }
+
+    fn insert(&mut self, dotted: &str, value: toml::Value, origin: &str) -> Result<(), ParamError> {
+        let default_value = lookup_default(dotted).ok_or_else(|| ParamError::UnknownKey {
+            origin: origin.to_string(),
+            key: dotted.to_string(),
+            value: value.to_string(),
+            known: known_keys_near(dotted),
+        })?;
+        // An integer where the default is a float is that float (TOML `k_max = 140000`).
+        let value = match (&value, default_value) {
+            (toml::Value::Integer(i), toml::Value::Float(_)) => toml::Value::Float(*i as f64),
+            _ => value,
+        };
+        if std::mem::discriminant(&value) != std::mem::discriminant(default_value) {
+            return Err(ParamError::Invalid {
+                origin: origin.to_string(),
+                key: dotted.to_string(),
+                value: value.to_string(),
+                reason: format!("expected {}", type_name(default_value)),
+            });
+        }
+        let (section, key) = dotted.split_once('.').expect("known keys are dotted");
+        let section = self
+            .table
+            .entry(section.to_string())
+            .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+        section
+            .as_table_mut()
+            .expect("sections are tables")
+            .insert(key.to_string(), value);
+        Ok(())
+    }
+
+    /// The origin of `dotted`'s value: an override's origin, else the file's.
+    fn origin_of(&self, dotted: &str) -> String {
+        self.overridden
+            .get(dotted)
+            .cloned()
+            .unwrap_or_else(|| self.origin.clone())
+    }
+
+    /// The value of `dotted` as written, for messages.
+    fn value_of(&self, dotted: &str) -> String {
+        let (section, key) = dotted.split_once('.').unwrap_or((dotted, ""));
+        self.table
+            .get(section)
+            .and_then(|s| s.get(key))
+            .map(|v| v.to_string())
+            .unwrap_or_else(|| "(missing)".into())
+    }
+
+    /// Fills extension keys with their defaults, deserialises and validates.
+    pub fn build(&self) -> Result<Params, ParamError> {
+        let mut table = self.table.clone();
+        for (section, key, value) in default_keys() {
+            let body = table
+                .entry(section.clone())
+                .or_insert_with(|| toml::Value::Table(toml::Table::new()))
+                .as_table_mut()
+                .expect("sections are tables");
+            if !body.contains_key(&key) {
+                if !is_extension_key(&format!("{section}.{key}")) {
+                    return Err(ParamError::Invalid {
+                        origin: self.origin.clone(),
+                        key: format!("{section}.{key}"),
+                        value: "(missing)".into(),
+                        reason: "this key is required (MODEL.md, parameter table)".into(),
+                    });
+                }
+                body.insert(key, value);
+            }
+        }
+        let params: Params =
+            toml::Value::Table(table)
+                .try_into()
+                .map_err(|e: toml::de::Error| ParamError::Parse {
+                    origin: self.origin.clone(),
+                    message: one_line(&e.to_string()),
+                })?;
+        validate(&params).map_err(|(key, reason)| ParamError::Invalid {
+            origin: self.origin_of(key),
+            key: key.to_string(),
+            value: self.value_of(key),
+            reason,
+        })?;
+        Ok(params)
+    }
+}
+
+/// Keys that extensions add: they may be left out of a file.
+pub fn is_extension_key(dotted: &str) -> bool {
+    matches!(
+        dotted,
+        "bogie.dynamic" | "simulation.full_base_excitation" | "simulation.spectrum_max_hz"
+    )
+}
+
+/// Every key of the default collector as (section, key, value), in file order.
+pub fn default_keys() -> Vec<(String, String, toml::Value)> {
+    let table = DEFAULT_COLLECTOR_TOML
+        .parse::<toml::Table>()
+        .expect("built-in defaults parse");
+    let mut out = Vec::new();
+    for (section, body) in table {
+        for (key, value) in body.as_table().expect("sections are tables") {
+            out.push((section.clone(), key.clone(), value.clone()));
+        }
+    }
+    out
+}
+
+fn lookup_default(dotted: &str) -> Option<&'static toml::Value> {
+    use std::sync::OnceLock;
+    static DEFAULTS: OnceLock<toml::Table> = OnceLock::new();
+    let table = DEFAULTS.get_or_init(|| {
+        DEFAULT_COLLECTOR_TOML
+            .parse::<toml::Table>()
+            .expect("built-in defaults parse")
+    });
+    let (section, key) = dotted.split_once('.')?;
+    table.get(section)?.as_table()?.get(key)
+}
+
+fn known_keys_near(dotted: &str) -> String {
+    let section = dotted.split_once('.').map(|(s, _)| s).unwrap_or(dotted);
+    let keys: Vec<String> = default_keys()
+        .into_iter()
+        .filter(|(s, _, _)| s == section)
+        .map(|(s, k, _)| format!("{s}.{k}"))
+        .collect();
+    if keys.is_empty() {
+        let mut sections: Vec<String> = default_keys().into_iter().map(|(s, _, _)| s).collect();
+        sections.dedup();
+        format!("sections are [{}]", sections.join("], ["))
+    } else {
+        keys.join(", ")
+    }
+}
+
+fn type_name(v: &toml::Value) -> &'static str {
+    match v {
+        toml::Value::Float(_) => "a number",
+        toml::Value::Integer(_) => "an integer",
+        toml::Value::Boolean(_) => "true or false",
+        toml::Value::String(_) => "a string",
+        _ => "a table or array",
+    }
+}
+
+/// A command-line value in TOML syntax; a bare word is a string.
+pub fn parse_value(text: &str) -> toml::Value {
+    format!("v = {text}")
+        .parse::<toml::Table>()
+        .ok()
+        .and_then(|mut t| t.remove("v"))
+        .unwrap_or_else(|| toml::Value::String(text.to_string()))
+}
+
+fn one_line(s: &str) -> String {
+    s.split_whitespace().collect::<Vec<_>>().join(" ")
+}
+
+/// Physical validity of each key; returns the first fault as (dotted key, reason).
+fn validate(p: &Params) -> Result<(), (&'static str, String)> {
+    fn positive(key: &'static str, v: f64) -> Result<(), (&'static str, String)> {
+        if v.is_finite() && v > 0.0 {
+            Ok(())
+        } else {
+            Err((key, "must be a finite number > 0".into()))
+        }
+    }
+    fn non_negative(key: &'static str, v: f64) -> Result<(), (&'static str, String)> {
+        if v.is_finite() && v >= 0.0 {
+            Ok(())
+        } else {
+            Err((key, "must be a finite number ≥ 0".into()))
+        }
+    }
+    let ph = &p.pantograph;
+    positive("pantograph.m_head", ph.m_head)?;
+    positive("pantograph.k_head", ph.k_head)?;
+    non_negative("pantograph.c_head", ph.c_head)?;
+    positive("pantograph.m_frame", ph.m_frame)?;
+    non_negative("pantograph.k_frame", ph.k_frame)?;
+    non_negative("pantograph.c_frame", ph.c_frame)?;
+    non_negative("pantograph.friction_frame", ph.friction_frame)?;
+    positive("pantograph.friction_velocity", ph.friction_velocity)?;
+    positive("pantograph.static_force", ph.static_force)?;
+    let c = &p.catenary;
+    positive("catenary.k_min", c.k_min)?;
+    positive("catenary.k_max", c.k_max)?;
+    if c.k_max < c.k_min {
+        return Err(("catenary.k_max", format!("must be ≥ catenary.k_min = {}", c.k_min)));
+    }
+    positive("catenary.span", c.span)?;
+    let t = &p.track;
+    positive("track.beam_length", t.beam_length)?;
+    non_negative("track.tolerance", t.tolerance)?;
+    positive("track.plate_length", t.plate_length)?;
+    if t.plate_length >= t.beam_length {
+        return Err((
+            "track.plate_length",
+            format!("must be shorter than track.beam_length = {}", t.beam_length),
+        ));
+    }
+    let b = &p.bogie;
+    positive("bogie.mass", b.mass)?;
+    non_negative("bogie.k_air_spring", b.k_air_spring)?;
+    non_negative("bogie.k_oil_damper", b.k_oil_damper)?;
+    non_negative("bogie.k_running_tyre", b.k_running_tyre)?;
+    non_negative("bogie.k_guide_tyre", b.k_guide_tyre)?;
+    non_negative("bogie.k_stabilizing_tyre", b.k_stabilizing_tyre)?;
+    non_negative("bogie.c_air_spring", b.c_air_spring)?;
+    non_negative("bogie.c_oil_damper", b.c_oil_damper)?;
+    non_negative("bogie.c_running_tyre", b.c_running_tyre)?;
+    non_negative("bogie.c_guide_tyre", b.c_guide_tyre)?;
+    non_negative("bogie.c_stabilizing_tyre", b.c_stabilizing_tyre)?;
+    let s = &p.simulation;
+    non_negative("simulation.speed_kmh", s.speed_kmh)?;
+    positive("simulation.dt", s.dt)?;
+    positive("simulation.duration", s.duration)?;
+    non_negative("simulation.skip", s.skip)?;
+    if s.skip >= s.duration {
+        return Err((
+            "simulation.skip",
+            format!("must be shorter than simulation.duration = {}", s.duration),
+        ));
+    }
+    if s.steps() > u32::MAX as u64 {
+        return Err(("simulation.duration", "more than 2³² steps".into()));
+    }
+    positive("simulation.spectrum_max_hz", s.spectrum_max_hz)?;
+    let limit = crate::integrate::explicit::stability_limit(p);
+    if s.dt > limit {
+        return Err((
+            "simulation.dt",
+            format!("exceeds the explicit scheme's stability limit Δt_max = {limit:.6e} s (see integrate::explicit::stability_limit)"),
+        ));
+    }
+    Ok(())
+}

@@ -1,0 +1,235 @@
+//! Contact-force statistics and spectra (MODEL.md, "What a run reports"; the seed's §3).
+//!
+//! Statistics are taken over the contact force at every step n with n·Δt ≥ `skip` up to
+//! `duration`, with the population standard deviation. Engines accumulate sums of the deviation
+//! F_c − F_s in blocks (in their working precision) and merge the blocks here in f64.
+
+use rustfft::{num_complex::Complex, FftPlanner};
+use serde::Serialize;
+
+/// Running sums over the evaluation window, merged from engine blocks in f64.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StatsAccumulator {
+    /// F_s, N: the reference the sums are taken about.
+    pub reference_n: f64,
+    /// Samples merged.
+    pub samples: u64,
+    /// Σ (F_c − F_s), N.
+    pub sum_dev: f64,
+    /// Σ (F_c − F_s)², N².
+    pub sum_dev2: f64,
+    /// max and min of F_c, N.
+    pub max_n: f64,
+    pub min_n: f64,
+    /// Samples with F_c = 0.
+    pub loss_samples: u64,
+    /// Separate losses: contact → no contact transitions (a window that starts without contact
+    /// counts as one).
+    pub loss_events: u64,
+}
+
+/// One engine block's partial sums, in the engine's precision, converted to f64.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct BlockSums {
+    pub samples: u64,
+    pub sum_dev: f64,
+    pub sum_dev2: f64,
+    pub max_n: f64,
+    pub min_n: f64,
+    pub loss_samples: u64,
+    pub loss_events: u64,
+}
+
+impl StatsAccumulator {
+    pub fn new(reference_n: f64) -> Self {
+        StatsAccumulator {
+            reference_n,
+            samples: 0,
+            sum_dev: 0.0,
+            sum_dev2: 0.0,
+            max_n: f64::NEG_INFINITY,
+            min_n: f64::INFINITY,
+            loss_samples: 0,
+            loss_events: 0,
+        }
+    }
+
+    /// Adds one sample F_c (N); `previous_in_contact` is the contact state before it.
+    pub fn push(&mut self, force_n: f64, previous_in_contact: bool) {
+        let dev = force_n - self.reference_n;
+        self.merge(&BlockSums {
+            samples: 1,
+            sum_dev: dev,
+            sum_dev2: dev * dev,
+            max_n: force_n,
+            min_n: force_n,
+            loss_samples: (force_n <= 0.0) as u64,
+            loss_events: (force_n <= 0.0 && previous_in_contact) as u64,
+        });
+    }
+
+    pub fn merge(&mut self, b: &BlockSums) {
+        if b.samples == 0 {
+            return;
+        }
+        self.samples += b.samples;
+        self.sum_dev += b.sum_dev;
+        self.sum_dev2 += b.sum_dev2;
+        self.max_n = self.max_n.max(b.max_n);
+        self.min_n = self.min_n.min(b.min_n);
+        self.loss_samples += b.loss_samples;
+        self.loss_events += b.loss_events;
+    }
+
+    pub fn finish(&self) -> ContactStats {
+        let n = self.samples.max(1) as f64;
+        let mean_dev = self.sum_dev / n;
+        let var = (self.sum_dev2 / n - mean_dev * mean_dev).max(0.0);
+        ContactStats {
+            samples: self.samples,
+            mean_n: self.reference_n + mean_dev,
+            std_n: var.sqrt(),
+            max_n: self.max_n,
+            min_n: self.min_n,
+            contact_loss_pct: 100.0 * self.loss_samples as f64 / n,
+            contact_losses: self.loss_events,
+        }
+    }
+}
+
+/// The contact-force statistics of one run over its evaluation window.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct ContactStats {
+    /// Samples in the window.
+    pub samples: u64,
+    /// F_m, mean contact force, N.
+    pub mean_n: f64,
+    /// σ, population standard deviation, N.
+    pub std_n: f64,
+    /// Largest and smallest contact force, N.
+    pub max_n: f64,
+    pub min_n: f64,
+    /// Share of the window without contact, %.
+    pub contact_loss_pct: f64,
+    /// Number of separate losses of contact.
+    pub contact_losses: u64,
+}
+
+impl ContactStats {
+    /// F_m + 3σ, N.
+    pub fn upper_extreme_n(&self) -> f64 {
+        self.mean_n + 3.0 * self.std_n
+    }
+    /// F_m − 3σ, N.
+    pub fn lower_extreme_n(&self) -> f64 {
+        self.mean_n - 3.0 * self.std_n
+    }
+    /// EN 50367-style check σ ≤ 0.3 F_m.
+    pub fn std_check_ok(&self) -> bool {
+        self.std_n <= 0.3 * self.mean_n
+    }
+    /// EN 50367-style check F_m − 3σ > 0.
+    pub fn min_check_ok(&self) -> bool {
+        self.lower_extreme_n() > 0.0
+    }
+}
+
+/// A spectral peak of F_c − F_m.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Peak {
+    /// Frequency, Hz (parabolic interpolation between bins).
+    pub freq_hz: f64,
+    /// Single-sided amplitude, N (a sine of amplitude A shows as A).
+    pub amplitude_n: f64,
+}
+
+/// Hann-windowed single-sided amplitude spectrum of `series` (mean removed), sampled at
+/// `rate_hz`: (frequencies in Hz, amplitudes in N).
+pub fn amplitude_spectrum(series: &[f64], rate_hz: f64) -> (Vec<f64>, Vec<f64>) {
+    let n = series.len();
+    if n < 4 {
+        return (Vec::new(), Vec::new());
+    }
+    let mean = series.iter().sum::<f64>() / n as f64;
+    let window: Vec<f64> = (0..n)
+        .map(|i| 0.5 - 0.5 * (std::f64::consts::TAU * i as f64 / n as f64).cos())
+        .collect();
+    let gain: f64 = window.iter().sum();
+    let mut buf: Vec<Complex<f64>> = series
+        .iter()
+        .zip(&window)
+        .map(|(x, w)| Complex::new((x - mean) * w, 0.0))
+        .collect();
+    FftPlanner::new().plan_fft_forward(n).process(&mut buf);
+    let half = n / 2 + 1;
+    let freqs = (0..half).map(|k| k as f64 * rate_hz / n as f64).collect();
+    let amps = buf[..half]
+        .iter()
+        .enumerate()
+        .map(|(k, c)| c.norm() * if k == 0 { 1.0 } else { 2.0 } / gain)
+        .collect();
+    (freqs, amps)
+}
+
+/// The strongest peaks (local maxima at least `relative_floor` of the largest), strongest
+/// first, at most `max_peaks`. The DC bin is excluded.
+pub fn spectral_peaks(series: &[f64], rate_hz: f64, max_peaks: usize, relative_floor: f64) -> Vec<Peak> {
+    let (freqs, amps) = amplitude_spectrum(series, rate_hz);
+    if amps.len() < 3 {
+        return Vec::new();
+    }
+    let bin = freqs[1];
+    let top = amps[1..].iter().cloned().fold(0.0, f64::max);
+    if top <= 0.0 {
+        return Vec::new();
+    }
+    let mut peaks: Vec<Peak> = (2..amps.len() - 1)
+        .filter(|&k| amps[k] > amps[k - 1] && amps[k] >= amps[k + 1] && amps[k] >= relative_floor * top)
+        .map(|k| {
+            let (a, b, c) = (amps[k - 1], amps[k], amps[k + 1]);
+            let denom = a - 2.0 * b + c;
+            let offset = if denom.abs() > 0.0 { 0.5 * (a - c) / denom } else { 0.0 };
+            Peak {
+                freq_hz: (k as f64 + offset) * bin,
+                amplitude_n: b - 0.25 * (a - c) * offset,
+            }
+        })
+        .collect();
+    peaks.sort_by(|x, y| y.amplitude_n.total_cmp(&x.amplitude_n));
+    peaks.truncate(max_peaks);
+    peaks
+}
+
+/// The peaks reported with every run: up to 4, at least 10 % of the strongest.
+pub fn report_peaks(series: &[f64], rate_hz: f64) -> Vec<Peak> {
+    spectral_peaks(series, rate_hz, 4, 0.1)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_sine_shows_its_frequency_and_amplitude() {
+        let rate = 500.0;
+        let series: Vec<f64> = (0..10_000)
+            .map(|i| 59.0 + 0.7 * (std::f64::consts::TAU * 13.37 * i as f64 / rate).sin())
+            .collect();
+        let peaks = report_peaks(&series, rate);
+        assert!((peaks[0].freq_hz - 13.37).abs() < 0.01, "{peaks:?}");
+        assert!((peaks[0].amplitude_n - 0.7).abs() < 0.03, "{peaks:?}");
+    }
+
+    #[test]
+    fn population_statistics_of_known_samples() {
+        let mut acc = StatsAccumulator::new(10.0);
+        for (i, f) in [8.0, 12.0, 0.0, 0.0, 10.0].iter().enumerate() {
+            acc.push(*f, i == 0 || *f > 0.0 || i != 3);
+        }
+        let s = acc.finish();
+        assert_eq!(s.mean_n, 6.0);
+        assert!((s.std_n - (25.6_f64).sqrt()).abs() < 1e-12);
+        assert_eq!(s.contact_loss_pct, 40.0);
+        assert_eq!(s.contact_losses, 1);
+    }
+}
