@@ -97,6 +97,33 @@ fn default_is_valid_and_lands_in_the_linear_defaults_band() {
         p.spring_free_length,
         p.spring_preload().unwrap()
     );
+    let k0 = p.kinematics(p.working_angle).unwrap();
+    for (name, pt) in [
+        ("A", k0.a),
+        ("B", k0.b),
+        ("C", k0.c),
+        ("D", k0.d),
+        ("E", k0.e),
+        ("F", k0.f),
+        ("G", k0.g),
+        ("K", k0.k),
+        ("P", k0.p),
+    ] {
+        println!("{name} = [{:.4}, {:.4}] m", pt.x, pt.y);
+    }
+    println!(
+        "alpha {:.3} beta {:.3} gamma {:.3} delta {:.3} mu {:.3} theta {:.3} deg; k2..k5 {:.4} {:.4} {:.4} {:.4}",
+        k0.alpha.to_degrees(),
+        k0.beta.to_degrees(),
+        k0.gamma.to_degrees(),
+        k0.delta.to_degrees(),
+        k0.mu.to_degrees(),
+        k0.theta.to_degrees(),
+        k0.k2,
+        k0.k3,
+        k0.k4,
+        k0.k5
+    );
     assert!(lin.k1 > 0.0);
     assert!((8.0..=12.0).contains(&lin.m_frame), "M_F {}", lin.m_frame);
     assert!((1e3..=5e3).contains(&lin.k_frame), "K_F {}", lin.k_frame);
@@ -361,12 +388,9 @@ fn energy_is_conserved_without_dissipation() {
         "drift {drift:e}"
     );
 
-    // And the check can fail: with the hinges damped, energy is lost.
-    let damped = {
-        let mut q = FrameParams::default();
-        q.friction_a = 0.0;
-        q
-    };
+    // And the check can fail: with the default hinge damping, friction and spring damper the
+    // same swing loses energy.
+    let damped = FrameParams::default();
     let (drift, _, tmax) = free_oscillation(&damped, F_S, (a0 - 0.03, 0.0), 1e-4, 1.0);
     assert!(drift > 1e-2 * tmax);
 }

@@ -56,3 +56,58 @@ pub struct RunResult {
 
 /// Steps between host-side merges: statistics blocks, f32 phase re-anchoring, GPU dispatches.
 pub const CHUNK_STEPS: u32 = 2048;
+
+/// Which engine runs the linear instances (`--engine`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum EngineChoice {
+    /// A GPU adapter when one exists, otherwise the CPU engine (saying so).
+    Auto,
+    /// A GPU adapter, or an error.
+    Gpu,
+    /// The CPU engine.
+    Cpu,
+}
+
+/// The engine chosen for the linear model, built once and reused for every batch.
+pub enum LinearEngine {
+    Cpu,
+}
+
+impl LinearEngine {
+    /// Builds the engine `choice` asks for.
+    pub fn select(choice: EngineChoice) -> Result<Self, crate::error::SimError> {
+        match choice {
+            EngineChoice::Cpu | EngineChoice::Auto => Ok(LinearEngine::Cpu),
+            EngineChoice::Gpu => Err(crate::error::SimError::Gpu(
+                "--engine gpu: this build has no GPU engine".into(),
+            )),
+        }
+    }
+
+    /// `cpu` or `gpu`.
+    pub fn name(&self) -> &'static str {
+        match self {
+            LinearEngine::Cpu => "cpu",
+        }
+    }
+
+    /// The adapter's name, for the GPU engine.
+    pub fn adapter(&self) -> Option<String> {
+        match self {
+            LinearEngine::Cpu => None,
+        }
+    }
+
+    /// Runs `params` with the linear model; results in the order of `params`.
+    pub fn run_linear(
+        &self,
+        params: &[crate::params::Params],
+        precision: Precision,
+        progress: &(dyn Fn(usize) + Sync),
+    ) -> Result<Vec<RunResult>, crate::error::SimError> {
+        match self {
+            LinearEngine::Cpu => Ok(cpu::run_linear(params, precision, progress)),
+        }
+    }
+}

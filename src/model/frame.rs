@@ -186,7 +186,7 @@ pub struct FrameParams {
     /// F_s/K_F ≈ 30 mm above the working height, which bounds the working range above.
     pub spring_stiffness: f64,
     /// l_0, spring free length, m. The default is the result of
-    /// `calibrate_preload(DEFAULT_STATIC_FORCE)` (≈ 0.2442 m, i.e. the spring is extended by
+    /// `calibrate_preload(DEFAULT_STATIC_FORCE)` (≈ 0.2445 m, i.e. the spring is extended by
     /// ≈ 5.9 mm, ≈ 285 N, at α0). Recalibrate after changing anything.
     pub spring_free_length: f64,
     /// c, viscous damping of the spring unit along KP, N·s/m. Default 720: a small damper beside

@@ -1,0 +1,82 @@
+//! The command line: argument types and one handler module per command family. `main.rs` only
+//! parses and reports; bad input exits with status 2 and one message naming the file, key and
+//! value, other failures with status 1.
+
+mod simulate;
+
+use anyhow::Result;
+use clap::{Args, Parser, Subcommand};
+use pantosweep::error::ParamError;
+use pantosweep::params::{Params, ParamsBuilder};
+use std::path::PathBuf;
+
+#[derive(Parser)]
+#[command(name = "pantosweep", version, about = "Monorail pantograph–rigid catenary dynamics and parameter sweeps")]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Subcommand)]
+pub enum Command {
+    /// Simulate one run and report its contact-force statistics.
+    Simulate(simulate::SimulateArgs),
+    /// Print the modal frequencies of the linear system in contact with the rail.
+    Modes(ParamArgs),
+    /// A Table-1-style summary (the seed's Table 1) at several speeds.
+    Table(simulate::TableArgs),
+}
+
+impl Command {
+    pub fn run(self) -> Result<()> {
+        match self {
+            Command::Simulate(a) => simulate::simulate(a),
+            Command::Modes(a) => simulate::modes(a),
+            Command::Table(a) => simulate::table(a),
+        }
+    }
+}
+
+/// Where the parameters come from.
+#[derive(Args, Clone)]
+pub struct ParamArgs {
+    /// Parameter file (TOML, MODEL.md's keys); the built-in default collector if omitted.
+    #[arg(long, value_name = "FILE")]
+    pub params: Option<PathBuf>,
+    /// Override one key, e.g. `--set catenary.k_max=1.5e5` (repeatable).
+    #[arg(long = "set", value_name = "SECTION.KEY=VALUE")]
+    pub set: Vec<String>,
+}
+
+impl ParamArgs {
+    /// The file (or defaults) with the `--set` overrides applied, not yet validated.
+    pub fn builder(&self) -> Result<ParamsBuilder, ParamError> {
+        let mut b = match &self.params {
+            Some(path) => ParamsBuilder::from_file(path)?,
+            None => ParamsBuilder::defaults(),
+        };
+        for assignment in &self.set {
+            b.set_assignment(assignment, "--set")?;
+        }
+        Ok(b)
+    }
+
+    /// Validated parameters, with the speed overridden when given.
+    pub fn build_at_speed(&self, speed_kmh: Option<f64>) -> Result<Params, ParamError> {
+        let mut b = self.builder()?;
+        if let Some(v) = speed_kmh {
+            b.set("simulation.speed_kmh", toml::Value::Float(v), "--speed-kmh")?;
+        }
+        b.build()
+    }
+}
+
+/// Bad input from the user that is not a parameter error: exit status 2.
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct InputError(pub String);
+
+/// Whether `e` is the user's fault (exit status 2).
+pub fn is_input_error(e: &anyhow::Error) -> bool {
+    e.is::<ParamError>() || e.is::<InputError>()
+}

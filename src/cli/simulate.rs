@@ -1,0 +1,133 @@
+//! `simulate`, `modes` and `table`: single runs of the default or a user's collector.
+
+use super::{InputError, ParamArgs};
+use anyhow::Result;
+use clap::Args;
+use pantosweep::engine::cpu;
+use pantosweep::engine::Precision;
+use pantosweep::model::catenary::Catenary;
+use pantosweep::model::pantograph::LinearPantograph;
+use pantosweep::output::summary::RunSummary;
+use pantosweep::params::Params;
+use std::path::PathBuf;
+
+#[derive(Args)]
+pub struct SimulateArgs {
+    #[command(flatten)]
+    params: ParamArgs,
+    /// Pantograph model.
+    #[arg(long, value_enum, default_value = "linear")]
+    model: ModelKind,
+    /// Running speed, km/h (overrides simulation.speed_kmh).
+    #[arg(long, value_name = "V")]
+    speed_kmh: Option<f64>,
+    /// Print one JSON object instead of a table.
+    #[arg(long)]
+    json: bool,
+    /// Write t, z_H, z_F, F_c at every step (.parquet or .csv).
+    #[arg(long, value_name = "PATH")]
+    timeseries: Option<PathBuf>,
+}
+
+#[derive(Args)]
+pub struct TableArgs {
+    #[command(flatten)]
+    params: ParamArgs,
+    /// Speeds, km/h.
+    #[arg(long, value_delimiter = ',', default_value = "20,40,60,80")]
+    speeds: Vec<f64>,
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum ModelKind {
+    Linear,
+    Nonlinear,
+}
+
+impl ModelKind {
+    fn name(self) -> &'static str {
+        match self {
+            ModelKind::Linear => "linear",
+            ModelKind::Nonlinear => "nonlinear",
+        }
+    }
+}
+
+fn modes_hz(p: &Params) -> Vec<f64> {
+    let catenary = Catenary::new(&p.catenary);
+    LinearPantograph::new(&p.pantograph).modes_hz(catenary.k0).to_vec()
+}
+
+pub fn simulate(args: SimulateArgs) -> Result<()> {
+    let params = args.params.build_at_speed(args.speed_kmh)?;
+    if args.model == ModelKind::Nonlinear {
+        return Err(InputError("--model nonlinear: the multibody frame model is not available in this build".into()).into());
+    }
+    let (result, samples) = cpu::run_single(&params, args.timeseries.is_some());
+    if let Some(path) = &args.timeseries {
+        pantosweep::output::timeseries::write(path, &samples)
+            .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+    }
+    let summary = RunSummary::new(args.model.name(), params.simulation.speed_kmh, &result, &modes_hz(&params));
+    if args.json {
+        println!("{}", serde_json::to_string(&summary)?);
+    } else {
+        print_table(&[summary]);
+    }
+    Ok(())
+}
+
+fn print_table(rows: &[RunSummary]) {
+    println!(
+        "{:>8} {:>10} {:>9} {:>8} {:>9} {:>9} {:>9} {:>9} {:>8} {:>6}  {}",
+        "V km/h", "model", "mean N", "std N", "max N", "min N", "Fm+3σ N", "Fm−3σ N", "loss %", "losses", "peaks Hz"
+    );
+    for r in rows {
+        let peaks: Vec<String> = r.peaks_hz.iter().map(|f| format!("{f:.2}")).collect();
+        println!(
+            "{:>8.1} {:>10} {:>9.3} {:>8.3} {:>9.3} {:>9.3} {:>9.3} {:>9.3} {:>8.3} {:>6}  {}{}",
+            r.speed_kmh,
+            r.model,
+            r.mean_n,
+            r.std_n,
+            r.max_n,
+            r.min_n,
+            r.upper_extreme_n,
+            r.lower_extreme_n,
+            r.contact_loss_pct,
+            r.contact_losses,
+            peaks.join(", "),
+            if r.status == "ok" { String::new() } else { format!("  [{}]", r.status) }
+        );
+    }
+}
+
+pub fn table(args: TableArgs) -> Result<()> {
+    let runs: Vec<Params> = args
+        .speeds
+        .iter()
+        .map(|&v| args.params.build_at_speed(Some(v)))
+        .collect::<Result<_, _>>()?;
+    let results = cpu::run_linear(&runs, Precision::F64, &|_| {});
+    let rows: Vec<RunSummary> = runs
+        .iter()
+        .zip(&results)
+        .map(|(p, r)| RunSummary::new("linear", p.simulation.speed_kmh, r, &modes_hz(p)))
+        .collect();
+    print_table(&rows);
+    Ok(())
+}
+
+pub fn modes(args: ParamArgs) -> Result<()> {
+    let p = args.builder()?.build()?;
+    let catenary = Catenary::new(&p.catenary);
+    let panto = LinearPantograph::new(&p.pantograph);
+    println!("linear 2-DOF pantograph in contact with the rail (K0 = {:.0} N/m):", catenary.k0);
+    for (i, f) in panto.modes_hz(catenary.k0).iter().enumerate() {
+        println!("  mode {}: {:.3} Hz", i + 1, f);
+    }
+    let [lo, hi] = panto.modes_hz(catenary.k_max());
+    println!("at K_max = {:.0} N/m: {:.3} Hz, {:.3} Hz", catenary.k_max(), lo, hi);
+    Ok(())
+}
+
