@@ -1,1 +1,115 @@
-fn main(){}
+//! Engine throughput in instance-steps per second (criterion).
+//!
+//! `cargo bench --bench engines` runs the full set: the CPU linear engine in f64 and f32, the
+//! GPU engine in f32 and f64 (skipped with a note where `LinearEngine::select(Gpu)` finds no
+//! adapter), at 1, 64, 1,024 and 16,384 instances. The batch is that of `pantosweep bench`:
+//! the default collector at speeds 20 + 60·i/(N−1) km/h, with a simulated duration chosen per
+//! size so that one sample takes roughly 0.1–1 s, and skip = min(1 s, duration / 4). The
+//! throughput counted is instances × (N_s + 1) steps per call, the same count as
+//! `pantosweep bench` (N_s = round(duration / Δt); step 0 is the initial evaluation).
+//!
+//! Short mode, for CI: with `PANTOSWEEP_BENCH_SHORT=1`, or when criterion runs in test mode
+//! (`cargo test --benches` runs each bench once, without `--bench`), the sizes are 1, 64 and
+//! 1,024 instances over 0.02 s (200 steps).
+//!
+//! The machines this project is measured on have 2 cores sharing roughly one core's
+//! floating-point throughput; see README's performance table for the figures.
+
+use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
+use pantosweep::engine::{EngineChoice, LinearEngine, Precision};
+use pantosweep::params::{Params, ParamsBuilder};
+use std::hint::black_box;
+use std::time::Duration;
+
+/// Whether to run the tiny CI sizes.
+fn short_mode() -> bool {
+    std::env::var("PANTOSWEEP_BENCH_SHORT").is_ok_and(|v| v == "1")
+        || !std::env::args().any(|a| a == "--bench")
+}
+
+/// The sizes and the simulated duration (s) of each.
+fn sizes() -> Vec<(usize, f64)> {
+    if short_mode() {
+        vec![(1, 0.02), (64, 0.02), (1024, 0.02)]
+    } else {
+        // About 1e8 instance-steps per sample at the large sizes (0.1–1 s on this kind of
+        // machine); the small ones are capped at 20 s of simulated time.
+        [1usize, 64, 1024, 16384]
+            .into_iter()
+            .map(|n| (n, (1e8 / n as f64 * 1e-4).clamp(0.2, 20.0)))
+            .collect()
+    }
+}
+
+/// N instances of the default collector at 20 + 60·i/(N−1) km/h (as `pantosweep bench`).
+fn batch(n: usize, duration: f64) -> Vec<Params> {
+    let mut b = ParamsBuilder::defaults();
+    let skip = b.build().expect("defaults").simulation.skip.min(0.25 * duration);
+    b.set("simulation.duration", toml::Value::Float(duration), "bench").unwrap();
+    b.set("simulation.skip", toml::Value::Float(skip), "bench").unwrap();
+    let base = b.build().expect("bench batch");
+    (0..n)
+        .map(|i| {
+            let mut p = base.clone();
+            p.simulation.speed_kmh = if n <= 1 { 20.0 } else { 20.0 + 60.0 * i as f64 / (n - 1) as f64 };
+            p
+        })
+        .collect()
+}
+
+fn instance_steps(params: &[Params]) -> u64 {
+    params.len() as u64 * (params[0].simulation.steps() + 1)
+}
+
+/// One group: `engine` in `precision` over every size.
+fn linear_group(c: &mut Criterion, name: &str, engine: &LinearEngine, precision: Precision) {
+    let mut group = c.benchmark_group(name);
+    for (n, duration) in sizes() {
+        let params = batch(n, duration);
+        group.throughput(Throughput::Elements(instance_steps(&params)));
+        // criterion's minimum sample count; short warm-up and measurement for the big sizes.
+        group.sample_size(10);
+        group.warm_up_time(Duration::from_millis(if n >= 1024 { 500 } else { 300 }));
+        group.measurement_time(Duration::from_secs(if n >= 1024 { 4 } else { 2 }));
+        group.bench_with_input(BenchmarkId::from_parameter(n), &params, |b, params| {
+            b.iter(|| {
+                black_box(
+                    engine
+                        .run_linear(black_box(params), precision, &|_| {})
+                        .expect("engine runs"),
+                )
+            })
+        });
+    }
+    group.finish();
+}
+
+fn cpu_linear(c: &mut Criterion) {
+    let engine = LinearEngine::select(EngineChoice::Cpu).expect("the CPU engine always exists");
+    linear_group(c, "cpu_linear_f64", &engine, Precision::F64);
+    linear_group(c, "cpu_linear_f32", &engine, Precision::F32);
+}
+
+fn gpu_linear(c: &mut Criterion) {
+    // Coded against the engine abstraction: this group runs as soon as `LinearEngine` has a
+    // GPU engine and an adapter is found.
+    match LinearEngine::select(EngineChoice::Gpu) {
+        Ok(engine) => {
+            let adapter = engine.adapter().unwrap_or_else(|| "unknown adapter".into());
+            eprintln!("gpu_linear: adapter {adapter}");
+            linear_group(c, "gpu_linear_f32", &engine, Precision::F32);
+            linear_group(c, "gpu_linear_f64", &engine, Precision::F64);
+        }
+        Err(e) => eprintln!("gpu_linear: skipped ({e})"),
+    }
+}
+
+fn cpu_nonlinear(_c: &mut Criterion) {
+    // NONLINEAR BENCH SLOT: `engine::cpu::run_nonlinear` (the multibody frame model) is being
+    // written; when it lands, add a group here like `linear_group` over the same sizes
+    // (smaller durations: the nonlinear step is far costlier) and mention it in the module doc.
+    eprintln!("cpu_nonlinear: skipped (no nonlinear CPU engine in this build)");
+}
+
+criterion_group!(benches, cpu_linear, gpu_linear, cpu_nonlinear);
+criterion_main!(benches);

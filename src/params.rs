@@ -6,6 +6,7 @@
 //! `sweeps/collector.toml`, is compiled in and is the only place the default values live.
 
 use crate::error::ParamError;
+use crate::model::frame::{FrameError, FrameParams};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -148,6 +149,10 @@ pub struct Params {
     pub track: TrackParams,
     pub bogie: BogieParams,
     pub simulation: SimulationParams,
+    /// The nonlinear multibody frame (`[frame]`, every key an extension key): used by the
+    /// nonlinear model only, which calibrates its spring preload to `pantograph.static_force`.
+    #[serde(default)]
+    pub frame: FrameParams,
 }
 
 impl Default for Params {
@@ -333,12 +338,13 @@ impl ParamsBuilder {
     }
 }
 
-/// Keys that extensions add: they may be left out of a file.
+/// Keys that extensions add: they may be left out of a file. Every `frame.*` key is one (the
+/// `[frame]` section is needed by the nonlinear model only).
 pub fn is_extension_key(dotted: &str) -> bool {
     matches!(
         dotted,
         "bogie.dynamic" | "simulation.full_base_excitation" | "simulation.spectrum_max_hz"
-    )
+    ) || dotted.starts_with("frame.")
 }
 
 /// Every key of the default collector as (section, key, value), in file order.
@@ -483,5 +489,165 @@ fn validate(p: &Params) -> Result<(), (&'static str, String)> {
             format!("exceeds the explicit scheme's stability limit Δt_max = {limit:.6e} s (see integrate::explicit::stability_limit)"),
         ));
     }
+    validate_frame(&p.frame)
+}
+
+/// The `[frame]` checks: [`FrameParams::validate`] (the loops close without a toggle and z_G'
+/// keeps its sign over the working range, …) and that the spring preload can be calibrated,
+/// preceded by per-key range checks so that a fault names its key. The default frame's result
+/// is computed once (a sweep builds thousands of parameter sets with it).
+fn validate_frame(f: &FrameParams) -> Result<(), (&'static str, String)> {
+    use std::sync::OnceLock;
+    type Checked = (FrameParams, Result<(), (&'static str, String)>);
+    static DEFAULT: OnceLock<Checked> = OnceLock::new();
+    let (default, result) = DEFAULT.get_or_init(|| {
+        let d = FrameParams::default();
+        let r = check_frame(&d);
+        (d, r)
+    });
+    if f == default {
+        return result.clone();
+    }
+    check_frame(f)
+}
+
+fn check_frame(f: &FrameParams) -> Result<(), (&'static str, String)> {
+    let finite = |key: &'static str, v: f64| {
+        if v.is_finite() {
+            Ok(())
+        } else {
+            Err((key, "must be a finite number".to_string()))
+        }
+    };
+    let positive = |key: &'static str, v: f64| {
+        if v.is_finite() && v > 0.0 {
+            Ok(())
+        } else {
+            Err((key, "must be a finite number > 0".to_string()))
+        }
+    };
+    let non_negative = |key: &'static str, v: f64| {
+        if v.is_finite() && v >= 0.0 {
+            Ok(())
+        } else {
+            Err((key, "must be a finite number ≥ 0".to_string()))
+        }
+    };
+    for (key, v) in [
+        ("frame.l_ac", f.l_ac),
+        ("frame.l_cd", f.l_cd),
+        ("frame.l_bd", f.l_bd),
+        ("frame.l_cg", f.l_cg),
+        ("frame.l_ef", f.l_ef),
+        ("frame.l_gf", f.l_gf),
+        ("frame.spring_stiffness", f.spring_stiffness),
+        ("frame.friction_velocity", f.friction_velocity),
+    ] {
+        positive(key, v)?;
+    }
+    for (key, v) in [
+        ("frame.mass_lower", f.mass_lower),
+        ("frame.inertia_lower", f.inertia_lower),
+        ("frame.mass_upper", f.mass_upper),
+        ("frame.inertia_upper", f.inertia_upper),
+        ("frame.mass_rod", f.mass_rod),
+        ("frame.inertia_rod", f.inertia_rod),
+        ("frame.mass_balance", f.mass_balance),
+        ("frame.inertia_balance", f.inertia_balance),
+        ("frame.mass_seat", f.mass_seat),
+        ("frame.inertia_seat", f.inertia_seat),
+        ("frame.damping_a", f.damping_a),
+        ("frame.damping_b", f.damping_b),
+        ("frame.damping_c", f.damping_c),
+        ("frame.damping_d", f.damping_d),
+        ("frame.damping_e", f.damping_e),
+        ("frame.damping_f", f.damping_f),
+        ("frame.damping_g", f.damping_g),
+        ("frame.friction_a", f.friction_a),
+        ("frame.friction_b", f.friction_b),
+        ("frame.friction_c", f.friction_c),
+        ("frame.friction_d", f.friction_d),
+        ("frame.friction_e", f.friction_e),
+        ("frame.friction_f", f.friction_f),
+        ("frame.friction_g", f.friction_g),
+        ("frame.spring_damping", f.spring_damping),
+    ] {
+        non_negative(key, v)?;
+    }
+    for (key, v) in [
+        ("frame.b", f.b[0]),
+        ("frame.b", f.b[1]),
+        ("frame.e_on_rod", f.e_on_rod[0]),
+        ("frame.e_on_rod", f.e_on_rod[1]),
+        ("frame.spring_anchor", f.spring_anchor[0]),
+        ("frame.spring_anchor", f.spring_anchor[1]),
+        ("frame.spring_eye", f.spring_eye[0]),
+        ("frame.spring_eye", f.spring_eye[1]),
+        ("frame.centre_lower", f.centre_lower[0]),
+        ("frame.centre_lower", f.centre_lower[1]),
+        ("frame.centre_upper", f.centre_upper[0]),
+        ("frame.centre_upper", f.centre_upper[1]),
+        ("frame.centre_rod", f.centre_rod[0]),
+        ("frame.centre_rod", f.centre_rod[1]),
+        ("frame.centre_balance", f.centre_balance[0]),
+        ("frame.centre_balance", f.centre_balance[1]),
+        ("frame.centre_seat", f.centre_seat[0]),
+        ("frame.centre_seat", f.centre_seat[1]),
+        ("frame.epsilon", f.epsilon),
+        ("frame.spring_free_length", f.spring_free_length),
+        ("frame.working_angle", f.working_angle),
+        ("frame.alpha_min", f.alpha_min),
+        ("frame.alpha_max", f.alpha_max),
+        ("frame.gravity_z", f.gravity_z),
+    ] {
+        finite(key, v)?;
+    }
+    if f.branch_rod.abs() != 1 {
+        return Err(("frame.branch_rod", "must be +1 or -1".into()));
+    }
+    if f.branch_seat.abs() != 1 {
+        return Err(("frame.branch_seat", "must be +1 or -1".into()));
+    }
+    if f.alpha_min >= f.working_angle {
+        return Err((
+            "frame.alpha_min",
+            format!("must be below frame.working_angle = {}", f.working_angle),
+        ));
+    }
+    if f.alpha_max <= f.working_angle {
+        return Err((
+            "frame.alpha_max",
+            format!("must be above frame.working_angle = {}", f.working_angle),
+        ));
+    }
+    // The linkage itself: a failure at α is blamed on the end of the working range it lies in.
+    let range_key = |alpha: f64| {
+        if alpha == f.working_angle {
+            "frame.working_angle"
+        } else if alpha < f.working_angle {
+            "frame.alpha_min"
+        } else {
+            "frame.alpha_max"
+        }
+    };
+    f.validate().map_err(|e| {
+        let key = match &e {
+            FrameError::NoClosure { alpha, .. } | FrameError::Toggle { alpha, .. } => range_key(*alpha),
+            FrameError::Invalid(m) if m.contains("dz_G") => {
+                // Which end of the range z_G' changes sign towards.
+                let sign = |a: f64| f.kinematics(a).map(|k| k.dz_g.signum()).unwrap_or(0.0);
+                if sign(f.alpha_min) != sign(f.working_angle) {
+                    "frame.alpha_min"
+                } else {
+                    "frame.alpha_max"
+                }
+            }
+            _ => "frame.working_angle",
+        };
+        (key, format!("the frame linkage: {e}"))
+    })?;
+    f.clone()
+        .calibrate_preload(crate::model::frame::DEFAULT_STATIC_FORCE)
+        .map_err(|e| ("frame.spring_eye", format!("the spring preload cannot be calibrated: {e}")))?;
     Ok(())
 }

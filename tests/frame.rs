@@ -129,7 +129,7 @@ fn default_is_valid_and_lands_in_the_linear_defaults_band() {
     assert!((1e3..=5e3).contains(&lin.k_frame), "K_F {}", lin.k_frame);
     assert!((20.0..=60.0).contains(&lin.c_frame), "C_F {}", lin.c_frame);
     assert!(
-        (1.0..=4.0).contains(&lin.friction_frame),
+        (0.2..=1.0).contains(&lin.friction_frame),
         "B_F {}",
         lin.friction_frame
     );

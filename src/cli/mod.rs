@@ -2,7 +2,10 @@
 //! parses and reports; bad input exits with status 2 and one message naming the file, key and
 //! value, other failures with status 1.
 
+mod bench;
+mod gpu;
 mod simulate;
+mod sweep;
 
 use anyhow::Result;
 use clap::{Args, Parser, Subcommand};
@@ -25,6 +28,17 @@ pub enum Command {
     Modes(ParamArgs),
     /// A Table-1-style summary (the seed's Table 1) at several speeds.
     Table(simulate::TableArgs),
+    /// List the GPU adapters wgpu finds.
+    Adapters,
+    /// Throughput of an engine (instance-steps per second) on N instances of the collector at
+    /// speeds 20 + 60·i/(N−1) km/h; `--json` adds each instance's statistics for peer checks.
+    Bench(bench::BenchArgs),
+    /// Run a sweep file: every instance and model, streamed to Parquet (shardable, resumable).
+    Run(sweep::RunArgs),
+    /// Merge the part files of one plan (e.g. the shards of a job array) into one Parquet file.
+    Merge(sweep::MergeArgs),
+    /// Summarise a sweep's results: Table 1 by speed, resonances, failing designs; --plot for PNGs.
+    Report(sweep::ReportArgs),
 }
 
 impl Command {
@@ -33,6 +47,11 @@ impl Command {
             Command::Simulate(a) => simulate::simulate(a),
             Command::Modes(a) => simulate::modes(a),
             Command::Table(a) => simulate::table(a),
+            Command::Run(a) => sweep::run(a),
+            Command::Merge(a) => sweep::merge(a),
+            Command::Report(a) => sweep::report(a),
+            Command::Adapters => gpu::adapters(),
+            Command::Bench(a) => bench::bench(a),
         }
     }
 }
@@ -78,5 +97,7 @@ pub struct InputError(pub String);
 
 /// Whether `e` is the user's fault (exit status 2).
 pub fn is_input_error(e: &anyhow::Error) -> bool {
-    e.is::<ParamError>() || e.is::<InputError>()
+    e.is::<ParamError>()
+        || e.is::<InputError>()
+        || e.downcast_ref::<pantosweep::sweep::SweepError>().is_some_and(|e| e.is_input())
 }

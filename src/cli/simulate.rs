@@ -1,10 +1,11 @@
 //! `simulate`, `modes` and `table`: single runs of the default or a user's collector.
 
-use super::{InputError, ParamArgs};
+use super::ParamArgs;
 use anyhow::Result;
 use clap::Args;
 use pantosweep::engine::cpu;
-use pantosweep::engine::Precision;
+use pantosweep::engine::{EngineChoice, LinearEngine, Precision};
+use pantosweep::integrate::nonlinear::NonlinearModel;
 use pantosweep::model::catenary::Catenary;
 use pantosweep::model::pantograph::LinearPantograph;
 use pantosweep::output::summary::RunSummary;
@@ -36,6 +37,12 @@ pub struct TableArgs {
     /// Speeds, km/h.
     #[arg(long, value_delimiter = ',', default_value = "20,40,60,80")]
     speeds: Vec<f64>,
+    /// Engine: `auto` takes a GPU adapter when there is one, else the CPU (saying which).
+    #[arg(long, value_enum, default_value = "auto")]
+    engine: EngineChoice,
+    /// Working precision of the engine.
+    #[arg(long, value_enum, default_value = "f64")]
+    precision: Precision,
 }
 
 #[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -58,17 +65,35 @@ fn modes_hz(p: &Params) -> Vec<f64> {
     LinearPantograph::new(&p.pantograph).modes_hz(catenary.k0).to_vec()
 }
 
+/// The nonlinear model of `p` (its frame calibrated to F_s).
+fn nonlinear_model(p: &Params) -> Result<NonlinearModel> {
+    NonlinearModel::new(p).map_err(|e| anyhow::anyhow!("the nonlinear frame ([frame]): {e}"))
+}
+
+/// The modes of the nonlinear model's linearisation (MODEL.md Eq. 6) in contact with K0, Hz.
+fn nonlinear_modes_hz(p: &Params) -> Result<Vec<f64>> {
+    Ok(modes_hz(&nonlinear_model(p)?.linearized_params(p)))
+}
+
 pub fn simulate(args: SimulateArgs) -> Result<()> {
     let params = args.params.build_at_speed(args.speed_kmh)?;
-    if args.model == ModelKind::Nonlinear {
-        return Err(InputError("--model nonlinear: the multibody frame model is not available in this build".into()).into());
-    }
-    let (result, samples) = cpu::run_single(&params, args.timeseries.is_some());
+    let record = args.timeseries.is_some();
+    let (result, samples, modes) = match args.model {
+        ModelKind::Linear => {
+            let (r, s) = cpu::run_single(&params, record);
+            (r, s, modes_hz(&params))
+        }
+        ModelKind::Nonlinear => {
+            let modes = nonlinear_modes_hz(&params)?;
+            let (r, s) = cpu::run_single_nonlinear(&params, record);
+            (r, s, modes)
+        }
+    };
     if let Some(path) = &args.timeseries {
         pantosweep::output::timeseries::write(path, &samples)
             .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
     }
-    let summary = RunSummary::new(args.model.name(), params.simulation.speed_kmh, &result, &modes_hz(&params));
+    let summary = RunSummary::new(args.model.name(), params.simulation.speed_kmh, &result, &modes);
     if args.json {
         println!("{}", serde_json::to_string(&summary)?);
     } else {
@@ -108,12 +133,15 @@ pub fn table(args: TableArgs) -> Result<()> {
         .iter()
         .map(|&v| args.params.build_at_speed(Some(v)))
         .collect::<Result<_, _>>()?;
-    let results = cpu::run_linear(&runs, Precision::F64, &|_| {});
-    let rows: Vec<RunSummary> = runs
-        .iter()
-        .zip(&results)
-        .map(|(p, r)| RunSummary::new("linear", p.simulation.speed_kmh, r, &modes_hz(p)))
-        .collect();
+    let engine = LinearEngine::select_for(args.engine, Some(args.precision))?;
+    let results = engine.run_linear(&runs, args.precision, &|_| {})?;
+    // The nonlinear model on the CPU (each speed one rayon task), beside the linear one.
+    let nonlinear = cpu::run_nonlinear(&runs, &|_| {});
+    let mut rows: Vec<RunSummary> = Vec::with_capacity(2 * runs.len());
+    for ((p, r), rn) in runs.iter().zip(&results).zip(&nonlinear) {
+        rows.push(RunSummary::new("linear", p.simulation.speed_kmh, r, &modes_hz(p)));
+        rows.push(RunSummary::new("nonlinear", p.simulation.speed_kmh, rn, &nonlinear_modes_hz(p)?));
+    }
     print_table(&rows);
     Ok(())
 }
@@ -128,6 +156,20 @@ pub fn modes(args: ParamArgs) -> Result<()> {
     }
     let [lo, hi] = panto.modes_hz(catenary.k_max());
     println!("at K_max = {:.0} N/m: {:.3} Hz, {:.3} Hz", catenary.k_max(), lo, hi);
+    let model = nonlinear_model(&p)?;
+    let lin = &model.linear;
+    println!(
+        "nonlinear frame linearised at alpha0 = {:.3} deg (k1 = {:.5} m/rad): M_F = {:.5} kg, K_F = {:.5} N/m, C_F = {:.5} N·s/m, B_F = {:.5} N, v_eps = {:.5e} m/s",
+        lin.alpha0.to_degrees(),
+        lin.k1,
+        lin.m_frame,
+        lin.k_frame,
+        lin.c_frame,
+        lin.friction_frame,
+        lin.friction_velocity
+    );
+    let modes: Vec<String> = nonlinear_modes_hz(&p)?.iter().map(|f| format!("{f:.3} Hz")).collect();
+    println!("  its modes in contact with K0: {}", modes.join(", "));
     Ok(())
 }
 

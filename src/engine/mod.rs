@@ -5,6 +5,7 @@
 //! - [`gpu`]: the same step in WGSL compute shaders (`shaders/linear.wgsl`).
 
 pub mod cpu;
+pub mod gpu;
 
 use crate::stats::{ContactStats, Peak};
 use serde::Serialize;
@@ -72,16 +73,64 @@ pub enum EngineChoice {
 /// The engine chosen for the linear model, built once and reused for every batch.
 pub enum LinearEngine {
     Cpu,
+    Gpu(Box<gpu::GpuEngine>),
 }
 
 impl LinearEngine {
     /// Builds the engine `choice` asks for.
+    ///
+    /// - `Cpu`: the CPU engine.
+    /// - `Gpu`: the GPU engine on the adapter wgpu's conventions choose (`WGPU_BACKEND`,
+    ///   `WGPU_ADAPTER_NAME`; see [`gpu`]), software adapters (llvmpipe) included, or an error
+    ///   when there is none: never a silent fallback.
+    /// - `Auto`: a hardware GPU adapter when there is one (or the adapter `WGPU_ADAPTER_NAME`
+    ///   names, even a software one), otherwise the CPU engine. A software rasteriser alone is
+    ///   not taken: the SIMD CPU engine is faster than it on the same cores. It prints one line
+    ///   to stderr saying which engine it uses and why.
     pub fn select(choice: EngineChoice) -> Result<Self, crate::error::SimError> {
+        Self::select_for(choice, None)
+    }
+
+    /// [`LinearEngine::select`] for runs in `precision`: with `Some(F64)`, `Auto` also falls
+    /// back to the CPU when the adapter has no `SHADER_F64`, and `Gpu` errors.
+    pub fn select_for(choice: EngineChoice, precision: Option<Precision>) -> Result<Self, crate::error::SimError> {
         match choice {
-            EngineChoice::Cpu | EngineChoice::Auto => Ok(LinearEngine::Cpu),
-            EngineChoice::Gpu => Err(crate::error::SimError::Gpu(
-                "--engine gpu: this build has no GPU engine".into(),
-            )),
+            EngineChoice::Cpu => Ok(LinearEngine::Cpu),
+            EngineChoice::Gpu => {
+                let engine = gpu::GpuEngine::new()?;
+                if let Some(p) = precision {
+                    engine.check_precision(p)?;
+                }
+                Ok(LinearEngine::Gpu(Box::new(engine)))
+            }
+            EngineChoice::Auto => {
+                let fallback = |why: String| {
+                    eprintln!("pantosweep: engine cpu ({why})");
+                    Ok(LinearEngine::Cpu)
+                };
+                let engine = match gpu::GpuEngine::new() {
+                    Ok(e) => e,
+                    Err(e) => return fallback(e.to_string()),
+                };
+                let named = std::env::var_os("WGPU_ADAPTER_NAME").is_some();
+                if engine.is_software() && !named {
+                    return fallback(format!(
+                        "only the software adapter {} was found; --engine gpu uses it",
+                        engine.adapter_name()
+                    ));
+                }
+                if let Some(p) = precision {
+                    if let Err(e) = engine.check_precision(p) {
+                        return fallback(e.to_string());
+                    }
+                }
+                eprintln!(
+                    "pantosweep: engine gpu (adapter {}, {:?})",
+                    engine.adapter_name(),
+                    engine.adapter_info().backend
+                );
+                Ok(LinearEngine::Gpu(Box::new(engine)))
+            }
         }
     }
 
@@ -89,6 +138,7 @@ impl LinearEngine {
     pub fn name(&self) -> &'static str {
         match self {
             LinearEngine::Cpu => "cpu",
+            LinearEngine::Gpu(_) => "gpu",
         }
     }
 
@@ -96,6 +146,7 @@ impl LinearEngine {
     pub fn adapter(&self) -> Option<String> {
         match self {
             LinearEngine::Cpu => None,
+            LinearEngine::Gpu(g) => Some(g.adapter_name().to_string()),
         }
     }
 
@@ -108,6 +159,7 @@ impl LinearEngine {
     ) -> Result<Vec<RunResult>, crate::error::SimError> {
         match self {
             LinearEngine::Cpu => Ok(cpu::run_linear(params, precision, progress)),
+            LinearEngine::Gpu(g) => g.run_linear(params, precision, progress),
         }
     }
 }

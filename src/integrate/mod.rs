@@ -3,5 +3,9 @@
 //!
 //! - [`explicit`]: the paper's explicit central-difference / Newmark (β = 0, γ = ½) step of the
 //!   linear 2-DOF model, generic over f32/f64: the CPU twin of `shaders/linear.wgsl`.
+//! - [`nonlinear`]: the paper's scheme (Eq. 7–11) for the multibody frame in α carrying the head:
+//!   explicit positions, trapezoidal velocities, the quadratic in α̈ solved on its continuous
+//!   root; and a classical RK4 reference on the same ODE (f64).
 
 pub mod explicit;
+pub mod nonlinear;

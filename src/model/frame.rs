@@ -125,10 +125,12 @@ pub enum FrameError {
 ///
 /// The defaults describe a compact single-arm side collector for a straddle-type monorail,
 /// about 0.4 m lower frame and 0.46 m upper frame, working at α0 = 35° with z_G ≈ 0.46 m from
-/// the lower-frame hinge, a working stroke of −78 mm … +21 mm about it, about 23.8 kg of moving
+/// the lower-frame hinge, a working stroke of −78 mm … +21 mm about it, about 21.6 kg of moving
 /// frame (the 3 kg head is separate), and a stiff lifting spring on a 0.15 m horn. They are chosen
 /// so that the linearisation ([`FrameParams::linearize`]) reproduces the linear default collector
-/// (M_F ≈ 10 kg, K_F ≈ 2000 N/m, C_F ≈ 40 N·s/m, B_F ≈ 2 N, v_ε ≈ 2 mm/s).
+/// of `sweeps/collector.toml` (M_F = 8.500 kg, K_F = 2000.2 N/m, C_F = 39.99 N·s/m, B_F =
+/// 0.49997 N, v_ε = 1.9997 mm/s at F_s = 59.2 N); the `[pantograph]` frame keys shipped there are
+/// these linearised numbers, and the `[frame]` section there repeats these defaults.
 ///
 /// [`FrameParams::default`] is calibrated ([`FrameParams::calibrate_preload`]) for F_s =
 /// [`DEFAULT_STATIC_FORCE`]; after changing any field, calibrate again for the wanted F_s.
@@ -181,15 +183,15 @@ pub struct FrameParams {
     /// `[s, n]` in m. Default `[−0.026, 0.148]`: a 150 mm horn at 100° to AC; the spring pulls it
     /// backwards, lifting the frame with a lever ratio dz_G/dl_KP ≈ 4.8.
     pub spring_eye: [f64; 2],
-    /// k_s, spring stiffness, N/m. Default 48 000 (48 N/mm): sets K_F ≈ 2000 N/m through the lever
+    /// k_s, spring stiffness, N/m. Default 48 700 (48.7 N/mm): sets K_F ≈ 2000 N/m through the lever
     /// ratio (K_F ≈ k_s (l'/k1)², less the small geometric terms). The lift falls to zero about
     /// F_s/K_F ≈ 30 mm above the working height, which bounds the working range above.
     pub spring_stiffness: f64,
     /// l_0, spring free length, m. The default is the result of
-    /// `calibrate_preload(DEFAULT_STATIC_FORCE)` (≈ 0.2445 m, i.e. the spring is extended by
-    /// ≈ 5.9 mm, ≈ 285 N, at α0). Recalibrate after changing anything.
+    /// `calibrate_preload(DEFAULT_STATIC_FORCE)` (≈ 0.24457 m, i.e. the spring is extended by
+    /// ≈ 5.84 mm, ≈ 285 N, at α0). Recalibrate after changing anything.
     pub spring_free_length: f64,
-    /// c, viscous damping of the spring unit along KP, N·s/m. Default 720: a small damper beside
+    /// c, viscous damping of the spring unit along KP, N·s/m. Default 715: a small damper beside
     /// the spring that gives, with the hinges, C_F ≈ 40 N·s/m at G.
     pub spring_damping: f64,
 
@@ -197,10 +199,10 @@ pub struct FrameParams {
     /// α0, the working angle (the working height z_G(α0)), rad. Default 35° (0.6109 rad).
     pub working_angle: f64,
     /// α_min, lower mechanical stop (retracted), rad. Default α0 − 0.10 (≈ 29.3°, z_G − z_G0 ≈
-    /// −78 mm, where the lift at G has risen to ≈ 178 N).
+    /// −78 mm, where the lift at G has risen to ≈ 180 N).
     pub alpha_min: f64,
     /// α_max, upper mechanical stop (extended), rad. Default α0 + 0.03 (≈ 36.7°, ≈ +21 mm, where
-    /// the spring's lift at G is still ≈ 15 N, 25 % of F_s).
+    /// the spring's lift at G is still ≈ 14 N, 24 % of F_s).
     pub alpha_max: f64,
 
     // ---------------------------------------------------------------- inertia
@@ -211,9 +213,10 @@ pub struct FrameParams {
     /// Q1, lower frame centre, lower-frame frame (origin A, s towards C), m. Default
     /// `[0.17, 0.01]`: a little inboard of mid-length (the horn and hinge bosses at A).
     pub centre_lower: [f64; 2],
-    /// m2, upper frame mass, kg. Default 7.5: steel tube frame with the knuckle.
+    /// m2, upper frame mass, kg. Default 6.0: aluminium tube frame with its steel knuckle (it and
+    /// the head seat set M_F ≈ 8.5 kg, which puts the first coupled mode at the seed's 13.5 Hz).
     pub mass_upper: f64,
-    /// I2, upper frame centroidal inertia, kg·m². Default 0.13 (≈ m L²/12).
+    /// I2, upper frame centroidal inertia, kg·m². Default 0.104 (≈ m L_CG²/12).
     pub inertia_upper: f64,
     /// Q2, upper frame centre, upper-frame frame (origin C, s towards D), m. Default
     /// `[−0.187, 0.050]`: on CG, 42 % of the way from C to G.
@@ -230,7 +233,7 @@ pub struct FrameParams {
     pub inertia_balance: f64,
     /// Q4, balance bar centre, bar frame (origin E, s towards F), m. Default `[0.27, 0.0]`.
     pub centre_balance: [f64; 2],
-    /// m5, head seat mass, kg. Default 4.7: the seat with the head-suspension housings, guides
+    /// m5, head seat mass, kg. Default 4.0: the seat with the head-suspension housings, guides
     /// and shunts (the 3 kg head itself is the separate M_H).
     pub mass_seat: f64,
     /// I5, head seat centroidal inertia, kg·m². Default 0.006: a compact ≈ 0.12 m bracket.
@@ -255,22 +258,22 @@ pub struct FrameParams {
     pub damping_f: f64,
     /// U_G, hinge G (upper frame/head seat), N·m·s/rad. Default 0.3.
     pub damping_g: f64,
-    /// B_A, dry-friction torque of hinge A, N·m. Default 0.15 (bearing friction); the same for all
-    /// hinges, which gives B_F ≈ 2 N at G.
+    /// B_A, dry-friction torque of hinge A, N·m. Default 0.0364 (sealed needle bearings: rolling
+    /// friction plus seal drag); the same for all hinges, which gives B_F ≈ 0.5 N at G.
     pub friction_a: f64,
-    /// B_B, hinge B, N·m. Default 0.15.
+    /// B_B, hinge B, N·m. Default 0.0364.
     pub friction_b: f64,
-    /// B_C, hinge C, N·m. Default 0.15.
+    /// B_C, hinge C, N·m. Default 0.0364.
     pub friction_c: f64,
-    /// B_D, hinge D, N·m. Default 0.15.
+    /// B_D, hinge D, N·m. Default 0.0364.
     pub friction_d: f64,
-    /// B_E, hinge E, N·m. Default 0.15.
+    /// B_E, hinge E, N·m. Default 0.0364.
     pub friction_e: f64,
-    /// B_F, hinge F, N·m. Default 0.15.
+    /// B_F, hinge F, N·m. Default 0.0364.
     pub friction_f: f64,
-    /// B_G, hinge G, N·m. Default 0.15.
+    /// B_G, hinge G, N·m. Default 0.0364.
     pub friction_g: f64,
-    /// v_ε of s(α̇) = tanh(α̇ / v_ε), rad/s. Default 0.00277: with k1 ≈ 0.722 m/rad this is the
+    /// v_ε of s(α̇) = tanh(α̇ / v_ε), rad/s. Default 0.002768: with k1 ≈ 0.722 m/rad this is the
     /// linear default's 2 mm/s at G.
     pub friction_velocity: f64,
 
@@ -299,17 +302,17 @@ impl Default for FrameParams {
             branch_seat: -1,
             spring_anchor: [-0.283, -0.071],
             spring_eye: [-0.026, 0.148],
-            spring_stiffness: 48_000.0,
+            spring_stiffness: 48_700.0,
             spring_free_length: 0.25,
-            spring_damping: 720.0,
+            spring_damping: 715.0,
             working_angle: 35f64.to_radians(),
             alpha_min: 35f64.to_radians() - 0.10,
             alpha_max: 35f64.to_radians() + 0.03,
             mass_lower: 9.0,
             inertia_lower: 0.13,
             centre_lower: [0.17, 0.01],
-            mass_upper: 7.5,
-            inertia_upper: 0.13,
+            mass_upper: 6.0,
+            inertia_upper: 0.104,
             centre_upper: [-0.187, 0.050],
             mass_rod: 1.8,
             inertia_rod: 0.0194,
@@ -317,7 +320,7 @@ impl Default for FrameParams {
             mass_balance: 0.8,
             inertia_balance: 0.0194,
             centre_balance: [0.27, 0.0],
-            mass_seat: 4.7,
+            mass_seat: 4.0,
             inertia_seat: 0.006,
             centre_seat: [-0.03, 0.0],
             damping_a: 0.3,
@@ -327,14 +330,14 @@ impl Default for FrameParams {
             damping_e: 0.3,
             damping_f: 0.3,
             damping_g: 0.3,
-            friction_a: 0.15,
-            friction_b: 0.15,
-            friction_c: 0.15,
-            friction_d: 0.15,
-            friction_e: 0.15,
-            friction_f: 0.15,
-            friction_g: 0.15,
-            friction_velocity: 0.00277,
+            friction_a: 0.0364,
+            friction_b: 0.0364,
+            friction_c: 0.0364,
+            friction_d: 0.0364,
+            friction_e: 0.0364,
+            friction_f: 0.0364,
+            friction_g: 0.0364,
+            friction_velocity: 0.002768,
             gravity_z: 0.0,
         };
         p.calibrate_preload(DEFAULT_STATIC_FORCE)

@@ -1,6 +1,9 @@
 //! Output: files written atomically, time series, run summaries (the names that `simulate
 //! --json`, the sweep Parquet and the report share).
 
+pub mod parquet;
+pub mod plot;
+pub mod report;
 pub mod summary;
 pub mod timeseries;
 

@@ -1,0 +1,196 @@
+//! `bench`: the throughput of an engine on a reproducible batch of the default collector.
+//!
+//! The batch is N instances of the collector (or of `--params`/`--set`), identical except for
+//! the speed, spread linearly over 20–80 km/h:
+//!
+//! speed_i = 20 + 60 · i / (N − 1) km/h, i = 0 … N − 1 (N = 1: 20 km/h),
+//!
+//! and, when `--duration S` is given, `simulation.duration = S` and
+//! `simulation.skip = min(skip of the file, S / 4)` (so a short run keeps a window to count).
+//! dt, the step count N_s = round(duration / dt) and the first counted step (the smallest n with
+//! n·Δt ≥ skip) are those of [`pantosweep::params::SimulationParams`]; `--json` prints them with
+//! every instance's statistics, so that a peer implementation (`benches/peers/peers.py`) can run
+//! the very same batch and be checked against it.
+//!
+//! Throughput is instance-steps per second: N × (N_s + 1) / wall time of the engine's
+//! `run_linear` call alone (the step n = 0 is the evaluation of the initial accelerations; the
+//! parameter set-up is not timed; the per-instance spectrum is).
+
+use super::{InputError, ParamArgs};
+use anyhow::Result;
+use clap::Args;
+use pantosweep::engine::cpu::SimdLevel;
+use pantosweep::engine::{EngineChoice, LinearEngine, Precision, RunResult};
+use pantosweep::params::Params;
+use serde::Serialize;
+use std::time::Instant;
+
+#[derive(Args)]
+pub struct BenchArgs {
+    #[command(flatten)]
+    params: ParamArgs,
+    /// Number of instances (speeds spread over 20–80 km/h).
+    #[arg(long, value_name = "N", default_value_t = 1024)]
+    instances: usize,
+    /// Simulated time per instance, s (default: the parameter file's).
+    #[arg(long, value_name = "S")]
+    duration: Option<f64>,
+    /// Working precision.
+    #[arg(long, value_enum, default_value = "f64")]
+    precision: Precision,
+    /// Engine.
+    #[arg(long, value_enum, default_value = "cpu")]
+    engine: EngineChoice,
+    /// Pantograph model.
+    #[arg(long, value_enum, default_value = "linear")]
+    model: BenchModel,
+    /// Print one JSON object (timing, the batch's set-up, per-instance statistics).
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum BenchModel {
+    Linear,
+    /// Not yet: `engine::cpu::run_nonlinear` is being written; this is its slot.
+    Nonlinear,
+}
+
+/// What `bench --json` prints.
+#[derive(Serialize)]
+struct BenchReport {
+    engine: String,
+    adapter: Option<String>,
+    /// The CPU engine's instruction set (`avx512`, `avx2`, `portable`).
+    simd: Option<&'static str>,
+    model: &'static str,
+    precision: &'static str,
+    instances: usize,
+    /// rayon's worker threads.
+    threads: usize,
+    /// Δt, s; simulated duration and skip, s.
+    dt_s: f64,
+    duration_s: f64,
+    skip_s: f64,
+    /// N_s, the last step index; the first step counted in the statistics.
+    steps: u64,
+    first_counted_step: u64,
+    /// Instances × (steps + 1).
+    instance_steps: u64,
+    wall_s: f64,
+    /// CPU time of the process during the run (user + system, all threads), s; Linux only.
+    cpu_s: Option<f64>,
+    instance_steps_per_s: f64,
+    results: Vec<InstanceStats>,
+}
+
+#[derive(Serialize)]
+struct InstanceStats {
+    speed_kmh: f64,
+    status: &'static str,
+    mean_n: f64,
+    std_n: f64,
+    max_n: f64,
+    min_n: f64,
+}
+
+/// The speed of instance `i` of `n`, km/h (module doc).
+pub fn bench_speed_kmh(i: usize, n: usize) -> f64 {
+    if n <= 1 {
+        20.0
+    } else {
+        20.0 + 60.0 * i as f64 / (n - 1) as f64
+    }
+}
+
+/// The batch of the module doc.
+fn batch(args: &BenchArgs) -> Result<Vec<Params>> {
+    if args.instances == 0 {
+        return Err(InputError("--instances: must be at least 1".into()).into());
+    }
+    let mut base = args.params.builder()?;
+    if let Some(d) = args.duration {
+        let file_skip = base.build()?.simulation.skip;
+        base.set("simulation.duration", toml::Value::Float(d), "--duration")?;
+        base.set("simulation.skip", toml::Value::Float(file_skip.min(0.25 * d)), "--duration")?;
+    }
+    let base = base.build()?;
+    Ok((0..args.instances)
+        .map(|i| {
+            let mut p = base.clone();
+            p.simulation.speed_kmh = bench_speed_kmh(i, args.instances);
+            p
+        })
+        .collect())
+}
+
+pub fn bench(args: BenchArgs) -> Result<()> {
+    if args.model == BenchModel::Nonlinear {
+        return Err(InputError("bench --model nonlinear: the CPU nonlinear engine is not available in this build".into()).into());
+    }
+    let params = batch(&args)?;
+    let engine = LinearEngine::select_for(args.engine, Some(args.precision))?;
+    let cpu0 = process_cpu_s();
+    let start = Instant::now();
+    let results: Vec<RunResult> = engine.run_linear(&params, args.precision, &|_| {})?;
+    let wall_s = start.elapsed().as_secs_f64();
+    let cpu_s = process_cpu_s().zip(cpu0).map(|(b, a)| b - a);
+
+    let sim = &params[0].simulation;
+    let steps = sim.steps();
+    let instance_steps = params.len() as u64 * (steps + 1);
+    let report = BenchReport {
+        engine: engine.name().to_string(),
+        adapter: engine.adapter(),
+        simd: matches!(engine, LinearEngine::Cpu).then(|| SimdLevel::detect().name()),
+        model: "linear",
+        precision: args.precision.name(),
+        instances: params.len(),
+        threads: rayon::current_num_threads(),
+        dt_s: sim.dt,
+        duration_s: sim.duration,
+        skip_s: sim.skip,
+        steps,
+        first_counted_step: sim.first_counted_step(),
+        instance_steps,
+        wall_s,
+        cpu_s,
+        instance_steps_per_s: instance_steps as f64 / wall_s,
+        results: params
+            .iter()
+            .zip(&results)
+            .map(|(p, r)| InstanceStats {
+                speed_kmh: p.simulation.speed_kmh,
+                status: r.status.name(),
+                mean_n: r.stats.mean_n,
+                std_n: r.stats.std_n,
+                max_n: r.stats.max_n,
+                min_n: r.stats.min_n,
+            })
+            .collect(),
+    };
+    if args.json {
+        println!("{}", serde_json::to_string(&report)?);
+    } else {
+        let adapter = report.adapter.as_deref().or(report.simd).map(|a| format!(" ({a})")).unwrap_or_default();
+        println!(
+            "engine {}{adapter}, linear, {}, {} instances × {} steps (dt {} s, {} s), {} threads",
+            report.engine, report.precision, report.instances, steps + 1, sim.dt, sim.duration, report.threads
+        );
+        match cpu_s {
+            Some(cpu) => println!("wall time           {wall_s:.4} s (process CPU time {cpu:.2} s)"),
+            None => println!("wall time           {wall_s:.4} s"),
+        }
+        println!("instance-steps/s    {:.4e}", report.instance_steps_per_s);
+    }
+    Ok(())
+}
+
+/// User + system CPU time of this process so far, s (Linux `/proc/self/stat`, 100 Hz ticks).
+fn process_cpu_s() -> Option<f64> {
+    let stat = std::fs::read_to_string("/proc/self/stat").ok()?;
+    // Fields after the parenthesised command name: state is the 1st, utime the 12th, stime the 13th.
+    let fields: Vec<&str> = stat.rsplit_once(')')?.1.split_whitespace().collect();
+    let ticks = fields.get(11)?.parse::<f64>().ok()? + fields.get(12)?.parse::<f64>().ok()?;
+    Some(ticks / 100.0)
+}

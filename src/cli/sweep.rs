@@ -1,0 +1,167 @@
+//! `run`, `merge` and `report`: sweeps from a sweep file to Parquet and back to a report.
+
+use super::InputError;
+use anyhow::Result;
+use clap::Args;
+use pantosweep::engine::{EngineChoice, LinearEngine, Precision};
+use pantosweep::output::{parquet, plot, report};
+use pantosweep::sweep::plan::SweepPlan;
+use pantosweep::sweep::run::{self, Layout, RunOptions};
+use pantosweep::sweep::shard::Shard;
+use pantosweep::sweep::SweepError;
+use std::io::IsTerminal;
+use std::path::PathBuf;
+use std::time::Instant;
+
+#[derive(Args)]
+pub struct RunArgs {
+    /// The sweep file (TOML; see `sweeps/*.toml`).
+    sweep: PathBuf,
+    /// A result file `FILE.parquet` (parts under `FILE.parts/`, merged when unsharded) or a
+    /// folder of hive-style part files. Default: `results/<sweep name>.parquet`.
+    #[arg(long, value_name = "PATH")]
+    out: Option<PathBuf>,
+    /// Engine for the linear model (default: the sweep file's `engine`, else auto).
+    #[arg(long, value_enum)]
+    engine: Option<EngineChoice>,
+    /// Working precision (default: the sweep file's `precision`, else f64).
+    #[arg(long, value_enum)]
+    precision: Option<Precision>,
+    /// Run shard I of N (0-based, I from 0 to N − 1). Default: from SLURM_ARRAY_TASK_ID /
+    /// SLURM_ARRAY_TASK_COUNT, or JOB_COMPLETION_INDEX / PANTOSWEEP_SHARD_COUNT; else all.
+    #[arg(long, value_name = "I/N")]
+    shard: Option<String>,
+    /// Keep the complete part files of this plan and run the rest.
+    #[arg(long)]
+    resume: bool,
+}
+
+#[derive(Args)]
+pub struct MergeArgs {
+    /// A folder of part files of one plan (e.g. `results/ds.parts` or its `plan=…` folder).
+    dir: PathBuf,
+    /// The merged result file.
+    #[arg(long, value_name = "FILE")]
+    out: PathBuf,
+}
+
+#[derive(Args)]
+pub struct ReportArgs {
+    /// A result file, or a folder of part files.
+    result: PathBuf,
+    /// Also draw PNG figures into this folder.
+    #[arg(long, value_name = "DIR")]
+    plot: Option<PathBuf>,
+}
+
+/// Input faults become exit status 2, the machine's exit status 1.
+fn lift(e: SweepError) -> anyhow::Error {
+    e.into()
+}
+
+pub fn run(args: RunArgs) -> Result<()> {
+    // Everything that can be wrong with the input is checked before anything is written.
+    let mut plan = SweepPlan::from_file(&args.sweep).map_err(lift)?;
+    if let Some(p) = args.precision {
+        plan.set_precision(p);
+    }
+    let shard = Shard::resolve(args.shard.as_deref()).map_err(lift)?;
+    let out = match args.out {
+        Some(o) => o,
+        None => {
+            let stem = args.sweep.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "sweep".into());
+            PathBuf::from("results").join(format!("{stem}.parquet"))
+        }
+    };
+    let choice = args.engine.unwrap_or(plan.engine);
+    let engine = LinearEngine::select(choice)?;
+    // `LinearEngine::select` says itself when `auto` falls back to the CPU engine.
+    let started = Instant::now();
+    eprintln!(
+        "pantosweep: plan {} ({}): {} instances × {} = {} rows; shard {}; engine {}{}, precision {}",
+        plan.hash8(),
+        args.sweep.display(),
+        plan.instances.len(),
+        plan.models.iter().map(|m| m.name()).collect::<Vec<_>>().join(", "),
+        plan.rows(),
+        shard.label(),
+        engine.name(),
+        engine.adapter().map(|a| format!(" ({a})")).unwrap_or_default(),
+        plan.precision.name(),
+    );
+    let opts = RunOptions {
+        out: out.clone(),
+        shard,
+        resume: args.resume,
+        progress: std::io::stderr().is_terminal(),
+    };
+    let outcome = run::run(&plan, &engine, &opts).map_err(lift)?;
+    let secs = started.elapsed().as_secs_f64();
+    if outcome.already_complete {
+        eprintln!(
+            "pantosweep: {} already holds this plan's results: nothing to do",
+            outcome.merged.as_ref().map(|m| m.display().to_string()).unwrap_or_default()
+        );
+    } else if let Some(m) = &outcome.merged {
+        eprintln!(
+            "pantosweep: wrote {} rows to {} in {secs:.1} s ({} parts run, {} resumed)",
+            outcome.rows,
+            m.display(),
+            outcome.parts_written,
+            outcome.parts_skipped
+        );
+    } else {
+        eprintln!(
+            "pantosweep: wrote shard {} ({} rows) to {} in {secs:.1} s ({} parts run, {} resumed)",
+            shard.label(),
+            outcome.rows,
+            outcome.shard_dir.display(),
+            outcome.parts_written,
+            outcome.parts_skipped
+        );
+        let layout = Layout::for_out(&out);
+        if let Some(m) = &layout.merged {
+            eprintln!(
+                "pantosweep: when every shard is done: pantosweep merge {} --out {}",
+                layout.plan_dir(&plan).display(),
+                m.display()
+            );
+        }
+    }
+    Ok(())
+}
+
+pub fn merge(args: MergeArgs) -> Result<()> {
+    let m = run::merge(&args.dir, &args.out).map_err(lift)?;
+    eprintln!(
+        "pantosweep: merged {} parts of plan {} ({} rows) into {}",
+        m.parts,
+        &m.plan_hash[..m.plan_hash.len().min(8)],
+        m.rows,
+        args.out.display()
+    );
+    Ok(())
+}
+
+pub fn report(args: ReportArgs) -> Result<()> {
+    if !args.result.exists() {
+        return Err(InputError(format!("{}: no such file or folder", args.result.display())).into());
+    }
+    let table = parquet::read_results(&args.result).map_err(lift)?;
+    print!("{}", report::render(&table, &args.result.display().to_string()));
+    if let Some(dir) = &args.plot {
+        let outcome = plot::plot(&table, dir).map_err(lift)?;
+        if outcome.font.is_none() {
+            eprintln!(
+                "pantosweep: note: no TrueType font found (set PANTOSWEEP_FONT, or install fonts-dejavu-core): figures are drawn without text"
+            );
+        }
+        for s in &outcome.skipped {
+            eprintln!("pantosweep: plot skipped: {s}");
+        }
+        for f in &outcome.files {
+            println!("wrote {}", f.display());
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,367 @@
+//! Sweep results as Parquet: the row → DataFrame writer and the reader that `merge`, `report`
+//! and the tests use.
+//!
+//! One row per instance and model. Columns, in order:
+//!
+//! | column | type | meaning |
+//! | --- | --- | --- |
+//! | `instance_id` | UInt64 | index in the plan's canonical expansion |
+//! | `model` | String | `linear` or `nonlinear` |
+//! | one per swept key, named by it (`simulation.speed_kmh`, …) | Float64 (Boolean for flags, String for options) | the instance's value |
+//! | `speed_kmh` | Float64 | running speed, km/h (swept or not) |
+//! | `status` | String | `ok` or `diverged` |
+//! | `samples` | UInt64 | samples in the evaluation window |
+//! | `mean_n`, `std_n`, `max_n`, `min_n`, `upper_extreme_n`, `lower_extreme_n` | Float64 | F_m, σ, max, min, F_m ± 3σ, N |
+//! | `contact_loss_pct` | Float64 | share of the window without contact, % |
+//! | `contact_losses` | UInt64 | separate losses of contact |
+//! | `std_check_ok`, `min_check_ok` | Boolean | σ ≤ 0.3 F_m; F_m − 3σ > 0 |
+//! | `peaks_hz`, `peak_amplitudes_n` | List(Float64) | strongest spectral peaks, strongest first |
+//! | `modes_hz` | List(Float64) | modal frequencies of the linear(ised) system, Hz |
+//!
+//! The statistics have the names of `simulate --json` ([`RunSummary`]). File key-value metadata
+//! (keys in [`meta`]) records the crate version, git revision, plan hash, engine, adapter,
+//! precision, dt, the axes, models and the full base parameters as TOML.
+
+use crate::output::summary::RunSummary;
+use crate::output::write_atomically;
+use crate::sweep::plan::SweptValue;
+use crate::sweep::SweepError;
+use polars::prelude::*;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// Keys of the file metadata.
+pub mod meta {
+    /// Crate version that wrote the file.
+    pub const VERSION: &str = "pantosweep.version";
+    /// `git rev-parse HEAD` of the source tree at run time, or `unknown`.
+    pub const GIT_REVISION: &str = "pantosweep.git_revision";
+    /// SHA-256 of the canonical plan, 64 hex digits.
+    pub const PLAN_HASH: &str = "pantosweep.plan_hash";
+    /// The sweep file.
+    pub const SWEEP_FILE: &str = "pantosweep.sweep_file";
+    /// `cpu` or `gpu` (comma-separated when merged shards ran on different engines).
+    pub const ENGINE: &str = "pantosweep.engine";
+    /// The GPU adapter's name, or `none`.
+    pub const ADAPTER: &str = "pantosweep.adapter";
+    /// `f32` or `f64`.
+    pub const PRECISION: &str = "pantosweep.precision";
+    /// Base time step, s (`swept` when an axis sweeps it).
+    pub const DT: &str = "pantosweep.dt";
+    /// The swept keys, a JSON array of strings, in axis order.
+    pub const AXES: &str = "pantosweep.axes";
+    /// The models, a JSON array of strings.
+    pub const MODELS: &str = "pantosweep.models";
+    /// `product`, `zip` or `lhs`.
+    pub const COMBINE: &str = "pantosweep.combine";
+    /// Instances in the whole plan.
+    pub const INSTANCES: &str = "pantosweep.instances";
+    /// The base parameters (no axes applied) as TOML.
+    pub const BASE_PARAMS: &str = "pantosweep.base_params";
+    /// `I/N` for a part file, `merged` for a merged file.
+    pub const SHARD: &str = "pantosweep.shard";
+    /// The part's chunk index within its shard (part files only).
+    pub const CHUNK: &str = "pantosweep.chunk";
+    /// Instances per chunk (part files only).
+    pub const CHUNK_SIZE: &str = "pantosweep.chunk_size";
+}
+
+/// One result row.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ResultRow {
+    pub instance_id: u64,
+    /// The swept values, in the order of [`ResultTable::axes`].
+    pub values: Vec<SweptValue>,
+    /// Statistics, model and status.
+    pub summary: RunSummary,
+}
+
+/// Rows with their swept keys and the file metadata.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct ResultTable {
+    pub axes: Vec<String>,
+    pub rows: Vec<ResultRow>,
+    pub metadata: BTreeMap<String, String>,
+}
+
+impl ResultTable {
+    /// A metadata value, or `""`.
+    pub fn meta(&self, key: &str) -> &str {
+        self.metadata.get(key).map(String::as_str).unwrap_or("")
+    }
+
+    /// The column index of a swept key.
+    pub fn axis_index(&self, key: &str) -> Option<usize> {
+        self.axes.iter().position(|a| a == key)
+    }
+
+    /// The table as a polars DataFrame (columns as in the module docs).
+    pub fn to_dataframe(&self) -> PolarsResult<DataFrame> {
+        let rows = &self.rows;
+        let f = |name: &str, get: &dyn Fn(&RunSummary) -> f64| -> Column {
+            Column::new(name.into(), rows.iter().map(|r| get(&r.summary)).collect::<Vec<f64>>())
+        };
+        let b = |name: &str, get: &dyn Fn(&RunSummary) -> bool| -> Column {
+            Column::new(name.into(), rows.iter().map(|r| get(&r.summary)).collect::<Vec<bool>>())
+        };
+        let list = |name: &str, get: &dyn Fn(&RunSummary) -> &[f64]| -> Column {
+            let values: usize = rows.iter().map(|r| get(&r.summary).len()).sum();
+            let mut builder = ListPrimitiveChunkedBuilder::<Float64Type>::new(name.into(), rows.len(), values, DataType::Float64);
+            for r in rows {
+                builder.append_slice(get(&r.summary));
+            }
+            builder.finish().into_series().into_column()
+        };
+        let mut columns = vec![
+            Column::new("instance_id".into(), rows.iter().map(|r| r.instance_id).collect::<Vec<u64>>()),
+            Column::new("model".into(), rows.iter().map(|r| r.summary.model.as_str()).collect::<Vec<&str>>()),
+        ];
+        for (j, key) in self.axes.iter().enumerate() {
+            let name: PlSmallStr = key.as_str().into();
+            columns.push(match rows.first().map(|r| &r.values[j]) {
+                Some(SweptValue::Bool(_)) => Column::new(
+                    name,
+                    rows.iter().map(|r| r.values[j].as_f64() != 0.0).collect::<Vec<bool>>(),
+                ),
+                Some(SweptValue::Str(_)) => Column::new(
+                    name,
+                    rows.iter().map(|r| r.values[j].to_string()).collect::<Vec<String>>(),
+                ),
+                _ => Column::new(name, rows.iter().map(|r| r.values[j].as_f64()).collect::<Vec<f64>>()),
+            });
+        }
+        columns.extend([
+            f("speed_kmh", &|s| s.speed_kmh),
+            Column::new("status".into(), rows.iter().map(|r| r.summary.status.as_str()).collect::<Vec<&str>>()),
+            Column::new("samples".into(), rows.iter().map(|r| r.summary.samples).collect::<Vec<u64>>()),
+            f("mean_n", &|s| s.mean_n),
+            f("std_n", &|s| s.std_n),
+            f("max_n", &|s| s.max_n),
+            f("min_n", &|s| s.min_n),
+            f("upper_extreme_n", &|s| s.upper_extreme_n),
+            f("lower_extreme_n", &|s| s.lower_extreme_n),
+            f("contact_loss_pct", &|s| s.contact_loss_pct),
+            Column::new("contact_losses".into(), rows.iter().map(|r| r.summary.contact_losses).collect::<Vec<u64>>()),
+            b("std_check_ok", &|s| s.std_check_ok),
+            b("min_check_ok", &|s| s.min_check_ok),
+            list("peaks_hz", &|s| &s.peaks_hz),
+            list("peak_amplitudes_n", &|s| &s.peak_amplitudes_n),
+            list("modes_hz", &|s| &s.modes_hz),
+        ]);
+        DataFrame::new(rows.len(), columns)
+    }
+
+    /// Writes the table with its metadata to `path`, atomically.
+    pub fn write(&self, path: &Path) -> Result<(), SweepError> {
+        let out_err = |message: String| SweepError::Output {
+            path: path.to_path_buf(),
+            message,
+        };
+        let mut df = self.to_dataframe().map_err(|e| out_err(e.to_string()))?;
+        let kv: Vec<(String, String)> = self.metadata.iter().map(|(k, v)| (k.clone(), v.clone())).collect();
+        write_atomically(path, |file| {
+            ParquetWriter::new(file)
+                .with_key_value_metadata(Some(KeyValueMetadata::from_static(kv)))
+                .finish(&mut df)
+                .map(|_| ())
+                .map_err(std::io::Error::other)
+        })
+        .map_err(|e| out_err(e.to_string()))
+    }
+}
+
+/// The file metadata of a Parquet file, without reading its data.
+pub fn read_metadata(path: &Path) -> Result<BTreeMap<String, String>, SweepError> {
+    let file = std::fs::File::open(path).map_err(|source| SweepError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let mut reader = ParquetReader::new(file);
+    let md = reader.get_metadata().map_err(|e| not_results(path, &e.to_string()))?;
+    Ok(key_values(md))
+}
+
+fn key_values(md: &FileMetadataRef) -> BTreeMap<String, String> {
+    md.key_value_metadata()
+        .iter()
+        .flatten()
+        .filter_map(|kv| kv.value.as_ref().map(|v| (kv.key.clone(), v.clone())))
+        .collect()
+}
+
+fn not_results(path: &Path, why: &str) -> SweepError {
+    SweepError::Results {
+        path: path.to_path_buf(),
+        reason: format!("not a pantosweep result file: {why}"),
+    }
+}
+
+/// Reads a result file written by [`ResultTable::write`].
+pub fn read_file(path: &Path) -> Result<ResultTable, SweepError> {
+    let file = std::fs::File::open(path).map_err(|source| SweepError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let mut reader = ParquetReader::new(file);
+    let metadata = key_values(reader.get_metadata().map_err(|e| not_results(path, &e.to_string()))?);
+    if !metadata.contains_key(meta::PLAN_HASH) {
+        return Err(not_results(path, "its metadata has no plan hash"));
+    }
+    let axes: Vec<String> = serde_json::from_str(metadata.get(meta::AXES).map(String::as_str).unwrap_or("[]"))
+        .map_err(|e| not_results(path, &format!("metadata {}: {e}", meta::AXES)))?;
+    let df = reader.finish().map_err(|e| not_results(path, &e.to_string()))?;
+    let rows = rows_of(&df, &axes).map_err(|e| not_results(path, &e.to_string()))?;
+    Ok(ResultTable { axes, rows, metadata })
+}
+
+fn rows_of(df: &DataFrame, axes: &[String]) -> PolarsResult<Vec<ResultRow>> {
+    let col = |name: &str| df.column(name).map(|c| c.as_materialized_series().clone());
+    let f64s = |name: &str| -> PolarsResult<Vec<f64>> { Ok(col(name)?.f64()?.into_no_null_iter().collect()) };
+    let u64s = |name: &str| -> PolarsResult<Vec<u64>> { Ok(col(name)?.u64()?.into_no_null_iter().collect()) };
+    let bools = |name: &str| -> PolarsResult<Vec<bool>> { Ok(col(name)?.bool()?.into_no_null_iter().collect()) };
+    let strs = |name: &str| -> PolarsResult<Vec<String>> {
+        Ok(col(name)?.str()?.into_no_null_iter().map(str::to_string).collect())
+    };
+    let lists = |name: &str| -> PolarsResult<Vec<Vec<f64>>> {
+        col(name)?
+            .list()?
+            .into_iter()
+            .map(|s| match s {
+                Some(s) => Ok(s.f64()?.into_no_null_iter().collect()),
+                None => Ok(Vec::new()),
+            })
+            .collect()
+    };
+    let ids = u64s("instance_id")?;
+    let model = strs("model")?;
+    let mut swept: Vec<Vec<SweptValue>> = Vec::new();
+    for key in axes {
+        let s = col(key)?;
+        swept.push(match s.dtype() {
+            DataType::Boolean => s.bool()?.into_no_null_iter().map(SweptValue::Bool).collect(),
+            DataType::String => s.str()?.into_no_null_iter().map(|v| SweptValue::Str(v.to_string())).collect(),
+            _ => s.cast(&DataType::Float64)?.f64()?.into_no_null_iter().map(SweptValue::Float).collect(),
+        });
+    }
+    let (speed, status, samples) = (f64s("speed_kmh")?, strs("status")?, u64s("samples")?);
+    let (mean, std, max, min) = (f64s("mean_n")?, f64s("std_n")?, f64s("max_n")?, f64s("min_n")?);
+    let (upper, lower, loss_pct) = (f64s("upper_extreme_n")?, f64s("lower_extreme_n")?, f64s("contact_loss_pct")?);
+    let losses = u64s("contact_losses")?;
+    let (std_ok, min_ok) = (bools("std_check_ok")?, bools("min_check_ok")?);
+    let (peaks, amps, modes) = (lists("peaks_hz")?, lists("peak_amplitudes_n")?, lists("modes_hz")?);
+    Ok((0..df.height())
+        .map(|i| ResultRow {
+            instance_id: ids[i],
+            values: swept.iter().map(|c| c[i].clone()).collect(),
+            summary: RunSummary {
+                model: model[i].clone(),
+                speed_kmh: speed[i],
+                status: status[i].clone(),
+                samples: samples[i],
+                mean_n: mean[i],
+                std_n: std[i],
+                max_n: max[i],
+                min_n: min[i],
+                upper_extreme_n: upper[i],
+                lower_extreme_n: lower[i],
+                contact_loss_pct: loss_pct[i],
+                contact_losses: losses[i],
+                std_check_ok: std_ok[i],
+                min_check_ok: min_ok[i],
+                peaks_hz: peaks[i].clone(),
+                peak_amplitudes_n: amps[i].clone(),
+                modes_hz: modes[i].clone(),
+            },
+        })
+        .collect())
+}
+
+/// Every visible `*.parquet` file under `dir` (hidden names, such as the temporary files of
+/// [`write_atomically`], are skipped), sorted by path.
+pub fn part_files(dir: &Path) -> Result<Vec<PathBuf>, SweepError> {
+    let mut out = Vec::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        let entries = std::fs::read_dir(&d).map_err(|source| SweepError::Io { path: d.clone(), source })?;
+        for entry in entries {
+            let entry = entry.map_err(|source| SweepError::Io { path: d.clone(), source })?;
+            let path = entry.path();
+            let name = entry.file_name().to_string_lossy().into_owned();
+            if name.starts_with('.') {
+                continue;
+            }
+            if path.is_dir() {
+                stack.push(path);
+            } else if name.ends_with(".parquet") {
+                out.push(path);
+            }
+        }
+    }
+    out.sort();
+    Ok(out)
+}
+
+/// Reads a result file, or every part file under a folder (concatenated; the metadata of the
+/// first, with engines and adapters joined). Plan hashes must agree.
+pub fn read_results(path: &Path) -> Result<ResultTable, SweepError> {
+    if !path.is_dir() {
+        return read_file(path);
+    }
+    let files = part_files(path)?;
+    if files.is_empty() {
+        return Err(SweepError::Results {
+            path: path.to_path_buf(),
+            reason: "holds no .parquet files".into(),
+        });
+    }
+    let mut tables = Vec::new();
+    for f in &files {
+        tables.push((f.clone(), read_file(f)?));
+    }
+    concat(path, tables)
+}
+
+/// Joins tables of one plan; refuses mixed plan hashes.
+pub fn concat(dir: &Path, tables: Vec<(PathBuf, ResultTable)>) -> Result<ResultTable, SweepError> {
+    let mut hashes: BTreeMap<String, Vec<PathBuf>> = BTreeMap::new();
+    for (p, t) in &tables {
+        hashes.entry(t.meta(meta::PLAN_HASH).to_string()).or_default().push(p.clone());
+    }
+    if hashes.len() > 1 {
+        let list: Vec<String> = hashes
+            .iter()
+            .map(|(h, files)| format!("plan {} ({} files, e.g. {})", &h[..h.len().min(8)], files.len(), files[0].display()))
+            .collect();
+        return Err(SweepError::Results {
+            path: dir.to_path_buf(),
+            reason: format!(
+                "holds results of {} different plans: {}; merge one `plan=` folder at a time",
+                hashes.len(),
+                list.join("; ")
+            ),
+        });
+    }
+    let mut engines = std::collections::BTreeSet::new();
+    let mut adapters = std::collections::BTreeSet::new();
+    let mut out: Option<ResultTable> = None;
+    for (p, t) in tables {
+        engines.insert(t.meta(meta::ENGINE).to_string());
+        adapters.insert(t.meta(meta::ADAPTER).to_string());
+        match &mut out {
+            None => out = Some(t),
+            Some(o) => {
+                if o.axes != t.axes {
+                    return Err(SweepError::Results {
+                        path: p,
+                        reason: format!("has columns {:?}, other parts {:?}", t.axes, o.axes),
+                    });
+                }
+                o.rows.extend(t.rows);
+            }
+        }
+    }
+    let mut out = out.unwrap_or_default();
+    out.metadata.insert(meta::ENGINE.into(), engines.into_iter().collect::<Vec<_>>().join(","));
+    out.metadata.insert(meta::ADAPTER.into(), adapters.into_iter().collect::<Vec<_>>().join(","));
+    Ok(out)
+}

@@ -1,0 +1,366 @@
+//! `pantosweep report RESULT --plot DIR`: PNG figures with plotters.
+//!
+//! - `std_vs_speed.png`, `mean_vs_speed.png`: σ and F_m against speed, one line per model (and
+//!   per group of the other axes when there are at most [`MAX_LINES_PER_MODEL`] groups; else
+//!   the median over the groups);
+//! - `std_heatmap_<model>.png`: σ over the first two swept axes (the largest σ over any further
+//!   axes), when the plan sweeps at least two axes on a grid.
+//!
+//! Text needs a TrueType font, registered from its bytes (plotters' `ab_glyph` backend has no
+//! system font lookup): `PANTOSWEEP_FONT` (a path, or `none`) or the first of [`FONT_CANDIDATES`]
+//! that exists (Debian's `fonts-dejavu-core` gives the first). Without one the figures are drawn
+//! without any text and [`PlotOutcome::font`] is `None`; nothing panics.
+
+use super::parquet::ResultTable;
+use super::report::{groups, models, other_axes, SPEED_KEY};
+use crate::sweep::SweepError;
+use plotters::prelude::*;
+use std::collections::BTreeSet;
+use std::path::{Path, PathBuf};
+
+/// Fonts looked for, in order.
+pub const FONT_CANDIDATES: &[&str] = &[
+    "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf",
+    "/usr/share/fonts/TTF/DejaVuSans.ttf",
+    "/usr/share/fonts/dejavu/DejaVuSans.ttf",
+    "/usr/share/fonts/truetype/liberation/LiberationSans-Regular.ttf",
+    "/usr/share/fonts/liberation-sans/LiberationSans-Regular.ttf",
+    "/System/Library/Fonts/Supplemental/Arial.ttf",
+    "/Library/Fonts/Arial.ttf",
+    "C:\\Windows\\Fonts\\arial.ttf",
+];
+
+/// Groups drawn as separate lines; beyond this, the median over groups.
+pub const MAX_LINES_PER_MODEL: usize = 8;
+
+/// What `plot` wrote.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct PlotOutcome {
+    pub files: Vec<PathBuf>,
+    /// The font used for text, or `None` when none was found (figures without text).
+    pub font: Option<PathBuf>,
+    /// Figures not drawn, with why.
+    pub skipped: Vec<String>,
+}
+
+/// Finds and registers a font once; `None` when there is none.
+pub fn font() -> Option<PathBuf> {
+    use std::sync::OnceLock;
+    static FONT: OnceLock<Option<PathBuf>> = OnceLock::new();
+    FONT.get_or_init(|| {
+        let candidates: Vec<PathBuf> = match std::env::var("PANTOSWEEP_FONT") {
+            Ok(v) if v == "none" => Vec::new(),
+            Ok(v) if !v.is_empty() => vec![PathBuf::from(v)],
+            _ => FONT_CANDIDATES.iter().map(PathBuf::from).collect(),
+        };
+        for path in candidates {
+            let Ok(bytes) = std::fs::read(&path) else { continue };
+            let bytes: &'static [u8] = Box::leak(bytes.into_boxed_slice());
+            if plotters::style::register_font("sans-serif", FontStyle::Normal, bytes).is_ok() {
+                return Some(path);
+            }
+        }
+        None
+    })
+    .clone()
+}
+
+const PALETTE: [RGBColor; 8] = [
+    RGBColor(31, 119, 180),
+    RGBColor(214, 39, 40),
+    RGBColor(44, 160, 44),
+    RGBColor(255, 127, 14),
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+    RGBColor(227, 119, 194),
+    RGBColor(23, 190, 207),
+];
+
+/// Viridis, interpolated between five anchors; `t` in [0, 1].
+fn viridis(t: f64) -> RGBColor {
+    const A: [(f64, f64, f64); 5] = [
+        (68.0, 1.0, 84.0),
+        (59.0, 82.0, 139.0),
+        (33.0, 145.0, 140.0),
+        (94.0, 201.0, 98.0),
+        (253.0, 231.0, 37.0),
+    ];
+    let t = if t.is_finite() { t.clamp(0.0, 1.0) } else { 0.0 } * 4.0;
+    let i = (t.floor() as usize).min(3);
+    let f = t - i as f64;
+    let (a, b) = (A[i], A[i + 1]);
+    let mix = |x: f64, y: f64| (x + (y - x) * f).round() as u8;
+    RGBColor(mix(a.0, b.0), mix(a.1, b.1), mix(a.2, b.2))
+}
+
+fn err(path: &Path, e: impl std::fmt::Display) -> SweepError {
+    SweepError::Output {
+        path: path.to_path_buf(),
+        message: format!("plot: {e}"),
+    }
+}
+
+/// One line of a line plot.
+struct Line {
+    label: String,
+    points: Vec<(f64, f64)>,
+}
+
+fn padded(lo: f64, hi: f64) -> std::ops::Range<f64> {
+    if !(lo.is_finite() && hi.is_finite()) {
+        return 0.0..1.0;
+    }
+    let pad = if hi > lo { 0.05 * (hi - lo) } else { 0.05 * lo.abs().max(1.0) };
+    (lo - pad)..(hi + pad)
+}
+
+fn line_plot(path: &Path, title: &str, y_desc: &str, lines: &[Line], text: bool) -> Result<(), SweepError> {
+    let xs = lines.iter().flat_map(|l| l.points.iter().map(|p| p.0));
+    let ys = lines.iter().flat_map(|l| l.points.iter().map(|p| p.1));
+    let (x0, x1) = xs.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| (a.min(x), b.max(x)));
+    let (y0, y1) = ys.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), y| (a.min(y), b.max(y)));
+    let root = BitMapBackend::new(path, (960, 600)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| err(path, e))?;
+    let mut builder = ChartBuilder::on(&root);
+    builder
+        .margin(20)
+        .x_label_area_size(if text { 45 } else { 8 })
+        .y_label_area_size(if text { 70 } else { 8 });
+    if text {
+        builder.caption(title, ("sans-serif", 24));
+    }
+    let mut chart = builder
+        .build_cartesian_2d(padded(x0, x1), padded(y0, y1))
+        .map_err(|e| err(path, e))?;
+    {
+        let mut mesh = chart.configure_mesh();
+        if text {
+            mesh.x_desc("speed V, km/h").y_desc(y_desc).label_style(("sans-serif", 16));
+        } else {
+            mesh.x_labels(0).y_labels(0);
+        }
+        mesh.draw().map_err(|e| err(path, e))?;
+    }
+    for (i, l) in lines.iter().enumerate() {
+        let color = PALETTE[i % PALETTE.len()];
+        let series = chart
+            .draw_series(LineSeries::new(l.points.iter().cloned(), color.stroke_width(2)))
+            .map_err(|e| err(path, e))?;
+        if text {
+            series
+                .label(l.label.clone())
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
+        }
+        if l.points.len() <= 60 {
+            chart
+                .draw_series(l.points.iter().map(|&p| Circle::new(p, 3, color.filled())))
+                .map_err(|e| err(path, e))?;
+        }
+    }
+    if text {
+        chart
+            .configure_series_labels()
+            .label_font(("sans-serif", 15))
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .position(SeriesLabelPosition::UpperRight)
+            .draw()
+            .map_err(|e| err(path, e))?;
+    }
+    root.present().map_err(|e| err(path, e))?;
+    Ok(())
+}
+
+/// Lines of `value` against speed, per model (and group).
+fn lines_of(table: &ResultTable, value: fn(&crate::output::summary::RunSummary) -> f64) -> Vec<Line> {
+    let mut out = Vec::new();
+    for m in models(table) {
+        let gs = groups(table, &m);
+        if gs.len() <= MAX_LINES_PER_MODEL {
+            for g in &gs {
+                let label = if g.label.is_empty() { m.clone() } else { format!("{m}: {}", g.describe()) };
+                out.push(Line {
+                    label,
+                    points: g.rows.iter().map(|r| (r.summary.speed_kmh, value(&r.summary))).collect(),
+                });
+            }
+        } else {
+            let mut by_speed: std::collections::BTreeMap<u64, (f64, Vec<f64>)> = Default::default();
+            for r in table.rows.iter().filter(|r| r.summary.model == m) {
+                by_speed
+                    .entry(r.summary.speed_kmh.to_bits())
+                    .or_insert((r.summary.speed_kmh, Vec::new()))
+                    .1
+                    .push(value(&r.summary));
+            }
+            let mut points: Vec<(f64, f64)> = by_speed
+                .into_values()
+                .map(|(v, mut ys)| {
+                    ys.sort_by(f64::total_cmp);
+                    (v, ys[ys.len() / 2])
+                })
+                .collect();
+            points.sort_by(|a, b| a.0.total_cmp(&b.0));
+            out.push(Line {
+                label: format!("{m}: median over {} groups", gs.len()),
+                points,
+            });
+        }
+    }
+    out
+}
+
+fn heatmap(path: &Path, table: &ResultTable, model: &str, ax: usize, ay: usize, text: bool) -> Result<bool, SweepError> {
+    let distinct = |j: usize| -> Vec<f64> {
+        let set: BTreeSet<u64> = table.rows.iter().map(|r| r.values[j].as_f64().to_bits()).collect();
+        let mut v: Vec<f64> = set.into_iter().map(f64::from_bits).collect();
+        v.sort_by(f64::total_cmp);
+        v
+    };
+    let numeric = |j: usize| table.rows.iter().all(|r| !matches!(r.values[j], crate::sweep::plan::SweptValue::Str(_)));
+    if !numeric(ax) || !numeric(ay) {
+        return Ok(false);
+    }
+    let (xv, yv) = (distinct(ax), distinct(ay));
+    if xv.len() < 2 || yv.len() < 2 || xv.len() > 2000 || yv.len() > 2000 {
+        return Ok(false);
+    }
+    let mut grid = vec![f64::NAN; xv.len() * yv.len()];
+    for r in table.rows.iter().filter(|r| r.summary.model == model) {
+        let i = xv.partition_point(|&x| x < r.values[ax].as_f64());
+        let k = yv.partition_point(|&y| y < r.values[ay].as_f64());
+        let cell = &mut grid[k * xv.len() + i];
+        if cell.is_nan() || r.summary.std_n > *cell {
+            *cell = r.summary.std_n;
+        }
+    }
+    let filled = grid.iter().filter(|v| v.is_finite()).count();
+    // A Latin hypercube is not a grid: most cells would be empty.
+    if filled * 2 < grid.len() {
+        return Ok(false);
+    }
+    let lo = grid.iter().cloned().filter(|v| v.is_finite()).fold(f64::INFINITY, f64::min);
+    let hi = grid.iter().cloned().filter(|v| v.is_finite()).fold(f64::NEG_INFINITY, f64::max);
+    let scale = |v: f64| if hi > lo { (v - lo) / (hi - lo) } else { 0.5 };
+
+    let root = BitMapBackend::new(path, (1000, 640)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| err(path, e))?;
+    let (main, bar) = root.split_horizontally(if text { 860 } else { 930 });
+    let mut builder = ChartBuilder::on(&main);
+    builder
+        .margin(20)
+        .x_label_area_size(if text { 45 } else { 8 })
+        .y_label_area_size(if text { 80 } else { 8 });
+    if text {
+        let over = if table.axes.len() > 2 { ", the largest over the other axes" } else { "" };
+        builder.caption(format!("σ (N), {model}{over}"), ("sans-serif", 22));
+    }
+    let (nx, ny) = (xv.len(), yv.len());
+    let mut chart = builder
+        .build_cartesian_2d((0..nx - 1).into_segmented(), (0..ny - 1).into_segmented())
+        .map_err(|e| err(path, e))?;
+    // Without text the mesh has nothing to draw (and plotters' usize key points overflow
+    // when asked for none).
+    if text {
+        let label = |values: &[f64], v: &SegmentValue<usize>| match v {
+            SegmentValue::CenterOf(i) | SegmentValue::Exact(i) => values.get(*i).map(|x| format!("{x}")).unwrap_or_default(),
+            SegmentValue::Last => String::new(),
+        };
+        let fx = |v: &SegmentValue<usize>| label(&xv, v);
+        let fy = |v: &SegmentValue<usize>| label(&yv, v);
+        chart
+            .configure_mesh()
+            .disable_mesh()
+            .x_desc(table.axes[ax].as_str())
+            .y_desc(table.axes[ay].as_str())
+            .x_labels(nx.min(12))
+            .y_labels(ny.min(12))
+            .x_label_formatter(&fx)
+            .y_label_formatter(&fy)
+            .label_style(("sans-serif", 14))
+            .draw()
+            .map_err(|e| err(path, e))?;
+    }
+    chart
+        .draw_series((0..ny).flat_map(|k| (0..nx).map(move |i| (i, k))).filter_map(|(i, k)| {
+            let v = grid[k * nx + i];
+            v.is_finite().then(|| {
+                Rectangle::new(
+                    [(SegmentValue::Exact(i), SegmentValue::Exact(k)), (SegmentValue::Exact(i + 1), SegmentValue::Exact(k + 1))],
+                    viridis(scale(v)).filled(),
+                )
+            })
+        }))
+        .map_err(|e| err(path, e))?;
+
+    // Colour bar.
+    let mut cb = ChartBuilder::on(&bar);
+    cb.margin_top(60).margin_bottom(65).margin_right(if text { 50 } else { 10 }).y_label_area_size(0);
+    if text {
+        cb.right_y_label_area_size(50);
+    }
+    let mut cbar = cb
+        .build_cartesian_2d(0.0..1.0, padded(lo, hi).start.max(lo)..if hi > lo { hi } else { lo + 1.0 })
+        .map_err(|e| err(path, e))?;
+    if text {
+        cbar.configure_mesh()
+            .disable_mesh()
+            .disable_x_axis()
+            .y_labels(6)
+            .label_style(("sans-serif", 13))
+            .draw()
+            .map_err(|e| err(path, e))?;
+    }
+    let steps = 100;
+    let top = if hi > lo { hi } else { lo + 1.0 };
+    cbar.draw_series((0..steps).map(|s| {
+        let a = lo + (top - lo) * s as f64 / steps as f64;
+        let b = lo + (top - lo) * (s + 1) as f64 / steps as f64;
+        Rectangle::new([(0.0, a), (1.0, b)], viridis(s as f64 / (steps - 1) as f64).filled())
+    }))
+    .map_err(|e| err(path, e))?;
+    root.present().map_err(|e| err(path, e))?;
+    Ok(true)
+}
+
+/// Draws the figures of `table` into `dir` (created if needed).
+pub fn plot(table: &ResultTable, dir: &Path) -> Result<PlotOutcome, SweepError> {
+    std::fs::create_dir_all(dir).map_err(|e| err(dir, e))?;
+    let font = font();
+    let text = font.is_some();
+    let mut out = PlotOutcome {
+        files: Vec::new(),
+        font,
+        skipped: Vec::new(),
+    };
+    let speeds: BTreeSet<u64> = table.rows.iter().map(|r| r.summary.speed_kmh.to_bits()).collect();
+    if speeds.len() >= 2 {
+        let p = dir.join("std_vs_speed.png");
+        line_plot(&p, "Contact force σ against speed", "σ, N", &lines_of(table, |s| s.std_n), text)?;
+        out.files.push(p);
+        let p = dir.join("mean_vs_speed.png");
+        line_plot(&p, "Mean contact force F_m against speed", "F_m, N", &lines_of(table, |s| s.mean_n), text)?;
+        out.files.push(p);
+    } else {
+        out.skipped.push("σ and F_m against speed: the speed does not vary".into());
+    }
+    if table.axes.len() >= 2 {
+        // Speed on x where it is swept, then the first other axis on y.
+        let others = other_axes(table);
+        let (ax, ay) = match table.axis_index(SPEED_KEY) {
+            Some(s) => (s, others[0]),
+            None => (others[0], others[1]),
+        };
+        for m in models(table) {
+            let p = dir.join(format!("std_heatmap_{m}.png"));
+            if heatmap(&p, table, &m, ax, ay, text)? {
+                out.files.push(p);
+            } else {
+                out.skipped.push(format!("heat map ({m}): {} × {} is not a filled grid", table.axes[ax], table.axes[ay]));
+            }
+        }
+    } else {
+        out.skipped.push("heat map: needs two swept axes".into());
+    }
+    Ok(out)
+}
