@@ -1,8 +1,9 @@
 //! Engine throughput in instance-steps per second (criterion).
 //!
 //! `cargo bench --bench engines` runs the full set: the CPU linear engine in f64 and f32, the
-//! GPU engine in f32 and f64 (skipped with a note where `LinearEngine::select(Gpu)` finds no
-//! adapter), at 1, 64, 1,024 and 16,384 instances. The batch is that of `pantosweep bench`:
+//! GPU engine in f32 and f64 (skipped with a note where `LinearEngine::select_for(Gpu, …)` finds
+//! no adapter, or none with SHADER_F64), and the CPU nonlinear engine (f64, about 10⁶
+//! instance-steps per sample), at 1, 64, 1,024 and 16,384 instances. The batch is that of `pantosweep bench`:
 //! the default collector at speeds 20 + 60·i/(N−1) km/h, with a simulated duration chosen per
 //! size so that one sample takes roughly 0.1–1 s, and skip = min(1 s, duration / 4). The
 //! throughput counted is instances × (N_s + 1) steps per call, the same count as
@@ -86,29 +87,43 @@ fn linear_group(c: &mut Criterion, name: &str, engine: &LinearEngine, precision:
 
 fn cpu_linear(c: &mut Criterion) {
     let engine = LinearEngine::select(EngineChoice::Cpu).expect("the CPU engine always exists");
+    eprintln!("cpu_linear: SIMD level {}", pantosweep::engine::cpu::SimdLevel::detect().name());
     linear_group(c, "cpu_linear_f64", &engine, Precision::F64);
     linear_group(c, "cpu_linear_f32", &engine, Precision::F32);
 }
 
 fn gpu_linear(c: &mut Criterion) {
-    // Coded against the engine abstraction: this group runs as soon as `LinearEngine` has a
-    // GPU engine and an adapter is found.
-    match LinearEngine::select(EngineChoice::Gpu) {
-        Ok(engine) => {
-            let adapter = engine.adapter().unwrap_or_else(|| "unknown adapter".into());
-            eprintln!("gpu_linear: adapter {adapter}");
-            linear_group(c, "gpu_linear_f32", &engine, Precision::F32);
-            linear_group(c, "gpu_linear_f64", &engine, Precision::F64);
+    // Coded against the engine abstraction: these groups run wherever `LinearEngine` finds a
+    // GPU adapter (f64 only where it offers SHADER_F64).
+    for precision in [Precision::F32, Precision::F64] {
+        let name = format!("gpu_linear_{}", precision.name());
+        match LinearEngine::select_for(EngineChoice::Gpu, Some(precision)) {
+            Ok(engine) => {
+                let adapter = engine.adapter().unwrap_or_else(|| "unknown adapter".into());
+                eprintln!("{name}: adapter {adapter}");
+                linear_group(c, &name, &engine, precision);
+            }
+            Err(e) => eprintln!("{name}: skipped ({e})"),
         }
-        Err(e) => eprintln!("gpu_linear: skipped ({e})"),
     }
 }
 
-fn cpu_nonlinear(_c: &mut Criterion) {
-    // NONLINEAR BENCH SLOT: `engine::cpu::run_nonlinear` (the multibody frame model) is being
-    // written; when it lands, add a group here like `linear_group` over the same sizes
-    // (smaller durations: the nonlinear step is far costlier) and mention it in the module doc.
-    eprintln!("cpu_nonlinear: skipped (no nonlinear CPU engine in this build)");
+fn cpu_nonlinear(c: &mut Criterion) {
+    // The multibody frame model: f64, one instance per rayon task, ~100× costlier per step than
+    // the linear model: about 1e6 instance-steps per sample (0.01–2 s simulated).
+    let mut group = c.benchmark_group("cpu_nonlinear_f64");
+    for (n, duration) in sizes() {
+        let duration = if short_mode() { duration } else { (1e6 / n as f64 * 1e-4).clamp(0.01, 2.0) };
+        let params = batch(n, duration);
+        group.throughput(Throughput::Elements(instance_steps(&params)));
+        group.sample_size(10);
+        group.warm_up_time(Duration::from_millis(300));
+        group.measurement_time(Duration::from_secs(if n >= 1024 { 4 } else { 2 }));
+        group.bench_with_input(BenchmarkId::from_parameter(n), &params, |b, params| {
+            b.iter(|| black_box(pantosweep::engine::cpu::run_nonlinear(black_box(params), &|_| {})))
+        });
+    }
+    group.finish();
 }
 
 criterion_group!(benches, cpu_linear, gpu_linear, cpu_nonlinear);

@@ -7,6 +7,7 @@
 
 use crate::error::ParamError;
 use crate::model::frame::{FrameError, FrameParams};
+use crate::model::rail_fem::{stiffness_profile, FemError, FemOptions, RailSpec};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -41,6 +42,10 @@ pub struct PantographParams {
 }
 
 /// The rigid catenary as a spring of periodic stiffness (MODEL.md, Eq. 12–13).
+///
+/// Either K_max and K_min are given, or the rail is given physically (`ei` and `k_support`,
+/// optionally `mass_per_m` and `m_support`) and [`ParamsBuilder::build`] computes K_max and
+/// K_min with the finite-element model of [`crate::model::rail_fem`].
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct CatenaryParams {
@@ -50,6 +55,51 @@ pub struct CatenaryParams {
     pub k_min: f64,
     /// L, span (support spacing), m.
     pub span: f64,
+    /// Extension: bending stiffness EI of rail + contact strip, N·m².
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ei: Option<f64>,
+    /// Extension: mass per metre of rail + contact strip, kg/m (not in the static stiffness).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mass_per_m: Option<f64>,
+    /// Extension: lateral stiffness of one bracket/insulator, N/m.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub k_support: Option<f64>,
+    /// Extension: lumped mass of one bracket/insulator, kg (not in the static stiffness).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub m_support: Option<f64>,
+}
+
+impl CatenaryParams {
+    /// The physical rail, when the file describes one.
+    pub fn rail(&self) -> Option<RailSpec> {
+        Some(RailSpec {
+            ei: self.ei?,
+            mass_per_m: self.mass_per_m.unwrap_or(0.0),
+            span: self.span,
+            k_support: self.k_support?,
+            m_support: self.m_support.unwrap_or(0.0),
+        })
+    }
+}
+
+/// The `[catenary]` keys of the physical rail: optional, no default.
+pub const RAIL_KEYS: [&str; 4] = ["catenary.ei", "catenary.mass_per_m", "catenary.k_support", "catenary.m_support"];
+
+/// K_max and K_min of `rail` by the finite-element model, cached: a sweep builds the same rail
+/// for many instances.
+pub fn rail_extremes(rail: &RailSpec) -> Result<(f64, f64), FemError> {
+    use std::collections::HashMap;
+    use std::sync::{Mutex, OnceLock};
+    static CACHE: OnceLock<Mutex<HashMap<[u64; 5], (f64, f64)>>> = OnceLock::new();
+    let key = [rail.ei, rail.mass_per_m, rail.span, rail.k_support, rail.m_support].map(f64::to_bits);
+    let cache = CACHE.get_or_init(|| Mutex::new(HashMap::new()));
+    if let Some(hit) = cache.lock().expect("cache lock").get(&key) {
+        return Ok(*hit);
+    }
+    let profile = stiffness_profile(rail, &FemOptions::default())?;
+    let extremes = (profile.k_max, profile.k_min);
+    cache.lock().expect("cache lock").insert(key, extremes);
+    Ok(extremes)
 }
 
 /// Track beams and their finger plates (MODEL.md, "Track excitation").
@@ -303,6 +353,7 @@ impl ParamsBuilder {
     /// Fills extension keys with their defaults, deserialises and validates.
     pub fn build(&self) -> Result<Params, ParamError> {
         let mut table = self.table.clone();
+        self.derive_rail_stiffness(&mut table)?;
         for (section, key, value) in default_keys() {
             let body = table
                 .entry(section.clone())
@@ -338,6 +389,68 @@ impl ParamsBuilder {
     }
 }
 
+impl ParamsBuilder {
+    /// With a physical rail, puts its FE K_max and K_min into `table`. They replace the built-in
+    /// defaults' values; a user's file or override that gives both descriptions is an error.
+    fn derive_rail_stiffness(&self, table: &mut toml::Table) -> Result<(), ParamError> {
+        let catenary = table.get("catenary").and_then(|c| c.as_table());
+        let get = |key: &str| catenary.and_then(|c| c.get(key)).and_then(|v| v.as_float());
+        let (Some(ei), Some(k_support)) = (get("ei"), get("k_support")) else {
+            for key in ["ei", "k_support"] {
+                if get(key).is_some() {
+                    let other = if key == "ei" { "k_support" } else { "ei" };
+                    let dotted = format!("catenary.{key}");
+                    return Err(ParamError::Invalid {
+                        origin: self.origin_of(&dotted),
+                        value: self.value_of(&dotted),
+                        key: dotted,
+                        reason: format!("a physical rail needs catenary.{other} too"),
+                    });
+                }
+            }
+            return Ok(());
+        };
+        for key in ["catenary.k_max", "catenary.k_min"] {
+            let given = self.value_of(key) != "(missing)";
+            if given && self.origin_of(key) != DEFAULT_ORIGIN {
+                return Err(ParamError::Invalid {
+                    origin: self.origin_of(key),
+                    key: key.to_string(),
+                    value: self.value_of(key),
+                    reason: "give either catenary.k_max/k_min or the physical rail (catenary.ei, k_support), not both".into(),
+                });
+            }
+        }
+        let span = get("span").unwrap_or(f64::NAN);
+        let rail = RailSpec {
+            ei,
+            mass_per_m: get("mass_per_m").unwrap_or(0.0),
+            span,
+            k_support,
+            m_support: get("m_support").unwrap_or(0.0),
+        };
+        let (k_max, k_min) = rail_extremes(&rail).map_err(|e| {
+            let key = match &e {
+                FemError::InvalidSpec { field, .. } => format!("catenary.{field}"),
+                _ => "catenary.ei".to_string(),
+            };
+            ParamError::Invalid {
+                origin: self.origin_of(&key),
+                value: self.value_of(&key),
+                key,
+                reason: e.to_string(),
+            }
+        })?;
+        let body = table
+            .get_mut("catenary")
+            .and_then(|c| c.as_table_mut())
+            .expect("catenary is a table here");
+        body.insert("k_max".into(), toml::Value::Float(k_max));
+        body.insert("k_min".into(), toml::Value::Float(k_min));
+        Ok(())
+    }
+}
+
 /// Keys that extensions add: they may be left out of a file. Every `frame.*` key is one (the
 /// `[frame]` section is needed by the nonlinear model only).
 pub fn is_extension_key(dotted: &str) -> bool {
@@ -369,6 +482,10 @@ fn lookup_default(dotted: &str) -> Option<&'static toml::Value> {
             .parse::<toml::Table>()
             .expect("built-in defaults parse")
     });
+    static RAIL_TYPE: toml::Value = toml::Value::Float(0.0);
+    if RAIL_KEYS.contains(&dotted) {
+        return Some(&RAIL_TYPE);
+    }
     let (section, key) = dotted.split_once('.')?;
     table.get(section)?.as_table()?.get(key)
 }

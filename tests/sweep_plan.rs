@@ -13,7 +13,10 @@ fn plan(text: &str) -> Result<SweepPlan, SweepError> {
 }
 
 fn floats(p: &SweepPlan, axis: usize) -> Vec<f64> {
-    p.instances.iter().map(|i| i.values[axis].as_f64()).collect()
+    p.instances
+        .iter()
+        .map(|i| i.values[axis].as_f64())
+        .collect()
 }
 
 const PRODUCT: &str = r#"
@@ -33,7 +36,10 @@ fn product_expands_row_major_with_the_first_axis_slowest() {
     assert_eq!(p.combine, Combine::Product);
     assert_eq!(p.axes, ["simulation.speed_kmh", "track.tolerance"]);
     assert_eq!(p.instances.len(), 6);
-    assert_eq!(p.instances.iter().map(|i| i.id).collect::<Vec<_>>(), [0, 1, 2, 3, 4, 5]);
+    assert_eq!(
+        p.instances.iter().map(|i| i.id).collect::<Vec<_>>(),
+        [0, 1, 2, 3, 4, 5]
+    );
     assert_eq!(floats(&p, 0), [20.0, 20.0, 40.0, 40.0, 60.0, 60.0]);
     assert_eq!(floats(&p, 1), [0.001, 0.003, 0.001, 0.003, 0.001, 0.003]);
     // The full parameters carry the swept values, the shortcuts and the defaults.
@@ -80,7 +86,10 @@ values = [0.001, 0.003]
     .unwrap_err()
     .to_string();
     assert!(e.contains("test-sweep.toml:7"), "{e}");
-    assert!(e.contains("track.tolerance") && e.contains("equal lengths") && e.contains("3 values"), "{e}");
+    assert!(
+        e.contains("track.tolerance") && e.contains("equal lengths") && e.contains("3 values"),
+        "{e}"
+    );
 }
 
 const LHS: &str = r#"
@@ -110,7 +119,10 @@ fn strata(values: &[f64], min: f64, max: f64) -> Vec<usize> {
 fn lhs_puts_one_sample_in_every_stratum_of_every_axis() {
     let p = plan(LHS).unwrap();
     assert_eq!(p.instances.len(), 40);
-    assert_eq!(p.instances.iter().map(|i| i.id).collect::<Vec<_>>(), (0..40).collect::<Vec<u64>>());
+    assert_eq!(
+        p.instances.iter().map(|i| i.id).collect::<Vec<_>>(),
+        (0..40).collect::<Vec<u64>>()
+    );
     let all: Vec<usize> = (0..40).collect();
     assert_eq!(strata(&floats(&p, 0), 120000.0, 200000.0), all);
     assert_eq!(strata(&floats(&p, 1), 0.001, 0.005), all);
@@ -138,22 +150,48 @@ fn lhs_is_reproducible_from_its_seed() {
     assert_ne!(floats(&a, 0), floats(&c, 0));
     assert_ne!(a.hash(), c.hash());
     // The generator on its own: stratified for any size.
-    let cols = latin_hypercube(&[Range { min: -1.0, max: 1.0 }], 1000, 123);
+    let cols = latin_hypercube(
+        &[Range {
+            min: -1.0,
+            max: 1.0,
+        }],
+        1000,
+        123,
+    );
     assert_eq!(strata(&cols[0], -1.0, 1.0), (0..1000).collect::<Vec<_>>());
 }
 
 #[test]
 fn lhs_needs_samples_and_range_axes() {
-    let e = plan(&LHS.replace("samples = 40\n", "")).unwrap_err().to_string();
+    let e = plan(&LHS.replace("samples = 40\n", ""))
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("samples"), "{e}");
-    let e = plan(&LHS.replace("range = { min = 0.001, max = 0.005 }", "values = [0.001]")).unwrap_err().to_string();
+    let e = plan(&LHS.replace("range = { min = 0.001, max = 0.005 }", "values = [0.001]"))
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("track.tolerance") && e.contains("range"), "{e}");
-    let e = plan(&LHS.replace("min = 0.001, max = 0.005", "min = 0.005, max = 0.001")).unwrap_err().to_string();
-    assert!(e.contains("track.tolerance") && e.contains("min ≤ max") && e.contains("min = 0.005"), "{e}");
-    let e = plan(&PRODUCT.replace("values = [0.001, 0.003]", "range = { min = 0.001, max = 0.003 }")).unwrap_err().to_string();
+    let e = plan(&LHS.replace("min = 0.001, max = 0.005", "min = 0.005, max = 0.001"))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("track.tolerance") && e.contains("min ≤ max") && e.contains("min = 0.005"),
+        "{e}"
+    );
+    let e = plan(&PRODUCT.replace(
+        "values = [0.001, 0.003]",
+        "range = { min = 0.001, max = 0.003 }",
+    ))
+    .unwrap_err()
+    .to_string();
     assert!(e.contains("needs combine = \"lhs\""), "{e}");
-    let e = plan(&PRODUCT.replace("skip = 0.5", "skip = 0.5\nseed = 3")).unwrap_err().to_string();
-    assert!(e.contains("`seed`") && e.contains("only for combine"), "{e}");
+    let e = plan(&PRODUCT.replace("skip = 0.5", "skip = 0.5\nseed = 3"))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("`seed`") && e.contains("only for combine"),
+        "{e}"
+    );
 }
 
 #[test]
@@ -164,13 +202,20 @@ fn the_same_spec_gives_the_same_hash_and_any_change_another() {
     assert_eq!(a.hash().len(), 64);
     assert_eq!(a.hash8(), &a.hash()[..8]);
     // The file's name and place do not enter the hash; comments and layout do not either.
-    let c = SweepPlan::from_text(&format!("# a comment\n{PRODUCT}\n\n"), Path::new("/elsewhere/other.toml")).unwrap();
+    let c = SweepPlan::from_text(
+        &format!("# a comment\n{PRODUCT}\n\n"),
+        Path::new("/elsewhere/other.toml"),
+    )
+    .unwrap();
     assert_eq!(a.hash(), c.hash());
     // What would be computed does.
     for changed in [
         PRODUCT.replace("values = [20, 40, 60]", "values = [20, 40, 61]"),
         PRODUCT.replace("duration = 2.0", "duration = 2.5"),
-        PRODUCT.replace("skip = 0.5", "skip = 0.5\n[set]\n\"catenary.k_max\" = 130000.0"),
+        PRODUCT.replace(
+            "skip = 0.5",
+            "skip = 0.5\n[set]\n\"catenary.k_max\" = 130000.0",
+        ),
         PRODUCT.replace("skip = 0.5", "skip = 0.5\nprecision = \"f32\""),
     ] {
         assert_ne!(a.hash(), plan(&changed).unwrap().hash(), "{changed}");
@@ -197,8 +242,13 @@ logspace = { start = 1.25e5, stop = 1.25e6, num = 3 }
     )
     .unwrap();
     assert_eq!(p.instances.len(), 30);
-    let tol: Vec<f64> = (0..10).map(|i| p.instances[i * 3].values[0].as_f64()).collect();
-    assert_eq!(tol, [0.001, 0.002, 0.003, 0.004, 0.005, 0.006, 0.007, 0.008, 0.009, 0.010]);
+    let tol: Vec<f64> = (0..10)
+        .map(|i| p.instances[i * 3].values[0].as_f64())
+        .collect();
+    assert_eq!(
+        tol,
+        [0.001, 0.002, 0.003, 0.004, 0.005, 0.006, 0.007, 0.008, 0.009, 0.010]
+    );
     let k: Vec<f64> = (0..3).map(|i| p.instances[i].values[1].as_f64()).collect();
     assert_eq!(k[0], 1.25e5);
     assert!((k[1] - 1.25e5 * 10f64.sqrt()).abs() < 1e-3, "{k:?}");
@@ -256,15 +306,29 @@ fn a_base_file_is_read_relative_to_the_sweep_file() {
     let dir = tempfile::tempdir().unwrap();
     let sub = dir.path().join("sweeps");
     std::fs::create_dir(&sub).unwrap();
-    let collector = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("sweeps/collector.toml")).unwrap();
-    std::fs::write(sub.join("mine.toml"), collector.replace("k_max = 121000.0", "k_max = 125000.0")).unwrap();
+    let collector = std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("sweeps/collector.toml"),
+    )
+    .unwrap();
+    std::fs::write(
+        sub.join("mine.toml"),
+        collector.replace("k_max = 121000.0", "k_max = 125000.0"),
+    )
+    .unwrap();
     let file = sub.join("s.toml");
-    std::fs::write(&file, "base = \"mine.toml\"\n[[axis]]\nkey = \"simulation.speed_kmh\"\nvalues = [30]\n").unwrap();
+    std::fs::write(
+        &file,
+        "base = \"mine.toml\"\n[[axis]]\nkey = \"simulation.speed_kmh\"\nvalues = [30]\n",
+    )
+    .unwrap();
     let p = SweepPlan::from_file(&file).unwrap();
     assert_eq!(p.instances[0].params.catenary.k_max, 125000.0);
     std::fs::write(&file, "base = \"missing.toml\"\n").unwrap();
     let e = SweepPlan::from_file(&file).unwrap_err().to_string();
-    assert!(e.contains("s.toml:1") && e.contains("`base`") && e.contains("missing.toml"), "{e}");
+    assert!(
+        e.contains("s.toml:1") && e.contains("`base`") && e.contains("missing.toml"),
+        "{e}"
+    );
 }
 
 #[test]
@@ -306,7 +370,10 @@ fn errors_name_the_file_the_key_and_the_value() {
         let msg = e.to_string();
         assert!(!msg.contains('\n'), "one line: {msg}");
         for n in *needles {
-            assert!(msg.contains(n), "`{n}` missing from: {msg}\n(sweep file:\n{text})");
+            assert!(
+                msg.contains(n),
+                "`{n}` missing from: {msg}\n(sweep file:\n{text})"
+            );
         }
     }
 }
@@ -319,20 +386,34 @@ fn nonlinear_fails_validation_while_the_build_lacks_it() {
         Err(m) => assert_eq!(m, msg),
         Ok(()) => return, // the model has landed: nothing to refuse
     }
-    let e = plan("models = [\"linear\", \"nonlinear\"]\n").unwrap_err().to_string();
+    let e = plan("models = [\"linear\", \"nonlinear\"]\n")
+        .unwrap_err()
+        .to_string();
     assert!(e.contains(msg) && e.contains("test-sweep.toml:1"), "{e}");
 }
 
 #[test]
 fn shards_are_zero_based_strided_and_cover_the_plan_once() {
-    assert_eq!(Shard::parse("0/3", "--shard").unwrap(), Shard { index: 0, count: 3 });
-    assert_eq!(Shard::parse(" 2 / 3 ", "--shard").unwrap(), Shard { index: 2, count: 3 });
+    assert_eq!(
+        Shard::parse("0/3", "--shard").unwrap(),
+        Shard { index: 0, count: 3 }
+    );
+    assert_eq!(
+        Shard::parse(" 2 / 3 ", "--shard").unwrap(),
+        Shard { index: 2, count: 3 }
+    );
     for bad in ["3/3", "4/3", "1/0", "-1/3", "a/3", "3", "1/2/3"] {
         let e = Shard::parse(bad, "--shard").unwrap_err();
         assert!(e.is_input());
-        assert!(e.to_string().starts_with(&format!("--shard = {bad}")), "{e}");
+        assert!(
+            e.to_string().starts_with(&format!("--shard = {bad}")),
+            "{e}"
+        );
     }
-    assert!(Shard::parse("4/3", "--shard").unwrap_err().to_string().contains("0-based, from 0 to 2"));
+    assert!(Shard::parse("4/3", "--shard")
+        .unwrap_err()
+        .to_string()
+        .contains("0-based, from 0 to 2"));
 
     let p = plan(PRODUCT).unwrap();
     let mut seen: Vec<u64> = Vec::new();
@@ -349,15 +430,31 @@ fn shards_are_zero_based_strided_and_cover_the_plan_once() {
 
 #[test]
 fn shards_default_from_slurm_and_kubernetes() {
-    let env = |pairs: &'static [(&'static str, &'static str)]| move |k: &str| pairs.iter().find(|(n, _)| *n == k).map(|(_, v)| v.to_string());
+    let env = |pairs: &'static [(&'static str, &'static str)]| {
+        move |k: &str| {
+            pairs
+                .iter()
+                .find(|(n, _)| *n == k)
+                .map(|(_, v)| v.to_string())
+        }
+    };
     assert_eq!(Shard::from_env(env(&[])).unwrap(), None);
     assert_eq!(
-        Shard::from_env(env(&[("SLURM_ARRAY_TASK_ID", "2"), ("SLURM_ARRAY_TASK_COUNT", "4")])).unwrap(),
+        Shard::from_env(env(&[
+            ("SLURM_ARRAY_TASK_ID", "2"),
+            ("SLURM_ARRAY_TASK_COUNT", "4")
+        ]))
+        .unwrap(),
         Some(Shard { index: 2, count: 4 })
     );
     // --array=1-4: made 0-based by SLURM_ARRAY_TASK_MIN.
     assert_eq!(
-        Shard::from_env(env(&[("SLURM_ARRAY_TASK_ID", "4"), ("SLURM_ARRAY_TASK_COUNT", "4"), ("SLURM_ARRAY_TASK_MIN", "1")])).unwrap(),
+        Shard::from_env(env(&[
+            ("SLURM_ARRAY_TASK_ID", "4"),
+            ("SLURM_ARRAY_TASK_COUNT", "4"),
+            ("SLURM_ARRAY_TASK_MIN", "1")
+        ]))
+        .unwrap(),
         Some(Shard { index: 3, count: 4 })
     );
     // --array=0-30:10.
@@ -371,13 +468,23 @@ fn shards_default_from_slurm_and_kubernetes() {
         .unwrap(),
         Some(Shard { index: 2, count: 4 })
     );
-    assert!(Shard::from_env(env(&[("SLURM_ARRAY_TASK_ID", "4"), ("SLURM_ARRAY_TASK_COUNT", "4")])).is_err());
+    assert!(Shard::from_env(env(&[
+        ("SLURM_ARRAY_TASK_ID", "4"),
+        ("SLURM_ARRAY_TASK_COUNT", "4")
+    ]))
+    .is_err());
     assert!(Shard::from_env(env(&[("SLURM_ARRAY_TASK_ID", "1")])).is_err());
     assert_eq!(
-        Shard::from_env(env(&[("JOB_COMPLETION_INDEX", "1"), ("PANTOSWEEP_SHARD_COUNT", "3")])).unwrap(),
+        Shard::from_env(env(&[
+            ("JOB_COMPLETION_INDEX", "1"),
+            ("PANTOSWEEP_SHARD_COUNT", "3")
+        ]))
+        .unwrap(),
         Some(Shard { index: 1, count: 3 })
     );
-    let e = Shard::from_env(env(&[("JOB_COMPLETION_INDEX", "1")])).unwrap_err().to_string();
+    let e = Shard::from_env(env(&[("JOB_COMPLETION_INDEX", "1")]))
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("PANTOSWEEP_SHARD_COUNT"), "{e}");
 }
 
@@ -388,12 +495,28 @@ fn the_shipped_sweeps_plan() {
     assert_eq!(floats(&t1, 0), [20.0, 40.0, 60.0, 80.0]);
     let res = SweepPlan::from_file(&dir.join("resonance-40kmh.toml")).unwrap();
     assert_eq!(res.instances.len(), 201 * 3);
-    let speeds: Vec<f64> = res.instances.iter().step_by(3).map(|i| i.values[0].as_f64()).collect();
+    let speeds: Vec<f64> = res
+        .instances
+        .iter()
+        .step_by(3)
+        .map(|i| i.values[0].as_f64())
+        .collect();
     assert_eq!(speeds[1], 30.1);
     assert_eq!(speeds[100], 40.0);
     assert_eq!(speeds[200], 50.0);
     let ds = SweepPlan::from_file(&dir.join("design-space.toml")).unwrap();
     assert!(ds.instances.len() >= 10_000, "{}", ds.instances.len());
-    assert_eq!(ds.axes, ["simulation.speed_kmh", "catenary.k_max", "catenary.k_min", "track.tolerance"]);
-    assert!(ds.instances.iter().all(|i| matches!(i.values[0], SweptValue::Float(_))));
+    assert_eq!(
+        ds.axes,
+        [
+            "simulation.speed_kmh",
+            "catenary.k_max",
+            "catenary.k_min",
+            "track.tolerance"
+        ]
+    );
+    assert!(ds
+        .instances
+        .iter()
+        .all(|i| matches!(i.values[0], SweptValue::Float(_))));
 }

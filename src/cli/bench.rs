@@ -12,8 +12,11 @@
 //! every instance's statistics, so that a peer implementation (`benches/peers/peers.py`) can run
 //! the very same batch and be checked against it.
 //!
+//! `--model nonlinear` runs the same batch through the multibody frame model
+//! (`engine::cpu::run_nonlinear`, CPU, f64).
+//!
 //! Throughput is instance-steps per second: N × (N_s + 1) / wall time of the engine's
-//! `run_linear` call alone (the step n = 0 is the evaluation of the initial accelerations; the
+//! `run_linear` (or `run_nonlinear`) call alone (the step n = 0 is the evaluation of the initial accelerations; the
 //! parameter set-up is not timed; the per-instance spectrum is).
 
 use super::{InputError, ParamArgs};
@@ -52,7 +55,7 @@ pub struct BenchArgs {
 #[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 enum BenchModel {
     Linear,
-    /// Not yet: `engine::cpu::run_nonlinear` is being written; this is its slot.
+    /// The multibody frame (`engine::cpu::run_nonlinear`): CPU, f64, one instance per task.
     Nonlinear,
 }
 
@@ -125,14 +128,23 @@ fn batch(args: &BenchArgs) -> Result<Vec<Params>> {
 }
 
 pub fn bench(args: BenchArgs) -> Result<()> {
-    if args.model == BenchModel::Nonlinear {
-        return Err(InputError("bench --model nonlinear: the CPU nonlinear engine is not available in this build".into()).into());
+    let nonlinear = args.model == BenchModel::Nonlinear;
+    if nonlinear && (args.engine == EngineChoice::Gpu || args.precision != Precision::F64) {
+        return Err(InputError("bench --model nonlinear: the nonlinear engine is the CPU's, in f64 (use --engine cpu|auto --precision f64)".into()).into());
     }
     let params = batch(&args)?;
-    let engine = LinearEngine::select_for(args.engine, Some(args.precision))?;
+    let engine = if nonlinear {
+        LinearEngine::Cpu
+    } else {
+        LinearEngine::select_for(args.engine, Some(args.precision))?
+    };
     let cpu0 = process_cpu_s();
     let start = Instant::now();
-    let results: Vec<RunResult> = engine.run_linear(&params, args.precision, &|_| {})?;
+    let results: Vec<RunResult> = if nonlinear {
+        pantosweep::engine::cpu::run_nonlinear(&params, &|_| {})
+    } else {
+        engine.run_linear(&params, args.precision, &|_| {})?
+    };
     let wall_s = start.elapsed().as_secs_f64();
     let cpu_s = process_cpu_s().zip(cpu0).map(|(b, a)| b - a);
 
@@ -142,8 +154,8 @@ pub fn bench(args: BenchArgs) -> Result<()> {
     let report = BenchReport {
         engine: engine.name().to_string(),
         adapter: engine.adapter(),
-        simd: matches!(engine, LinearEngine::Cpu).then(|| SimdLevel::detect().name()),
-        model: "linear",
+        simd: (matches!(engine, LinearEngine::Cpu) && !nonlinear).then(|| SimdLevel::detect().name()),
+        model: if nonlinear { "nonlinear" } else { "linear" },
         precision: args.precision.name(),
         instances: params.len(),
         threads: rayon::current_num_threads(),
@@ -174,8 +186,8 @@ pub fn bench(args: BenchArgs) -> Result<()> {
     } else {
         let adapter = report.adapter.as_deref().or(report.simd).map(|a| format!(" ({a})")).unwrap_or_default();
         println!(
-            "engine {}{adapter}, linear, {}, {} instances × {} steps (dt {} s, {} s), {} threads",
-            report.engine, report.precision, report.instances, steps + 1, sim.dt, sim.duration, report.threads
+            "engine {}{adapter}, {}, {}, {} instances × {} steps (dt {} s, {} s), {} threads",
+            report.engine, report.model, report.precision, report.instances, steps + 1, sim.dt, sim.duration, report.threads
         );
         match cpu_s {
             Some(cpu) => println!("wall time           {wall_s:.4} s (process CPU time {cpu:.2} s)"),

@@ -42,6 +42,6 @@ pub fn adapters() -> Result<()> {
         ),
         Err(e) => println!("--engine gpu: {e}"),
     }
-    println!("(WGPU_BACKEND chooses the backends, default vulkan,metal,dx12: add gl by naming it; WGPU_ADAPTER_NAME picks an adapter by name)");
+    println!("(WGPU_BACKEND limits the backends, e.g. vulkan; WGPU_ADAPTER_NAME picks an adapter by name)");
     Ok(())
 }

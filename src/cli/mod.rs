@@ -3,6 +3,7 @@
 //! value, other failures with status 1.
 
 mod bench;
+mod catenary;
 mod gpu;
 mod simulate;
 mod sweep;
@@ -28,6 +29,8 @@ pub enum Command {
     Modes(ParamArgs),
     /// A Table-1-style summary (the seed's Table 1) at several speeds.
     Table(simulate::TableArgs),
+    /// The rail's stiffness profile along a span (finite-element model of a physical rail).
+    Catenary(catenary::CatenaryArgs),
     /// List the GPU adapters wgpu finds.
     Adapters,
     /// Throughput of an engine (instance-steps per second) on N instances of the collector at
@@ -50,6 +53,7 @@ impl Command {
             Command::Run(a) => sweep::run(a),
             Command::Merge(a) => sweep::merge(a),
             Command::Report(a) => sweep::report(a),
+            Command::Catenary(a) => catenary::catenary(a),
             Command::Adapters => gpu::adapters(),
             Command::Bench(a) => bench::bench(a),
         }

@@ -69,7 +69,11 @@ pub fn run(args: RunArgs) -> Result<()> {
     let out = match args.out {
         Some(o) => o,
         None => {
-            let stem = args.sweep.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "sweep".into());
+            let stem = args
+                .sweep
+                .file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_else(|| "sweep".into());
             PathBuf::from("results").join(format!("{stem}.parquet"))
         }
     };
@@ -100,7 +104,11 @@ pub fn run(args: RunArgs) -> Result<()> {
     if outcome.already_complete {
         eprintln!(
             "pantosweep: {} already holds this plan's results: nothing to do",
-            outcome.merged.as_ref().map(|m| m.display().to_string()).unwrap_or_default()
+            outcome
+                .merged
+                .as_ref()
+                .map(|m| m.display().to_string())
+                .unwrap_or_default()
         );
     } else if let Some(m) = &outcome.merged {
         eprintln!(
@@ -145,10 +153,19 @@ pub fn merge(args: MergeArgs) -> Result<()> {
 
 pub fn report(args: ReportArgs) -> Result<()> {
     if !args.result.exists() {
-        return Err(InputError(format!("{}: no such file or folder", args.result.display())).into());
+        return Err(
+            InputError(format!("{}: no such file or folder", args.result.display())).into(),
+        );
     }
     let table = parquet::read_results(&args.result).map_err(lift)?;
-    print!("{}", report::render(&table, &args.result.display().to_string()));
+    let text = report::render(&table, &args.result.display().to_string());
+    // A closed pipe (`report … | head`) is not an error.
+    if let Err(e) = std::io::Write::write_all(&mut std::io::stdout().lock(), text.as_bytes()) {
+        if e.kind() != std::io::ErrorKind::BrokenPipe {
+            return Err(e.into());
+        }
+        return Ok(());
+    }
     if let Some(dir) = &args.plot {
         let outcome = plot::plot(&table, dir).map_err(lift)?;
         if outcome.font.is_none() {

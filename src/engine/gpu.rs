@@ -21,8 +21,7 @@
 //! `max_storage_buffer_binding_size`, `max_buffer_size`, `max_compute_workgroups_per_dimension`
 //! and [`GpuEngine::with_max_batch`]), and only that batch's series are kept on the host.
 //!
-//! Adapter selection follows wgpu's conventions: `WGPU_BACKEND` chooses the backends (default:
-//! the native ones, Vulkan, Metal, DX12; GL only when named, as it has no `SHADER_F64`),
+//! Adapter selection follows wgpu's conventions: `WGPU_BACKEND` limits the backends,
 //! `WGPU_ADAPTER_NAME` picks the first adapter whose name contains it (case-insensitive),
 //! `WGPU_POWER_PREF=low` prefers an integrated GPU; otherwise hardware GPUs come before
 //! software ones (llvmpipe / lavapipe), native backends before GL, `SHADER_F64` before none.
@@ -176,14 +175,8 @@ fn has_compute(adapter: &wgpu::Adapter) -> bool {
 }
 
 /// A wgpu instance with its options from the environment (`WGPU_BACKEND`, …).
-///
-/// Without `WGPU_BACKEND` only the native backends are searched (Vulkan, Metal, DX12): GL has no
-/// `SHADER_F64`, and probing it on a headless machine makes Mesa's EGL print errors.
-/// `WGPU_BACKEND=gl` (or `vulkan,gl`) brings it in.
 fn new_instance() -> wgpu::Instance {
-    let mut desc = wgpu::InstanceDescriptor::new_without_display_handle();
-    desc.backends = wgpu::Backends::PRIMARY;
-    wgpu::Instance::new(desc.with_env())
+    wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env())
 }
 
 /// Every adapter wgpu finds (within `WGPU_BACKEND`), in its enumeration order.
@@ -529,10 +522,18 @@ impl GpuEngine {
         Ok(())
     }
 
+    /// The largest storage buffer one binding may see, bytes.
+    fn binding_limit(&self) -> u64 {
+        // `as u64`: the limit is u32 in some wgpu versions, u64 in others.
+        #[allow(clippy::unnecessary_cast)]
+        let binding = self.limits.max_storage_buffer_binding_size as u64;
+        binding.min(self.limits.max_buffer_size)
+    }
+
     /// The most instances one batch of `timing` holds in `precision`.
     pub fn batch_limit(&self, timing: Timing, precision: Precision) -> usize {
         let real = real_bytes(precision);
-        let binding = (self.limits.max_storage_buffer_binding_size as u64).min(self.limits.max_buffer_size);
+        let binding = self.binding_limit();
         let stride = series_stride(timing.decimation) as u64;
         let per_instance = [
             COEFFICIENT_FIELDS.len() as u64,
@@ -679,7 +680,7 @@ impl GpuEngine {
         let stride = series_stride(timing.decimation);
         let chunk_count = timing.steps / CHUNK_STEPS as u64 + 1;
         let per_slot = n as u64 * (BLOCK_FIELDS.len() + stride) as u64 * real;
-        let binding = (self.limits.max_storage_buffer_binding_size as u64).min(self.limits.max_buffer_size);
+        let binding = self.binding_limit();
         let slots = (ROUND_READBACK_BUDGET.min(binding) / per_slot.max(1))
             .clamp(1, MAX_SLOTS as u64)
             .min(chunk_count) as usize;
@@ -856,7 +857,7 @@ fn real_bytes(precision: Precision) -> u64 {
 /// Spectrum samples a chunk can complete: at most ⌊(decimation − 1 + CHUNK_STEPS) / decimation⌋.
 fn series_stride(decimation: u32) -> usize {
     let d = decimation.max(1) as usize;
-    (CHUNK_STEPS as usize + d - 1) / d
+    (CHUNK_STEPS as usize).div_ceil(d)
 }
 
 /// The shader's `Coefficients` of one instance, in [`COEFFICIENT_FIELDS`] order, in f64.

@@ -99,41 +99,77 @@ impl ResultTable {
     pub fn to_dataframe(&self) -> PolarsResult<DataFrame> {
         let rows = &self.rows;
         let f = |name: &str, get: &dyn Fn(&RunSummary) -> f64| -> Column {
-            Column::new(name.into(), rows.iter().map(|r| get(&r.summary)).collect::<Vec<f64>>())
+            Column::new(
+                name.into(),
+                rows.iter().map(|r| get(&r.summary)).collect::<Vec<f64>>(),
+            )
         };
         let b = |name: &str, get: &dyn Fn(&RunSummary) -> bool| -> Column {
-            Column::new(name.into(), rows.iter().map(|r| get(&r.summary)).collect::<Vec<bool>>())
+            Column::new(
+                name.into(),
+                rows.iter().map(|r| get(&r.summary)).collect::<Vec<bool>>(),
+            )
         };
         let list = |name: &str, get: &dyn Fn(&RunSummary) -> &[f64]| -> Column {
             let values: usize = rows.iter().map(|r| get(&r.summary).len()).sum();
-            let mut builder = ListPrimitiveChunkedBuilder::<Float64Type>::new(name.into(), rows.len(), values, DataType::Float64);
+            let mut builder = ListPrimitiveChunkedBuilder::<Float64Type>::new(
+                name.into(),
+                rows.len(),
+                values,
+                DataType::Float64,
+            );
             for r in rows {
                 builder.append_slice(get(&r.summary));
             }
             builder.finish().into_series().into_column()
         };
         let mut columns = vec![
-            Column::new("instance_id".into(), rows.iter().map(|r| r.instance_id).collect::<Vec<u64>>()),
-            Column::new("model".into(), rows.iter().map(|r| r.summary.model.as_str()).collect::<Vec<&str>>()),
+            Column::new(
+                "instance_id".into(),
+                rows.iter().map(|r| r.instance_id).collect::<Vec<u64>>(),
+            ),
+            Column::new(
+                "model".into(),
+                rows.iter()
+                    .map(|r| r.summary.model.as_str())
+                    .collect::<Vec<&str>>(),
+            ),
         ];
         for (j, key) in self.axes.iter().enumerate() {
             let name: PlSmallStr = key.as_str().into();
             columns.push(match rows.first().map(|r| &r.values[j]) {
                 Some(SweptValue::Bool(_)) => Column::new(
                     name,
-                    rows.iter().map(|r| r.values[j].as_f64() != 0.0).collect::<Vec<bool>>(),
+                    rows.iter()
+                        .map(|r| r.values[j].as_f64() != 0.0)
+                        .collect::<Vec<bool>>(),
                 ),
                 Some(SweptValue::Str(_)) => Column::new(
                     name,
-                    rows.iter().map(|r| r.values[j].to_string()).collect::<Vec<String>>(),
+                    rows.iter()
+                        .map(|r| r.values[j].to_string())
+                        .collect::<Vec<String>>(),
                 ),
-                _ => Column::new(name, rows.iter().map(|r| r.values[j].as_f64()).collect::<Vec<f64>>()),
+                _ => Column::new(
+                    name,
+                    rows.iter()
+                        .map(|r| r.values[j].as_f64())
+                        .collect::<Vec<f64>>(),
+                ),
             });
         }
         columns.extend([
             f("speed_kmh", &|s| s.speed_kmh),
-            Column::new("status".into(), rows.iter().map(|r| r.summary.status.as_str()).collect::<Vec<&str>>()),
-            Column::new("samples".into(), rows.iter().map(|r| r.summary.samples).collect::<Vec<u64>>()),
+            Column::new(
+                "status".into(),
+                rows.iter()
+                    .map(|r| r.summary.status.as_str())
+                    .collect::<Vec<&str>>(),
+            ),
+            Column::new(
+                "samples".into(),
+                rows.iter().map(|r| r.summary.samples).collect::<Vec<u64>>(),
+            ),
             f("mean_n", &|s| s.mean_n),
             f("std_n", &|s| s.std_n),
             f("max_n", &|s| s.max_n),
@@ -141,7 +177,12 @@ impl ResultTable {
             f("upper_extreme_n", &|s| s.upper_extreme_n),
             f("lower_extreme_n", &|s| s.lower_extreme_n),
             f("contact_loss_pct", &|s| s.contact_loss_pct),
-            Column::new("contact_losses".into(), rows.iter().map(|r| r.summary.contact_losses).collect::<Vec<u64>>()),
+            Column::new(
+                "contact_losses".into(),
+                rows.iter()
+                    .map(|r| r.summary.contact_losses)
+                    .collect::<Vec<u64>>(),
+            ),
             b("std_check_ok", &|s| s.std_check_ok),
             b("min_check_ok", &|s| s.min_check_ok),
             list("peaks_hz", &|s| &s.peaks_hz),
@@ -158,7 +199,11 @@ impl ResultTable {
             message,
         };
         let mut df = self.to_dataframe().map_err(|e| out_err(e.to_string()))?;
-        let kv: Vec<(String, String)> = self.metadata.iter().map(|(k, v)| (k.clone(), v.clone())).collect();
+        let kv: Vec<(String, String)> = self
+            .metadata
+            .iter()
+            .map(|(k, v)| (k.clone(), v.clone()))
+            .collect();
         write_atomically(path, |file| {
             ParquetWriter::new(file)
                 .with_key_value_metadata(Some(KeyValueMetadata::from_static(kv)))
@@ -177,7 +222,9 @@ pub fn read_metadata(path: &Path) -> Result<BTreeMap<String, String>, SweepError
         source,
     })?;
     let mut reader = ParquetReader::new(file);
-    let md = reader.get_metadata().map_err(|e| not_results(path, &e.to_string()))?;
+    let md = reader
+        .get_metadata()
+        .map_err(|e| not_results(path, &e.to_string()))?;
     Ok(key_values(md))
 }
 
@@ -203,24 +250,45 @@ pub fn read_file(path: &Path) -> Result<ResultTable, SweepError> {
         source,
     })?;
     let mut reader = ParquetReader::new(file);
-    let metadata = key_values(reader.get_metadata().map_err(|e| not_results(path, &e.to_string()))?);
+    let metadata = key_values(
+        reader
+            .get_metadata()
+            .map_err(|e| not_results(path, &e.to_string()))?,
+    );
     if !metadata.contains_key(meta::PLAN_HASH) {
         return Err(not_results(path, "its metadata has no plan hash"));
     }
-    let axes: Vec<String> = serde_json::from_str(metadata.get(meta::AXES).map(String::as_str).unwrap_or("[]"))
-        .map_err(|e| not_results(path, &format!("metadata {}: {e}", meta::AXES)))?;
-    let df = reader.finish().map_err(|e| not_results(path, &e.to_string()))?;
+    let axes: Vec<String> =
+        serde_json::from_str(metadata.get(meta::AXES).map(String::as_str).unwrap_or("[]"))
+            .map_err(|e| not_results(path, &format!("metadata {}: {e}", meta::AXES)))?;
+    let df = reader
+        .finish()
+        .map_err(|e| not_results(path, &e.to_string()))?;
     let rows = rows_of(&df, &axes).map_err(|e| not_results(path, &e.to_string()))?;
-    Ok(ResultTable { axes, rows, metadata })
+    Ok(ResultTable {
+        axes,
+        rows,
+        metadata,
+    })
 }
 
 fn rows_of(df: &DataFrame, axes: &[String]) -> PolarsResult<Vec<ResultRow>> {
     let col = |name: &str| df.column(name).map(|c| c.as_materialized_series().clone());
-    let f64s = |name: &str| -> PolarsResult<Vec<f64>> { Ok(col(name)?.f64()?.into_no_null_iter().collect()) };
-    let u64s = |name: &str| -> PolarsResult<Vec<u64>> { Ok(col(name)?.u64()?.into_no_null_iter().collect()) };
-    let bools = |name: &str| -> PolarsResult<Vec<bool>> { Ok(col(name)?.bool()?.into_no_null_iter().collect()) };
+    let f64s = |name: &str| -> PolarsResult<Vec<f64>> {
+        Ok(col(name)?.f64()?.into_no_null_iter().collect())
+    };
+    let u64s = |name: &str| -> PolarsResult<Vec<u64>> {
+        Ok(col(name)?.u64()?.into_no_null_iter().collect())
+    };
+    let bools = |name: &str| -> PolarsResult<Vec<bool>> {
+        Ok(col(name)?.bool()?.into_no_null_iter().collect())
+    };
     let strs = |name: &str| -> PolarsResult<Vec<String>> {
-        Ok(col(name)?.str()?.into_no_null_iter().map(str::to_string).collect())
+        Ok(col(name)?
+            .str()?
+            .into_no_null_iter()
+            .map(str::to_string)
+            .collect())
     };
     let lists = |name: &str| -> PolarsResult<Vec<Vec<f64>>> {
         col(name)?
@@ -238,17 +306,43 @@ fn rows_of(df: &DataFrame, axes: &[String]) -> PolarsResult<Vec<ResultRow>> {
     for key in axes {
         let s = col(key)?;
         swept.push(match s.dtype() {
-            DataType::Boolean => s.bool()?.into_no_null_iter().map(SweptValue::Bool).collect(),
-            DataType::String => s.str()?.into_no_null_iter().map(|v| SweptValue::Str(v.to_string())).collect(),
-            _ => s.cast(&DataType::Float64)?.f64()?.into_no_null_iter().map(SweptValue::Float).collect(),
+            DataType::Boolean => s
+                .bool()?
+                .into_no_null_iter()
+                .map(SweptValue::Bool)
+                .collect(),
+            DataType::String => s
+                .str()?
+                .into_no_null_iter()
+                .map(|v| SweptValue::Str(v.to_string()))
+                .collect(),
+            _ => s
+                .cast(&DataType::Float64)?
+                .f64()?
+                .into_no_null_iter()
+                .map(SweptValue::Float)
+                .collect(),
         });
     }
     let (speed, status, samples) = (f64s("speed_kmh")?, strs("status")?, u64s("samples")?);
-    let (mean, std, max, min) = (f64s("mean_n")?, f64s("std_n")?, f64s("max_n")?, f64s("min_n")?);
-    let (upper, lower, loss_pct) = (f64s("upper_extreme_n")?, f64s("lower_extreme_n")?, f64s("contact_loss_pct")?);
+    let (mean, std, max, min) = (
+        f64s("mean_n")?,
+        f64s("std_n")?,
+        f64s("max_n")?,
+        f64s("min_n")?,
+    );
+    let (upper, lower, loss_pct) = (
+        f64s("upper_extreme_n")?,
+        f64s("lower_extreme_n")?,
+        f64s("contact_loss_pct")?,
+    );
     let losses = u64s("contact_losses")?;
     let (std_ok, min_ok) = (bools("std_check_ok")?, bools("min_check_ok")?);
-    let (peaks, amps, modes) = (lists("peaks_hz")?, lists("peak_amplitudes_n")?, lists("modes_hz")?);
+    let (peaks, amps, modes) = (
+        lists("peaks_hz")?,
+        lists("peak_amplitudes_n")?,
+        lists("modes_hz")?,
+    );
     Ok((0..df.height())
         .map(|i| ResultRow {
             instance_id: ids[i],
@@ -282,9 +376,15 @@ pub fn part_files(dir: &Path) -> Result<Vec<PathBuf>, SweepError> {
     let mut out = Vec::new();
     let mut stack = vec![dir.to_path_buf()];
     while let Some(d) = stack.pop() {
-        let entries = std::fs::read_dir(&d).map_err(|source| SweepError::Io { path: d.clone(), source })?;
+        let entries = std::fs::read_dir(&d).map_err(|source| SweepError::Io {
+            path: d.clone(),
+            source,
+        })?;
         for entry in entries {
-            let entry = entry.map_err(|source| SweepError::Io { path: d.clone(), source })?;
+            let entry = entry.map_err(|source| SweepError::Io {
+                path: d.clone(),
+                source,
+            })?;
             let path = entry.path();
             let name = entry.file_name().to_string_lossy().into_owned();
             if name.starts_with('.') {
@@ -325,12 +425,22 @@ pub fn read_results(path: &Path) -> Result<ResultTable, SweepError> {
 pub fn concat(dir: &Path, tables: Vec<(PathBuf, ResultTable)>) -> Result<ResultTable, SweepError> {
     let mut hashes: BTreeMap<String, Vec<PathBuf>> = BTreeMap::new();
     for (p, t) in &tables {
-        hashes.entry(t.meta(meta::PLAN_HASH).to_string()).or_default().push(p.clone());
+        hashes
+            .entry(t.meta(meta::PLAN_HASH).to_string())
+            .or_default()
+            .push(p.clone());
     }
     if hashes.len() > 1 {
         let list: Vec<String> = hashes
             .iter()
-            .map(|(h, files)| format!("plan {} ({} files, e.g. {})", &h[..h.len().min(8)], files.len(), files[0].display()))
+            .map(|(h, files)| {
+                format!(
+                    "plan {} ({} files, e.g. {})",
+                    &h[..h.len().min(8)],
+                    files.len(),
+                    files[0].display()
+                )
+            })
             .collect();
         return Err(SweepError::Results {
             path: dir.to_path_buf(),
@@ -361,7 +471,13 @@ pub fn concat(dir: &Path, tables: Vec<(PathBuf, ResultTable)>) -> Result<ResultT
         }
     }
     let mut out = out.unwrap_or_default();
-    out.metadata.insert(meta::ENGINE.into(), engines.into_iter().collect::<Vec<_>>().join(","));
-    out.metadata.insert(meta::ADAPTER.into(), adapters.into_iter().collect::<Vec<_>>().join(","));
+    out.metadata.insert(
+        meta::ENGINE.into(),
+        engines.into_iter().collect::<Vec<_>>().join(","),
+    );
+    out.metadata.insert(
+        meta::ADAPTER.into(),
+        adapters.into_iter().collect::<Vec<_>>().join(","),
+    );
     Ok(out)
 }

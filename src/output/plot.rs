@@ -54,7 +54,9 @@ pub fn font() -> Option<PathBuf> {
             _ => FONT_CANDIDATES.iter().map(PathBuf::from).collect(),
         };
         for path in candidates {
-            let Ok(bytes) = std::fs::read(&path) else { continue };
+            let Ok(bytes) = std::fs::read(&path) else {
+                continue;
+            };
             let bytes: &'static [u8] = Box::leak(bytes.into_boxed_slice());
             if plotters::style::register_font("sans-serif", FontStyle::Normal, bytes).is_ok() {
                 return Some(path);
@@ -85,7 +87,11 @@ fn viridis(t: f64) -> RGBColor {
         (94.0, 201.0, 98.0),
         (253.0, 231.0, 37.0),
     ];
-    let t = if t.is_finite() { t.clamp(0.0, 1.0) } else { 0.0 } * 4.0;
+    let t = if t.is_finite() {
+        t.clamp(0.0, 1.0)
+    } else {
+        0.0
+    } * 4.0;
     let i = (t.floor() as usize).min(3);
     let f = t - i as f64;
     let (a, b) = (A[i], A[i + 1]);
@@ -110,15 +116,29 @@ fn padded(lo: f64, hi: f64) -> std::ops::Range<f64> {
     if !(lo.is_finite() && hi.is_finite()) {
         return 0.0..1.0;
     }
-    let pad = if hi > lo { 0.05 * (hi - lo) } else { 0.05 * lo.abs().max(1.0) };
+    let pad = if hi > lo {
+        0.05 * (hi - lo)
+    } else {
+        0.05 * lo.abs().max(1.0)
+    };
     (lo - pad)..(hi + pad)
 }
 
-fn line_plot(path: &Path, title: &str, y_desc: &str, lines: &[Line], text: bool) -> Result<(), SweepError> {
+fn line_plot(
+    path: &Path,
+    title: &str,
+    y_desc: &str,
+    lines: &[Line],
+    text: bool,
+) -> Result<(), SweepError> {
     let xs = lines.iter().flat_map(|l| l.points.iter().map(|p| p.0));
     let ys = lines.iter().flat_map(|l| l.points.iter().map(|p| p.1));
-    let (x0, x1) = xs.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| (a.min(x), b.max(x)));
-    let (y0, y1) = ys.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), y| (a.min(y), b.max(y)));
+    let (x0, x1) = xs.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| {
+        (a.min(x), b.max(x))
+    });
+    let (y0, y1) = ys.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), y| {
+        (a.min(y), b.max(y))
+    });
     let root = BitMapBackend::new(path, (960, 600)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| err(path, e))?;
     let mut builder = ChartBuilder::on(&root);
@@ -135,7 +155,9 @@ fn line_plot(path: &Path, title: &str, y_desc: &str, lines: &[Line], text: bool)
     {
         let mut mesh = chart.configure_mesh();
         if text {
-            mesh.x_desc("speed V, km/h").y_desc(y_desc).label_style(("sans-serif", 16));
+            mesh.x_desc("speed V, km/h")
+                .y_desc(y_desc)
+                .label_style(("sans-serif", 16));
         } else {
             mesh.x_labels(0).y_labels(0);
         }
@@ -144,12 +166,15 @@ fn line_plot(path: &Path, title: &str, y_desc: &str, lines: &[Line], text: bool)
     for (i, l) in lines.iter().enumerate() {
         let color = PALETTE[i % PALETTE.len()];
         let series = chart
-            .draw_series(LineSeries::new(l.points.iter().cloned(), color.stroke_width(2)))
+            .draw_series(LineSeries::new(
+                l.points.iter().cloned(),
+                color.stroke_width(2),
+            ))
             .map_err(|e| err(path, e))?;
         if text {
-            series
-                .label(l.label.clone())
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
+            series.label(l.label.clone()).legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
+            });
         }
         if l.points.len() <= 60 {
             chart
@@ -172,16 +197,27 @@ fn line_plot(path: &Path, title: &str, y_desc: &str, lines: &[Line], text: bool)
 }
 
 /// Lines of `value` against speed, per model (and group).
-fn lines_of(table: &ResultTable, value: fn(&crate::output::summary::RunSummary) -> f64) -> Vec<Line> {
+fn lines_of(
+    table: &ResultTable,
+    value: fn(&crate::output::summary::RunSummary) -> f64,
+) -> Vec<Line> {
     let mut out = Vec::new();
     for m in models(table) {
         let gs = groups(table, &m);
         if gs.len() <= MAX_LINES_PER_MODEL {
             for g in &gs {
-                let label = if g.label.is_empty() { m.clone() } else { format!("{m}: {}", g.describe()) };
+                let label = if g.label.is_empty() {
+                    m.clone()
+                } else {
+                    format!("{m}: {}", g.describe())
+                };
                 out.push(Line {
                     label,
-                    points: g.rows.iter().map(|r| (r.summary.speed_kmh, value(&r.summary))).collect(),
+                    points: g
+                        .rows
+                        .iter()
+                        .map(|r| (r.summary.speed_kmh, value(&r.summary)))
+                        .collect(),
                 });
             }
         } else {
@@ -210,14 +246,30 @@ fn lines_of(table: &ResultTable, value: fn(&crate::output::summary::RunSummary) 
     out
 }
 
-fn heatmap(path: &Path, table: &ResultTable, model: &str, ax: usize, ay: usize, text: bool) -> Result<bool, SweepError> {
+fn heatmap(
+    path: &Path,
+    table: &ResultTable,
+    model: &str,
+    ax: usize,
+    ay: usize,
+    text: bool,
+) -> Result<bool, SweepError> {
     let distinct = |j: usize| -> Vec<f64> {
-        let set: BTreeSet<u64> = table.rows.iter().map(|r| r.values[j].as_f64().to_bits()).collect();
+        let set: BTreeSet<u64> = table
+            .rows
+            .iter()
+            .map(|r| r.values[j].as_f64().to_bits())
+            .collect();
         let mut v: Vec<f64> = set.into_iter().map(f64::from_bits).collect();
         v.sort_by(f64::total_cmp);
         v
     };
-    let numeric = |j: usize| table.rows.iter().all(|r| !matches!(r.values[j], crate::sweep::plan::SweptValue::Str(_)));
+    let numeric = |j: usize| {
+        table
+            .rows
+            .iter()
+            .all(|r| !matches!(r.values[j], crate::sweep::plan::SweptValue::Str(_)))
+    };
     if !numeric(ax) || !numeric(ay) {
         return Ok(false);
     }
@@ -239,8 +291,16 @@ fn heatmap(path: &Path, table: &ResultTable, model: &str, ax: usize, ay: usize, 
     if filled * 2 < grid.len() {
         return Ok(false);
     }
-    let lo = grid.iter().cloned().filter(|v| v.is_finite()).fold(f64::INFINITY, f64::min);
-    let hi = grid.iter().cloned().filter(|v| v.is_finite()).fold(f64::NEG_INFINITY, f64::max);
+    let lo = grid
+        .iter()
+        .cloned()
+        .filter(|v| v.is_finite())
+        .fold(f64::INFINITY, f64::min);
+    let hi = grid
+        .iter()
+        .cloned()
+        .filter(|v| v.is_finite())
+        .fold(f64::NEG_INFINITY, f64::max);
     let scale = |v: f64| if hi > lo { (v - lo) / (hi - lo) } else { 0.5 };
 
     let root = BitMapBackend::new(path, (1000, 640)).into_drawing_area();
@@ -252,7 +312,11 @@ fn heatmap(path: &Path, table: &ResultTable, model: &str, ax: usize, ay: usize, 
         .x_label_area_size(if text { 45 } else { 8 })
         .y_label_area_size(if text { 80 } else { 8 });
     if text {
-        let over = if table.axes.len() > 2 { ", the largest over the other axes" } else { "" };
+        let over = if table.axes.len() > 2 {
+            ", the largest over the other axes"
+        } else {
+            ""
+        };
         builder.caption(format!("σ (N), {model}{over}"), ("sans-serif", 22));
     }
     let (nx, ny) = (xv.len(), yv.len());
@@ -263,7 +327,9 @@ fn heatmap(path: &Path, table: &ResultTable, model: &str, ax: usize, ay: usize, 
     // when asked for none).
     if text {
         let label = |values: &[f64], v: &SegmentValue<usize>| match v {
-            SegmentValue::CenterOf(i) | SegmentValue::Exact(i) => values.get(*i).map(|x| format!("{x}")).unwrap_or_default(),
+            SegmentValue::CenterOf(i) | SegmentValue::Exact(i) => {
+                values.get(*i).map(|x| format!("{x}")).unwrap_or_default()
+            }
             SegmentValue::Last => String::new(),
         };
         let fx = |v: &SegmentValue<usize>| label(&xv, v);
@@ -282,25 +348,38 @@ fn heatmap(path: &Path, table: &ResultTable, model: &str, ax: usize, ay: usize, 
             .map_err(|e| err(path, e))?;
     }
     chart
-        .draw_series((0..ny).flat_map(|k| (0..nx).map(move |i| (i, k))).filter_map(|(i, k)| {
-            let v = grid[k * nx + i];
-            v.is_finite().then(|| {
-                Rectangle::new(
-                    [(SegmentValue::Exact(i), SegmentValue::Exact(k)), (SegmentValue::Exact(i + 1), SegmentValue::Exact(k + 1))],
-                    viridis(scale(v)).filled(),
-                )
-            })
-        }))
+        .draw_series(
+            (0..ny)
+                .flat_map(|k| (0..nx).map(move |i| (i, k)))
+                .filter_map(|(i, k)| {
+                    let v = grid[k * nx + i];
+                    v.is_finite().then(|| {
+                        Rectangle::new(
+                            [
+                                (SegmentValue::Exact(i), SegmentValue::Exact(k)),
+                                (SegmentValue::Exact(i + 1), SegmentValue::Exact(k + 1)),
+                            ],
+                            viridis(scale(v)).filled(),
+                        )
+                    })
+                }),
+        )
         .map_err(|e| err(path, e))?;
 
     // Colour bar.
     let mut cb = ChartBuilder::on(&bar);
-    cb.margin_top(60).margin_bottom(65).margin_right(if text { 50 } else { 10 }).y_label_area_size(0);
+    cb.margin_top(60)
+        .margin_bottom(65)
+        .margin_right(if text { 50 } else { 10 })
+        .y_label_area_size(0);
     if text {
         cb.right_y_label_area_size(50);
     }
     let mut cbar = cb
-        .build_cartesian_2d(0.0..1.0, padded(lo, hi).start.max(lo)..if hi > lo { hi } else { lo + 1.0 })
+        .build_cartesian_2d(
+            0.0..1.0,
+            padded(lo, hi).start.max(lo)..if hi > lo { hi } else { lo + 1.0 },
+        )
         .map_err(|e| err(path, e))?;
     if text {
         cbar.configure_mesh()
@@ -316,7 +395,10 @@ fn heatmap(path: &Path, table: &ResultTable, model: &str, ax: usize, ay: usize, 
     cbar.draw_series((0..steps).map(|s| {
         let a = lo + (top - lo) * s as f64 / steps as f64;
         let b = lo + (top - lo) * (s + 1) as f64 / steps as f64;
-        Rectangle::new([(0.0, a), (1.0, b)], viridis(s as f64 / (steps - 1) as f64).filled())
+        Rectangle::new(
+            [(0.0, a), (1.0, b)],
+            viridis(s as f64 / (steps - 1) as f64).filled(),
+        )
     }))
     .map_err(|e| err(path, e))?;
     root.present().map_err(|e| err(path, e))?;
@@ -333,16 +415,33 @@ pub fn plot(table: &ResultTable, dir: &Path) -> Result<PlotOutcome, SweepError> 
         font,
         skipped: Vec::new(),
     };
-    let speeds: BTreeSet<u64> = table.rows.iter().map(|r| r.summary.speed_kmh.to_bits()).collect();
+    let speeds: BTreeSet<u64> = table
+        .rows
+        .iter()
+        .map(|r| r.summary.speed_kmh.to_bits())
+        .collect();
     if speeds.len() >= 2 {
         let p = dir.join("std_vs_speed.png");
-        line_plot(&p, "Contact force σ against speed", "σ, N", &lines_of(table, |s| s.std_n), text)?;
+        line_plot(
+            &p,
+            "Contact force σ against speed",
+            "σ, N",
+            &lines_of(table, |s| s.std_n),
+            text,
+        )?;
         out.files.push(p);
         let p = dir.join("mean_vs_speed.png");
-        line_plot(&p, "Mean contact force F_m against speed", "F_m, N", &lines_of(table, |s| s.mean_n), text)?;
+        line_plot(
+            &p,
+            "Mean contact force F_m against speed",
+            "F_m, N",
+            &lines_of(table, |s| s.mean_n),
+            text,
+        )?;
         out.files.push(p);
     } else {
-        out.skipped.push("σ and F_m against speed: the speed does not vary".into());
+        out.skipped
+            .push("σ and F_m against speed: the speed does not vary".into());
     }
     if table.axes.len() >= 2 {
         // Speed on x where it is swept, then the first other axis on y.
@@ -356,7 +455,10 @@ pub fn plot(table: &ResultTable, dir: &Path) -> Result<PlotOutcome, SweepError> 
             if heatmap(&p, table, &m, ax, ay, text)? {
                 out.files.push(p);
             } else {
-                out.skipped.push(format!("heat map ({m}): {} × {} is not a filled grid", table.axes[ax], table.axes[ay]));
+                out.skipped.push(format!(
+                    "heat map ({m}): {} × {} is not a filled grid",
+                    table.axes[ax], table.axes[ay]
+                ));
             }
         }
     } else {

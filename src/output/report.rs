@@ -24,6 +24,8 @@ pub const MAX_GROUP_TABLES: usize = 6;
 pub const MAX_RESONANCE_LINES: usize = 20;
 /// Failing designs listed.
 pub const MAX_FAILURES_LISTED: usize = 10;
+/// Speeds shown per table; a finer scan is thinned evenly (keeping the speed of largest σ).
+pub const MAX_SPEEDS_SHOWN: usize = 21;
 
 /// The base parameters stored in a result file's metadata.
 pub fn base_params(table: &ResultTable) -> Option<Params> {
@@ -32,7 +34,8 @@ pub fn base_params(table: &ResultTable) -> Option<Params> {
 
 /// The models in the order the plan lists them (else in order of appearance).
 pub fn models(table: &ResultTable) -> Vec<String> {
-    let mut models: Vec<String> = serde_json::from_str(table.meta(meta::MODELS)).unwrap_or_default();
+    let mut models: Vec<String> =
+        serde_json::from_str(table.meta(meta::MODELS)).unwrap_or_default();
     for r in &table.rows {
         if !models.contains(&r.summary.model) {
             models.push(r.summary.model.clone());
@@ -43,7 +46,9 @@ pub fn models(table: &ResultTable) -> Vec<String> {
 
 /// The swept keys other than the speed.
 pub fn other_axes(table: &ResultTable) -> Vec<usize> {
-    (0..table.axes.len()).filter(|&j| table.axes[j] != SPEED_KEY).collect()
+    (0..table.axes.len())
+        .filter(|&j| table.axes[j] != SPEED_KEY)
+        .collect()
 }
 
 /// A group of rows sharing the values of the other axes.
@@ -59,7 +64,11 @@ impl Group<'_> {
         if self.label.is_empty() {
             return "(all rows)".into();
         }
-        self.label.iter().map(|(k, v)| format!("{k} = {v}")).collect::<Vec<_>>().join(", ")
+        self.label
+            .iter()
+            .map(|(k, v)| format!("{k} = {v}"))
+            .collect::<Vec<_>>()
+            .join(", ")
     }
 }
 
@@ -72,7 +81,10 @@ pub fn groups<'a>(table: &'a ResultTable, model: &str) -> Vec<Group<'a>> {
         let key: Vec<ValueKey> = others.iter().map(|&j| ValueKey::of(&r.values[j])).collect();
         map.entry(key)
             .or_insert_with(|| Group {
-                label: others.iter().map(|&j| (table.axes[j].clone(), r.values[j].clone())).collect(),
+                label: others
+                    .iter()
+                    .map(|&j| (table.axes[j].clone(), r.values[j].clone()))
+                    .collect(),
                 rows: Vec::new(),
             })
             .rows
@@ -80,8 +92,12 @@ pub fn groups<'a>(table: &'a ResultTable, model: &str) -> Vec<Group<'a>> {
     }
     let mut out: Vec<Group<'a>> = map.into_values().collect();
     for g in &mut out {
-        g.rows
-            .sort_by(|a, b| a.summary.speed_kmh.total_cmp(&b.summary.speed_kmh).then(a.instance_id.cmp(&b.instance_id)));
+        g.rows.sort_by(|a, b| {
+            a.summary
+                .speed_kmh
+                .total_cmp(&b.summary.speed_kmh)
+                .then(a.instance_id.cmp(&b.instance_id))
+        });
     }
     out
 }
@@ -114,7 +130,12 @@ impl Ord for OrdF64 {
 }
 
 /// The value of `key` in `row`: its column where swept, else the base parameters.
-pub fn param_value(table: &ResultTable, base: Option<&Params>, row: &ResultRow, key: &str) -> Option<f64> {
+pub fn param_value(
+    table: &ResultTable,
+    base: Option<&Params>,
+    row: &ResultRow,
+    key: &str,
+) -> Option<f64> {
     if let Some(j) = table.axis_index(key) {
         return Some(row.values[j].as_f64());
     }
@@ -125,7 +146,10 @@ pub fn param_value(table: &ResultTable, base: Option<&Params>, row: &ResultRow, 
 }
 
 fn fmt_list(v: &[f64], digits: usize) -> String {
-    v.iter().map(|f| format!("{f:.digits$}")).collect::<Vec<_>>().join(", ")
+    v.iter()
+        .map(|f| format!("{f:.digits$}"))
+        .collect::<Vec<_>>()
+        .join(", ")
 }
 
 fn median(mut v: Vec<f64>) -> f64 {
@@ -154,8 +178,16 @@ pub fn render(table: &ResultTable, source: &str) -> String {
 fn header(s: &mut String, table: &ResultTable, source: &str) {
     let hash = table.meta(meta::PLAN_HASH);
     let models = models(table);
-    let instances: std::collections::BTreeSet<u64> = table.rows.iter().map(|r| r.instance_id).collect();
-    let _ = writeln!(s, "{source}: plan {} — {} rows ({} instances × {})", &hash[..hash.len().min(8)], table.rows.len(), instances.len(), models.join(", "));
+    let instances: std::collections::BTreeSet<u64> =
+        table.rows.iter().map(|r| r.instance_id).collect();
+    let _ = writeln!(
+        s,
+        "{source}: plan {} — {} rows ({} instances × {})",
+        &hash[..hash.len().min(8)],
+        table.rows.len(),
+        instances.len(),
+        models.join(", ")
+    );
     let _ = writeln!(
         s,
         "engine {} (adapter {}), precision {}, dt {} s; pantosweep {} (git {})",
@@ -174,9 +206,21 @@ fn header(s: &mut String, table: &ResultTable, source: &str) {
             .iter()
             .enumerate()
             .map(|(j, a)| {
-                let distinct: BTreeMap<ValueKey, &SweptValue> = table.rows.iter().map(|r| (ValueKey::of(&r.values[j]), &r.values[j])).collect();
-                let lo = distinct.values().next().map(|v| v.to_string()).unwrap_or_default();
-                let hi = distinct.values().next_back().map(|v| v.to_string()).unwrap_or_default();
+                let distinct: BTreeMap<ValueKey, &SweptValue> = table
+                    .rows
+                    .iter()
+                    .map(|r| (ValueKey::of(&r.values[j]), &r.values[j]))
+                    .collect();
+                let lo = distinct
+                    .values()
+                    .next()
+                    .map(|v| v.to_string())
+                    .unwrap_or_default();
+                let hi = distinct
+                    .values()
+                    .next_back()
+                    .map(|v| v.to_string())
+                    .unwrap_or_default();
                 if distinct.len() == 1 {
                     format!("{a} = {lo}")
                 } else {
@@ -184,7 +228,12 @@ fn header(s: &mut String, table: &ResultTable, source: &str) {
                 }
             })
             .collect();
-        let _ = writeln!(s, "swept ({}): {}", table.meta(meta::COMBINE), axes.join("; "));
+        let _ = writeln!(
+            s,
+            "swept ({}): {}",
+            table.meta(meta::COMBINE),
+            axes.join("; ")
+        );
     }
     s.push('\n');
 }
@@ -204,31 +253,59 @@ fn row_line(s: &mut String, r: &ResultRow) {
         r.summary.contact_loss_pct,
         r.summary.contact_losses,
         fmt_list(&r.summary.peaks_hz, 2),
-        if r.summary.status == "ok" { String::new() } else { format!("  [{}]", r.summary.status) }
+        if r.summary.status == "ok" {
+            String::new()
+        } else {
+            format!("  [{}]", r.summary.status)
+        }
     );
 }
 
 fn summary_tables(s: &mut String, table: &ResultTable) {
     let models = models(table);
-    let by_model: Vec<(String, Vec<Group>)> = models.iter().map(|m| (m.clone(), groups(table, m))).collect();
+    let by_model: Vec<(String, Vec<Group>)> = models
+        .iter()
+        .map(|m| (m.clone(), groups(table, m)))
+        .collect();
     let n_groups = by_model.iter().map(|(_, g)| g.len()).max().unwrap_or(0);
     let head = format!(
         "{:>10} {:>8} {:>9} {:>8} {:>9} {:>9} {:>9} {:>9} {:>7} {:>6}  {}",
-        "model", "V km/h", "mean N", "std N", "max N", "min N", "Fm+3σ N", "Fm−3σ N", "loss %", "losses", "peaks Hz"
+        "model",
+        "V km/h",
+        "mean N",
+        "std N",
+        "max N",
+        "min N",
+        "Fm+3σ N",
+        "Fm−3σ N",
+        "loss %",
+        "losses",
+        "peaks Hz"
     );
     if n_groups <= MAX_GROUP_TABLES {
         let _ = writeln!(s, "Contact force by model and speed (the seed's Table 1)");
         for g in 0..n_groups {
-            if n_groups > 1 || !by_model.iter().all(|(_, gs)| gs.first().is_none_or(|g| g.label.is_empty())) {
-                let label = by_model.iter().find_map(|(_, gs)| gs.get(g)).map(|g| g.describe()).unwrap_or_default();
+            if n_groups > 1
+                || !by_model
+                    .iter()
+                    .all(|(_, gs)| gs.first().is_none_or(|g| g.label.is_empty()))
+            {
+                let label = by_model
+                    .iter()
+                    .find_map(|(_, gs)| gs.get(g))
+                    .map(|g| g.describe())
+                    .unwrap_or_default();
                 let _ = writeln!(s, "\n  {label}");
             }
             let _ = writeln!(s, "{head}");
             for (_, gs) in &by_model {
                 if let Some(group) = gs.get(g) {
-                    for r in &group.rows {
-                        row_line(s, r);
+                    let peak = argmax(group.rows.iter().map(|r| r.summary.std_n));
+                    let shown = thin(group.rows.len(), peak, MAX_SPEEDS_SHOWN);
+                    for &i in &shown {
+                        row_line(s, group.rows[i]);
                     }
+                    thinned_note(s, shown.len(), group.rows.len());
                 }
             }
         }
@@ -240,19 +317,32 @@ fn summary_tables(s: &mut String, table: &ResultTable) {
         let _ = writeln!(
             s,
             "{:>10} {:>8} {:>7} {:>9} {:>8} {:>8} {:>8} {:>9} {:>8}",
-            "model", "V km/h", "designs", "mean N", "σ min", "σ med", "σ max", "max loss%", "failing"
+            "model",
+            "V km/h",
+            "designs",
+            "mean N",
+            "σ min",
+            "σ med",
+            "σ max",
+            "max loss%",
+            "failing"
         );
         for m in &models {
             let mut speeds: BTreeMap<OrdF64, Vec<&ResultRow>> = BTreeMap::new();
             for r in table.rows.iter().filter(|r| &r.summary.model == m) {
-                speeds.entry(OrdF64(r.summary.speed_kmh)).or_default().push(r);
+                speeds
+                    .entry(OrdF64(r.summary.speed_kmh))
+                    .or_default()
+                    .push(r);
             }
-            let total = speeds.len();
-            for (shown, (v, rows)) in speeds.iter().enumerate() {
-                if shown == 40 {
-                    let _ = writeln!(s, "{:>10} … {} more speeds (see the Parquet)", m, total - 40);
-                    break;
-                }
+            let speeds: Vec<(OrdF64, Vec<&ResultRow>)> = speeds.into_iter().collect();
+            let peak = argmax(
+                speeds
+                    .iter()
+                    .map(|(_, rows)| median(rows.iter().map(|r| r.summary.std_n).collect())),
+            );
+            let shown = thin(speeds.len(), peak, MAX_SPEEDS_SHOWN);
+            for (v, rows) in shown.iter().map(|&i| (&speeds[i].0, &speeds[i].1)) {
                 let stds: Vec<f64> = rows.iter().map(|r| r.summary.std_n).collect();
                 let _ = writeln!(
                     s,
@@ -264,13 +354,50 @@ fn summary_tables(s: &mut String, table: &ResultTable) {
                     stds.iter().cloned().fold(f64::INFINITY, f64::min),
                     median(stds.clone()),
                     stds.iter().cloned().fold(f64::NEG_INFINITY, f64::max),
-                    rows.iter().map(|r| r.summary.contact_loss_pct).fold(0.0, f64::max),
+                    rows.iter()
+                        .map(|r| r.summary.contact_loss_pct)
+                        .fold(0.0, f64::max),
                     rows.iter().filter(|r| fails(r)).count(),
                 );
             }
+            thinned_note(s, shown.len(), speeds.len());
         }
     }
     s.push('\n');
+}
+
+/// The index of the largest finite value.
+fn argmax(values: impl Iterator<Item = f64>) -> Option<usize> {
+    values
+        .enumerate()
+        .filter(|(_, v)| v.is_finite())
+        .max_by(|a, b| a.1.total_cmp(&b.1))
+        .map(|(i, _)| i)
+}
+
+/// Indices of `n` sorted rows to print: all of them up to `max`, else every k-th (first and
+/// last included) and `keep`.
+fn thin(n: usize, keep: Option<usize>, max: usize) -> Vec<usize> {
+    if n <= max {
+        return (0..n).collect();
+    }
+    let step = n.div_ceil(max - 1).max(1);
+    let mut out: Vec<usize> = (0..n).step_by(step).collect();
+    out.push(n - 1);
+    out.extend(keep);
+    out.sort();
+    out.dedup();
+    out
+}
+
+fn thinned_note(s: &mut String, shown: usize, total: usize) {
+    if shown < total {
+        let _ = writeln!(
+            s,
+            "{:>10} ({shown} of {total} speeds shown: evenly spaced, and the one of largest σ; all are in the Parquet)",
+            ""
+        );
+    }
 }
 
 fn fails(r: &ResultRow) -> bool {
@@ -286,19 +413,27 @@ fn resonance(s: &mut String, table: &ResultTable) {
     let mut total_groups = 0;
     for m in &models {
         for g in groups(table, m) {
-            let speeds: std::collections::BTreeSet<OrdF64> = g.rows.iter().map(|r| OrdF64(r.summary.speed_kmh)).collect();
+            let speeds: std::collections::BTreeSet<OrdF64> =
+                g.rows.iter().map(|r| OrdF64(r.summary.speed_kmh)).collect();
             if speeds.len() < 2 {
                 continue;
             }
             total_groups += 1;
-            let Some(best) = g.rows.iter().filter(|r| r.summary.std_n.is_finite()).max_by(|a, b| a.summary.std_n.total_cmp(&b.summary.std_n))
+            let Some(best) = g
+                .rows
+                .iter()
+                .filter(|r| r.summary.std_n.is_finite())
+                .max_by(|a, b| a.summary.std_n.total_cmp(&b.summary.std_n))
             else {
                 continue;
             };
             let v = best.summary.speed_kmh / 3.6;
             let beam = param_value(table, base.as_ref(), best, "track.beam_length");
             let span = param_value(table, base.as_ref(), best, "catenary.span");
-            let f = |l: Option<f64>| l.map(|l| format!("{:.3}", v / l)).unwrap_or_else(|| "?".into());
+            let f = |l: Option<f64>| {
+                l.map(|l| format!("{:.3}", v / l))
+                    .unwrap_or_else(|| "?".into())
+            };
             v_res_all.push(best.summary.speed_kmh);
             lines.push((
                 best.summary.std_n,
@@ -318,13 +453,16 @@ fn resonance(s: &mut String, table: &ResultTable) {
         }
     }
     if lines.is_empty() {
-        let _ = writeln!(s, "  (the speed does not vary within any group: no resonance to find)\n");
+        let _ = writeln!(
+            s,
+            "  (the speed does not vary within any group: no resonance to find)\n"
+        );
         return;
     }
     let _ = writeln!(
         s,
-        "{:>10} {:>8} {:>8} {:>8} {:>9} {:>9}  {:<18} {:<26} {}",
-        "model", "V km/h", "σ max N", "mean N", "V/L_b Hz", "V/L Hz", "modes Hz", "peaks Hz", "group"
+        "{:>10} {:>8} {:>8} {:>8} {:>9} {:>9}  {:<18} {:<26} group",
+        "model", "V km/h", "σ max N", "mean N", "V/L_b Hz", "V/L Hz", "modes Hz", "peaks Hz"
     );
     if lines.len() > MAX_RESONANCE_LINES {
         lines.sort_by(|a, b| b.0.total_cmp(&a.0));
@@ -347,10 +485,26 @@ fn resonance(s: &mut String, table: &ResultTable) {
 
 fn checks(s: &mut String, table: &ResultTable) {
     let n = table.rows.len();
-    let std_fail = table.rows.iter().filter(|r| !r.summary.std_check_ok).count();
-    let min_fail = table.rows.iter().filter(|r| !r.summary.min_check_ok).count();
-    let loss = table.rows.iter().filter(|r| r.summary.contact_losses > 0).count();
-    let diverged = table.rows.iter().filter(|r| r.summary.status != "ok").count();
+    let std_fail = table
+        .rows
+        .iter()
+        .filter(|r| !r.summary.std_check_ok)
+        .count();
+    let min_fail = table
+        .rows
+        .iter()
+        .filter(|r| !r.summary.min_check_ok)
+        .count();
+    let loss = table
+        .rows
+        .iter()
+        .filter(|r| r.summary.contact_losses > 0)
+        .count();
+    let diverged = table
+        .rows
+        .iter()
+        .filter(|r| r.summary.status != "ok")
+        .count();
     let failing: Vec<&ResultRow> = table.rows.iter().filter(|r| fails(r)).collect();
     let _ = writeln!(s, "EN 50367-style checks (σ ≤ 0.3 F_m; F_m − 3σ > 0)");
     let _ = writeln!(
@@ -359,7 +513,12 @@ fn checks(s: &mut String, table: &ResultTable) {
         failing.len()
     );
     for r in failing.iter().take(MAX_FAILURES_LISTED) {
-        let values: Vec<String> = table.axes.iter().zip(&r.values).map(|(k, v)| format!("{k} = {v}")).collect();
+        let values: Vec<String> = table
+            .axes
+            .iter()
+            .zip(&r.values)
+            .map(|(k, v)| format!("{k} = {v}"))
+            .collect();
         let _ = writeln!(
             s,
             "  instance {:>6} {:>9}: σ {:.3} N, F_m {:.3} N, F_m − 3σ {:.3} N, loss {:.3} %{}  [{}]",
@@ -374,6 +533,10 @@ fn checks(s: &mut String, table: &ResultTable) {
         );
     }
     if failing.len() > MAX_FAILURES_LISTED {
-        let _ = writeln!(s, "  … {} more (filter the Parquet on std_check_ok / min_check_ok)", failing.len() - MAX_FAILURES_LISTED);
+        let _ = writeln!(
+            s,
+            "  … {} more (filter the Parquet on std_check_ok / min_check_ok)",
+            failing.len() - MAX_FAILURES_LISTED
+        );
     }
 }

@@ -53,7 +53,7 @@ pub enum SweepError {
         file: PathBuf,
         id: u64,
         values: String,
-        source: ParamError,
+        source: Box<ParamError>,
     },
     /// `--shard I/N` or the environment variables it defaults from.
     #[error("{origin} = {value}: {reason}")]

@@ -244,7 +244,13 @@ impl Planner<'_> {
         }
     }
 
-    fn invalid(&self, line: Option<usize>, key: &str, value: impl ToString, reason: impl Into<String>) -> SweepError {
+    fn invalid(
+        &self,
+        line: Option<usize>,
+        key: &str,
+        value: impl ToString,
+        reason: impl Into<String>,
+    ) -> SweepError {
         SweepError::Invalid {
             file: self.file.clone(),
             line,
@@ -259,24 +265,47 @@ impl Planner<'_> {
         let models = self.models(&spec)?;
         let engine = match &spec.engine {
             None => EngineChoice::Auto,
-            Some(e) => EngineChoice::from_str(e.get_ref(), false)
-                .map_err(|_| self.invalid(self.line(e), "engine", format!("\"{}\"", e.get_ref()), "expected \"auto\", \"gpu\" or \"cpu\""))?,
+            Some(e) => EngineChoice::from_str(e.get_ref(), false).map_err(|_| {
+                self.invalid(
+                    self.line(e),
+                    "engine",
+                    format!("\"{}\"", e.get_ref()),
+                    "expected \"auto\", \"gpu\" or \"cpu\"",
+                )
+            })?,
         };
         let precision = match &spec.precision {
             None => Precision::F64,
-            Some(p) => Precision::from_str(p.get_ref(), false)
-                .map_err(|_| self.invalid(self.line(p), "precision", format!("\"{}\"", p.get_ref()), "expected \"f32\" or \"f64\""))?,
+            Some(p) => Precision::from_str(p.get_ref(), false).map_err(|_| {
+                self.invalid(
+                    self.line(p),
+                    "precision",
+                    format!("\"{}\"", p.get_ref()),
+                    "expected \"f32\" or \"f64\"",
+                )
+            })?,
         };
         let chunk_size = match &spec.chunk_size {
             None => DEFAULT_CHUNK_SIZE,
             Some(c) if *c.get_ref() >= 1 => *c.get_ref() as usize,
-            Some(c) => return Err(self.invalid(self.line(c), "chunk_size", c.get_ref(), "must be ≥ 1")),
+            Some(c) => {
+                return Err(self.invalid(self.line(c), "chunk_size", c.get_ref(), "must be ≥ 1"))
+            }
         };
-        let combine = spec.combine.as_ref().map(|c| *c.get_ref()).unwrap_or_default();
+        let combine = spec
+            .combine
+            .as_ref()
+            .map(|c| *c.get_ref())
+            .unwrap_or_default();
         if combine != Combine::Lhs {
             for (name, v) in [("samples", &spec.samples), ("seed", &spec.seed)] {
                 if let Some(v) = v {
-                    return Err(self.invalid(self.line(v), name, v.get_ref(), "is only for combine = \"lhs\""));
+                    return Err(self.invalid(
+                        self.line(v),
+                        name,
+                        v.get_ref(),
+                        "is only for combine = \"lhs\"",
+                    ));
                 }
             }
         }
@@ -290,7 +319,11 @@ impl Planner<'_> {
             ("skip", "simulation.skip", &spec.skip),
         ] {
             if let Some(v) = v {
-                base.set(key, toml::Value::Float(*v.get_ref()), &self.origin(self.line(v), &format!("(`{name}`)")))?;
+                base.set(
+                    key,
+                    toml::Value::Float(*v.get_ref()),
+                    &self.origin(self.line(v), &format!("(`{name}`)")),
+                )?;
                 fixed.insert(key.to_string());
             }
         }
@@ -300,7 +333,12 @@ impl Planner<'_> {
         }
         for (key, value, line) in sets {
             if !fixed.insert(key.clone()) {
-                return Err(self.invalid(line, &key, &value, "is set twice (in [set] and by its shortcut `dt`, `duration` or `skip`)"));
+                return Err(self.invalid(
+                    line,
+                    &key,
+                    &value,
+                    "is set twice (in [set] and by its shortcut `dt`, `duration` or `skip`)",
+                ));
             }
             base.set(&key, value, &self.origin(line, "[set]"))?;
         }
@@ -328,11 +366,14 @@ impl Planner<'_> {
                     .map(|(a, v)| format!("{} = {v}", a.key))
                     .collect::<Vec<_>>()
                     .join(", "),
-                source,
+                source: Box::new(source),
             })?;
             instances.push(Instance {
                 id: id as u64,
-                values: values.iter().map(|v| SweptValue::of(v).expect("axis values are checked scalars")).collect(),
+                values: values
+                    .iter()
+                    .map(|v| SweptValue::of(v).expect("axis values are checked scalars"))
+                    .collect(),
                 params,
             });
         }
@@ -361,18 +402,35 @@ impl Planner<'_> {
             return Ok(vec![Model::Linear]);
         };
         if list.get_ref().is_empty() {
-            return Err(self.invalid(self.line(list), "models", "[]", "name at least one model: \"linear\", \"nonlinear\""));
+            return Err(self.invalid(
+                self.line(list),
+                "models",
+                "[]",
+                "name at least one model: \"linear\", \"nonlinear\"",
+            ));
         }
         let mut models = Vec::new();
         for m in list.get_ref() {
             let line = self.line(m);
             let model = Model::parse(m.get_ref()).ok_or_else(|| {
-                self.invalid(line, "models", format!("\"{}\"", m.get_ref()), "unknown model: known models are \"linear\" and \"nonlinear\"")
+                self.invalid(
+                    line,
+                    "models",
+                    format!("\"{}\"", m.get_ref()),
+                    "unknown model: known models are \"linear\" and \"nonlinear\"",
+                )
             })?;
             if models.contains(&model) {
-                return Err(self.invalid(line, "models", format!("\"{}\"", m.get_ref()), "is listed twice"));
+                return Err(self.invalid(
+                    line,
+                    "models",
+                    format!("\"{}\"", m.get_ref()),
+                    "is listed twice",
+                ));
             }
-            model_available(model).map_err(|reason| self.invalid(line, "models", format!("\"{}\"", m.get_ref()), reason))?;
+            model_available(model).map_err(|reason| {
+                self.invalid(line, "models", format!("\"{}\"", m.get_ref()), reason)
+            })?;
             models.push(model);
         }
         Ok(models)
@@ -395,7 +453,12 @@ impl Planner<'_> {
         })
     }
 
-    fn axes(&self, spec: &SweepSpec, base: &ParamsBuilder, fixed: &BTreeSet<String>) -> Result<Vec<RawAxis>, SweepError> {
+    fn axes(
+        &self,
+        spec: &SweepSpec,
+        base: &ParamsBuilder,
+        fixed: &BTreeSet<String>,
+    ) -> Result<Vec<RawAxis>, SweepError> {
         let mut entries: Vec<(String, Option<usize>, AxisBody, &str)> = Vec::new();
         for a in &spec.axis {
             let body = AxisBody {
@@ -416,11 +479,13 @@ impl Planner<'_> {
                     values: Some(values),
                     ..AxisBody::default()
                 },
-                other => other.try_into::<AxisBody>().map_err(|e| SweepError::Parse {
-                    file: self.file.clone(),
-                    line,
-                    message: format!("[axes] `{key}`: {}", super::spec::one_line(e.message())),
-                })?,
+                other => other
+                    .try_into::<AxisBody>()
+                    .map_err(|e| SweepError::Parse {
+                        file: self.file.clone(),
+                        line,
+                        message: format!("[axes] `{key}`: {}", super::spec::one_line(e.message())),
+                    })?,
             };
             entries.push((key, line, body, "[axes]"));
         }
@@ -431,7 +496,12 @@ impl Planner<'_> {
                 return Err(self.invalid(line, &key, "(axis)", "is swept by two axes"));
             }
             if fixed.contains(&key) {
-                return Err(self.invalid(line, &key, "(axis)", "is both an axis and set in [set] or by a shortcut: remove one"));
+                return Err(self.invalid(
+                    line,
+                    &key,
+                    "(axis)",
+                    "is both an axis and set in [set] or by a shortcut: remove one",
+                ));
             }
             let origin = self.origin(line, &format!("{section} `{key}`"));
             let given = [
@@ -441,7 +511,12 @@ impl Planner<'_> {
                 body.range.is_some(),
             ];
             if given.iter().filter(|&&g| g).count() != 1 {
-                return Err(self.invalid(line, &key, "(axis)", "an axis needs exactly one of `values`, `linspace`, `logspace`, `range`"));
+                return Err(self.invalid(
+                    line,
+                    &key,
+                    "(axis)",
+                    "an axis needs exactly one of `values`, `linspace`, `logspace`, `range`",
+                ));
             }
             let kind = if let Some(values) = body.values {
                 AxisKind::List(values)
@@ -452,7 +527,12 @@ impl Planner<'_> {
             } else {
                 let r = body.range.expect("one field is given");
                 if !(r.min.is_finite() && r.max.is_finite()) || r.min > r.max {
-                    return Err(self.invalid(line, &key, format!("range = {{ min = {}, max = {} }}", r.min, r.max), "needs finite min ≤ max"));
+                    return Err(self.invalid(
+                        line,
+                        &key,
+                        format!("range = {{ min = {}, max = {} }}", r.min, r.max),
+                        "needs finite min ≤ max",
+                    ));
                 }
                 AxisKind::Range(r)
             };
@@ -461,11 +541,21 @@ impl Planner<'_> {
             match &kind {
                 AxisKind::List(values) => {
                     if values.is_empty() {
-                        return Err(self.invalid(line, &key, "[]", "an axis needs at least one value"));
+                        return Err(self.invalid(
+                            line,
+                            &key,
+                            "[]",
+                            "an axis needs at least one value",
+                        ));
                     }
                     for v in values {
                         if SweptValue::of(v).is_none() {
-                            return Err(self.invalid(line, &key, v, "an axis sweeps numbers, booleans or strings, not arrays or tables"));
+                            return Err(self.invalid(
+                                line,
+                                &key,
+                                v,
+                                "an axis sweeps numbers, booleans or strings, not arrays or tables",
+                            ));
                         }
                         probe.set(&key, v.clone(), &origin)?;
                     }
@@ -474,13 +564,26 @@ impl Planner<'_> {
                     probe.set(&key, toml::Value::Float(r.min), &origin)?;
                 }
             }
-            axes.push(RawAxis { key, line, origin, kind });
+            axes.push(RawAxis {
+                key,
+                line,
+                origin,
+                kind,
+            });
         }
         Ok(axes)
     }
 
-    fn linspace(&self, key: &str, line: Option<usize>, s: Spaced) -> Result<Vec<toml::Value>, SweepError> {
-        let shown = format!("linspace = {{ start = {}, stop = {}, num = {} }}", s.start, s.stop, s.num);
+    fn linspace(
+        &self,
+        key: &str,
+        line: Option<usize>,
+        s: Spaced,
+    ) -> Result<Vec<toml::Value>, SweepError> {
+        let shown = format!(
+            "linspace = {{ start = {}, stop = {}, num = {} }}",
+            s.start, s.stop, s.num
+        );
         if s.num < 1 {
             return Err(self.invalid(line, key, shown, "num must be ≥ 1"));
         }
@@ -488,16 +591,32 @@ impl Planner<'_> {
             return Err(self.invalid(line, key, shown, "start and stop must be finite"));
         }
         self.check_count(key, line, s.num as u64)?;
-        Ok(spaced(s.start, s.stop, s.num as usize).into_iter().map(toml::Value::Float).collect())
+        Ok(spaced(s.start, s.stop, s.num as usize)
+            .into_iter()
+            .map(toml::Value::Float)
+            .collect())
     }
 
-    fn logspace(&self, key: &str, line: Option<usize>, s: Spaced) -> Result<Vec<toml::Value>, SweepError> {
-        let shown = format!("logspace = {{ start = {}, stop = {}, num = {} }}", s.start, s.stop, s.num);
+    fn logspace(
+        &self,
+        key: &str,
+        line: Option<usize>,
+        s: Spaced,
+    ) -> Result<Vec<toml::Value>, SweepError> {
+        let shown = format!(
+            "logspace = {{ start = {}, stop = {}, num = {} }}",
+            s.start, s.stop, s.num
+        );
         if s.num < 1 {
             return Err(self.invalid(line, key, shown, "num must be ≥ 1"));
         }
         if !(s.start.is_finite() && s.stop.is_finite() && s.start > 0.0 && s.stop > 0.0) {
-            return Err(self.invalid(line, key, shown, "start and stop are values (not decades) and must be finite and > 0"));
+            return Err(self.invalid(
+                line,
+                key,
+                shown,
+                "start and stop are values (not decades) and must be finite and > 0",
+            ));
         }
         self.check_count(key, line, s.num as u64)?;
         let logs = spaced(s.start.ln(), s.stop.ln(), s.num as usize);
@@ -522,7 +641,11 @@ impl Planner<'_> {
         Ok(())
     }
 
-    fn lists<'b>(&self, axes: &'b [RawAxis], combine: Combine) -> Result<Vec<&'b [toml::Value]>, SweepError> {
+    fn lists<'b>(
+        &self,
+        axes: &'b [RawAxis],
+        combine: Combine,
+    ) -> Result<Vec<&'b [toml::Value]>, SweepError> {
         axes.iter()
             .map(|a| match &a.kind {
                 AxisKind::List(v) => Ok(v.as_slice()),
@@ -543,7 +666,12 @@ impl Planner<'_> {
             total = total.saturating_mul(l.len() as u64);
         }
         if total > MAX_INSTANCES {
-            return Err(self.invalid(None, "axis", total, format!("the product has more than {MAX_INSTANCES} instances")));
+            return Err(self.invalid(
+                None,
+                "axis",
+                total,
+                format!("the product has more than {MAX_INSTANCES} instances"),
+            ));
         }
         let mut out = Vec::with_capacity(total as usize);
         for i in 0..total {
@@ -571,18 +699,36 @@ impl Planner<'_> {
                     a.line,
                     &a.key,
                     format!("({} values)", l.len()),
-                    format!("zip axes must have equal lengths: `{}` has {} values", axes[0].key, first.len()),
+                    format!(
+                        "zip axes must have equal lengths: `{}` has {} values",
+                        axes[0].key,
+                        first.len()
+                    ),
                 ));
             }
         }
-        Ok((0..first.len()).map(|i| lists.iter().map(|l| l[i].clone()).collect()).collect())
+        Ok((0..first.len())
+            .map(|i| lists.iter().map(|l| l[i].clone()).collect())
+            .collect())
     }
 
     fn lhs(&self, spec: &SweepSpec, axes: &[RawAxis]) -> Result<Vec<Vec<toml::Value>>, SweepError> {
         let samples = match &spec.samples {
-            None => return Err(self.invalid(None, "samples", "(missing)", "combine = \"lhs\" needs `samples` (≥ 1)")),
+            None => {
+                return Err(self.invalid(
+                    None,
+                    "samples",
+                    "(missing)",
+                    "combine = \"lhs\" needs `samples` (≥ 1)",
+                ))
+            }
             Some(s) if *s.get_ref() < 1 || *s.get_ref() as u64 > MAX_INSTANCES => {
-                return Err(self.invalid(self.line(s), "samples", s.get_ref(), format!("must be from 1 to {MAX_INSTANCES}")))
+                return Err(self.invalid(
+                    self.line(s),
+                    "samples",
+                    s.get_ref(),
+                    format!("must be from 1 to {MAX_INSTANCES}"),
+                ))
             }
             Some(s) => *s.get_ref() as usize,
         };
@@ -592,7 +738,12 @@ impl Planner<'_> {
             match &a.kind {
                 AxisKind::Range(r) => ranges.push(*r),
                 AxisKind::List(_) => {
-                    return Err(self.invalid(a.line, &a.key, "(list)", "combine = \"lhs\" needs every axis as a `range = { min, max }`"))
+                    return Err(self.invalid(
+                        a.line,
+                        &a.key,
+                        "(list)",
+                        "combine = \"lhs\" needs every axis as a `range = { min, max }`",
+                    ))
                 }
             }
         }
@@ -626,7 +777,12 @@ fn tidy(x: f64) -> f64 {
 }
 
 /// Flattens `[set]`: nested tables become dotted keys.
-fn flatten(prefix: &str, v: &toml::Value, line: Option<usize>, out: &mut Vec<(String, toml::Value, Option<usize>)>) {
+fn flatten(
+    prefix: &str,
+    v: &toml::Value,
+    line: Option<usize>,
+    out: &mut Vec<(String, toml::Value, Option<usize>)>,
+) {
     match v {
         toml::Value::Table(t) => {
             for (k, v) in t {
@@ -639,10 +795,17 @@ fn flatten(prefix: &str, v: &toml::Value, line: Option<usize>, out: &mut Vec<(St
 
 /// Flattens `[axes]`: a table whose keys are axis fields is an axis body; other tables are
 /// sections of dotted keys.
-fn flatten_axes(prefix: &str, v: &toml::Value, line: Option<usize>, out: &mut Vec<(String, toml::Value, Option<usize>)>) {
+fn flatten_axes(
+    prefix: &str,
+    v: &toml::Value,
+    line: Option<usize>,
+    out: &mut Vec<(String, toml::Value, Option<usize>)>,
+) {
     const FIELDS: [&str; 4] = ["values", "linspace", "logspace", "range"];
     match v {
-        toml::Value::Table(t) if !t.keys().any(|k| FIELDS.contains(&k.as_str())) && !t.is_empty() => {
+        toml::Value::Table(t)
+            if !t.keys().any(|k| FIELDS.contains(&k.as_str())) && !t.is_empty() =>
+        {
             for (k, v) in t {
                 flatten_axes(&format!("{prefix}.{k}"), v, line, out);
             }

@@ -77,7 +77,8 @@ impl Layout {
 
     /// The part file of chunk `chunk`.
     pub fn part_path(&self, plan: &SweepPlan, shard: Shard, chunk: usize) -> PathBuf {
-        self.shard_dir(plan, shard).join(format!("part-{chunk:05}.parquet"))
+        self.shard_dir(plan, shard)
+            .join(format!("part-{chunk:05}.parquet"))
     }
 }
 
@@ -108,8 +109,9 @@ pub struct RunOutcome {
     pub already_complete: bool,
 }
 
-/// `git rev-parse HEAD` of the source tree this binary was built from, at run time;
-/// `PANTOSWEEP_GIT_REVISION` overrides (for containers); `unknown` when neither is known.
+/// `git rev-parse HEAD` of the source tree this binary was built from, at run time, with
+/// `+dirty` when tracked files differ from it; `PANTOSWEEP_GIT_REVISION` overrides (for
+/// containers); `unknown` when neither is known (e.g. the binary runs where its source is not).
 pub fn git_revision() -> String {
     use std::sync::OnceLock;
     static REV: OnceLock<String> = OnceLock::new();
@@ -119,16 +121,29 @@ pub fn git_revision() -> String {
                 return rev.trim().to_string();
             }
         }
-        std::process::Command::new("git")
-            .args(["-C", env!("CARGO_MANIFEST_DIR"), "rev-parse", "HEAD"])
-            .stderr(std::process::Stdio::null())
-            .output()
-            .ok()
-            .filter(|o| o.status.success())
-            .and_then(|o| String::from_utf8(o.stdout).ok())
-            .map(|s| s.trim().to_string())
-            .filter(|s| !s.is_empty())
-            .unwrap_or_else(|| "unknown".into())
+        let git = |args: &[&str]| {
+            std::process::Command::new("git")
+                .args(["-C", env!("CARGO_MANIFEST_DIR")])
+                .args(args)
+                .stderr(std::process::Stdio::null())
+                .output()
+                .ok()
+                .filter(|o| o.status.success())
+                .and_then(|o| String::from_utf8(o.stdout).ok())
+        };
+        match git(&["rev-parse", "HEAD"]).map(|s| s.trim().to_string()) {
+            Some(rev) if !rev.is_empty() => {
+                // Tracked files changed since that commit: say so.
+                let dirty = git(&["status", "--porcelain", "--untracked-files=no"])
+                    .is_some_and(|s| !s.trim().is_empty());
+                if dirty {
+                    format!("{rev}+dirty")
+                } else {
+                    rev
+                }
+            }
+            _ => "unknown".into(),
+        }
     })
     .clone()
 }
@@ -142,18 +157,39 @@ pub fn plan_metadata(plan: &SweepPlan, engine: &LinearEngine) -> BTreeMap<String
         plan.base.simulation.dt.to_string()
     };
     BTreeMap::from([
-        (meta::VERSION.to_string(), env!("CARGO_PKG_VERSION").to_string()),
+        (
+            meta::VERSION.to_string(),
+            env!("CARGO_PKG_VERSION").to_string(),
+        ),
         (meta::GIT_REVISION.to_string(), git_revision()),
         (meta::PLAN_HASH.to_string(), plan.hash().to_string()),
-        (meta::SWEEP_FILE.to_string(), plan.source.display().to_string()),
+        (
+            meta::SWEEP_FILE.to_string(),
+            plan.source.display().to_string(),
+        ),
         (meta::ENGINE.to_string(), engine.name().to_string()),
-        (meta::ADAPTER.to_string(), engine.adapter().unwrap_or_else(|| "none".into())),
-        (meta::PRECISION.to_string(), plan.precision.name().to_string()),
+        (
+            meta::ADAPTER.to_string(),
+            engine.adapter().unwrap_or_else(|| "none".into()),
+        ),
+        (
+            meta::PRECISION.to_string(),
+            plan.precision.name().to_string(),
+        ),
         (meta::DT.to_string(), dt),
-        (meta::AXES.to_string(), serde_json::to_string(&plan.axes).expect("strings serialise")),
-        (meta::MODELS.to_string(), serde_json::to_string(&models).expect("strings serialise")),
+        (
+            meta::AXES.to_string(),
+            serde_json::to_string(&plan.axes).expect("strings serialise"),
+        ),
+        (
+            meta::MODELS.to_string(),
+            serde_json::to_string(&models).expect("strings serialise"),
+        ),
         (meta::COMBINE.to_string(), plan.combine.name().to_string()),
-        (meta::INSTANCES.to_string(), plan.instances.len().to_string()),
+        (
+            meta::INSTANCES.to_string(),
+            plan.instances.len().to_string(),
+        ),
         (meta::BASE_PARAMS.to_string(), plan.base_toml()),
     ])
 }
@@ -161,7 +197,9 @@ pub fn plan_metadata(plan: &SweepPlan, engine: &LinearEngine) -> BTreeMap<String
 /// Modal frequencies of the linear system in contact with K0, Hz.
 pub fn modes_hz(p: &Params) -> Vec<f64> {
     let catenary = Catenary::new(&p.catenary);
-    LinearPantograph::new(&p.pantograph).modes_hz(catenary.k0).to_vec()
+    LinearPantograph::new(&p.pantograph)
+        .modes_hz(catenary.k0)
+        .to_vec()
 }
 
 /// Runs `instances` with every model of the plan: rows sorted by instance, then model.
@@ -177,11 +215,14 @@ pub fn run_instances(
     for (m, model) in plan.models.iter().enumerate() {
         let offset = m * instances.len();
         let results = match model {
-            Model::Linear => engine.run_linear(&params, plan.precision, &|n| progress(offset + n))?,
+            Model::Linear => {
+                engine.run_linear(&params, plan.precision, &|n| progress(offset + n))?
+            }
             // The planner has refused unavailable models already; the nonlinear engine plugs in
             // here when `model_available` admits it.
             Model::Nonlinear => {
-                model_available(*model).map_err(|m| SweepError::Engine(crate::error::SimError::Model(m)))?;
+                model_available(*model)
+                    .map_err(|m| SweepError::Engine(crate::error::SimError::Model(m)))?;
                 return Err(SweepError::Engine(crate::error::SimError::Model(
                     "the nonlinear engine is not wired into sweeps".into(),
                 )));
@@ -196,7 +237,12 @@ pub fn run_instances(
             rows.push(ResultRow {
                 instance_id: inst.id,
                 values: inst.values.clone(),
-                summary: RunSummary::new(model.name(), inst.params.simulation.speed_kmh, &per_model[m][k], &modes),
+                summary: RunSummary::new(
+                    model.name(),
+                    inst.params.simulation.speed_kmh,
+                    &per_model[m][k],
+                    &modes,
+                ),
             });
         }
     }
@@ -222,7 +268,9 @@ fn remove_stale_temporaries(dir: &Path, prefix: &str) {
 }
 
 fn has_parts(dir: &Path) -> bool {
-    parquet::part_files(dir).map(|f| !f.is_empty()).unwrap_or(false)
+    parquet::part_files(dir)
+        .map(|f| !f.is_empty())
+        .unwrap_or(false)
 }
 
 fn io_err(path: &Path, e: std::io::Error) -> SweepError {
@@ -234,7 +282,11 @@ fn io_err(path: &Path, e: std::io::Error) -> SweepError {
 
 /// Runs this shard of `plan` on `engine`, writing part files (and, unsharded in `.parquet`
 /// mode, the merged file). All checks on existing output happen before anything is written.
-pub fn run(plan: &SweepPlan, engine: &LinearEngine, opts: &RunOptions) -> Result<RunOutcome, SweepError> {
+pub fn run(
+    plan: &SweepPlan,
+    engine: &LinearEngine,
+    opts: &RunOptions,
+) -> Result<RunOutcome, SweepError> {
     let layout = Layout::for_out(&opts.out);
     let shard = opts.shard;
     let shard_dir = layout.shard_dir(plan, shard);
@@ -248,11 +300,16 @@ pub fn run(plan: &SweepPlan, engine: &LinearEngine, opts: &RunOptions) -> Result
             if !opts.resume {
                 return Err(SweepError::Results {
                     path: m.clone(),
-                    reason: "exists: pass --resume to keep it (when it is this plan's), or remove it".into(),
+                    reason:
+                        "exists: pass --resume to keep it (when it is this plan's), or remove it"
+                            .into(),
                 });
             }
             let md = parquet::read_metadata(m)?;
-            let theirs = md.get(meta::PLAN_HASH).map(String::as_str).unwrap_or("(none)");
+            let theirs = md
+                .get(meta::PLAN_HASH)
+                .map(String::as_str)
+                .unwrap_or("(none)");
             if theirs != plan.hash() {
                 return Err(SweepError::Results {
                     path: m.clone(),
@@ -299,7 +356,7 @@ pub fn run(plan: &SweepPlan, engine: &LinearEngine, opts: &RunOptions) -> Result
     let bar = if opts.progress {
         let bar = indicatif::ProgressBar::new(rows);
         if let Ok(style) = indicatif::ProgressStyle::with_template(
-            "{spinner} [{elapsed_precise}] {wide_bar} {pos}/{len} rows ({per_sec}, eta {eta})",
+            "{spinner} [{elapsed_precise}] {wide_bar} {pos}/{len} rows (eta {eta})",
         ) {
             bar.set_style(style);
         }
@@ -308,14 +365,21 @@ pub fn run(plan: &SweepPlan, engine: &LinearEngine, opts: &RunOptions) -> Result
         indicatif::ProgressBar::hidden()
     };
     let done_rows = |c: usize| (chunks[c].len() * plan.models.len()) as u64;
-    bar.set_position((0..chunks.len()).filter(|c| !todo.contains(c)).map(done_rows).sum());
+    bar.set_position(
+        (0..chunks.len())
+            .filter(|c| !todo.contains(c))
+            .map(done_rows)
+            .sum(),
+    );
 
     let mut base_meta = plan_metadata(plan, engine);
     base_meta.insert(meta::SHARD.into(), shard.label());
     base_meta.insert(meta::CHUNK_SIZE.into(), plan.chunk_size.to_string());
     for &c in &todo {
         let start = bar.position();
-        let rows_c = run_instances(plan, engine, chunks[c], &|n| bar.set_position(start + n as u64))?;
+        let rows_c = run_instances(plan, engine, chunks[c], &|n| {
+            bar.set_position(start + n as u64)
+        })?;
         let mut metadata = base_meta.clone();
         metadata.insert(meta::CHUNK.into(), c.to_string());
         let table = ResultTable {
@@ -339,7 +403,10 @@ pub fn run(plan: &SweepPlan, engine: &LinearEngine, opts: &RunOptions) -> Result
     if let Some(m) = merged {
         if let Some(parent) = m.parent().filter(|p| !p.as_os_str().is_empty()) {
             std::fs::create_dir_all(parent).map_err(|e| io_err(parent, e))?;
-            let name = m.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+            let name = m
+                .file_name()
+                .map(|n| n.to_string_lossy().into_owned())
+                .unwrap_or_default();
             remove_stale_temporaries(parent, &format!(".{name}.tmp-"));
         }
         merge(&shard_dir, &m)?;
@@ -356,7 +423,13 @@ pub fn run(plan: &SweepPlan, engine: &LinearEngine, opts: &RunOptions) -> Result
 }
 
 /// Checks that an existing part is the one this run would write.
-fn check_part(path: &Path, plan: &SweepPlan, shard: Shard, chunk: usize, rows: usize) -> Result<(), SweepError> {
+fn check_part(
+    path: &Path,
+    plan: &SweepPlan,
+    shard: Shard,
+    chunk: usize,
+    rows: usize,
+) -> Result<(), SweepError> {
     let md = parquet::read_metadata(path)?;
     let expect = [
         (meta::PLAN_HASH, plan.hash().to_string()),
@@ -378,7 +451,9 @@ fn check_part(path: &Path, plan: &SweepPlan, shard: Shard, chunk: usize, rows: u
         source,
     })?;
     use polars::prelude::SerReader;
-    let n = polars::prelude::ParquetReader::new(file).num_rows().unwrap_or(usize::MAX);
+    let n = polars::prelude::ParquetReader::new(file)
+        .num_rows()
+        .unwrap_or(usize::MAX);
     if n != rows {
         return Err(SweepError::Results {
             path: path.to_path_buf(),
@@ -431,9 +506,9 @@ pub fn merge(dir: &Path, out: &Path) -> Result<MergeOutcome, SweepError> {
     let models: Vec<String> = serde_json::from_str(table.meta(meta::MODELS)).unwrap_or_default();
     let instances: u64 = table.meta(meta::INSTANCES).parse().unwrap_or(0);
     let order = |m: &str| models.iter().position(|x| x == m).unwrap_or(usize::MAX);
-    table
-        .rows
-        .sort_by(|a, b| (a.instance_id, order(&a.summary.model)).cmp(&(b.instance_id, order(&b.summary.model))));
+    table.rows.sort_by(|a, b| {
+        (a.instance_id, order(&a.summary.model)).cmp(&(b.instance_id, order(&b.summary.model)))
+    });
     if let Some(w) = table
         .rows
         .windows(2)
@@ -455,8 +530,13 @@ pub fn merge(dir: &Path, out: &Path) -> Result<MergeOutcome, SweepError> {
     }
     let expected = instances as usize * models.len();
     if table.rows.len() != expected {
-        let have: std::collections::BTreeSet<u64> = table.rows.iter().map(|r| r.instance_id).collect();
-        let missing: Vec<String> = (0..instances).filter(|i| !have.contains(i)).take(5).map(|i| i.to_string()).collect();
+        let have: std::collections::BTreeSet<u64> =
+            table.rows.iter().map(|r| r.instance_id).collect();
+        let missing: Vec<String> = (0..instances)
+            .filter(|i| !have.contains(i))
+            .take(5)
+            .map(|i| i.to_string())
+            .collect();
         return Err(SweepError::Results {
             path: dir.to_path_buf(),
             reason: format!(

@@ -40,8 +40,14 @@ impl Shard {
         let (i, n) = text
             .split_once('/')
             .ok_or_else(|| err("expected I/N, e.g. 0/4 (0-based: I from 0 to N − 1)"))?;
-        let index: u64 = i.trim().parse().map_err(|_| err("I must be an integer ≥ 0"))?;
-        let count: u64 = n.trim().parse().map_err(|_| err("N must be an integer ≥ 1"))?;
+        let index: u64 = i
+            .trim()
+            .parse()
+            .map_err(|_| err("I must be an integer ≥ 0"))?;
+        let count: u64 = n
+            .trim()
+            .parse()
+            .map_err(|_| err("N must be an integer ≥ 1"))?;
         Shard::new(index, count).map_err(|reason| err(&reason))
     }
 
@@ -51,7 +57,10 @@ impl Shard {
             return Err("N must be ≥ 1".into());
         }
         if index >= count {
-            return Err(format!("shard index {index} is out of range: shards are 0-based, from 0 to {}", count - 1));
+            return Err(format!(
+                "shard index {index} is out of range: shards are 0-based, from 0 to {}",
+                count - 1
+            ));
         }
         Ok(Shard { index, count })
     }
@@ -69,11 +78,15 @@ impl Shard {
         let int = |name: &str| -> Result<Option<u64>, SweepError> {
             match var(name) {
                 None => Ok(None),
-                Some(v) => v.trim().parse::<u64>().map(Some).map_err(|_| SweepError::Shard {
-                    origin: name.to_string(),
-                    value: v.clone(),
-                    reason: "expected an integer ≥ 0".into(),
-                }),
+                Some(v) => v
+                    .trim()
+                    .parse::<u64>()
+                    .map(Some)
+                    .map_err(|_| SweepError::Shard {
+                        origin: name.to_string(),
+                        value: v.clone(),
+                        reason: "expected an integer ≥ 0".into(),
+                    }),
             }
         };
         if let Some(id) = int("SLURM_ARRAY_TASK_ID")? {
@@ -85,23 +98,30 @@ impl Shard {
             let min = int("SLURM_ARRAY_TASK_MIN")?.unwrap_or(0);
             let step = int("SLURM_ARRAY_TASK_STEP")?.unwrap_or(1).max(1);
             let index = id.checked_sub(min).map(|d| d / step).unwrap_or(u64::MAX);
-            return Shard::new(index, count).map(Some).map_err(|reason| SweepError::Shard {
-                origin: "SLURM_ARRAY_TASK_ID".into(),
-                value: format!("{id} (SLURM_ARRAY_TASK_COUNT = {count}, MIN = {min}, STEP = {step})"),
-                reason,
-            });
+            return Shard::new(index, count)
+                .map(Some)
+                .map_err(|reason| SweepError::Shard {
+                    origin: "SLURM_ARRAY_TASK_ID".into(),
+                    value: format!(
+                        "{id} (SLURM_ARRAY_TASK_COUNT = {count}, MIN = {min}, STEP = {step})"
+                    ),
+                    reason,
+                });
         }
         if let Some(index) = int("JOB_COMPLETION_INDEX")? {
             let count = int("PANTOSWEEP_SHARD_COUNT")?.ok_or_else(|| SweepError::Shard {
                 origin: "JOB_COMPLETION_INDEX".into(),
                 value: index.to_string(),
-                reason: "set PANTOSWEEP_SHARD_COUNT to the Job's completions, or pass --shard I/N".into(),
+                reason: "set PANTOSWEEP_SHARD_COUNT to the Job's completions, or pass --shard I/N"
+                    .into(),
             })?;
-            return Shard::new(index, count).map(Some).map_err(|reason| SweepError::Shard {
-                origin: "JOB_COMPLETION_INDEX".into(),
-                value: format!("{index} (PANTOSWEEP_SHARD_COUNT = {count})"),
-                reason,
-            });
+            return Shard::new(index, count)
+                .map(Some)
+                .map_err(|reason| SweepError::Shard {
+                    origin: "JOB_COMPLETION_INDEX".into(),
+                    value: format!("{index} (PANTOSWEEP_SHARD_COUNT = {count})"),
+                    reason,
+                });
         }
         Ok(None)
     }
