@@ -137,7 +137,7 @@ impl ContactStats {
 /// A spectral peak of F_c − F_m.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Peak {
-    /// Frequency, Hz (parabolic interpolation between bins).
+    /// Frequency, Hz (log-parabolic interpolation between bins).
     pub freq_hz: f64,
     /// Single-sided amplitude, N (a sine of amplitude A shows as A).
     pub amplitude_n: f64,
@@ -186,12 +186,14 @@ pub fn spectral_peaks(series: &[f64], rate_hz: f64, max_peaks: usize, relative_f
     let mut peaks: Vec<Peak> = (2..amps.len() - 1)
         .filter(|&k| amps[k] > amps[k - 1] && amps[k] >= amps[k + 1] && amps[k] >= relative_floor * top)
         .map(|k| {
-            let (a, b, c) = (amps[k - 1], amps[k], amps[k + 1]);
+            // Parabolic interpolation of the log amplitude (exact for a Gaussian window, within
+            // about 1 % in amplitude and 0.02 bin in frequency for Hann).
+            let (a, b, c) = (amps[k - 1].max(1e-300).ln(), amps[k].ln(), amps[k + 1].max(1e-300).ln());
             let denom = a - 2.0 * b + c;
-            let offset = if denom.abs() > 0.0 { 0.5 * (a - c) / denom } else { 0.0 };
+            let offset = if denom.abs() > 0.0 { (0.5 * (a - c) / denom).clamp(-0.5, 0.5) } else { 0.0 };
             Peak {
                 freq_hz: (k as f64 + offset) * bin,
-                amplitude_n: b - 0.25 * (a - c) * offset,
+                amplitude_n: (b - 0.25 * (a - c) * offset).exp(),
             }
         })
         .collect();

@@ -221,7 +221,10 @@ fn small_disturbances_follow_the_linearised_model() {
 /// A release from rest with the frame turned by `d_alpha` from α0 and the head sitting on its
 /// suspension (u_H = u_F: the head 0.5 mm + |u_F| away from the rail when d_alpha < 0): the
 /// nonlinear and the linearised collector, every step's (F_c, u_F) for `t_end` s.
-fn release(p: &Params, d_alpha: f64, t_end: f64) -> (Vec<(f64, f64)>, Vec<(f64, f64)>) {
+/// Every step's (F_c in N, u_F in m).
+type History = Vec<(f64, f64)>;
+
+fn release(p: &Params, d_alpha: f64, t_end: f64) -> (History, History) {
     let m = NonlinearModel::new(p).unwrap();
     let alpha = m.frame.working_angle + d_alpha;
     let u = m.frame.frame_displacement(alpha).unwrap();
@@ -233,7 +236,7 @@ fn release(p: &Params, d_alpha: f64, t_end: f64) -> (Vec<(f64, f64)>, Vec<(f64, 
     };
     // The first step from a state with zero rates evaluates the accelerations there.
     let mut s = NonlinearState { alpha, u_head: u, ..Default::default() };
-    let nl: Vec<(f64, f64)> = (0..=steps)
+    let nl: History = (0..=steps)
         .map(|n| {
             let o = step(&m, &mut s, at(n)).unwrap();
             (o.contact_force, s.u_frame)
@@ -241,7 +244,7 @@ fn release(p: &Params, d_alpha: f64, t_end: f64) -> (Vec<(f64, f64)>, Vec<(f64, 
         .collect();
     let c = linear::LinearCoefficients::new(&m.linearized_params(p));
     let mut s = linear::LinearState { u_frame: u, u_head: u, ..Default::default() };
-    let li: Vec<(f64, f64)> = (0..=steps)
+    let li: History = (0..=steps)
         .map(|n| {
             let o = linear::step(&c, &mut s, at(n));
             (o.contact_force, s.u_frame)

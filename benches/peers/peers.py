@@ -187,11 +187,11 @@ def run_jax(c: dict, steps: int, first: int, dtype: str):
     t0 = time.perf_counter()
     compiled, args = jax_peer(c, steps, first, dtype)
     compile_s = time.perf_counter() - t0
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     out = compiled(*args)
     out = [np.asarray(x.block_until_ready(), dtype=np.float64) for x in out]
-    wall = time.perf_counter() - t0
-    return out, wall, compile_s
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    return out, wall, cpu, compile_s
 
 
 # --------------------------------------------------------------------------------------- NumPy
@@ -234,7 +234,7 @@ def run_numpy(c: dict, steps: int, first: int, dtype: str):
         a_h = (a_fr * r_h - k["a_coupling"] * r_f) * inv_det
         return a_h, a_f, f_c
 
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     dt = k["dt"]
     half_dt = f(0.5) * dt
     half_dt2 = half_dt * dt
@@ -258,8 +258,8 @@ def run_numpy(c: dict, steps: int, first: int, dtype: str):
             s2 += dev * dev
             np.maximum(mx, f_c, out=mx)
             np.minimum(mn, f_c, out=mn)
-    wall = time.perf_counter() - t0
-    return [x.astype(np.float64) for x in (s1, s2, mx, mn)], wall
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    return [x.astype(np.float64) for x in (s1, s2, mx, mn)], wall, cpu
 
 
 # ------------------------------------------------------------------------------------ checking
@@ -332,36 +332,42 @@ def main() -> int:
         c = coefficients({**p, "simulation": sim}, speeds)
         work = n * (steps + 1)
         ps_rate = ps["instance_steps_per_s"]
-        rows.append(("pantosweep cpu", precision, n, ps_rate, 1.0, "", ps["wall_s"]))
+        ps_cpu = work / ps["cpu_s"] if ps.get("cpu_s") else float("nan")
+        rows.append((f"pantosweep cpu ({ps.get('simd')})", precision, n, ps_rate, 1.0, ps_cpu, 1.0,
+                     f"{ps['threads']} threads", ps["wall_s"]))
 
-        sums, wall, compile_s = run_jax(c, steps, first, precision)
+        sums, wall, cpu, compile_s = run_jax(c, steps, first, precision)
         ok, worst = compare(statistics(sums, samples, c["static_force"]), ref, precision)
         failures += not ok
-        rows.append(("jax vmap+scan", precision, n, work / wall, ps_rate / (work / wall),
+        rows.append(("jax vmap+scan", precision, n, work / wall, ps_rate / (work / wall), work / cpu, ps_cpu / (work / cpu),
                      ("agrees" if ok else "DISAGREES") + " " + fmt_worst(worst) + f"; compile {compile_s:.1f} s excluded", wall))
 
         if not a.skip_numpy:
             m = a.numpy_instances or n
             sel = np.linspace(0, n - 1, m).round().astype(int) if m < n else np.arange(n)
             c_np = {key: (v[sel] if np.ndim(v) else v) for key, v in c.items()}
-            sums, wall = run_numpy(c_np, steps, first, precision)
+            sums, wall, cpu = run_numpy(c_np, steps, first, precision)
             ok, worst = compare(statistics(sums, samples, c["static_force"]),
                                 {key: v[sel] for key, v in ref.items()}, precision)
             failures += not ok
-            rate = len(sel) * (steps + 1) / wall
-            rows.append(("numpy", precision, len(sel), rate, ps_rate / rate,
+            np_work = len(sel) * (steps + 1)
+            rate = np_work / wall
+            rows.append(("numpy", precision, len(sel), rate, ps_rate / rate, np_work / cpu, ps_cpu / (np_work / cpu),
                          ("agrees" if ok else "DISAGREES") + " " + fmt_worst(worst), wall))
 
     cpu = cpu_model()
     print(f"\nmachine: {cpu}, {os.cpu_count()} logical CPUs; jax {jax.__version__} ({jax.devices()[0].platform}), numpy {np.__version__}")
     print(f"batch: default collector, speeds 20 + 60·i/(N−1) km/h, duration {a.duration} s, dt {p['simulation']['dt']} s")
     print(f"tolerances (relative, per instance): f64 {TOLERANCES['f64']}; f32 {TOLERANCES['f32']}\n")
-    print(f"{'engine / peer':<16} {'prec':<4} {'instances':>9} {'inst-steps/s':>13} {'pantosweep/peer':>15} {'wall s':>8}  check")
-    for name, prec, n, rate, ratio, note, wall in rows:
-        print(f"{name:<16} {prec:<4} {n:>9} {rate:>13.3e} {ratio:>15.1f} {wall:>8.2f}  {note}")
+    print("inst-steps/s: instances × (steps + 1) / wall time; per CPU-s: the same over the process's CPU time")
+    print("(all threads), which is less disturbed by other load on the machine; ratio: pantosweep / peer.\n")
+    print(f"{'engine / peer':<24} {'prec':<4} {'instances':>9} {'inst-steps/s':>13} {'ratio':>7} {'per CPU-s':>10} {'ratio':>7} {'wall s':>7}  check")
+    for name, prec, n, rate, ratio, per_cpu, ratio_cpu, note, wall in rows:
+        print(f"{name:<24} {prec:<4} {n:>9} {rate:>13.3e} {ratio:>7.1f} {per_cpu:>10.3e} {ratio_cpu:>7.1f} {wall:>7.2f}  {note}")
     if a.json:
+        keys = ("engine", "precision", "instances", "instance_steps_per_s", "ratio", "instance_steps_per_cpu_s", "ratio_cpu", "check", "wall_s")
         with open(a.json, "w") as f:
-            json.dump({"machine": cpu, "rows": [dict(zip(("engine", "precision", "instances", "instance_steps_per_s", "ratio", "check", "wall_s"), r)) for r in rows]}, f, indent=1)
+            json.dump({"machine": cpu, "rows": [dict(zip(keys, r)) for r in rows]}, f, indent=1)
     if failures:
         print(f"\n{failures} peer run(s) disagree with pantosweep beyond the tolerances", file=sys.stderr)
         return 1

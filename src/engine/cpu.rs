@@ -588,7 +588,7 @@ impl InstanceWindow {
             }
         }
         self.prev_contact = contact;
-        let chunk_end = (n + 1) % CHUNK_STEPS as u64 == 0 || n >= self.timing.steps;
+        let chunk_end = (n + 1).is_multiple_of(CHUNK_STEPS as u64) || n >= self.timing.steps;
         if chunk_end {
             self.merge_block();
         }
@@ -682,7 +682,8 @@ fn run_nonlinear_instance(params: &Params, mut record: Option<&mut Vec<Sample>>)
             });
         }
         if window.push(n, out.contact_force, out.in_contact) {
-            if !(s.u_head.abs().max(s.u_frame.abs()) <= 1.0) {
+            let u = s.u_head.abs().max(s.u_frame.abs());
+            if u.is_nan() || u > 1.0 {
                 window.mark_diverged();
             }
             if window.diverged() {
