@@ -2,7 +2,7 @@
 //! the forms of axes and overrides, errors that name file, key and value, and shards.
 
 use pantosweep::engine::Precision;
-use pantosweep::sweep::plan::{latin_hypercube, model_available, Model, SweepPlan, SweptValue};
+use pantosweep::sweep::plan::{latin_hypercube, Model, SweepPlan, SweptValue};
 use pantosweep::sweep::shard::Shard;
 use pantosweep::sweep::spec::{Combine, Range};
 use pantosweep::sweep::SweepError;
@@ -376,20 +376,6 @@ fn errors_name_the_file_the_key_and_the_value() {
             );
         }
     }
-}
-
-/// The one test of the nonlinear model: the planner refuses it, from `model_available`.
-#[test]
-fn nonlinear_fails_validation_while_the_build_lacks_it() {
-    let msg = "model `nonlinear` is not available in this build";
-    match model_available(Model::Nonlinear) {
-        Err(m) => assert_eq!(m, msg),
-        Ok(()) => return, // the model has landed: nothing to refuse
-    }
-    let e = plan("models = [\"linear\", \"nonlinear\"]\n")
-        .unwrap_err()
-        .to_string();
-    assert!(e.contains(msg) && e.contains("test-sweep.toml:1"), "{e}");
 }
 
 #[test]

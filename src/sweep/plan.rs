@@ -58,15 +58,6 @@ impl Model {
     }
 }
 
-/// Whether this build can run `model`: the one place that says so. A plan containing a model
-/// that is not available fails validation, before any simulation.
-pub fn model_available(model: Model) -> Result<(), String> {
-    match model {
-        Model::Linear => Ok(()),
-        Model::Nonlinear => Err("model `nonlinear` is not available in this build".into()),
-    }
-}
-
 /// The value of a swept parameter in one instance.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 #[serde(untagged)]
@@ -428,9 +419,6 @@ impl Planner<'_> {
                     "is listed twice",
                 ));
             }
-            model_available(model).map_err(|reason| {
-                self.invalid(line, "models", format!("\"{}\"", m.get_ref()), reason)
-            })?;
             models.push(model);
         }
         Ok(models)

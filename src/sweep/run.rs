@@ -28,7 +28,7 @@
 //! hive_partitioning = true)`) read the parts folder directly; `plan` and `shard` then appear as
 //! columns.
 
-use super::plan::{model_available, Instance, Model, SweepPlan};
+use super::plan::{Instance, Model, SweepPlan};
 use super::shard::Shard;
 use super::SweepError;
 use crate::engine::LinearEngine;
@@ -218,14 +218,9 @@ pub fn run_instances(
             Model::Linear => {
                 engine.run_linear(&params, plan.precision, &|n| progress(offset + n))?
             }
-            // The planner has refused unavailable models already; the nonlinear engine plugs in
-            // here when `model_available` admits it.
+            // The multibody frame runs on the rayon CPU engine whatever the linear engine is.
             Model::Nonlinear => {
-                model_available(*model)
-                    .map_err(|m| SweepError::Engine(crate::error::SimError::Model(m)))?;
-                return Err(SweepError::Engine(crate::error::SimError::Model(
-                    "the nonlinear engine is not wired into sweeps".into(),
-                )));
+                crate::engine::cpu::run_nonlinear(&params, &|n| progress(offset + n))
             }
         };
         per_model.push(results);
