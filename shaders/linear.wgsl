@@ -52,6 +52,17 @@ struct Coefficients {
     bogie_c_over_m: real,        // C_b / M_b, 1/s
     bogie_feedback: real,        // φ: 1 = dynamic bogie, 0 = paper mode
     bogie_inv_a: real,           // 1 / (1 + φ ½ Δt C_b / M_b)
+    // The FE stiffness profile (catenary::profile_variation): 0 terms for Eq. 12's cosine, 8
+    // for the FE series a_0 + Σ_{m=2..8} a_m cos 2πmx/L (profile_0 = a_0, profile_m = a_{m+1}).
+    profile_terms: real,
+    profile_0: real,
+    profile_1: real,
+    profile_2: real,
+    profile_3: real,
+    profile_4: real,
+    profile_5: real,
+    profile_6: real,
+    profile_7: real,
     // Engine constants (cpu.rs: d_span, d_beam, inv_decimation).
     d_span: real,                // PhaseRates.span: V Δt / L, cycles per step
     d_beam: real,                // PhaseRates.beam: V Δt / L_b, cycles per step
@@ -192,6 +203,28 @@ struct StepOutput {
     in_contact: bool,
 }
 
+// `catenary::profile_variation`: (K − K0)/K0 = λ cos 2πp, plus for the FE profile
+// a_0 + Σ a_m T_m(cos 2πp) by the Chebyshev recurrence, in the CPU twin's order.
+fn profile_variation(c: Coefficients, span_cycles: real) -> real {
+    let c1 = cos_cycles(span_cycles);
+    let first = c.lambda * c1;
+    if (c.profile_terms < real(0.5)) {
+        return first;
+    }
+    let two_c = c1 + c1;
+    var t_prev = real(1.0);
+    var t = c1;
+    var extra = c.profile_0;
+    let a = array<real, 7>(c.profile_1, c.profile_2, c.profile_3, c.profile_4, c.profile_5, c.profile_6, c.profile_7);
+    for (var m = 0; m < 7; m++) {
+        let next = two_c * t - t_prev;
+        t_prev = t;
+        t = next;
+        extra += a[m] * t;
+    }
+    return first + extra;
+}
+
 // `accelerations`: sets s.a_* from the positions and (predicted) velocities in `s`.
 fn accelerations(c: Coefficients, s: ptr<function, State>, at: TrackPhase) -> StepOutput {
     // Track excitation and the bogie's lateral acceleration ζ (Eq. 15–18).
@@ -201,8 +234,8 @@ fn accelerations(c: Coefficients, s: ptr<function, State>, at: TrackPhase) -> St
         * (c.bogie_k_over_m * (b.z - c.bogie_feedback * (*s).y_bogie)
             + c.bogie_c_over_m * (bump_rate - c.bogie_feedback * (*s).v_bogie));
     let zeta = (*s).a_bogie;
-    // Contact (Eq. 12–13): K = K0 (1 + λ cos 2πx/L), F_c = K · max(z_H, 0).
-    let variation = c.lambda * cos_cycles(at.span_cycles); // stiffness_variation
+    // Contact (Eq. 12–13): K = K0 (1 + variation), F_c = K · max(z_H, 0).
+    let variation = profile_variation(c, at.span_cycles);
     let k = c.k0 + c.k0 * variation;
     let penetration = c.z_head_static + (*s).u_head;
     let in_contact = penetration > real(0.0);

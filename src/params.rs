@@ -7,6 +7,7 @@
 
 use crate::error::ParamError;
 use crate::model::frame::{FrameError, FrameParams};
+use crate::model::catenary::{profile_series, PROFILE_TERMS};
 use crate::model::rail_fem::{stiffness_profile, FemError, FemOptions, RailSpec};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -67,6 +68,9 @@ pub struct CatenaryParams {
     /// Extension: lumped mass of one bracket/insulator, kg (not in the static stiffness).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub m_support: Option<f64>,
+    /// Extension: the law of K(x); `"fem"` needs the physical rail. Default `"cosine"` (Eq. 12).
+    #[serde(default)]
+    pub profile: StiffnessLaw,
 }
 
 impl CatenaryParams {
@@ -85,21 +89,44 @@ impl CatenaryParams {
 /// The `[catenary]` keys of the physical rail: optional, no default.
 pub const RAIL_KEYS: [&str; 4] = ["catenary.ei", "catenary.mass_per_m", "catenary.k_support", "catenary.m_support"];
 
-/// K_max and K_min of `rail` by the finite-element model, cached: a sweep builds the same rail
-/// for many instances.
-pub fn rail_extremes(rail: &RailSpec) -> Result<(f64, f64), FemError> {
+/// What the finite-element model gives of a rail: its extremes and the cosine series of its
+/// stiffness profile about K0 = (K_max + K_min)/2.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RailStiffness {
+    /// N/m.
+    pub k_max: f64,
+    pub k_min: f64,
+    /// a_1 and [a_0, a_2, …, a_8] of [`crate::model::catenary::profile_series`].
+    pub first_harmonic: f64,
+    pub profile: [f64; PROFILE_TERMS],
+}
+
+/// The FE stiffness of `rail`, cached: a sweep builds the same rail for many instances.
+pub fn rail_stiffness(rail: &RailSpec) -> Result<RailStiffness, FemError> {
     use std::collections::HashMap;
     use std::sync::{Mutex, OnceLock};
-    static CACHE: OnceLock<Mutex<HashMap<[u64; 5], (f64, f64)>>> = OnceLock::new();
+    static CACHE: OnceLock<Mutex<HashMap<[u64; 5], RailStiffness>>> = OnceLock::new();
     let key = [rail.ei, rail.mass_per_m, rail.span, rail.k_support, rail.m_support].map(f64::to_bits);
     let cache = CACHE.get_or_init(|| Mutex::new(HashMap::new()));
     if let Some(hit) = cache.lock().expect("cache lock").get(&key) {
         return Ok(*hit);
     }
-    let profile = stiffness_profile(rail, &FemOptions::default())?;
-    let extremes = (profile.k_max, profile.k_min);
-    cache.lock().expect("cache lock").insert(key, extremes);
-    Ok(extremes)
+    let fe = stiffness_profile(rail, &FemOptions::default())?;
+    let (first_harmonic, profile) = profile_series(&fe.k, fe.k0);
+    let stiffness = RailStiffness { k_max: fe.k_max, k_min: fe.k_min, first_harmonic, profile };
+    cache.lock().expect("cache lock").insert(key, stiffness);
+    Ok(stiffness)
+}
+
+/// The law of K(x) along a span.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum StiffnessLaw {
+    /// K0 (1 + λ cos 2πx/L), the paper's Eq. 12 (default).
+    #[default]
+    Cosine,
+    /// The FE profile of the physical rail itself (its cosine series to the 8th harmonic).
+    Fem,
 }
 
 /// Track beams and their finger plates (MODEL.md, "Track excitation").
@@ -429,7 +456,7 @@ impl ParamsBuilder {
             k_support,
             m_support: get("m_support").unwrap_or(0.0),
         };
-        let (k_max, k_min) = rail_extremes(&rail).map_err(|e| {
+        let RailStiffness { k_max, k_min, .. } = rail_stiffness(&rail).map_err(|e| {
             let key = match &e {
                 FemError::InvalidSpec { field, .. } => format!("catenary.{field}"),
                 _ => "catenary.ei".to_string(),
@@ -456,7 +483,10 @@ impl ParamsBuilder {
 pub fn is_extension_key(dotted: &str) -> bool {
     matches!(
         dotted,
-        "bogie.dynamic" | "simulation.full_base_excitation" | "simulation.spectrum_max_hz"
+        "bogie.dynamic"
+            | "simulation.full_base_excitation"
+            | "simulation.spectrum_max_hz"
+            | "catenary.profile"
     ) || dotted.starts_with("frame.")
 }
 
@@ -562,6 +592,12 @@ fn validate(p: &Params) -> Result<(), (&'static str, String)> {
         return Err(("catenary.k_max", format!("must be ≥ catenary.k_min = {}", c.k_min)));
     }
     positive("catenary.span", c.span)?;
+    if c.profile == StiffnessLaw::Fem && c.rail().is_none() {
+        return Err((
+            "catenary.profile",
+            "\"fem\" needs the physical rail: give catenary.ei and catenary.k_support".into(),
+        ));
+    }
     let t = &p.track;
     positive("track.beam_length", t.beam_length)?;
     non_negative("track.tolerance", t.tolerance)?;

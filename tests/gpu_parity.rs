@@ -199,3 +199,29 @@ fn engine_choice_without_an_adapter() {
     assert!(auto.status.success(), "{stderr}");
     assert!(stderr.contains("engine cpu"), "auto says it fell back: {stderr}");
 }
+
+/// The FE stiffness profile (`catenary.profile = "fem"`, its cosine series on the GPU as on
+/// the CPU) mixed with cosine-law instances in one batch.
+#[test]
+fn fe_profile_instances_match_the_cpu() {
+    let Some(gpu) = common::gpu_f64_or_skip() else { return };
+    let ps: Vec<Params> = (0..24)
+        .map(|i| {
+            let mut b = pantosweep::params::ParamsBuilder::defaults();
+            let f = |v: f64| toml::Value::Float(v);
+            b.set("catenary.ei", f(6_000.0 + 2_000.0 * (i % 4) as f64), "test").unwrap();
+            b.set("catenary.k_support", f(5.5e4), "test").unwrap();
+            b.set("catenary.span", f(1.6), "test").unwrap();
+            if i % 2 == 0 {
+                b.set("catenary.profile", toml::Value::String("fem".into()), "test").unwrap();
+            }
+            b.set("simulation.speed_kmh", f(20.0 + 3.0 * i as f64), "test").unwrap();
+            b.set("simulation.duration", f(2.0), "test").unwrap();
+            b.set("simulation.skip", f(0.5), "test").unwrap();
+            b.build().unwrap()
+        })
+        .collect();
+    let reference = cpu::run_linear(&ps, Precision::F64, &|_| {});
+    let got = gpu.run_linear(&ps, Precision::F64, &|_| {}).expect("gpu run");
+    compare("fe profile: gpu f64 vs cpu f64", &got, &reference, 1e-6);
+}

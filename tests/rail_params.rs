@@ -47,3 +47,51 @@ fn the_two_rail_descriptions_cannot_be_mixed() {
     let err = b.build().unwrap_err().to_string();
     assert!(err.contains("catenary.ei") && err.contains("-5"), "{err}");
 }
+
+/// `catenary.profile = "fem"`: K(x) follows the FE profile through its cosine series.
+#[test]
+fn the_fe_profile_series_reproduces_the_fe_stiffness() {
+    use pantosweep::model::catenary::Catenary;
+    for (ei, k_support, span) in [(12_000.0, 5.5e4, 0.85), (72_450.0, 1.125e5, 3.0), (2_000.0, 3.0e4, 2.0)] {
+        let mut b = ParamsBuilder::defaults();
+        set(&mut b, "catenary.ei", ei);
+        set(&mut b, "catenary.k_support", k_support);
+        set(&mut b, "catenary.span", span);
+        b.set("catenary.profile", toml::Value::String("fem".into()), "test").unwrap();
+        let p = b.build().unwrap();
+        let law = Catenary::new(&p.catenary);
+        let rail = p.catenary.rail().unwrap();
+        let fe = stiffness_profile(&rail, &FemOptions::default()).unwrap();
+        let mut worst: f64 = 0.0;
+        for (x, k) in fe.x.iter().zip(&fe.k) {
+            worst = worst.max((law.stiffness_at(*x) - k).abs() / k);
+        }
+        // Against the FE profile's own spread (K_max − K_min) the series is within a few %,
+        // where the single cosine of Eq. 12 is off by the profile's non-cosine part.
+        let spread = fe.k_max - fe.k_min;
+        let cosine = Catenary { profile_terms: 0, lambda: fe.lambda, ..law };
+        let mut worst_cosine: f64 = 0.0;
+        for (x, k) in fe.x.iter().zip(&fe.k) {
+            worst_cosine = worst_cosine.max((cosine.stiffness_at(*x) - k).abs() / k);
+        }
+        assert!(worst * fe.k0 < 0.02 * spread, "EI {ei}: series off by {worst:e} of K (spread {spread})");
+        assert!(worst <= worst_cosine, "EI {ei}: series {worst:e} vs cosine {worst_cosine:e}");
+    }
+}
+
+/// The cosine law is bit for bit Eq. 12 even in a lane group beside FE-profile instances.
+#[test]
+fn cosine_instances_are_unchanged_beside_fe_profile_lanes() {
+    use pantosweep::engine::{cpu, Precision};
+    let mut cosine = ParamsBuilder::defaults();
+    set(&mut cosine, "simulation.duration", 2.0);
+    let mut fem = cosine.clone();
+    set(&mut fem, "catenary.ei", 12_000.0);
+    set(&mut fem, "catenary.k_support", 5.5e4);
+    fem.set("catenary.profile", toml::Value::String("fem".into()), "test").unwrap();
+    let (c, f) = (cosine.build().unwrap(), fem.build().unwrap());
+    let mixed = cpu::run_linear(&[f.clone(), c.clone(), f], Precision::F64, &|_| {});
+    let (alone, _) = cpu::run_single(&c, false);
+    assert_eq!(mixed[1], alone);
+    assert_ne!(mixed[0], alone);
+}

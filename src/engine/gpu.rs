@@ -43,7 +43,7 @@ pub const WORKGROUP_SIZE: u32 = 64;
 /// The fields of the shader's `Coefficients` struct, in order: [`LinearCoefficients`] field for
 /// field, then the engine's per-instance chunk constants. `tests/shaders.rs` checks this list
 /// against the shader.
-pub const COEFFICIENT_FIELDS: [&str; 29] = [
+pub const COEFFICIENT_FIELDS: [&str; 38] = [
     "dt",
     "m_head",
     "k_head",
@@ -70,6 +70,15 @@ pub const COEFFICIENT_FIELDS: [&str; 29] = [
     "bogie_c_over_m",
     "bogie_feedback",
     "bogie_inv_a",
+    "profile_terms",
+    "profile_0",
+    "profile_1",
+    "profile_2",
+    "profile_3",
+    "profile_4",
+    "profile_5",
+    "profile_6",
+    "profile_7",
     "d_span",
     "d_beam",
     "inv_decimation",
@@ -861,7 +870,7 @@ fn series_stride(decimation: u32) -> usize {
 }
 
 /// The shader's `Coefficients` of one instance, in [`COEFFICIENT_FIELDS`] order, in f64.
-pub fn coefficient_values(c: &LinearCoefficients<f64>, rates: &PhaseRates, inv_decimation: f64) -> [f64; 29] {
+pub fn coefficient_values(c: &LinearCoefficients<f64>, rates: &PhaseRates, inv_decimation: f64) -> [f64; 38] {
     [
         c.dt,
         c.m_head,
@@ -889,6 +898,15 @@ pub fn coefficient_values(c: &LinearCoefficients<f64>, rates: &PhaseRates, inv_d
         c.bogie_c_over_m,
         c.bogie_feedback,
         c.bogie_inv_a,
+        c.profile_terms as f64,
+        c.profile[0],
+        c.profile[1],
+        c.profile[2],
+        c.profile[3],
+        c.profile[4],
+        c.profile[5],
+        c.profile[6],
+        c.profile[7],
         rates.span,
         rates.beam,
         inv_decimation,

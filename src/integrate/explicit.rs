@@ -27,7 +27,7 @@
 //! stiffest, K_max (losing contact only lowers it). Friction, linearised implicitly, adds no
 //! limit. A dynamic bogie adds ω_b Δt ≤ 2. [`stability_limit`] is the smaller of these.
 
-use crate::model::catenary::{contact_force, stiffness_variation, Catenary};
+use crate::model::catenary::{contact_force, profile_variation, Catenary, PROFILE_TERMS};
 use crate::model::pantograph::LinearPantograph;
 use crate::model::real::{tanh, Lanes, Real, Scalar};
 use crate::model::track::{Bogie, FingerPlates};
@@ -64,8 +64,13 @@ pub struct LinearCoefficients<T> {
     pub static_force: T,
     /// K0, N/m.
     pub k0: T,
-    /// λ.
+    /// λ (for the FE profile: its first cosine coefficient a_1).
     pub lambda: T,
+    /// [a_0, a_2, …, a_8] of the FE stiffness profile (zeros for Eq. 12's cosine).
+    pub profile: [T; PROFILE_TERMS],
+    /// Terms of `profile` evaluated: 0 (cosine) or [`PROFILE_TERMS`]; for lanes, the most any
+    /// lane needs (the others' zeros leave their result bit for bit unchanged).
+    pub profile_terms: usize,
     /// z_H,s = F_s / K0, m (penetration at equilibrium).
     pub z_head_static: T,
     /// χ: 1 applies −M_F ζ to the frame too (full base excitation), 0 in paper mode.
@@ -113,6 +118,8 @@ impl LinearCoefficients<f64> {
             static_force: p.static_force,
             k0: catenary.k0,
             lambda: catenary.lambda,
+            profile: catenary.profile,
+            profile_terms: catenary.profile_terms,
             z_head_static: panto.equilibrium(catenary.k0).z_head,
             chi: if params.simulation.full_base_excitation {
                 1.0
@@ -155,6 +162,8 @@ impl<U> LinearCoefficients<U> {
             static_force: f(&|c| c.static_force),
             k0: f(&|c| c.k0),
             lambda: f(&|c| c.lambda),
+            profile: std::array::from_fn(|m| f(&|c| c.profile[m])),
+            profile_terms: parts.iter().map(|c| c.profile_terms).max().unwrap_or(0),
             z_head_static: f(&|c| c.z_head_static),
             chi: f(&|c| c.chi),
             a_frame: f(&|c| c.a_frame),
@@ -267,7 +276,7 @@ fn accelerations<T: Real>(c: &LinearCoefficients<T>, s: &mut LinearState<T>, at:
             + c.bogie_c_over_m * (bump_rate - c.bogie_feedback * s.v_bogie));
     let zeta = s.a_bogie;
     // Contact.
-    let variation = stiffness_variation(c.lambda, at.span_cycles); // λ cos(2π x / L)
+    let variation = profile_variation(c.lambda, &c.profile, c.profile_terms, at.span_cycles); // (K − K0)/K0
     let k = c.k0 + c.k0 * variation;
     let penetration = c.z_head_static + s.u_head;
     let in_contact = penetration.gt(T::ZERO);

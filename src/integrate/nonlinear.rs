@@ -17,7 +17,7 @@
 //! F_h,s = F_s − M_H g_z is the static head force (F_s with the default g_z = 0), and the frame's
 //! spring preload is calibrated to it ([`FrameParams::calibrate_preload`]) when the model is
 //! built, so the collector at rest at α0 with u_H = 0 is exactly in equilibrium with F_c = F_s.
-//! The contact is [`contact_force`] with K(x) from [`stiffness_variation`], the finger plates
+//! The contact is [`contact_force`] with K(x) from [`Catenary::variation`], the finger plates
 //! [`FingerPlates::bump`], ζ the bogie's acceleration ([`Bogie::zeta_paper`], or ÿ_b for the
 //! dynamic bogie), all as in the linear step. χ = 0 in paper mode (ζ acts on the head only);
 //! `simulation.full_base_excitation` sets χ = 1, which loads every frame body with −m_i ζ
@@ -62,7 +62,7 @@
 //! [`FrameParams::calibrate_preload`]: crate::model::frame::FrameParams::calibrate_preload
 
 use crate::integrate::explicit::TrackPhase;
-use crate::model::catenary::{contact_force, stiffness_variation, Catenary};
+use crate::model::catenary::{contact_force, Catenary};
 use crate::model::frame::{FrameCoefficients, FrameError, FrameParams, LinearFrame};
 use crate::model::track::{Bogie, FingerPlates};
 use crate::params::Params;
@@ -86,9 +86,9 @@ pub struct NonlinearModel {
     pub head_static_force: f64,
     /// g_z of the frame's plane, m/s² (0 by default).
     pub gravity_z: f64,
-    /// K0 (N/m) and λ of the rail.
+    /// K0 (N/m) of the rail and its stiffness law.
     pub k0: f64,
-    pub lambda: f64,
+    pub catenary: Catenary,
     /// z_H,s = F_s / K0, m.
     pub z_head_static: f64,
     /// z_F,s = z_H,s + F_h,s / K_H, m: the frame (G) at rest, measured like z_H.
@@ -131,7 +131,7 @@ impl NonlinearModel {
             static_force: p.static_force,
             head_static_force,
             k0: catenary.k0,
-            lambda: catenary.lambda,
+            catenary,
             z_head_static,
             z_frame_static: z_head_static + head_static_force / p.k_head,
             full_base_excitation: params.simulation.full_base_excitation,
@@ -163,7 +163,7 @@ impl NonlinearModel {
     /// step does: exactly 0 at rest).
     #[inline]
     fn contact(&self, at: TrackPhase<f64>, u_head: f64) -> (f64, bool, f64) {
-        let variation = stiffness_variation(self.lambda, at.span_cycles);
+        let variation = self.catenary.variation(at.span_cycles);
         let k = self.k0 + self.k0 * variation;
         let penetration = self.z_head_static + u_head;
         let in_contact = penetration > 0.0;

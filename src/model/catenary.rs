@@ -4,49 +4,121 @@
 //! F_c = K(x) · max(z_H − w, 0); in paper mode w = 0.
 
 use super::real::{cos_cycles, Real};
-use crate::params::CatenaryParams;
+use crate::params::{rail_stiffness, CatenaryParams, StiffnessLaw};
 
-/// The cosine stiffness law of Eq. 12 with its Eq. 13 coefficients.
+/// The stiffness law of the rail along a span: Eq. 12's cosine with its Eq. 13 coefficients,
+/// or (`catenary.profile = "fem"`) the cosine series of the FE profile.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Catenary {
     /// K0 = (K_max + K_min) / 2, mean stiffness, N/m.
     pub k0: f64,
-    /// λ = (K_max − K_min) / (K_max + K_min), non-uniformity, dimensionless.
+    /// λ = (K_max − K_min) / (K_max + K_min), non-uniformity; for the FE profile its first
+    /// cosine coefficient a_1.
     pub lambda: f64,
+    /// [a_0, a_2, …, a_8] of the FE profile (zeros for the cosine law).
+    pub profile: [f64; PROFILE_TERMS],
+    /// How many of `profile` are used: 0 for the cosine law, [`PROFILE_TERMS`] for the FE one.
+    pub profile_terms: usize,
     /// L, span, m.
     pub span: f64,
+    /// K_max, N/m.
+    pub k_max: f64,
 }
 
 impl Catenary {
+    /// The law of `p`; the FE profile of a physical rail comes from its (cached) FE model.
     pub fn new(p: &CatenaryParams) -> Self {
-        Catenary {
-            k0: 0.5 * (p.k_max + p.k_min),
+        let k0 = 0.5 * (p.k_max + p.k_min);
+        let cosine = Catenary {
+            k0,
             lambda: (p.k_max - p.k_min) / (p.k_max + p.k_min),
+            profile: [0.0; PROFILE_TERMS],
+            profile_terms: 0,
             span: p.span,
+            k_max: p.k_max,
+        };
+        match (p.profile, p.rail()) {
+            (StiffnessLaw::Fem, Some(rail)) => {
+                let fe = rail_stiffness(&rail).expect("a validated physical rail has an FE profile");
+                Catenary {
+                    lambda: fe.first_harmonic,
+                    profile: fe.profile,
+                    profile_terms: PROFILE_TERMS,
+                    ..cosine
+                }
+            }
+            _ => cosine,
         }
     }
 
     /// K(x), N/m, at distance `x` (m) from a support.
     pub fn stiffness_at(&self, x: f64) -> f64 {
-        stiffness(self.k0, self.lambda, x / self.span)
+        self.k0 * (1.0 + self.variation(x / self.span))
+    }
+
+    /// (K − K0) / K0 at `span_cycles` = x / L.
+    #[inline]
+    pub fn variation(&self, span_cycles: f64) -> f64 {
+        profile_variation(self.lambda, &self.profile, self.profile_terms, span_cycles)
     }
 
     /// The largest stiffness the collector meets, N/m (it bounds the stable time step).
     pub fn k_max(&self) -> f64 {
-        self.k0 * (1.0 + self.lambda)
+        self.k_max
     }
 }
 
-/// K = K0 (1 + λ cos 2π p) at `span_cycles` p = x / L.
+/// Terms of the FE stiffness profile beyond Eq. 12's first harmonic: the mean offset a_0 and
+/// the harmonics a_2 … a_8 (`catenary.profile = "fem"`).
+pub const PROFILE_TERMS: usize = 8;
+
+/// The relative variation of K about K0 at `span_cycles` p = x / L: λ cos 2πp (Eq. 12), plus,
+/// for the FE profile, a_0 + Σ_{m=2..8} a_m cos 2πmp with `profile` = [a_0, a_2, …, a_8].
+///
+/// The harmonics come from cos 2πp by the Chebyshev recurrence T_{m+1} = 2c T_m − T_{m−1}, so the
+/// profile costs two multiply-adds a term and no table look-up (the lanes and the GPU stay
+/// branch-free). With `terms` = 0 (the cosine law) the result is λ cos 2πp bit for bit.
 #[inline(always)]
-pub fn stiffness<T: Real>(k0: T, lambda: T, span_cycles: T) -> T {
-    k0 * (T::ONE + stiffness_variation(lambda, span_cycles))
+pub fn profile_variation<T: Real>(lambda: T, profile: &[T; PROFILE_TERMS], terms: usize, span_cycles: T) -> T {
+    let c1 = cos_cycles(span_cycles);
+    let first = lambda * c1;
+    if terms == 0 {
+        return first;
+    }
+    let two_c = c1 + c1;
+    let (mut t_prev, mut t) = (T::ONE, c1);
+    let mut extra = profile[0];
+    for a in profile.iter().take(terms).skip(1) {
+        let next = two_c * t - t_prev;
+        t_prev = t;
+        t = next;
+        extra += *a * t;
+    }
+    first + extra
 }
 
-/// The relative variation λ cos 2π p of K about K0 at `span_cycles` p = x / L.
-#[inline(always)]
-pub fn stiffness_variation<T: Real>(lambda: T, span_cycles: T) -> T {
-    lambda * cos_cycles(span_cycles)
+/// The cosine series of a sampled profile K(x) on [0, L] (samples equally spaced, both ends
+/// included) relative to `k0`: (a_1, [a_0, a_2, …, a_8]) with K/K0 − 1 = a_0 + Σ a_m cos 2πmx/L.
+///
+/// The trapezoidal rule over one period is spectrally accurate for a periodic profile; the FE
+/// profile is even about a support, so the sine terms vanish.
+pub fn profile_series(k: &[f64], k0: f64) -> (f64, [f64; PROFILE_TERMS]) {
+    let n = k.len() - 1; // the last sample repeats the first (x = L)
+    let g: Vec<f64> = k[..n].iter().map(|k| k / k0 - 1.0).collect();
+    let coefficient = |m: usize| -> f64 {
+        let scale = if m == 0 { 1.0 } else { 2.0 } / n as f64;
+        scale
+            * g.iter()
+                .enumerate()
+                .map(|(j, g)| g * (std::f64::consts::TAU * (m * j) as f64 / n as f64).cos())
+                .sum::<f64>()
+    };
+    let mut profile = [0.0; PROFILE_TERMS];
+    profile[0] = coefficient(0);
+    for (i, a) in profile.iter_mut().enumerate().skip(1) {
+        *a = coefficient(i + 1);
+    }
+    (coefficient(1), profile)
 }
 
 /// Penalty contact force F_c = K · max(penetration, 0), N. Zero is a loss of contact.
