@@ -32,7 +32,9 @@ The model is that of ``src/integrate/explicit.rs`` and ``src/model/{track,catena
 The peers use the library functions (``jnp.cos``, ``jnp.tanh``, ``np.cos``...), not
 pantosweep's polynomials: that is what a user of these libraries would write. The track phases
 are n·V·Δt/L in the working precision. JAX's compile time is excluded: the function is compiled
-ahead of time (``jit(...).lower(...).compile()``) and only the compiled call is timed.
+ahead of time (``jit(...).lower(...).compile()``) and only the compiled call is timed. Every
+engine and peer runs ``--repeat`` times (default 3) and the fastest run is reported, since the
+2-core machines this is measured on are often shared with builds.
 """
 
 from __future__ import annotations
@@ -183,21 +185,31 @@ def jax_peer(c: dict, steps: int, first: int, dtype):
     return compiled, args
 
 
-def run_jax(c: dict, steps: int, first: int, dtype: str):
+def run_jax(c: dict, steps: int, first: int, dtype: str, repeat: int = 1):
+    """Compiles once (not timed), then keeps the fastest of `repeat` calls."""
     t0 = time.perf_counter()
     compiled, args = jax_peer(c, steps, first, dtype)
     compile_s = time.perf_counter() - t0
-    t0, c0 = time.perf_counter(), time.process_time()
-    out = compiled(*args)
-    out = [np.asarray(x.block_until_ready(), dtype=np.float64) for x in out]
-    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
-    return out, wall, cpu, compile_s
+    best = None
+    for _ in range(repeat):
+        t0, c0 = time.perf_counter(), time.process_time()
+        out = compiled(*args)
+        out = [np.asarray(x.block_until_ready(), dtype=np.float64) for x in out]
+        wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+        if best is None or wall < best[1]:
+            best = (out, wall, cpu)
+    return (*best, compile_s)
 
 
 # --------------------------------------------------------------------------------------- NumPy
 
 
-def run_numpy(c: dict, steps: int, first: int, dtype: str):
+def run_numpy(c: dict, steps: int, first: int, dtype: str, repeat: int = 1):
+    """The fastest of `repeat` runs."""
+    return min((run_numpy_once(c, steps, first, dtype) for _ in range(repeat)), key=lambda r: r[1])
+
+
+def run_numpy_once(c: dict, steps: int, first: int, dtype: str):
     f = np.float64 if dtype == "f64" else np.float32
     k = {name: f(v) for name, v in c.items() if np.ndim(v) == 0}
     speed = np.asarray(c["speed"], dtype=f)
@@ -283,14 +295,12 @@ def compare(peer: dict, ref: dict, precision: str) -> tuple[bool, dict]:
     return ok, worst
 
 
-def pantosweep_bench(binary: str, instances: int, duration: float, precision: str, threads: int | None) -> dict:
-    env = dict(os.environ)
-    if threads:
-        env["RAYON_NUM_THREADS"] = str(threads)
+def pantosweep_bench(binary: str, instances: int, duration: float, precision: str, repeat: int) -> dict:
+    """The fastest of `repeat` runs of `pantosweep bench --json` (all give the same statistics)."""
     cmd = [binary, "bench", "--engine", "cpu", "--precision", precision,
            "--instances", str(instances), "--duration", str(duration), "--json"]
-    out = subprocess.run(cmd, check=True, capture_output=True, text=True, env=env).stdout
-    return json.loads(out)
+    runs = [json.loads(subprocess.run(cmd, check=True, capture_output=True, text=True).stdout) for _ in range(repeat)]
+    return min(runs, key=lambda r: r["wall_s"])
 
 
 def main() -> int:
@@ -304,6 +314,8 @@ def main() -> int:
     ap.add_argument("--numpy-instances", type=int, default=None,
                     help="instances for the NumPy peer (default: the same); its per-step Python loop is slow")
     ap.add_argument("--skip-numpy", action="store_true")
+    ap.add_argument("--repeat", type=int, default=3,
+                    help="runs of each engine and peer; the fastest is reported (JAX compiles once)")
     ap.add_argument("--json", metavar="PATH", help="also write the table as JSON")
     a = ap.parse_args()
 
@@ -315,7 +327,7 @@ def main() -> int:
     rows = []
     failures = 0
     for precision in ("f64", "f32"):
-        ps = pantosweep_bench(a.pantosweep, a.instances, a.duration, precision, None)
+        ps = pantosweep_bench(a.pantosweep, a.instances, a.duration, precision, a.repeat)
         # The peers take the batch's set-up from pantosweep's report and check it.
         sim = dict(p["simulation"])
         sim["duration"] = ps["duration_s"]
@@ -336,7 +348,7 @@ def main() -> int:
         rows.append((f"pantosweep cpu ({ps.get('simd')})", precision, n, ps_rate, 1.0, ps_cpu, 1.0,
                      f"{ps['threads']} threads", ps["wall_s"]))
 
-        sums, wall, cpu, compile_s = run_jax(c, steps, first, precision)
+        sums, wall, cpu, compile_s = run_jax(c, steps, first, precision, a.repeat)
         ok, worst = compare(statistics(sums, samples, c["static_force"]), ref, precision)
         failures += not ok
         rows.append(("jax vmap+scan", precision, n, work / wall, ps_rate / (work / wall), work / cpu, ps_cpu / (work / cpu),
@@ -346,7 +358,7 @@ def main() -> int:
             m = a.numpy_instances or n
             sel = np.linspace(0, n - 1, m).round().astype(int) if m < n else np.arange(n)
             c_np = {key: (v[sel] if np.ndim(v) else v) for key, v in c.items()}
-            sums, wall, cpu = run_numpy(c_np, steps, first, precision)
+            sums, wall, cpu = run_numpy(c_np, steps, first, precision, a.repeat)
             ok, worst = compare(statistics(sums, samples, c["static_force"]),
                                 {key: v[sel] for key, v in ref.items()}, precision)
             failures += not ok
@@ -357,7 +369,8 @@ def main() -> int:
 
     cpu = cpu_model()
     print(f"\nmachine: {cpu}, {os.cpu_count()} logical CPUs; jax {jax.__version__} ({jax.devices()[0].platform}), numpy {np.__version__}")
-    print(f"batch: default collector, speeds 20 + 60·i/(N−1) km/h, duration {a.duration} s, dt {p['simulation']['dt']} s")
+    print(f"batch: default collector, speeds 20 + 60·i/(N−1) km/h, duration {a.duration} s, dt {p['simulation']['dt']} s; "
+          f"fastest of {a.repeat} runs each")
     print(f"tolerances (relative, per instance): f64 {TOLERANCES['f64']}; f32 {TOLERANCES['f32']}\n")
     print("inst-steps/s: instances × (steps + 1) / wall time; per CPU-s: the same over the process's CPU time")
     print("(all threads), which is less disturbed by other load on the machine; ratio: pantosweep / peer.\n")

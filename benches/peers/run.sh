@@ -2,7 +2,7 @@
 # Side-by-side peers: pantosweep's CPU linear engine against the same model in JAX (vmap + scan,
 # CPU) and NumPy, f64 and f32, in one invocation, checked to agree on the statistics.
 #
-#   benches/peers/run.sh [--instances N] [--duration S] [--numpy-instances M] [--skip-numpy] [--json PATH]
+#   benches/peers/run.sh [--instances N] [--duration S] [--repeat R] [--numpy-instances M] [--skip-numpy] [--json PATH]
 #
 # Makes its own virtual environment under target/peers-venv (jax[cpu], numpy from the Python
 # registry), builds pantosweep in release, then runs benches/peers/peers.py, which runs

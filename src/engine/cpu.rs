@@ -19,11 +19,13 @@
 //! step and the folded statistics (sums of F_c − F_s and its square, max, min, loss counts),
 //! with no branch and no allocation.
 //!
-//! Note on throughput: the machines this project is built on have 2 cores that share roughly
-//! one core's floating-point throughput (a second thread gives ≈ 10–25 %), so the SIMD lanes
-//! are where the speed is. One step is ≈ 197 floating-point operations per instance (two of
-//! them divisions); README "Performance" gives the measured figures against the machine's peak
-//! and against JAX and NumPy peers (`benches/peers/run.sh`).
+//! Note on throughput: the machines this project is built on have 2 cores, said to share
+//! roughly one core's floating-point throughput; the SIMD lanes are where the speed is (×5 over
+//! the compiler's own vectorisation of [`Lanes`] here). Measured with this engine on an idle
+//! machine a second thread gives ×1.9, but the 2 cores are often shared with builds, and then
+//! it gives little. One step is ≈ 197 floating-point operations per instance (two of them
+//! divisions, none fused); README "Performance" gives the measured figures against the
+//! machine's peak and against JAX and NumPy peers (`benches/peers/run.sh`).
 
 use super::{Precision, RunResult, RunStatus, CHUNK_STEPS};
 use crate::integrate::explicit::{initial_state, step, LinearCoefficients, LinearState, StepOutput, TrackPhase};
@@ -96,8 +98,9 @@ impl SimdLevel {
     ///
     /// Two vectors per group, not one: the step is a long chain of dependent operations (the
     /// polynomials, the 2×2 solve with its division), and two independent vectors let the
-    /// out-of-order core overlap them; four or more spill registers and lose again (measured:
-    /// benches/engines.rs, README "Performance").
+    /// out-of-order core overlap them. Measured on the project's 2-core AVX-512 machine
+    /// (instance-steps per CPU-second): two vectors are ≈ 1.3× one, four are no faster than
+    /// two, eight spill registers and are slower than one.
     pub fn group_width(self, precision: Precision) -> usize {
         match (self, precision) {
             (SimdLevel::Portable, _) => LANES,
