@@ -20,7 +20,7 @@
 //! with no branch and no allocation.
 //!
 //! Note on throughput: the machines this project is built on have 2 cores, said to share
-//! roughly one core's floating-point throughput; the SIMD lanes are where the speed is (×5 over
+//! roughly one core's floating-point throughput; the SIMD lanes are where the speed is (×5–6 over
 //! the compiler's own vectorisation of [`Lanes`] here). Measured with this engine on an idle
 //! machine a second thread gives ×1.9, but the 2 cores are often shared with builds, and then
 //! it gives little. One step is ≈ 197 floating-point operations per instance (two of them
