@@ -45,14 +45,25 @@ fn sizes() -> Vec<(usize, f64)> {
 /// N instances of the default collector at 20 + 60·i/(N−1) km/h (as `pantosweep bench`).
 fn batch(n: usize, duration: f64) -> Vec<Params> {
     let mut b = ParamsBuilder::defaults();
-    let skip = b.build().expect("defaults").simulation.skip.min(0.25 * duration);
-    b.set("simulation.duration", toml::Value::Float(duration), "bench").unwrap();
-    b.set("simulation.skip", toml::Value::Float(skip), "bench").unwrap();
+    let skip = b
+        .build()
+        .expect("defaults")
+        .simulation
+        .skip
+        .min(0.25 * duration);
+    b.set("simulation.duration", toml::Value::Float(duration), "bench")
+        .unwrap();
+    b.set("simulation.skip", toml::Value::Float(skip), "bench")
+        .unwrap();
     let base = b.build().expect("bench batch");
     (0..n)
         .map(|i| {
             let mut p = base.clone();
-            p.simulation.speed_kmh = if n <= 1 { 20.0 } else { 20.0 + 60.0 * i as f64 / (n - 1) as f64 };
+            p.simulation.speed_kmh = if n <= 1 {
+                20.0
+            } else {
+                20.0 + 60.0 * i as f64 / (n - 1) as f64
+            };
             p
         })
         .collect()
@@ -87,7 +98,10 @@ fn linear_group(c: &mut Criterion, name: &str, engine: &LinearEngine, precision:
 
 fn cpu_linear(c: &mut Criterion) {
     let engine = LinearEngine::select(EngineChoice::Cpu).expect("the CPU engine always exists");
-    eprintln!("cpu_linear: SIMD level {}", pantosweep::engine::cpu::SimdLevel::detect().name());
+    eprintln!(
+        "cpu_linear: SIMD level {}",
+        pantosweep::engine::cpu::SimdLevel::detect().name()
+    );
     linear_group(c, "cpu_linear_f64", &engine, Precision::F64);
     linear_group(c, "cpu_linear_f32", &engine, Precision::F32);
 }
@@ -113,14 +127,23 @@ fn cpu_nonlinear(c: &mut Criterion) {
     // the linear model: about 1e6 instance-steps per sample (0.01–2 s simulated).
     let mut group = c.benchmark_group("cpu_nonlinear_f64");
     for (n, duration) in sizes() {
-        let duration = if short_mode() { duration } else { (1e6 / n as f64 * 1e-4).clamp(0.01, 2.0) };
+        let duration = if short_mode() {
+            duration
+        } else {
+            (1e6 / n as f64 * 1e-4).clamp(0.01, 2.0)
+        };
         let params = batch(n, duration);
         group.throughput(Throughput::Elements(instance_steps(&params)));
         group.sample_size(10);
         group.warm_up_time(Duration::from_millis(300));
         group.measurement_time(Duration::from_secs(if n >= 1024 { 4 } else { 2 }));
         group.bench_with_input(BenchmarkId::from_parameter(n), &params, |b, params| {
-            b.iter(|| black_box(pantosweep::engine::cpu::run_nonlinear(black_box(params), &|_| {})))
+            b.iter(|| {
+                black_box(pantosweep::engine::cpu::run_nonlinear(
+                    black_box(params),
+                    &|_| {},
+                ))
+            })
         });
     }
     group.finish();

@@ -24,12 +24,24 @@ fn instances(n: usize, duration: f64) -> Vec<Params> {
             } else {
                 20.0
             };
-            b.set("simulation.speed_kmh", toml::Value::Float(v), "gpu_throughput")
-                .unwrap();
-            b.set("simulation.duration", toml::Value::Float(duration), "gpu_throughput")
-                .unwrap();
-            b.set("simulation.skip", toml::Value::Float(duration / 4.0), "gpu_throughput")
-                .unwrap();
+            b.set(
+                "simulation.speed_kmh",
+                toml::Value::Float(v),
+                "gpu_throughput",
+            )
+            .unwrap();
+            b.set(
+                "simulation.duration",
+                toml::Value::Float(duration),
+                "gpu_throughput",
+            )
+            .unwrap();
+            b.set(
+                "simulation.skip",
+                toml::Value::Float(duration / 4.0),
+                "gpu_throughput",
+            )
+            .unwrap();
             b.build().expect("valid parameters")
         })
         .collect()
@@ -39,14 +51,23 @@ fn timed(label: &str, instance_steps: f64, run: impl FnOnce() -> Vec<RunResult>)
     let t = Instant::now();
     let out = run();
     let s = t.elapsed().as_secs_f64();
-    println!("{label:<28} {s:>9.3} s {:>12.3e} instance-steps/s", instance_steps / s);
+    println!(
+        "{label:<28} {s:>9.3} s {:>12.3e} instance-steps/s",
+        instance_steps / s
+    );
     out
 }
 
 fn main() {
     let mut args = std::env::args().skip(1);
-    let n: usize = args.next().map(|a| a.parse().expect("INSTANCES")).unwrap_or(4096);
-    let duration: f64 = args.next().map(|a| a.parse().expect("DURATION_S")).unwrap_or(2.0);
+    let n: usize = args
+        .next()
+        .map(|a| a.parse().expect("INSTANCES"))
+        .unwrap_or(4096);
+    let duration: f64 = args
+        .next()
+        .map(|a| a.parse().expect("DURATION_S"))
+        .unwrap_or(2.0);
     let ps = instances(n, duration);
     let steps = ps[0].simulation.steps() + 1;
     let work = (n as u64 * steps) as f64;

@@ -6,8 +6,8 @@
 //! `sweeps/collector.toml`, is compiled in and is the only place the default values live.
 
 use crate::error::ParamError;
-use crate::model::frame::{FrameError, FrameParams};
 use crate::model::catenary::{profile_series, PROFILE_TERMS};
+use crate::model::frame::{FrameError, FrameParams};
 use crate::model::rail_fem::{stiffness_profile, FemError, FemOptions, RailSpec};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -87,7 +87,12 @@ impl CatenaryParams {
 }
 
 /// The `[catenary]` keys of the physical rail: optional, no default.
-pub const RAIL_KEYS: [&str; 4] = ["catenary.ei", "catenary.mass_per_m", "catenary.k_support", "catenary.m_support"];
+pub const RAIL_KEYS: [&str; 4] = [
+    "catenary.ei",
+    "catenary.mass_per_m",
+    "catenary.k_support",
+    "catenary.m_support",
+];
 
 /// What the finite-element model gives of a rail: its extremes and the cosine series of its
 /// stiffness profile about K0 = (K_max + K_min)/2.
@@ -106,14 +111,26 @@ pub fn rail_stiffness(rail: &RailSpec) -> Result<RailStiffness, FemError> {
     use std::collections::HashMap;
     use std::sync::{Mutex, OnceLock};
     static CACHE: OnceLock<Mutex<HashMap<[u64; 5], RailStiffness>>> = OnceLock::new();
-    let key = [rail.ei, rail.mass_per_m, rail.span, rail.k_support, rail.m_support].map(f64::to_bits);
+    let key = [
+        rail.ei,
+        rail.mass_per_m,
+        rail.span,
+        rail.k_support,
+        rail.m_support,
+    ]
+    .map(f64::to_bits);
     let cache = CACHE.get_or_init(|| Mutex::new(HashMap::new()));
     if let Some(hit) = cache.lock().expect("cache lock").get(&key) {
         return Ok(*hit);
     }
     let fe = stiffness_profile(rail, &FemOptions::default())?;
     let (first_harmonic, profile) = profile_series(&fe.k, fe.k0);
-    let stiffness = RailStiffness { k_max: fe.k_max, k_min: fe.k_min, first_harmonic, profile };
+    let stiffness = RailStiffness {
+        k_max: fe.k_max,
+        k_min: fe.k_min,
+        first_harmonic,
+        profile,
+    };
     cache.lock().expect("cache lock").insert(key, stiffness);
     Ok(stiffness)
 }
@@ -309,9 +326,15 @@ impl ParamsBuilder {
     }
 
     /// Sets `section.key` to `value`; `origin` (e.g. `--set`, a sweep file) names it in messages.
-    pub fn set(&mut self, dotted: &str, value: toml::Value, origin: &str) -> Result<(), ParamError> {
+    pub fn set(
+        &mut self,
+        dotted: &str,
+        value: toml::Value,
+        origin: &str,
+    ) -> Result<(), ParamError> {
         self.insert(dotted, value, origin)?;
-        self.overridden.insert(dotted.to_string(), origin.to_string());
+        self.overridden
+            .insert(dotted.to_string(), origin.to_string());
         Ok(())
     }
 
@@ -589,7 +612,10 @@ fn validate(p: &Params) -> Result<(), (&'static str, String)> {
     positive("catenary.k_min", c.k_min)?;
     positive("catenary.k_max", c.k_max)?;
     if c.k_max < c.k_min {
-        return Err(("catenary.k_max", format!("must be ≥ catenary.k_min = {}", c.k_min)));
+        return Err((
+            "catenary.k_max",
+            format!("must be ≥ catenary.k_min = {}", c.k_min),
+        ));
     }
     positive("catenary.span", c.span)?;
     if c.profile == StiffnessLaw::Fem && c.rail().is_none() {
@@ -785,7 +811,9 @@ fn check_frame(f: &FrameParams) -> Result<(), (&'static str, String)> {
     };
     f.validate().map_err(|e| {
         let key = match &e {
-            FrameError::NoClosure { alpha, .. } | FrameError::Toggle { alpha, .. } => range_key(*alpha),
+            FrameError::NoClosure { alpha, .. } | FrameError::Toggle { alpha, .. } => {
+                range_key(*alpha)
+            }
             FrameError::Invalid(m) if m.contains("dz_G") => {
                 // Which end of the range z_G' changes sign towards.
                 let sign = |a: f64| f.kinematics(a).map(|k| k.dz_g.signum()).unwrap_or(0.0);
@@ -801,6 +829,11 @@ fn check_frame(f: &FrameParams) -> Result<(), (&'static str, String)> {
     })?;
     f.clone()
         .calibrate_preload(crate::model::frame::DEFAULT_STATIC_FORCE)
-        .map_err(|e| ("frame.spring_eye", format!("the spring preload cannot be calibrated: {e}")))?;
+        .map_err(|e| {
+            (
+                "frame.spring_eye",
+                format!("the spring preload cannot be calibrated: {e}"),
+            )
+        })?;
     Ok(())
 }

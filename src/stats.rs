@@ -4,8 +4,11 @@
 //! `duration`, with the population standard deviation. Engines accumulate sums of the deviation
 //! F_c − F_s in blocks (in their working precision) and merge the blocks here in f64.
 
-use rustfft::{num_complex::Complex, FftPlanner};
+use rustfft::{num_complex::Complex, Fft, FftPlanner};
 use serde::Serialize;
+use std::cell::RefCell;
+use std::collections::HashMap;
+use std::sync::Arc;
 
 /// Running sums over the evaluation window, merged from engine blocks in f64.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -143,6 +146,28 @@ pub struct Peak {
     pub amplitude_n: f64,
 }
 
+/// The FFT plan, Hann window and window gain for `n` samples, made once per thread and length:
+/// every instance of a sweep has a series of the same length.
+fn plan(n: usize) -> (Arc<dyn Fft<f64>>, Arc<Vec<f64>>, f64) {
+    thread_local! {
+        static PLANS: RefCell<(FftPlanner<f64>, HashMap<usize, (Arc<dyn Fft<f64>>, Arc<Vec<f64>>, f64)>)> =
+            RefCell::new((FftPlanner::new(), HashMap::new()));
+    }
+    PLANS.with(|cell| {
+        let (planner, plans) = &mut *cell.borrow_mut();
+        plans
+            .entry(n)
+            .or_insert_with(|| {
+                let window: Vec<f64> = (0..n)
+                    .map(|i| 0.5 - 0.5 * (std::f64::consts::TAU * i as f64 / n as f64).cos())
+                    .collect();
+                let gain = window.iter().sum();
+                (planner.plan_fft_forward(n), Arc::new(window), gain)
+            })
+            .clone()
+    })
+}
+
 /// Hann-windowed single-sided amplitude spectrum of `series` (mean removed), sampled at
 /// `rate_hz`: (frequencies in Hz, amplitudes in N).
 pub fn amplitude_spectrum(series: &[f64], rate_hz: f64) -> (Vec<f64>, Vec<f64>) {
@@ -151,16 +176,13 @@ pub fn amplitude_spectrum(series: &[f64], rate_hz: f64) -> (Vec<f64>, Vec<f64>) 
         return (Vec::new(), Vec::new());
     }
     let mean = series.iter().sum::<f64>() / n as f64;
-    let window: Vec<f64> = (0..n)
-        .map(|i| 0.5 - 0.5 * (std::f64::consts::TAU * i as f64 / n as f64).cos())
-        .collect();
-    let gain: f64 = window.iter().sum();
+    let (fft, window, gain) = plan(n);
     let mut buf: Vec<Complex<f64>> = series
         .iter()
-        .zip(&window)
+        .zip(window.iter())
         .map(|(x, w)| Complex::new((x - mean) * w, 0.0))
         .collect();
-    FftPlanner::new().plan_fft_forward(n).process(&mut buf);
+    fft.process(&mut buf);
     let half = n / 2 + 1;
     let freqs = (0..half).map(|k| k as f64 * rate_hz / n as f64).collect();
     let amps = buf[..half]
@@ -173,7 +195,12 @@ pub fn amplitude_spectrum(series: &[f64], rate_hz: f64) -> (Vec<f64>, Vec<f64>) 
 
 /// The strongest peaks (local maxima at least `relative_floor` of the largest), strongest
 /// first, at most `max_peaks`. The DC bin is excluded.
-pub fn spectral_peaks(series: &[f64], rate_hz: f64, max_peaks: usize, relative_floor: f64) -> Vec<Peak> {
+pub fn spectral_peaks(
+    series: &[f64],
+    rate_hz: f64,
+    max_peaks: usize,
+    relative_floor: f64,
+) -> Vec<Peak> {
     let (freqs, amps) = amplitude_spectrum(series, rate_hz);
     if amps.len() < 3 {
         return Vec::new();
@@ -184,13 +211,23 @@ pub fn spectral_peaks(series: &[f64], rate_hz: f64, max_peaks: usize, relative_f
         return Vec::new();
     }
     let mut peaks: Vec<Peak> = (2..amps.len() - 1)
-        .filter(|&k| amps[k] > amps[k - 1] && amps[k] >= amps[k + 1] && amps[k] >= relative_floor * top)
+        .filter(|&k| {
+            amps[k] > amps[k - 1] && amps[k] >= amps[k + 1] && amps[k] >= relative_floor * top
+        })
         .map(|k| {
             // Parabolic interpolation of the log amplitude (exact for a Gaussian window, within
             // about 1 % in amplitude and 0.02 bin in frequency for Hann).
-            let (a, b, c) = (amps[k - 1].max(1e-300).ln(), amps[k].ln(), amps[k + 1].max(1e-300).ln());
+            let (a, b, c) = (
+                amps[k - 1].max(1e-300).ln(),
+                amps[k].ln(),
+                amps[k + 1].max(1e-300).ln(),
+            );
             let denom = a - 2.0 * b + c;
-            let offset = if denom.abs() > 0.0 { (0.5 * (a - c) / denom).clamp(-0.5, 0.5) } else { 0.0 };
+            let offset = if denom.abs() > 0.0 {
+                (0.5 * (a - c) / denom).clamp(-0.5, 0.5)
+            } else {
+                0.0
+            };
             Peak {
                 freq_hz: (k as f64 + offset) * bin,
                 amplitude_n: (b - 0.25 * (a - c) * offset).exp(),

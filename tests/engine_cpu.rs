@@ -9,7 +9,9 @@ fn instances(n: usize) -> Vec<Params> {
     (0..n)
         .map(|i| {
             let mut b = ParamsBuilder::defaults();
-            let set = |b: &mut ParamsBuilder, k: &str, v: f64| b.set(k, toml::Value::Float(v), "test").unwrap();
+            let set = |b: &mut ParamsBuilder, k: &str, v: f64| {
+                b.set(k, toml::Value::Float(v), "test").unwrap()
+            };
             set(&mut b, "simulation.speed_kmh", 15.0 + 5.0 * i as f64);
             set(&mut b, "track.tolerance", 0.001 * (1 + i % 5) as f64);
             set(&mut b, "catenary.k_max", 1.21e5 + 2e3 * (i % 3) as f64);
@@ -21,7 +23,11 @@ fn instances(n: usize) -> Vec<Params> {
 }
 
 fn with_threads(n: usize, f: impl FnOnce() -> Vec<RunResult> + Send) -> Vec<RunResult> {
-    rayon::ThreadPoolBuilder::new().num_threads(n).build().unwrap().install(f)
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(n)
+        .build()
+        .unwrap()
+        .install(f)
 }
 
 #[test]
@@ -56,8 +62,18 @@ fn f32_lanes_agree_with_f64() {
     let a = run_linear(&ps, Precision::F64, &|_| {});
     let b = run_linear(&ps, Precision::F32, &|_| {});
     for (x, y) in a.iter().zip(&b) {
-        assert!((x.stats.mean_n / y.stats.mean_n - 1.0).abs() < 1e-5, "{:?} {:?}", x.stats, y.stats);
-        assert!((x.stats.std_n / y.stats.std_n - 1.0).abs() < 1e-2, "{:?} {:?}", x.stats, y.stats);
+        assert!(
+            (x.stats.mean_n / y.stats.mean_n - 1.0).abs() < 1e-5,
+            "{:?} {:?}",
+            x.stats,
+            y.stats
+        );
+        assert!(
+            (x.stats.std_n / y.stats.std_n - 1.0).abs() < 1e-2,
+            "{:?} {:?}",
+            x.stats,
+            y.stats
+        );
         assert!((x.stats.max_n / y.stats.max_n - 1.0).abs() < 1e-4);
     }
 }

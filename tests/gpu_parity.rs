@@ -20,11 +20,17 @@ fn instances(n: usize) -> Vec<Params> {
             let mut b = ParamsBuilder::defaults();
             let mut set = |k: &str, v: f64| b.set(k, toml::Value::Float(v), "test").unwrap();
             let k_max = 1.21e5 + 4.0e4 * ((i / 3) % 4) as f64;
-            set("simulation.speed_kmh", 10.0 + 110.0 * (i % 12) as f64 / 11.0);
+            set(
+                "simulation.speed_kmh",
+                10.0 + 110.0 * (i % 12) as f64 / 11.0,
+            );
             set("catenary.k_max", k_max);
             set("catenary.k_min", k_max * [0.98, 0.8, 0.55][(i / 2) % 3]);
             set("track.tolerance", [0.003, 0.01, 0.025, 0.05][(i / 5) % 4]);
-            set("pantograph.static_force", [59.2, 35.0, 15.0, 75.0][(i / 7) % 4]);
+            set(
+                "pantograph.static_force",
+                [59.2, 35.0, 15.0, 75.0][(i / 7) % 4],
+            );
             set("simulation.duration", if i % 5 == 4 { 2.5 } else { 3.0 });
             set("simulation.skip", 0.5);
             b.build().unwrap()
@@ -69,8 +75,16 @@ fn compare(what: &str, got: &[RunResult], reference: &[RunResult], std_tol: f64)
             "σ off by {std:.2e} relative (tolerance {std_tol:.0e}): {}",
             ctx()
         );
-        assert!(extreme <= 1e-3, "max/min off by {extreme:.2e} relative: {}", ctx());
-        assert!(loss <= 1.0 + 1e-9, "loss of contact off by {loss} samples: {}", ctx());
+        assert!(
+            extreme <= 1e-3,
+            "max/min off by {extreme:.2e} relative: {}",
+            ctx()
+        );
+        assert!(
+            loss <= 1.0 + 1e-9,
+            "loss of contact off by {loss} samples: {}",
+            ctx()
+        );
         d.mean = d.mean.max(mean);
         d.std = d.std.max(std);
         d.extreme = d.extreme.max(extreme);
@@ -85,10 +99,14 @@ const N: usize = 240;
 
 #[test]
 fn f64_gpu_matches_the_cpu_per_instance() {
-    let Some(gpu) = common::gpu_f64_or_skip() else { return };
+    let Some(gpu) = common::gpu_f64_or_skip() else {
+        return;
+    };
     let ps = instances(N);
     let reference = cpu::run_linear(&ps, Precision::F64, &|_| {});
-    let got = gpu.run_linear(&ps, Precision::F64, &|_| {}).expect("gpu run");
+    let got = gpu
+        .run_linear(&ps, Precision::F64, &|_| {})
+        .expect("gpu run");
     let d = compare("gpu f64 vs cpu f64", &got, &reference, 1e-6);
     assert!(
         d.losing >= 5,
@@ -111,10 +129,14 @@ fn f64_gpu_matches_the_cpu_per_instance() {
 
 #[test]
 fn f32_gpu_matches_the_cpu_per_instance() {
-    let Some(gpu) = common::gpu_or_skip() else { return };
+    let Some(gpu) = common::gpu_or_skip() else {
+        return;
+    };
     let ps = instances(N);
     let reference = cpu::run_linear(&ps, Precision::F64, &|_| {});
-    let got = gpu.run_linear(&ps, Precision::F32, &|_| {}).expect("gpu run");
+    let got = gpu
+        .run_linear(&ps, Precision::F32, &|_| {})
+        .expect("gpu run");
     let d = compare("gpu f32 vs cpu f64", &got, &reference, 1e-2);
     assert!(
         d.losing >= 5,
@@ -128,7 +150,9 @@ fn f32_gpu_matches_the_cpu_per_instance() {
 
 #[test]
 fn batches_split_at_any_size_give_identical_results() {
-    let Some(gpu) = common::gpu_or_skip() else { return };
+    let Some(gpu) = common::gpu_or_skip() else {
+        return;
+    };
     let ps = instances(53);
     let precision = if gpu.supports_f64() {
         Precision::F64
@@ -149,7 +173,11 @@ fn batches_split_at_any_size_give_identical_results() {
             last.fetch_max(n, std::sync::atomic::Ordering::Relaxed);
         })
         .expect("gpu run");
-    assert_eq!(last.into_inner(), ps.len(), "progress reaches the instance count");
+    assert_eq!(
+        last.into_inner(),
+        ps.len(),
+        "progress reaches the instance count"
+    );
     assert_eq!(split, whole, "batches of 7 vs one batch");
     // The reused engine (its buffers sized for 7 now) gives the same again in the other precision.
     let f32_whole = gpu
@@ -161,7 +189,9 @@ fn batches_split_at_any_size_give_identical_results() {
 
 #[test]
 fn an_empty_sweep_is_empty() {
-    let Some(gpu) = common::gpu_or_skip() else { return };
+    let Some(gpu) = common::gpu_or_skip() else {
+        return;
+    };
     assert!(gpu
         .run_linear(&[], Precision::F32, &|_| {})
         .expect("gpu run")
@@ -192,36 +222,53 @@ fn engine_choice_without_an_adapter() {
     };
     let gpu = run("gpu");
     let stderr = String::from_utf8_lossy(&gpu.stderr);
-    assert!(!gpu.status.success(), "--engine gpu without an adapter fails");
+    assert!(
+        !gpu.status.success(),
+        "--engine gpu without an adapter fails"
+    );
     assert!(stderr.contains("no GPU adapter found"), "{stderr}");
     let auto = run("auto");
     let stderr = String::from_utf8_lossy(&auto.stderr);
     assert!(auto.status.success(), "{stderr}");
-    assert!(stderr.contains("engine cpu"), "auto says it fell back: {stderr}");
+    assert!(
+        stderr.contains("engine cpu"),
+        "auto says it fell back: {stderr}"
+    );
 }
 
 /// The FE stiffness profile (`catenary.profile = "fem"`, its cosine series on the GPU as on
 /// the CPU) mixed with cosine-law instances in one batch.
 #[test]
 fn fe_profile_instances_match_the_cpu() {
-    let Some(gpu) = common::gpu_f64_or_skip() else { return };
+    let Some(gpu) = common::gpu_f64_or_skip() else {
+        return;
+    };
     let ps: Vec<Params> = (0..24)
         .map(|i| {
             let mut b = pantosweep::params::ParamsBuilder::defaults();
             let f = |v: f64| toml::Value::Float(v);
-            b.set("catenary.ei", f(6_000.0 + 2_000.0 * (i % 4) as f64), "test").unwrap();
+            b.set("catenary.ei", f(6_000.0 + 2_000.0 * (i % 4) as f64), "test")
+                .unwrap();
             b.set("catenary.k_support", f(5.5e4), "test").unwrap();
             b.set("catenary.span", f(1.6), "test").unwrap();
             if i % 2 == 0 {
-                b.set("catenary.profile", toml::Value::String("fem".into()), "test").unwrap();
+                b.set(
+                    "catenary.profile",
+                    toml::Value::String("fem".into()),
+                    "test",
+                )
+                .unwrap();
             }
-            b.set("simulation.speed_kmh", f(20.0 + 3.0 * i as f64), "test").unwrap();
+            b.set("simulation.speed_kmh", f(20.0 + 3.0 * i as f64), "test")
+                .unwrap();
             b.set("simulation.duration", f(2.0), "test").unwrap();
             b.set("simulation.skip", f(0.5), "test").unwrap();
             b.build().unwrap()
         })
         .collect();
     let reference = cpu::run_linear(&ps, Precision::F64, &|_| {});
-    let got = gpu.run_linear(&ps, Precision::F64, &|_| {}).expect("gpu run");
+    let got = gpu
+        .run_linear(&ps, Precision::F64, &|_| {})
+        .expect("gpu run");
     compare("fe profile: gpu f64 vs cpu f64", &got, &reference, 1e-6);
 }

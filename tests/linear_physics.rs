@@ -3,7 +3,9 @@
 //! balance of the explicit Newmark step.
 
 use pantosweep::engine::cpu::{run_lane_group, run_single, NoObserver, Timing};
-use pantosweep::integrate::explicit::{initial_state, step, LinearCoefficients, LinearState, TrackPhase};
+use pantosweep::integrate::explicit::{
+    initial_state, step, LinearCoefficients, LinearState, TrackPhase,
+};
 use pantosweep::model::catenary::Catenary;
 use pantosweep::model::pantograph::LinearPantograph;
 use pantosweep::params::{Params, ParamsBuilder};
@@ -21,18 +23,31 @@ fn params(sets: &[(&str, f64)]) -> Params {
 #[test]
 fn equilibrium_is_exact_without_excitation_at_any_speed() {
     for speed in [0.0, 20.0, 40.0, 80.0, 137.0] {
-        let mut p = params(&[("simulation.speed_kmh", speed), ("track.tolerance", 0.0), ("simulation.duration", 2.0)]);
+        let mut p = params(&[
+            ("simulation.speed_kmh", speed),
+            ("track.tolerance", 0.0),
+            ("simulation.duration", 2.0),
+        ]);
         p.catenary.k_min = p.catenary.k_max;
         let (result, samples) = run_single(&p, true);
         let f_s = p.pantograph.static_force;
         for s in &samples {
-            assert!((s.contact_force - f_s).abs() <= 1e-12 * f_s, "F_c = {} at t = {} (V = {speed})", s.contact_force, s.t);
+            assert!(
+                (s.contact_force - f_s).abs() <= 1e-12 * f_s,
+                "F_c = {} at t = {} (V = {speed})",
+                s.contact_force,
+                s.t
+            );
         }
         assert!(result.stats.std_n <= 1e-12 * f_s);
         // The f32 lanes hold it too: the deviations are exactly zero.
         let timing = Timing::of(&p);
         let [r32] = run_lane_group::<f32, 1, _>(&[&p], timing, &mut NoObserver);
-        assert!((r32.stats.mean_n - f_s).abs() <= 1e-5 * f_s && r32.stats.std_n <= 1e-5, "f32: {:?}", r32.stats);
+        assert!(
+            (r32.stats.mean_n - f_s).abs() <= 1e-5 * f_s && r32.stats.std_n <= 1e-5,
+            "f32: {:?}",
+            r32.stats
+        );
     }
 }
 
@@ -51,9 +66,18 @@ fn conservative(sets: &[(&str, f64)]) -> Params {
 }
 
 /// Integrates `p` from a displaced start for `steps`, calling `see` with each state.
-fn free_vibration(p: &Params, u_frame: f64, u_head: f64, steps: u64, mut see: impl FnMut(&LinearState<f64>)) {
+fn free_vibration(
+    p: &Params,
+    u_frame: f64,
+    u_head: f64,
+    steps: u64,
+    mut see: impl FnMut(&LinearState<f64>),
+) {
     let c = LinearCoefficients::new(p);
-    let at = TrackPhase { span_cycles: 0.0, beam_cycles: 0.0 };
+    let at = TrackPhase {
+        span_cycles: 0.0,
+        beam_cycles: 0.0,
+    };
     let (mut s, _) = initial_state(&c, at);
     s.u_frame = u_frame;
     s.u_head = u_head;
@@ -87,7 +111,10 @@ fn free_vibration_oscillates_at_the_modal_frequencies() {
     found.sort_by(f64::total_cmp);
     assert_eq!(found.len(), 2, "{peaks:?}");
     for (f, m) in found.iter().zip(modes) {
-        assert!((f / m - 1.0).abs() < 0.005, "found {f} Hz, eigen-analysis {m} Hz");
+        assert!(
+            (f / m - 1.0).abs() < 0.005,
+            "found {f} Hz, eigen-analysis {m} Hz"
+        );
     }
 }
 
@@ -127,7 +154,10 @@ fn harmonic_excitation_matches_the_closed_form_frequency_response() {
         // F_c − F_m = K0 u_H + λ F_s cos ωt (to first order in λ).
         let fc = (k0 * u_head.0 - f, k0 * u_head.1);
         let expected = (fc.0 * fc.0 + fc.1 * fc.1).sqrt();
-        assert!((measured / expected - 1.0).abs() < 0.01, "V = {speed} km/h: amplitude {measured} N, closed form {expected} N");
+        assert!(
+            (measured / expected - 1.0).abs() < 0.01,
+            "V = {speed} km/h: amplitude {measured} N, closed form {expected} N"
+        );
     }
 }
 
@@ -155,7 +185,11 @@ fn div(a: C, b: C) -> C {
 fn contact_force_statistics_converge_at_second_order() {
     let coarse_dt = 4e-4;
     let run = |dt: f64| {
-        let p = params(&[("simulation.dt", dt), ("simulation.duration", 6.0), ("simulation.skip", 1.0)]);
+        let p = params(&[
+            ("simulation.dt", dt),
+            ("simulation.duration", 6.0),
+            ("simulation.skip", 1.0),
+        ]);
         let (_, samples) = run_single(&p, true);
         let stride = (coarse_dt / dt).round() as usize;
         let mut acc = StatsAccumulator::new(p.pantograph.static_force);
@@ -165,13 +199,23 @@ fn contact_force_statistics_converge_at_second_order() {
         acc.finish()
     };
     let s: Vec<_> = [4e-4, 2e-4, 1e-4, 5e-5].iter().map(|&dt| run(dt)).collect();
-    for (name, get) in [("std_n", (|s: &ContactStats| s.std_n) as fn(&ContactStats) -> f64), ("max_n", |s| s.max_n), ("min_n", |s| s.min_n)] {
+    for (name, get) in [
+        (
+            "std_n",
+            (|s: &ContactStats| s.std_n) as fn(&ContactStats) -> f64,
+        ),
+        ("max_n", |s| s.max_n),
+        ("min_n", |s| s.min_n),
+    ] {
         let e1 = (get(&s[0]) - get(&s[1])).abs();
         let e2 = (get(&s[1]) - get(&s[2])).abs();
         let e3 = (get(&s[2]) - get(&s[3])).abs();
         let order = ((e1 / e2).log2() + (e2 / e3).log2()) / 2.0;
         eprintln!("{name}: differences {e1:e} {e2:e} {e3:e}, order {order:.2}");
-        assert!((1.7..2.3).contains(&order), "{name}: differences {e1:e} {e2:e} {e3:e}, order {order}");
+        assert!(
+            (1.7..2.3).contains(&order),
+            "{name}: differences {e1:e} {e2:e} {e3:e}, order {order}"
+        );
     }
 }
 
@@ -206,7 +250,10 @@ fn undamped_energy_is_conserved_to_the_order_of_the_scheme() {
         worst
     };
     let (coarse, fine) = (drift(4e-4), drift(2e-4));
-    assert!(coarse < 0.02 && fine < coarse, "relative energy error {coarse:e} → {fine:e}");
+    assert!(
+        coarse < 0.02 && fine < coarse,
+        "relative energy error {coarse:e} → {fine:e}"
+    );
     let order = (coarse / fine).log2();
     assert!((1.8..2.2).contains(&order), "energy error order {order}");
 }

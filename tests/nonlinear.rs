@@ -4,7 +4,9 @@
 //! converges to the RK4 reference at second order, and the engine's results do not depend on
 //! the number of threads.
 
-use pantosweep::engine::cpu::{run_nonlinear, run_single, run_single_nonlinear, InstanceWindow, PhaseRates, Timing};
+use pantosweep::engine::cpu::{
+    run_nonlinear, run_single, run_single_nonlinear, InstanceWindow, PhaseRates, Timing,
+};
 use pantosweep::engine::{RunResult, CHUNK_STEPS};
 use pantosweep::error::ParamError;
 use pantosweep::integrate::explicit as linear;
@@ -21,7 +23,10 @@ fn build(sets: &[(&str, toml::Value)]) -> Params {
 }
 
 fn params(sets: &[(&str, f64)]) -> Params {
-    let sets: Vec<(&str, toml::Value)> = sets.iter().map(|(k, v)| (*k, toml::Value::Float(*v))).collect();
+    let sets: Vec<(&str, toml::Value)> = sets
+        .iter()
+        .map(|(k, v)| (*k, toml::Value::Float(*v)))
+        .collect();
     build(&sets)
 }
 
@@ -46,7 +51,11 @@ fn shipped_linear_defaults_are_the_linearised_default_frame() {
         ("k_frame", ph.k_frame, lin.k_frame),
         ("c_frame", ph.c_frame, lin.c_frame),
         ("friction_frame", ph.friction_frame, lin.friction_frame),
-        ("friction_velocity", ph.friction_velocity, lin.friction_velocity),
+        (
+            "friction_velocity",
+            ph.friction_velocity,
+            lin.friction_velocity,
+        ),
     ] {
         assert!(
             rel(shipped, derived) < 1e-3,
@@ -77,7 +86,9 @@ fn a_file_without_the_frame_section_builds_and_frame_keys_are_checked() {
     // A file holding only MODEL.md's keys (no [frame], no other extension key) still builds,
     // with the default frame.
     let full = pantosweep::params::DEFAULT_COLLECTOR_TOML;
-    let cut = full.find("\n[frame]").expect("the collector has a [frame] section");
+    let cut = full
+        .find("\n[frame]")
+        .expect("the collector has a [frame] section");
     let text: String = full[..cut]
         .lines()
         .filter(|l| {
@@ -86,8 +97,13 @@ fn a_file_without_the_frame_section_builds_and_frame_keys_are_checked() {
         })
         .collect::<Vec<_>>()
         .join("\n");
-    assert!(!text.lines().any(|l| l.starts_with("[frame]") || l.starts_with("spectrum_max_hz")));
-    let p = ParamsBuilder::from_toml_str(&text, "model-keys-only.toml").unwrap().build().unwrap();
+    assert!(!text
+        .lines()
+        .any(|l| l.starts_with("[frame]") || l.starts_with("spectrum_max_hz")));
+    let p = ParamsBuilder::from_toml_str(&text, "model-keys-only.toml")
+        .unwrap()
+        .build()
+        .unwrap();
     assert_eq!(p, Params::default());
 
     // Frame keys go through the same mechanism: arrays, integers, floats.
@@ -111,13 +127,34 @@ fn a_file_without_the_frame_section_builds_and_frame_keys_are_checked() {
         }
     };
     assert_eq!(fault("frame.l_ac", toml::Value::Float(-0.4)), "frame.l_ac");
-    assert_eq!(fault("frame.mass_upper", toml::Value::Float(-1.0)), "frame.mass_upper");
-    assert_eq!(fault("frame.branch_rod", toml::Value::Integer(0)), "frame.branch_rod");
-    assert_eq!(fault("frame.alpha_max", toml::Value::Float(1.4)), "frame.alpha_max");
-    assert_eq!(fault("frame.alpha_min", toml::Value::Float(0.05)), "frame.alpha_min");
-    assert_eq!(fault("frame.working_angle", toml::Value::Float(0.7)), "frame.alpha_max");
-    assert_eq!(fault("frame.friction_a", toml::Value::Float(-0.1)), "frame.friction_a");
-    assert_eq!(fault("frame.mass_seat", toml::Value::String("heavy".into())), "frame.mass_seat");
+    assert_eq!(
+        fault("frame.mass_upper", toml::Value::Float(-1.0)),
+        "frame.mass_upper"
+    );
+    assert_eq!(
+        fault("frame.branch_rod", toml::Value::Integer(0)),
+        "frame.branch_rod"
+    );
+    assert_eq!(
+        fault("frame.alpha_max", toml::Value::Float(1.4)),
+        "frame.alpha_max"
+    );
+    assert_eq!(
+        fault("frame.alpha_min", toml::Value::Float(0.05)),
+        "frame.alpha_min"
+    );
+    assert_eq!(
+        fault("frame.working_angle", toml::Value::Float(0.7)),
+        "frame.alpha_max"
+    );
+    assert_eq!(
+        fault("frame.friction_a", toml::Value::Float(-0.1)),
+        "frame.friction_a"
+    );
+    assert_eq!(
+        fault("frame.mass_seat", toml::Value::String("heavy".into())),
+        "frame.mass_seat"
+    );
     let mut b = ParamsBuilder::defaults();
     assert!(matches!(
         b.set("frame.lower_length", toml::Value::Float(0.4), "--set"),
@@ -146,7 +183,11 @@ fn the_continuous_root_is_the_one_nearest_the_previous_acceleration() {
 
 #[test]
 fn the_collector_at_rest_at_the_working_height_stays_at_rest() {
-    for (speed, dynamic, full) in [(40.0, false, false), (0.0, false, false), (80.0, true, true)] {
+    for (speed, dynamic, full) in [
+        (40.0, false, false),
+        (0.0, false, false),
+        (80.0, true, true),
+    ] {
         let p = build(&[
             ("simulation.speed_kmh", toml::Value::Float(speed)),
             ("simulation.duration", toml::Value::Float(1.0)),
@@ -154,24 +195,45 @@ fn the_collector_at_rest_at_the_working_height_stays_at_rest() {
             ("track.tolerance", toml::Value::Float(0.0)),
             ("catenary.k_min", toml::Value::Float(121000.0)), // λ = 0
             ("bogie.dynamic", toml::Value::Boolean(dynamic)),
-            ("simulation.full_base_excitation", toml::Value::Boolean(full)),
+            (
+                "simulation.full_base_excitation",
+                toml::Value::Boolean(full),
+            ),
         ]);
         let f_s = p.pantograph.static_force;
         let (r, samples) = run_single_nonlinear(&p, true);
         assert_eq!(samples.len(), 10_001);
         let z_f0 = samples[0].z_frame;
         for s in &samples {
-            assert!((s.contact_force - f_s).abs() <= 1e-9, "F_c = {} at t = {}", s.contact_force, s.t);
-            assert!((s.z_frame - z_f0).abs() <= 1e-12, "z_F drifts at t = {}", s.t);
+            assert!(
+                (s.contact_force - f_s).abs() <= 1e-9,
+                "F_c = {} at t = {}",
+                s.contact_force,
+                s.t
+            );
+            assert!(
+                (s.z_frame - z_f0).abs() <= 1e-12,
+                "z_F drifts at t = {}",
+                s.t
+            );
         }
-        assert!(r.stats.std_n <= 1e-9 && (r.stats.mean_n - f_s).abs() <= 1e-9, "{:?}", r.stats);
+        assert!(
+            r.stats.std_n <= 1e-9 && (r.stats.mean_n - f_s).abs() <= 1e-9,
+            "{:?}",
+            r.stats
+        );
         // z_F,s and z_H,s are the linear model's.
         let eq = pantosweep::model::pantograph::LinearPantograph::new(&p.pantograph)
             .equilibrium(NonlinearModel::new(&p).unwrap().k0);
         assert!((z_f0 - eq.z_frame).abs() < 1e-15 && (samples[0].z_head - eq.z_head).abs() < 1e-15);
     }
     // And the check can fail: a head force other than F_s is not an equilibrium.
-    let p = params(&[("track.tolerance", 0.0), ("catenary.k_min", 121000.0), ("simulation.duration", 0.5), ("simulation.skip", 0.0)]);
+    let p = params(&[
+        ("track.tolerance", 0.0),
+        ("catenary.k_min", 121000.0),
+        ("simulation.duration", 0.5),
+        ("simulation.skip", 0.0),
+    ]);
     let mut m = NonlinearModel::new(&p).unwrap();
     m.head_static_force += 1.0;
     let (mut s, _) = initial_state(&m, m.phase_at(0.0)).unwrap();
@@ -197,7 +259,10 @@ fn small_disturbances_follow_the_linearised_model() {
     //     the transient at the coupled modes. The first joint is at 22 m (1.98 s).
     for (what, sets) in [
         ("lambda + 0.1 mm plate", vec![("track.tolerance", 1e-4)]),
-        ("0.1 mm plate, lambda = 0", vec![("track.tolerance", 1e-4), ("catenary.k_min", 121000.0)]),
+        (
+            "0.1 mm plate, lambda = 0",
+            vec![("track.tolerance", 1e-4), ("catenary.k_min", 121000.0)],
+        ),
     ] {
         let mut sets = sets;
         sets.extend([("simulation.duration", 4.0), ("simulation.skip", 1.5)]);
@@ -232,10 +297,17 @@ fn release(p: &Params, d_alpha: f64, t_end: f64) -> (History, History) {
     let rates = PhaseRates::of(p);
     let at = |n: u64| {
         let (span_cycles, beam_cycles) = rates.at(n);
-        linear::TrackPhase { span_cycles, beam_cycles }
+        linear::TrackPhase {
+            span_cycles,
+            beam_cycles,
+        }
     };
     // The first step from a state with zero rates evaluates the accelerations there.
-    let mut s = NonlinearState { alpha, u_head: u, ..Default::default() };
+    let mut s = NonlinearState {
+        alpha,
+        u_head: u,
+        ..Default::default()
+    };
     let nl: History = (0..=steps)
         .map(|n| {
             let o = step(&m, &mut s, at(n)).unwrap();
@@ -243,7 +315,11 @@ fn release(p: &Params, d_alpha: f64, t_end: f64) -> (History, History) {
         })
         .collect();
     let c = linear::LinearCoefficients::new(&m.linearized_params(p));
-    let mut s = linear::LinearState { u_frame: u, u_head: u, ..Default::default() };
+    let mut s = linear::LinearState {
+        u_frame: u,
+        u_head: u,
+        ..Default::default()
+    };
     let li: History = (0..=steps)
         .map(|n| {
             let o = linear::step(&c, &mut s, at(n));
@@ -254,8 +330,17 @@ fn release(p: &Params, d_alpha: f64, t_end: f64) -> (History, History) {
 }
 
 /// ‖a − b‖₂ / ‖b − reference‖₂ of one component of two histories.
-fn history_difference(a: &[(f64, f64)], b: &[(f64, f64)], pick: impl Fn(&(f64, f64)) -> f64, reference: f64) -> f64 {
-    let num: f64 = a.iter().zip(b).map(|(x, y)| (pick(x) - pick(y)).powi(2)).sum();
+fn history_difference(
+    a: &[(f64, f64)],
+    b: &[(f64, f64)],
+    pick: impl Fn(&(f64, f64)) -> f64,
+    reference: f64,
+) -> f64 {
+    let num: f64 = a
+        .iter()
+        .zip(b)
+        .map(|(x, y)| (pick(x) - pick(y)).powi(2))
+        .sum();
     let den: f64 = b.iter().map(|y| (pick(y) - reference).powi(2)).sum();
     (num / den).sqrt()
 }
@@ -351,7 +436,10 @@ fn orders(
     }
     let orders: Vec<f64> = errors.windows(2).map(|e| (e[0] / e[1]).log2()).collect();
     let shown: Vec<String> = errors.iter().map(|e| format!("{e:.3e}")).collect();
-    println!("dt {dts:?}: errors [{}], orders {orders:.3?}", shown.join(", "));
+    println!(
+        "dt {dts:?}: errors [{}], orders {orders:.3?}",
+        shown.join(", ")
+    );
     orders
 }
 
@@ -360,18 +448,27 @@ fn the_paper_scheme_converges_to_rk4_at_second_order() {
     let dts = [4e-4, 2e-4, 1e-4, 5e-5];
     let max_force_error = |f: &[f64], _: &[OdeState], fr: &[f64], _: &[OdeState]| {
         assert_eq!(f.len(), fr.len());
-        f.iter().zip(fr).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max)
+        f.iter()
+            .zip(fr)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max)
     };
     // (a) In contact, through the rail's stiffness variation and two 10 mm finger plates (short
     //     beams put the joints at 0.18 s and 0.36 s at 40 km/h): the F_c history, 0.4 s.
-    for (what, dynamic, full) in [("paper mode", false, false), ("dynamic bogie, full base excitation", true, true)] {
+    for (what, dynamic, full) in [
+        ("paper mode", false, false),
+        ("dynamic bogie, full base excitation", true, true),
+    ] {
         let p_of = |dt: f64| {
             build(&[
                 ("track.beam_length", toml::Value::Float(2.0)),
                 ("track.tolerance", toml::Value::Float(0.01)),
                 ("simulation.dt", toml::Value::Float(dt)),
                 ("bogie.dynamic", toml::Value::Boolean(dynamic)),
-                ("simulation.full_base_excitation", toml::Value::Boolean(full)),
+                (
+                    "simulation.full_base_excitation",
+                    toml::Value::Boolean(full),
+                ),
             ])
         };
         println!("{what}:");
@@ -385,12 +482,18 @@ fn the_paper_scheme_converges_to_rk4_at_second_order() {
     let p_of = |dt: f64| params(&[("track.tolerance", 0.0), ("simulation.dt", dt)]);
     let y0 = |m: &NonlinearModel| {
         let alpha = m.frame.working_angle - 0.08;
-        OdeState { alpha, u_head: m.frame.frame_displacement(alpha).unwrap(), ..Default::default() }
+        OdeState {
+            alpha,
+            u_head: m.frame.frame_displacement(alpha).unwrap(),
+            ..Default::default()
+        }
     };
     let state_error = |_: &[f64], y: &[OdeState], _: &[f64], yr: &[OdeState]| {
         let (a, b) = (y.last().unwrap(), yr.last().unwrap());
         assert!(b.u_head < -0.005, "still off the rail");
-        (a.alpha - b.alpha).abs() / 0.08 + (a.alpha_dot - b.alpha_dot).abs() + (a.u_head - b.u_head).abs() / 0.06
+        (a.alpha - b.alpha).abs() / 0.08
+            + (a.alpha_dot - b.alpha_dot).abs()
+            + (a.u_head - b.u_head).abs() / 0.06
     };
     println!("large swing:");
     let o = orders(p_of, y0, 0.096, 0.008, &dts, state_error);
@@ -419,7 +522,12 @@ fn instances(n: usize) -> Vec<Params> {
 #[test]
 fn results_do_not_depend_on_the_thread_count() {
     let ps = instances(6);
-    let pool = |n: usize| rayon::ThreadPoolBuilder::new().num_threads(n).build().unwrap();
+    let pool = |n: usize| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build()
+            .unwrap()
+    };
     let one = pool(1).install(|| run_nonlinear(&ps, &|_| {}));
     let two = pool(2).install(|| run_nonlinear(&ps, &|_| {}));
     assert_eq!(one.len(), ps.len());
@@ -446,12 +554,24 @@ fn the_instance_window_reproduces_the_linear_engine_statistics() {
             let chunk = n - n % CHUNK_STEPS as u64;
             let (span, beam) = rates.at(chunk);
             let k = (n - chunk) as f64;
-            linear::TrackPhase { span_cycles: span + k * rates.span, beam_cycles: beam + k * rates.beam }
+            linear::TrackPhase {
+                span_cycles: span + k * rates.span,
+                beam_cycles: beam + k * rates.beam,
+            }
         };
         let (mut s, out0) = linear::initial_state(&c, at(0));
-        let mut w = InstanceWindow::new(timing, p.simulation.dt, p.pantograph.static_force, out0.in_contact);
+        let mut w = InstanceWindow::new(
+            timing,
+            p.simulation.dt,
+            p.pantograph.static_force,
+            out0.in_contact,
+        );
         for n in 0..=timing.steps {
-            let out = if n == 0 { out0 } else { linear::step(&c, &mut s, at(n)) };
+            let out = if n == 0 {
+                out0
+            } else {
+                linear::step(&c, &mut s, at(n))
+            };
             w.push(n, out.contact_force, out.in_contact);
         }
         assert_eq!(w.finish(), run_single(&p, false).0);
@@ -473,7 +593,10 @@ fn a_failing_linkage_is_a_diverged_run() {
     s.alpha_dot = -2000.0; // rad/s
     let failure = (1..100).find_map(|n| step(&m, &mut s, m.phase_at(n as f64 * m.dt)).err());
     println!("{failure:?}");
-    assert!(matches!(failure, Some(pantosweep::model::frame::FrameError::NoClosure { .. })));
+    assert!(matches!(
+        failure,
+        Some(pantosweep::model::frame::FrameError::NoClosure { .. })
+    ));
 }
 
 #[test]
@@ -481,10 +604,23 @@ fn simulate_nonlinear_json_has_the_linear_keys() {
     let bin = env!("CARGO_BIN_EXE_pantosweep");
     let keys = |model: &str| {
         let out = std::process::Command::new(bin)
-            .args(["simulate", "--model", model, "--speed-kmh", "40", "--json", "--set", "simulation.duration=2.5"])
+            .args([
+                "simulate",
+                "--model",
+                model,
+                "--speed-kmh",
+                "40",
+                "--json",
+                "--set",
+                "simulation.duration=2.5",
+            ])
             .output()
             .unwrap();
-        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
         let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
         println!("{model}: {v}");
         let mut k: Vec<String> = v.as_object().unwrap().keys().cloned().collect();
@@ -498,7 +634,10 @@ fn simulate_nonlinear_json_has_the_linear_keys() {
     assert_eq!(vn["status"], "ok");
     // The nonlinear modes are the linearised model's: the shipped linear defaults' to 1e-4.
     for i in 0..2 {
-        let (a, b) = (vl["modes_hz"][i].as_f64().unwrap(), vn["modes_hz"][i].as_f64().unwrap());
+        let (a, b) = (
+            vl["modes_hz"][i].as_f64().unwrap(),
+            vn["modes_hz"][i].as_f64().unwrap(),
+        );
         assert!(rel(b, a) < 1e-4, "{a} vs {b}");
     }
 }

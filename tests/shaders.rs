@@ -61,9 +61,11 @@ fn f64_needs_the_float64_capability() {
     // The precision really is substituted: without FLOAT64 the f64 variant must be rejected.
     let text = shader_source(gpu::LINEAR_WGSL, Precision::F64);
     let module = naga::front::wgsl::parse_str(&text).expect("parses");
-    assert!(Validator::new(ValidationFlags::all(), Capabilities::default())
-        .validate(&module)
-        .is_err());
+    assert!(
+        Validator::new(ValidationFlags::all(), Capabilities::default())
+            .validate(&module)
+            .is_err()
+    );
 }
 
 fn struct_members(module: &naga::Module, name: &str) -> Vec<(String, naga::Scalar)> {

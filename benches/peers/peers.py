@@ -57,8 +57,9 @@ TOLERANCES = {
     "f64": {"mean_n": 1e-6, "std_n": 1e-3, "max_n": 1e-6, "min_n": 1e-6},
     # f32: both sides round differently (f32 libm vs polynomials, phases n·rate in f32 vs
     # re-anchored in f64 every chunk, plain f32 sums vs f64-merged blocks).
-    # Measured: ≈ 3e-9 (mean), 3e-6 (σ), 4e-7 (max/min) at 256 instances over 2 s.
-    "f32": {"mean_n": 1e-5, "std_n": 1e-2, "max_n": 1e-4, "min_n": 1e-4},
+    # Measured worst cases: 1.3e-8 (mean), 3.7e-5 (σ), 8e-7 (max/min) over 20 s; 6e-9, 7e-6,
+    # 5e-7 for 4096 instances over 5 s.
+    "f32": {"mean_n": 1e-6, "std_n": 1e-3, "max_n": 1e-5, "min_n": 1e-5},
 }
 
 

@@ -115,7 +115,11 @@ fn batch(args: &BenchArgs) -> Result<Vec<Params>> {
     if let Some(d) = args.duration {
         let file_skip = base.build()?.simulation.skip;
         base.set("simulation.duration", toml::Value::Float(d), "--duration")?;
-        base.set("simulation.skip", toml::Value::Float(file_skip.min(0.25 * d)), "--duration")?;
+        base.set(
+            "simulation.skip",
+            toml::Value::Float(file_skip.min(0.25 * d)),
+            "--duration",
+        )?;
     }
     let base = base.build()?;
     Ok((0..args.instances)
@@ -154,7 +158,8 @@ pub fn bench(args: BenchArgs) -> Result<()> {
     let report = BenchReport {
         engine: engine.name().to_string(),
         adapter: engine.adapter(),
-        simd: (matches!(engine, LinearEngine::Cpu) && !nonlinear).then(|| SimdLevel::detect().name()),
+        simd: (matches!(engine, LinearEngine::Cpu) && !nonlinear)
+            .then(|| SimdLevel::detect().name()),
         model: if nonlinear { "nonlinear" } else { "linear" },
         precision: args.precision.name(),
         instances: params.len(),
@@ -184,13 +189,27 @@ pub fn bench(args: BenchArgs) -> Result<()> {
     if args.json {
         println!("{}", serde_json::to_string(&report)?);
     } else {
-        let adapter = report.adapter.as_deref().or(report.simd).map(|a| format!(" ({a})")).unwrap_or_default();
+        let adapter = report
+            .adapter
+            .as_deref()
+            .or(report.simd)
+            .map(|a| format!(" ({a})"))
+            .unwrap_or_default();
         println!(
             "engine {}{adapter}, {}, {}, {} instances × {} steps (dt {} s, {} s), {} threads",
-            report.engine, report.model, report.precision, report.instances, steps + 1, sim.dt, sim.duration, report.threads
+            report.engine,
+            report.model,
+            report.precision,
+            report.instances,
+            steps + 1,
+            sim.dt,
+            sim.duration,
+            report.threads
         );
         match cpu_s {
-            Some(cpu) => println!("wall time           {wall_s:.4} s (process CPU time {cpu:.2} s)"),
+            Some(cpu) => {
+                println!("wall time           {wall_s:.4} s (process CPU time {cpu:.2} s)")
+            }
             None => println!("wall time           {wall_s:.4} s"),
         }
         println!("instance-steps/s    {:.4e}", report.instance_steps_per_s);

@@ -24,9 +24,14 @@ pub fn catenary(args: CatenaryArgs) -> Result<()> {
     let cosine = Catenary::new(&p.catenary);
     let Some(rail) = p.catenary.rail() else {
         println!("K_max and K_min are given (no physical rail): K(x) = K0 (1 + λ cos 2πx/L)");
-        println!("  K_max = {:.6e} N/m, K_min = {:.6e} N/m, L = {} m", p.catenary.k_max, p.catenary.k_min, p.catenary.span);
+        println!(
+            "  K_max = {:.6e} N/m, K_min = {:.6e} N/m, L = {} m",
+            p.catenary.k_max, p.catenary.k_min, p.catenary.span
+        );
         println!("  K0 = {:.6e} N/m, λ = {:.6}", cosine.k0, cosine.lambda);
-        println!("give catenary.ei and catenary.k_support (N·m², N/m) to compute them from the rail");
+        println!(
+            "give catenary.ei and catenary.k_support (N·m², N/m) to compute them from the rail"
+        );
         return Ok(());
     };
     let opts = FemOptions::default();
@@ -39,7 +44,10 @@ pub fn catenary(args: CatenaryArgs) -> Result<()> {
         "finite-element model: {} spans × {} Euler–Bernoulli elements, the middle span sampled at {} points",
         opts.spans, opts.elements_per_span, opts.samples_per_span
     );
-    println!("{:>10} {:>14} {:>14} {:>10}", "x/L", "K_fem N/m", "K_cos N/m", "diff %");
+    println!(
+        "{:>10} {:>14} {:>14} {:>10}",
+        "x/L", "K_fem N/m", "K_cos N/m", "diff %"
+    );
     let mut worst: f64 = 0.0;
     for (x, k) in profile.x.iter().zip(&profile.k) {
         let fit = profile.cosine_fit(*x);
@@ -48,9 +56,18 @@ pub fn catenary(args: CatenaryArgs) -> Result<()> {
     for i in 0..=8 {
         let x = rail.span * i as f64 / 16.0;
         let (k, fit) = (profile.interpolate(x), profile.cosine_fit(x));
-        println!("{:>10.4} {:>14.6e} {:>14.6e} {:>10.4}", x / rail.span, k, fit, 100.0 * (k - fit) / fit);
+        println!(
+            "{:>10.4} {:>14.6e} {:>14.6e} {:>10.4}",
+            x / rail.span,
+            k,
+            fit,
+            100.0 * (k - fit) / fit
+        );
     }
-    println!("K_max = {:.6e} N/m (at a bracket), K_min = {:.6e} N/m (mid-span)", profile.k_max, profile.k_min);
+    println!(
+        "K_max = {:.6e} N/m (at a bracket), K_min = {:.6e} N/m (mid-span)",
+        profile.k_max, profile.k_min
+    );
     println!("K0 = {:.6e} N/m, λ = {:.6} (Eq. 13); the cosine fit differs from the FE profile by at most {:.4} % of K0", profile.k0, profile.lambda, 100.0 * worst);
     if let Some(path) = &args.out {
         write_atomically(path, |f| {

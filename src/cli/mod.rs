@@ -15,7 +15,11 @@ use pantosweep::params::{Params, ParamsBuilder};
 use std::path::PathBuf;
 
 #[derive(Parser)]
-#[command(name = "pantosweep", version, about = "Monorail pantograph–rigid catenary dynamics and parameter sweeps")]
+#[command(
+    name = "pantosweep",
+    version,
+    about = "Monorail pantograph–rigid catenary dynamics and parameter sweeps"
+)]
 pub struct Cli {
     #[command(subcommand)]
     pub command: Command,
@@ -103,5 +107,6 @@ pub struct InputError(pub String);
 pub fn is_input_error(e: &anyhow::Error) -> bool {
     e.is::<ParamError>()
         || e.is::<InputError>()
-        || e.downcast_ref::<pantosweep::sweep::SweepError>().is_some_and(|e| e.is_input())
+        || e.downcast_ref::<pantosweep::sweep::SweepError>()
+            .is_some_and(|e| e.is_input())
 }

@@ -62,7 +62,9 @@ impl ModelKind {
 
 fn modes_hz(p: &Params) -> Vec<f64> {
     let catenary = Catenary::new(&p.catenary);
-    LinearPantograph::new(&p.pantograph).modes_hz(catenary.k0).to_vec()
+    LinearPantograph::new(&p.pantograph)
+        .modes_hz(catenary.k0)
+        .to_vec()
 }
 
 /// The nonlinear model of `p` (its frame calibrated to F_s).
@@ -93,7 +95,12 @@ pub fn simulate(args: SimulateArgs) -> Result<()> {
         pantosweep::output::timeseries::write(path, &samples)
             .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
     }
-    let summary = RunSummary::new(args.model.name(), params.simulation.speed_kmh, &result, &modes);
+    let summary = RunSummary::new(
+        args.model.name(),
+        params.simulation.speed_kmh,
+        &result,
+        &modes,
+    );
     if args.json {
         println!("{}", serde_json::to_string(&summary)?);
     } else {
@@ -105,7 +112,17 @@ pub fn simulate(args: SimulateArgs) -> Result<()> {
 fn print_table(rows: &[RunSummary]) {
     println!(
         "{:>8} {:>10} {:>9} {:>8} {:>9} {:>9} {:>9} {:>9} {:>8} {:>6}  {}",
-        "V km/h", "model", "mean N", "std N", "max N", "min N", "Fm+3σ N", "Fm−3σ N", "loss %", "losses", "peaks Hz"
+        "V km/h",
+        "model",
+        "mean N",
+        "std N",
+        "max N",
+        "min N",
+        "Fm+3σ N",
+        "Fm−3σ N",
+        "loss %",
+        "losses",
+        "peaks Hz"
     );
     for r in rows {
         let peaks: Vec<String> = r.peaks_hz.iter().map(|f| format!("{f:.2}")).collect();
@@ -122,7 +139,11 @@ fn print_table(rows: &[RunSummary]) {
             r.contact_loss_pct,
             r.contact_losses,
             peaks.join(", "),
-            if r.status == "ok" { String::new() } else { format!("  [{}]", r.status) }
+            if r.status == "ok" {
+                String::new()
+            } else {
+                format!("  [{}]", r.status)
+            }
         );
     }
 }
@@ -139,8 +160,18 @@ pub fn table(args: TableArgs) -> Result<()> {
     let nonlinear = cpu::run_nonlinear(&runs, &|_| {});
     let mut rows: Vec<RunSummary> = Vec::with_capacity(2 * runs.len());
     for ((p, r), rn) in runs.iter().zip(&results).zip(&nonlinear) {
-        rows.push(RunSummary::new("linear", p.simulation.speed_kmh, r, &modes_hz(p)));
-        rows.push(RunSummary::new("nonlinear", p.simulation.speed_kmh, rn, &nonlinear_modes_hz(p)?));
+        rows.push(RunSummary::new(
+            "linear",
+            p.simulation.speed_kmh,
+            r,
+            &modes_hz(p),
+        ));
+        rows.push(RunSummary::new(
+            "nonlinear",
+            p.simulation.speed_kmh,
+            rn,
+            &nonlinear_modes_hz(p)?,
+        ));
     }
     print_table(&rows);
     Ok(())
@@ -150,12 +181,20 @@ pub fn modes(args: ParamArgs) -> Result<()> {
     let p = args.builder()?.build()?;
     let catenary = Catenary::new(&p.catenary);
     let panto = LinearPantograph::new(&p.pantograph);
-    println!("linear 2-DOF pantograph in contact with the rail (K0 = {:.0} N/m):", catenary.k0);
+    println!(
+        "linear 2-DOF pantograph in contact with the rail (K0 = {:.0} N/m):",
+        catenary.k0
+    );
     for (i, f) in panto.modes_hz(catenary.k0).iter().enumerate() {
         println!("  mode {}: {:.3} Hz", i + 1, f);
     }
     let [lo, hi] = panto.modes_hz(catenary.k_max());
-    println!("at K_max = {:.0} N/m: {:.3} Hz, {:.3} Hz", catenary.k_max(), lo, hi);
+    println!(
+        "at K_max = {:.0} N/m: {:.3} Hz, {:.3} Hz",
+        catenary.k_max(),
+        lo,
+        hi
+    );
     let model = nonlinear_model(&p)?;
     let lin = &model.linear;
     println!(
@@ -168,8 +207,10 @@ pub fn modes(args: ParamArgs) -> Result<()> {
         lin.friction_frame,
         lin.friction_velocity
     );
-    let modes: Vec<String> = nonlinear_modes_hz(&p)?.iter().map(|f| format!("{f:.3} Hz")).collect();
+    let modes: Vec<String> = nonlinear_modes_hz(&p)?
+        .iter()
+        .map(|f| format!("{f:.3} Hz"))
+        .collect();
     println!("  its modes in contact with K0: {}", modes.join(", "));
     Ok(())
 }
-

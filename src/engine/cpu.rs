@@ -27,11 +27,13 @@
 //! divisions, none fused); README "Performance" gives the measured figures against the
 //! machine's peak and against JAX and NumPy peers (`benches/peers/run.sh`).
 
-use super::{Precision, RunResult, RunStatus, CHUNK_STEPS};
-use crate::integrate::explicit::{initial_state, step, LinearCoefficients, LinearState, StepOutput, TrackPhase};
+use super::{Precision, RunResult, CHUNK_STEPS};
+use crate::integrate::explicit::{
+    initial_state, step, LinearCoefficients, LinearState, StepOutput, TrackPhase,
+};
 use crate::model::real::{Lanes, Real, Scalar};
 use crate::params::Params;
-use crate::stats::{report_peaks, BlockSums, StatsAccumulator};
+use crate::stats::{BlockSums, StatsAccumulator};
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
@@ -205,7 +207,8 @@ pub fn run_lane_group<T: Scalar, const W: usize, O: Observer<Lanes<T, W>>>(
     observer: &mut O,
 ) -> [RunResult; W] {
     let out = run_group::<Lanes<T, W>, O>(params, timing, observer);
-    out.try_into().unwrap_or_else(|_| unreachable!("one result per lane"))
+    out.try_into()
+        .unwrap_or_else(|_| unreachable!("one result per lane"))
 }
 
 /// The chunk's statistics sums, in the working precision.
@@ -246,7 +249,13 @@ fn advance<V: LaneBundle, O: Observer<V>>(
 
 /// Folds one counted step's output into the block; returns its contact state (1 or 0).
 #[inline(always)]
-fn fold<V: LaneBundle>(b: &mut Block<V>, out: &StepOutput<V>, prev_contact: V, decimated_sum: &mut V, static_force: V) -> V {
+fn fold<V: LaneBundle>(
+    b: &mut Block<V>,
+    out: &StepOutput<V>,
+    prev_contact: V,
+    decimated_sum: &mut V,
+    static_force: V,
+) -> V {
     let one = V::ONE;
     let contact = V::select(out.in_contact, one, V::ZERO);
     let force = out.contact_force;
@@ -268,14 +277,20 @@ fn fold<V: LaneBundle>(b: &mut Block<V>, out: &StepOutput<V>, prev_contact: V, d
 /// `timing.decimation` counted steps), so that the innermost loops are the step and the folded
 /// statistics alone, without a branch. The arithmetic and its order are those of the GPU kernel.
 #[inline(always)]
-fn run_group<V: LaneBundle, O: Observer<V>>(params: &[&Params], timing: Timing, observer: &mut O) -> Vec<RunResult> {
+fn run_group<V: LaneBundle, O: Observer<V>>(
+    params: &[&Params],
+    timing: Timing,
+    observer: &mut O,
+) -> Vec<RunResult> {
     type E<V> = <V as LaneBundle>::Elem;
     let w = V::WIDTH;
     assert_eq!(params.len(), w, "one parameter set per lane");
-    let parts: Vec<LinearCoefficients<f64>> = params.iter().map(|p| LinearCoefficients::new(p)).collect();
+    let parts: Vec<LinearCoefficients<f64>> =
+        params.iter().map(|p| LinearCoefficients::new(p)).collect();
     let rates: Vec<PhaseRates> = params.iter().map(|p| PhaseRates::of(p)).collect();
-    let c: LinearCoefficients<V> =
-        LinearCoefficients::pack(&parts, |get, parts| V::from_fn(|i| <E<V>>::of(get(&parts[i]))));
+    let c: LinearCoefficients<V> = LinearCoefficients::pack(&parts, |get, parts| {
+        V::from_fn(|i| <E<V>>::of(get(&parts[i])))
+    });
     let d_span = V::from_fn(|i| <E<V>>::of(rates[i].span));
     let d_beam = V::from_fn(|i| <E<V>>::of(rates[i].beam));
     let anchor = |n: u64| -> TrackPhase<V> {
@@ -286,7 +301,10 @@ fn run_group<V: LaneBundle, O: Observer<V>>(params: &[&Params], timing: Timing, 
         }
     };
 
-    let mut acc: Vec<StatsAccumulator> = parts.iter().map(|p| StatsAccumulator::new(p.static_force)).collect();
+    let mut acc: Vec<StatsAccumulator> = parts
+        .iter()
+        .map(|p| StatsAccumulator::new(p.static_force))
+        .collect();
     let counted = timing.steps + 1 - timing.first_counted.min(timing.steps + 1);
     let mut series: Vec<Vec<f64>> = (0..w)
         .map(|_| Vec::with_capacity((counted / timing.decimation as u64) as usize + 1))
@@ -318,7 +336,13 @@ fn run_group<V: LaneBundle, O: Observer<V>>(params: &[&Params], timing: Timing, 
         // Step 0 is the initial evaluation, not a step.
         if n == 0 {
             if timing.first_counted == 0 {
-                prev_contact = fold(&mut b, &out0, prev_contact, &mut decimated_sum, c.static_force);
+                prev_contact = fold(
+                    &mut b,
+                    &out0,
+                    prev_contact,
+                    &mut decimated_sum,
+                    c.static_force,
+                );
                 samples += 1;
                 decimated_count += 1;
             }
@@ -343,7 +367,13 @@ fn run_group<V: LaneBundle, O: Observer<V>>(params: &[&Params], timing: Timing, 
             let run = ((timing.decimation - decimated_count) as u64).min(chunk_end + 1 - n);
             for m in n..n + run {
                 let out = advance(&c, &mut s, &base, d_span, d_beam, chunk_start, m, observer);
-                prev_contact = fold(&mut b, &out, prev_contact, &mut decimated_sum, c.static_force);
+                prev_contact = fold(
+                    &mut b,
+                    &out,
+                    prev_contact,
+                    &mut decimated_sum,
+                    c.static_force,
+                );
             }
             n += run;
             samples += run;
@@ -359,7 +389,12 @@ fn run_group<V: LaneBundle, O: Observer<V>>(params: &[&Params], timing: Timing, 
                 loss_samples: b.losses.lane(i).to_f64().round() as u64,
                 loss_events: b.events.lane(i).to_f64().round() as u64,
             });
-            let u = s.u_head.lane(i).to_f64().abs().max(s.u_frame.lane(i).to_f64().abs());
+            let u = s
+                .u_head
+                .lane(i)
+                .to_f64()
+                .abs()
+                .max(s.u_frame.lane(i).to_f64().abs());
             if !(b.sum.lane(i).is_finite() && b.sum2.lane(i).is_finite() && u <= 1.0) {
                 diverged[i] = true;
             }
@@ -375,19 +410,7 @@ fn run_group<V: LaneBundle, O: Observer<V>>(params: &[&Params], timing: Timing, 
     (0..w)
         .map(|i| {
             let rate = 1.0 / (timing.decimation as f64 * parts[i].dt);
-            if diverged[i] {
-                RunResult {
-                    status: RunStatus::Diverged,
-                    stats: acc[i].finish(),
-                    peaks: Vec::new(),
-                }
-            } else {
-                RunResult {
-                    status: RunStatus::Ok,
-                    stats: acc[i].finish(),
-                    peaks: report_peaks(&series[i], rate),
-                }
-            }
+            RunResult::from_window(diverged[i], &acc[i], &series[i], rate)
         })
         .collect()
 }
@@ -397,7 +420,11 @@ fn run_group<V: LaneBundle, O: Observer<V>>(params: &[&Params], timing: Timing, 
 /// Results come back in the order of `params`. `progress` is called with the number of
 /// instances finished so far, from whichever thread finished them. The groups are compiled for
 /// the best [`SimdLevel`] of the processor; the results are the same on every level.
-pub fn run_linear(params: &[Params], precision: Precision, progress: &(dyn Fn(usize) + Sync)) -> Vec<RunResult> {
+pub fn run_linear(
+    params: &[Params],
+    precision: Precision,
+    progress: &(dyn Fn(usize) + Sync),
+) -> Vec<RunResult> {
     run_linear_at(SimdLevel::detect(), params, precision, progress)
 }
 
@@ -408,7 +435,10 @@ pub fn run_linear_at(
     precision: Precision,
     progress: &(dyn Fn(usize) + Sync),
 ) -> Vec<RunResult> {
-    assert!(level <= SimdLevel::detect(), "SIMD level {level:?} is not available on this processor");
+    assert!(
+        level <= SimdLevel::detect(),
+        "SIMD level {level:?} is not available on this processor"
+    );
     let width = level.group_width(precision);
     // Lanes must share their step counts: group by timing, keeping the input order within.
     let mut order: Vec<usize> = (0..params.len()).collect();
@@ -416,7 +446,9 @@ pub fn run_linear_at(
     let mut groups: Vec<Vec<usize>> = Vec::new();
     for &i in &order {
         match groups.last_mut() {
-            Some(g) if g.len() < width && Timing::of(&params[g[0]]) == Timing::of(&params[i]) => g.push(i),
+            Some(g) if g.len() < width && Timing::of(&params[g[0]]) == Timing::of(&params[i]) => {
+                g.push(i)
+            }
             _ => groups.push(vec![i]),
         }
     }
@@ -425,7 +457,8 @@ pub fn run_linear_at(
         .into_par_iter()
         .map(|g| {
             // Pad a short group with copies of its last instance; their results are dropped.
-            let lane_params: Vec<&Params> = (0..width).map(|l| &params[g[l.min(g.len() - 1)]]).collect();
+            let lane_params: Vec<&Params> =
+                (0..width).map(|l| &params[g[l.min(g.len() - 1)]]).collect();
             let timing = Timing::of(lane_params[0]);
             let out = run_group_at(level, precision, &lane_params, timing);
             let finished = done.fetch_add(g.len(), Ordering::Relaxed) + g.len();
@@ -439,11 +472,19 @@ pub fn run_linear_at(
             slots[i] = Some(r);
         }
     }
-    slots.into_iter().map(|r| r.expect("every instance ran")).collect()
+    slots
+        .into_iter()
+        .map(|r| r.expect("every instance ran"))
+        .collect()
 }
 
 /// One lane group of `level.group_width(precision)` instances.
-fn run_group_at(level: SimdLevel, precision: Precision, params: &[&Params], timing: Timing) -> Vec<RunResult> {
+fn run_group_at(
+    level: SimdLevel,
+    precision: Precision,
+    params: &[&Params],
+    timing: Timing,
+) -> Vec<RunResult> {
     match (level, precision) {
         #[cfg(target_arch = "x86_64")]
         // SAFETY: `run_linear_at` checked that the processor has the level's features.
@@ -495,7 +536,8 @@ pub fn run_single(params: &Params, record: bool) -> (RunResult, Vec<Sample>) {
     let timing = Timing::of(params);
     if record {
         let c = LinearCoefficients::new(params);
-        let eq = crate::model::pantograph::LinearPantograph::new(&params.pantograph).equilibrium(c.k0);
+        let eq =
+            crate::model::pantograph::LinearPantograph::new(&params.pantograph).equilibrium(c.k0);
         let mut rec = Recorder {
             dt: params.simulation.dt,
             z_head_static: eq.z_head,
@@ -623,21 +665,8 @@ impl InstanceWindow {
     /// The run's result: statistics over the window, and the spectral peaks unless diverged.
     pub fn finish(mut self) -> RunResult {
         self.merge_block();
-        let stats = self.acc.finish();
-        if self.diverged {
-            RunResult {
-                status: RunStatus::Diverged,
-                stats,
-                peaks: Vec::new(),
-            }
-        } else {
-            let rate = 1.0 / (self.timing.decimation as f64 * self.dt);
-            RunResult {
-                status: RunStatus::Ok,
-                stats,
-                peaks: report_peaks(&self.series, rate),
-            }
-        }
+        let rate = 1.0 / (self.timing.decimation as f64 * self.dt);
+        RunResult::from_window(self.diverged, &self.acc, &self.series, rate)
     }
 }
 
@@ -873,7 +902,9 @@ mod simd {
                 type Output = Self;
                 #[inline(always)]
                 fn neg(self) -> Self {
-                    Self::of_v(unsafe { $of_int(_mm512_xor_si512($to_int(self.v()), $set1_int($sign))) })
+                    Self::of_v(unsafe {
+                        $of_int(_mm512_xor_si512($to_int(self.v()), $set1_int($sign)))
+                    })
                 }
             }
             impl Real for $name {
@@ -926,14 +957,52 @@ mod simd {
         };
     }
 
-    avx512_type!(F64x8, f64, 8, __m512d, __mmask8, _mm512_loadu_pd, _mm512_storeu_pd, _mm512_set1_pd,
-        _mm512_add_pd, _mm512_sub_pd, _mm512_mul_pd, _mm512_div_pd, _mm512_cmp_pd_mask, _mm512_mask_blend_pd,
-        _mm512_max_pd, _mm512_min_pd, _mm512_abs_pd, _mm512_castpd_si512, _mm512_castsi512_pd,
-        _mm512_set1_epi64, i64::MIN);
-    avx512_type!(F32x16, f32, 16, __m512, __mmask16, _mm512_loadu_ps, _mm512_storeu_ps, _mm512_set1_ps,
-        _mm512_add_ps, _mm512_sub_ps, _mm512_mul_ps, _mm512_div_ps, _mm512_cmp_ps_mask, _mm512_mask_blend_ps,
-        _mm512_max_ps, _mm512_min_ps, _mm512_abs_ps, _mm512_castps_si512, _mm512_castsi512_ps,
-        _mm512_set1_epi32, i32::MIN);
+    avx512_type!(
+        F64x8,
+        f64,
+        8,
+        __m512d,
+        __mmask8,
+        _mm512_loadu_pd,
+        _mm512_storeu_pd,
+        _mm512_set1_pd,
+        _mm512_add_pd,
+        _mm512_sub_pd,
+        _mm512_mul_pd,
+        _mm512_div_pd,
+        _mm512_cmp_pd_mask,
+        _mm512_mask_blend_pd,
+        _mm512_max_pd,
+        _mm512_min_pd,
+        _mm512_abs_pd,
+        _mm512_castpd_si512,
+        _mm512_castsi512_pd,
+        _mm512_set1_epi64,
+        i64::MIN
+    );
+    avx512_type!(
+        F32x16,
+        f32,
+        16,
+        __m512,
+        __mmask16,
+        _mm512_loadu_ps,
+        _mm512_storeu_ps,
+        _mm512_set1_ps,
+        _mm512_add_ps,
+        _mm512_sub_ps,
+        _mm512_mul_ps,
+        _mm512_div_ps,
+        _mm512_cmp_ps_mask,
+        _mm512_mask_blend_ps,
+        _mm512_max_ps,
+        _mm512_min_ps,
+        _mm512_abs_ps,
+        _mm512_castps_si512,
+        _mm512_castsi512_ps,
+        _mm512_set1_epi32,
+        i32::MIN
+    );
 
     /// An AVX2 vector type; masks are vectors with all bits set where true, kept as integers.
     macro_rules! avx2_type {
@@ -1029,14 +1098,54 @@ mod simd {
         };
     }
 
-    avx2_type!(F64x4, M64x4, f64, i64, 4, __m256d, _mm256_loadu_pd, _mm256_storeu_pd, _mm256_set1_pd,
-        _mm256_add_pd, _mm256_sub_pd, _mm256_mul_pd, _mm256_div_pd, _mm256_cmp_pd, _mm256_blendv_pd,
-        _mm256_max_pd, _mm256_min_pd, _mm256_and_pd, _mm256_andnot_pd, _mm256_xor_pd, _mm256_castpd_si256,
-        _mm256_castsi256_pd);
-    avx2_type!(F32x8, M32x8, f32, i32, 8, __m256, _mm256_loadu_ps, _mm256_storeu_ps, _mm256_set1_ps,
-        _mm256_add_ps, _mm256_sub_ps, _mm256_mul_ps, _mm256_div_ps, _mm256_cmp_ps, _mm256_blendv_ps,
-        _mm256_max_ps, _mm256_min_ps, _mm256_and_ps, _mm256_andnot_ps, _mm256_xor_ps, _mm256_castps_si256,
-        _mm256_castsi256_ps);
+    avx2_type!(
+        F64x4,
+        M64x4,
+        f64,
+        i64,
+        4,
+        __m256d,
+        _mm256_loadu_pd,
+        _mm256_storeu_pd,
+        _mm256_set1_pd,
+        _mm256_add_pd,
+        _mm256_sub_pd,
+        _mm256_mul_pd,
+        _mm256_div_pd,
+        _mm256_cmp_pd,
+        _mm256_blendv_pd,
+        _mm256_max_pd,
+        _mm256_min_pd,
+        _mm256_and_pd,
+        _mm256_andnot_pd,
+        _mm256_xor_pd,
+        _mm256_castpd_si256,
+        _mm256_castsi256_pd
+    );
+    avx2_type!(
+        F32x8,
+        M32x8,
+        f32,
+        i32,
+        8,
+        __m256,
+        _mm256_loadu_ps,
+        _mm256_storeu_ps,
+        _mm256_set1_ps,
+        _mm256_add_ps,
+        _mm256_sub_ps,
+        _mm256_mul_ps,
+        _mm256_div_ps,
+        _mm256_cmp_ps,
+        _mm256_blendv_ps,
+        _mm256_max_ps,
+        _mm256_min_ps,
+        _mm256_and_ps,
+        _mm256_andnot_ps,
+        _mm256_xor_ps,
+        _mm256_castps_si256,
+        _mm256_castsi256_ps
+    );
 
     /// `K` independent vectors side by side: each operation is issued for all `K` before the
     /// next, so the out-of-order core overlaps their dependency chains.
@@ -1151,8 +1260,26 @@ mod simd {
         /// Awkward inputs: ties, ±0, NaN, infinities, tiny and huge values.
         fn inputs<T: Scalar>() -> Vec<T> {
             [
-                0.0, -0.0, 0.5, -0.5, 1.5, 2.5, -2.5, 0.49999999, 1e-300, -1e-30, 3.7, -11.3, 1e7, -4e15,
-                f64::NAN, f64::INFINITY, f64::NEG_INFINITY, 0.25, 0.75, 123.456,
+                0.0,
+                -0.0,
+                0.5,
+                -0.5,
+                1.5,
+                2.5,
+                -2.5,
+                0.49999999,
+                1e-300,
+                -1e-30,
+                3.7,
+                -11.3,
+                1e7,
+                -4e15,
+                f64::NAN,
+                f64::INFINITY,
+                f64::NEG_INFINITY,
+                0.25,
+                0.75,
+                123.456,
             ]
             .iter()
             .map(|&x| T::of(x))
@@ -1160,7 +1287,8 @@ mod simd {
         }
 
         fn same<T: Scalar>(a: T, b: T) -> bool {
-            a.to_f64().to_bits() == b.to_f64().to_bits() || (a.to_f64().is_nan() && b.to_f64().is_nan())
+            a.to_f64().to_bits() == b.to_f64().to_bits()
+                || (a.to_f64().is_nan() && b.to_f64().is_nan())
         }
 
         /// Every `Real` operation of `V`, lane by lane, against the scalar's.
@@ -1182,11 +1310,20 @@ mod simd {
                     for i in 0..w {
                         let want = if name == "select" {
                             let (x, y) = (a.lane(i), b.lane(i));
-                            if x > y { x } else { y }
+                            if x > y {
+                                x
+                            } else {
+                                y
+                            }
                         } else {
                             f(a.lane(i))
                         };
-                        assert!(same(got.lane(i), want), "{name} lane {i}: {:?} vs {:?}", got.lane(i), want);
+                        assert!(
+                            same(got.lane(i), want),
+                            "{name} lane {i}: {:?} vs {:?}",
+                            got.lane(i),
+                            want
+                        );
                     }
                 }
                 let binary: [(&str, V, fn(V::Elem, V::Elem) -> V::Elem); 7] = [
@@ -1196,14 +1333,27 @@ mod simd {
                     ("div", a / b, |x, y| x / y),
                     ("max", a.max(b), |x, y| x.max(y)),
                     ("min", a.min(b), |x, y| x.min(y)),
-                    ("and", V::select(V::and(a.gt(V::ZERO), b.lt(V::ONE)), a, b), |x, y| {
-                        if x > <V::Elem as Real>::ZERO && y < <V::Elem as Real>::ONE { x } else { y }
-                    }),
+                    (
+                        "and",
+                        V::select(V::and(a.gt(V::ZERO), b.lt(V::ONE)), a, b),
+                        |x, y| {
+                            if x > <V::Elem as Real>::ZERO && y < <V::Elem as Real>::ONE {
+                                x
+                            } else {
+                                y
+                            }
+                        },
+                    ),
                 ];
                 for (name, got, f) in binary {
                     for i in 0..w {
                         let want = f(a.lane(i), b.lane(i));
-                        assert!(same(got.lane(i), want), "{name} lane {i}: {:?} vs {:?}", got.lane(i), want);
+                        assert!(
+                            same(got.lane(i), want),
+                            "{name} lane {i}: {:?} vs {:?}",
+                            got.lane(i),
+                            want
+                        );
                     }
                 }
             }
@@ -1253,7 +1403,10 @@ mod tests {
         let ps = instances(45);
         for precision in [Precision::F64, Precision::F32] {
             let portable = run_linear_at(SimdLevel::Portable, &ps, precision, &|_| {});
-            assert!(portable.iter().any(|r| r.stats.contact_losses > 0), "some instance loses contact");
+            assert!(
+                portable.iter().any(|r| r.stats.contact_losses > 0),
+                "some instance loses contact"
+            );
             for level in SimdLevel::available() {
                 let got = run_linear_at(level, &ps, precision, &|_| {});
                 assert_eq!(got, portable, "{level:?} {precision:?}");
@@ -1272,13 +1425,20 @@ mod tests {
                 let chunk = n - n % CHUNK_STEPS as u64;
                 let (span, beam) = rates.at(chunk);
                 let k = (n - chunk) as f64;
-                TrackPhase { span_cycles: span + k * rates.span, beam_cycles: beam + k * rates.beam }
+                TrackPhase {
+                    span_cycles: span + k * rates.span,
+                    beam_cycles: beam + k * rates.beam,
+                }
             };
             let (mut s, out0) = initial_state(&c, at(0));
             let mut acc = StatsAccumulator::new(c.static_force);
             let mut prev = out0.in_contact;
             for n in 0..=timing.steps {
-                let out = if n == 0 { out0 } else { step(&c, &mut s, at(n)) };
+                let out = if n == 0 {
+                    out0
+                } else {
+                    step(&c, &mut s, at(n))
+                };
                 if n >= timing.first_counted {
                     acc.push(out.contact_force, prev);
                 }

@@ -27,11 +27,11 @@
 //! software ones (llvmpipe / lavapipe), native backends before GL, `SHADER_F64` before none.
 
 use super::cpu::{PhaseRates, Timing};
-use super::{Precision, RunResult, RunStatus, CHUNK_STEPS};
+use super::{Precision, RunResult, CHUNK_STEPS};
 use crate::error::SimError;
 use crate::integrate::explicit::LinearCoefficients;
 use crate::params::Params;
-use crate::stats::{report_peaks, BlockSums, StatsAccumulator};
+use crate::stats::{BlockSums, StatsAccumulator};
 use std::sync::{mpsc, Arc, Mutex};
 
 /// The shader source, before its precision is chosen.
@@ -199,7 +199,8 @@ pub fn list_adapters() -> Vec<AdapterSummary> {
 
 /// The adapter the engine uses, by wgpu's environment conventions (see the module doc).
 fn choose_adapter(instance: &wgpu::Instance) -> Result<wgpu::Adapter, SimError> {
-    let adapters: Vec<wgpu::Adapter> = pollster::block_on(instance.enumerate_adapters(wgpu::Backends::all()));
+    let adapters: Vec<wgpu::Adapter> =
+        pollster::block_on(instance.enumerate_adapters(wgpu::Backends::all()));
     if adapters.is_empty() {
         let backends = std::env::var("WGPU_BACKEND")
             .map(|b| format!(" (WGPU_BACKEND={b})"))
@@ -251,7 +252,11 @@ fn choose_adapter(instance: &wgpu::Instance) -> Result<wgpu::Adapter, SimError> 
             wgpu::DeviceType::Other => 3,
             wgpu::DeviceType::Cpu => 4,
         };
-        let backend = if info.backend == wgpu::Backend::Gl { 1 } else { 0 };
+        let backend = if info.backend == wgpu::Backend::Gl {
+            1
+        } else {
+            0
+        };
         let f64_missing = !a.features().contains(wgpu::Features::SHADER_F64) as u8;
         (kind, backend, f64_missing)
     };
@@ -260,7 +265,12 @@ fn choose_adapter(instance: &wgpu::Instance) -> Result<wgpu::Adapter, SimError> 
         .filter(|a| has_compute(a))
         .min_by_key(|a| rank(a))
         .cloned()
-        .ok_or_else(|| SimError::Gpu(format!("no GPU adapter with compute shaders found; found: {}", names())))
+        .ok_or_else(|| {
+            SimError::Gpu(format!(
+                "no GPU adapter with compute shaders found; found: {}",
+                names()
+            ))
+        })
 }
 
 /// Buffers sized for the largest batch so far, with their bind group.
@@ -326,7 +336,11 @@ struct BatchPlan {
 
 impl BatchPlan {
     fn sizes(&self, chunk_align: u64) -> BufferSizes {
-        let (n, r, s) = (self.instances as u64, self.slots as u64, self.series_stride as u64);
+        let (n, r, s) = (
+            self.instances as u64,
+            self.slots as u64,
+            self.series_stride as u64,
+        );
         let blocks = r * n * BLOCK_FIELDS.len() as u64 * self.real;
         let series = r * n * s * self.real;
         BufferSizes {
@@ -381,7 +395,10 @@ impl GpuEngine {
     pub fn from_adapter(adapter: &wgpu::Adapter) -> Result<Self, SimError> {
         let info = adapter.get_info();
         if !has_compute(adapter) {
-            return Err(SimError::Gpu(format!("adapter {} has no compute shaders", info.name)));
+            return Err(SimError::Gpu(format!(
+                "adapter {} has no compute shaders",
+                info.name
+            )));
         }
         let f64_offered = adapter.features().contains(wgpu::Features::SHADER_F64);
         let required_features = if f64_offered {
@@ -434,7 +451,9 @@ impl GpuEngine {
                     ty: wgpu::BindingType::Buffer {
                         ty: wgpu::BufferBindingType::Uniform,
                         has_dynamic_offset: true,
-                        min_binding_size: wgpu::BufferSize::new(std::mem::size_of::<ChunkUniform>() as u64),
+                        min_binding_size: wgpu::BufferSize::new(
+                            std::mem::size_of::<ChunkUniform>() as u64,
+                        ),
                     },
                     count: None,
                 },
@@ -556,8 +575,10 @@ impl GpuEngine {
         .unwrap_or(1)
             * real;
         let by_memory = (binding / per_instance).max(1);
-        let by_readback = (ROUND_READBACK_BUDGET / ((BLOCK_FIELDS.len() as u64 + stride) * real)).max(1);
-        let by_dispatch = self.limits.max_compute_workgroups_per_dimension as u64 * WORKGROUP_SIZE as u64;
+        let by_readback =
+            (ROUND_READBACK_BUDGET / ((BLOCK_FIELDS.len() as u64 + stride) * real)).max(1);
+        let by_dispatch =
+            self.limits.max_compute_workgroups_per_dimension as u64 * WORKGROUP_SIZE as u64;
         [by_memory, by_readback, by_dispatch, self.max_batch as u64]
             .into_iter()
             .min()
@@ -599,7 +620,10 @@ impl GpuEngine {
             }
             start = end;
         }
-        Ok(slots.into_iter().map(|r| r.expect("every instance ran")).collect())
+        Ok(slots
+            .into_iter()
+            .map(|r| r.expect("every instance ran"))
+            .collect())
     }
 
     /// Takes the first device error since the last call, if any.
@@ -683,7 +707,12 @@ impl GpuEngine {
     }
 
     /// Runs one batch of instances that share `timing`, all chunks, and finishes their results.
-    fn run_batch(&self, params: &[&Params], timing: Timing, precision: Precision) -> Result<Vec<RunResult>, SimError> {
+    fn run_batch(
+        &self,
+        params: &[&Params],
+        timing: Timing,
+        precision: Precision,
+    ) -> Result<Vec<RunResult>, SimError> {
         let n = params.len();
         let real = real_bytes(precision);
         let stride = series_stride(timing.decimation);
@@ -699,11 +728,12 @@ impl GpuEngine {
             series_stride: stride,
             slots,
         };
-        let chunk_align =
-            (self.limits.min_uniform_buffer_offset_alignment as u64).max(std::mem::size_of::<ChunkUniform>() as u64);
+        let chunk_align = (self.limits.min_uniform_buffer_offset_alignment as u64)
+            .max(std::mem::size_of::<ChunkUniform>() as u64);
         let sizes = plan.sizes(chunk_align);
 
-        let parts: Vec<LinearCoefficients<f64>> = params.iter().map(|p| LinearCoefficients::new(p)).collect();
+        let parts: Vec<LinearCoefficients<f64>> =
+            params.iter().map(|p| LinearCoefficients::new(p)).collect();
         let rates: Vec<PhaseRates> = params.iter().map(|p| PhaseRates::of(p)).collect();
         let inv_decimation = 1.0 / timing.decimation as f64;
         let mut coefficient_reals = Vec::with_capacity(n * COEFFICIENT_FIELDS.len());
@@ -715,14 +745,23 @@ impl GpuEngine {
         let buffers = self.ensure_buffers(&mut guard, sizes);
         let pipeline = match precision {
             Precision::F32 => &self.pipeline_f32,
-            Precision::F64 => self.pipeline_f64.as_ref().expect("checked by check_precision"),
+            Precision::F64 => self
+                .pipeline_f64
+                .as_ref()
+                .expect("checked by check_precision"),
         };
-        self.queue
-            .write_buffer(&buffers.coefficients, 0, &to_bytes(&coefficient_reals, precision));
+        self.queue.write_buffer(
+            &buffers.coefficients,
+            0,
+            &to_bytes(&coefficient_reals, precision),
+        );
         self.queue
             .write_buffer(&buffers.states, 0, &vec![0u8; sizes.states as usize]);
 
-        let mut acc: Vec<StatsAccumulator> = parts.iter().map(|c| StatsAccumulator::new(c.static_force)).collect();
+        let mut acc: Vec<StatsAccumulator> = parts
+            .iter()
+            .map(|c| StatsAccumulator::new(c.static_force))
+            .collect();
         let counted = timing.steps + 1 - timing.first_counted.min(timing.steps + 1);
         let mut series: Vec<Vec<f64>> = (0..n)
             .map(|_| Vec::with_capacity((counted / timing.decimation as u64) as usize + 1))
@@ -755,13 +794,15 @@ impl GpuEngine {
                     series_stride: stride as u32,
                 };
                 let at = round.len() * chunk_align as usize;
-                chunk_bytes[at..at + std::mem::size_of::<ChunkUniform>()].copy_from_slice(bytemuck::bytes_of(&uniform));
+                chunk_bytes[at..at + std::mem::size_of::<ChunkUniform>()]
+                    .copy_from_slice(bytemuck::bytes_of(&uniform));
                 for r in &rates {
                     let (span, beam) = r.at(chunk_start);
                     phase_reals.push(span);
                     phase_reals.push(beam);
                 }
-                decimated_count = ((decimated_count as u64 + samples) % timing.decimation as u64) as u32;
+                decimated_count =
+                    ((decimated_count as u64 + samples) % timing.decimation as u64) as u32;
                 round.push((uniform, samples));
                 chunk_start = chunk_end + 1;
             }
@@ -771,7 +812,9 @@ impl GpuEngine {
 
             let mut encoder = self
                 .device
-                .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("linear") });
+                .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                    label: Some("linear"),
+                });
             {
                 let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
                     label: Some("linear chunks"),
@@ -779,7 +822,11 @@ impl GpuEngine {
                 });
                 pass.set_pipeline(pipeline);
                 for slot in 0..round.len() {
-                    pass.set_bind_group(0, &buffers.bind_group, &[(slot as u64 * chunk_align) as u32]);
+                    pass.set_bind_group(
+                        0,
+                        &buffers.bind_group,
+                        &[(slot as u64 * chunk_align) as u32],
+                    );
                     pass.dispatch_workgroups(workgroups, 1, 1);
                 }
             }
@@ -787,7 +834,13 @@ impl GpuEngine {
             let block_bytes = used * n as u64 * BLOCK_FIELDS.len() as u64 * real;
             let series_bytes = used * n as u64 * stride as u64 * real;
             encoder.copy_buffer_to_buffer(&buffers.blocks, 0, &buffers.readback, 0, block_bytes);
-            encoder.copy_buffer_to_buffer(&buffers.series, 0, &buffers.readback, block_bytes, series_bytes);
+            encoder.copy_buffer_to_buffer(
+                &buffers.series,
+                0,
+                &buffers.readback,
+                block_bytes,
+                series_bytes,
+            );
             self.queue.submit(Some(encoder.finish()));
 
             let slice = buffers.readback.slice(0..block_bytes + series_bytes);
@@ -803,15 +856,17 @@ impl GpuEngine {
                 .map_err(|_| SimError::Gpu("readback was never mapped".into()))?
                 .map_err(|e| SimError::Gpu(format!("adapter {}: readback: {e}", self.info.name)))?;
             {
-                let view = slice
-                    .get_mapped_range()
-                    .map_err(|e| SimError::Gpu(format!("adapter {}: readback: {e:?}", self.info.name)))?;
+                let view = slice.get_mapped_range().map_err(|e| {
+                    SimError::Gpu(format!("adapter {}: readback: {e:?}", self.info.name))
+                })?;
                 let values = from_bytes(&view, precision);
                 let (block_values, series_values) = values.split_at((block_bytes / real) as usize);
                 for (slot, (uniform, samples)) in round.iter().enumerate() {
-                    let emitted = (uniform.decimated_count as u64 + samples) / timing.decimation as u64;
+                    let emitted =
+                        (uniform.decimated_count as u64 + samples) / timing.decimation as u64;
                     for i in 0..n {
-                        let b = &block_values[(slot * n + i) * BLOCK_FIELDS.len()..][..BLOCK_FIELDS.len()];
+                        let b = &block_values[(slot * n + i) * BLOCK_FIELDS.len()..]
+                            [..BLOCK_FIELDS.len()];
                         acc[i].merge(&BlockSums {
                             samples: *samples,
                             sum_dev: b[0],
@@ -837,19 +892,7 @@ impl GpuEngine {
         Ok((0..n)
             .map(|i| {
                 let rate = 1.0 / (timing.decimation as f64 * parts[i].dt);
-                if diverged[i] {
-                    RunResult {
-                        status: RunStatus::Diverged,
-                        stats: acc[i].finish(),
-                        peaks: Vec::new(),
-                    }
-                } else {
-                    RunResult {
-                        status: RunStatus::Ok,
-                        stats: acc[i].finish(),
-                        peaks: report_peaks(&series[i], rate),
-                    }
-                }
+                RunResult::from_window(diverged[i], &acc[i], &series[i], rate)
             })
             .collect())
     }
@@ -870,7 +913,11 @@ fn series_stride(decimation: u32) -> usize {
 }
 
 /// The shader's `Coefficients` of one instance, in [`COEFFICIENT_FIELDS`] order, in f64.
-pub fn coefficient_values(c: &LinearCoefficients<f64>, rates: &PhaseRates, inv_decimation: f64) -> [f64; 38] {
+pub fn coefficient_values(
+    c: &LinearCoefficients<f64>,
+    rates: &PhaseRates,
+    inv_decimation: f64,
+) -> [f64; 38] {
     [
         c.dt,
         c.m_head,

@@ -55,6 +55,31 @@ pub struct RunResult {
     pub peaks: Vec<Peak>,
 }
 
+impl RunResult {
+    /// The result of a finished window: its statistics, and the spectral peaks of its
+    /// decimated series (sampled at `rate_hz`) unless the run diverged.
+    pub fn from_window(
+        diverged: bool,
+        stats: &crate::stats::StatsAccumulator,
+        series: &[f64],
+        rate_hz: f64,
+    ) -> Self {
+        if diverged {
+            RunResult {
+                status: RunStatus::Diverged,
+                stats: stats.finish(),
+                peaks: Vec::new(),
+            }
+        } else {
+            RunResult {
+                status: RunStatus::Ok,
+                stats: stats.finish(),
+                peaks: crate::stats::report_peaks(series, rate_hz),
+            }
+        }
+    }
+}
+
 /// Steps between host-side merges: statistics blocks, f32 phase re-anchoring, GPU dispatches.
 pub const CHUNK_STEPS: u32 = 2048;
 
@@ -93,7 +118,10 @@ impl LinearEngine {
 
     /// [`LinearEngine::select`] for runs in `precision`: with `Some(F64)`, `Auto` also falls
     /// back to the CPU when the adapter has no `SHADER_F64`, and `Gpu` errors.
-    pub fn select_for(choice: EngineChoice, precision: Option<Precision>) -> Result<Self, crate::error::SimError> {
+    pub fn select_for(
+        choice: EngineChoice,
+        precision: Option<Precision>,
+    ) -> Result<Self, crate::error::SimError> {
         match choice {
             EngineChoice::Cpu => Ok(LinearEngine::Cpu),
             EngineChoice::Gpu => {

@@ -138,7 +138,6 @@ impl LinearCoefficients<f64> {
             bogie_inv_a: 1.0 / (1.0 + feedback * 0.5 * dt * bogie.damping / bogie.mass),
         }
     }
-
 }
 
 impl<U> LinearCoefficients<U> {
@@ -187,11 +186,15 @@ impl<U> LinearCoefficients<U> {
 impl LinearCoefficients<f64> {
     /// The same constants rounded to the scalar `T`.
     pub fn cast<T: Scalar>(&self) -> LinearCoefficients<T> {
-        LinearCoefficients::pack(std::slice::from_ref(self), |get, parts| T::of(get(&parts[0])))
+        LinearCoefficients::pack(std::slice::from_ref(self), |get, parts| {
+            T::of(get(&parts[0]))
+        })
     }
 
     /// The constants of `W` instances as lockstep lanes of `T`.
-    pub fn lanes<T: Scalar, const W: usize>(parts: &[LinearCoefficients<f64>; W]) -> LinearCoefficients<Lanes<T, W>> {
+    pub fn lanes<T: Scalar, const W: usize>(
+        parts: &[LinearCoefficients<f64>; W],
+    ) -> LinearCoefficients<Lanes<T, W>> {
         LinearCoefficients::pack(parts, |get, parts| {
             Lanes(std::array::from_fn(|i| T::of(get(&parts[i]))))
         })
@@ -237,7 +240,10 @@ pub struct StepOutput<T: Real> {
 ///
 /// At t = 0 the collector stands at x = 0, a support, so F_c already differs from F_s where
 /// λ ≠ 0; the step at n = 0 is evaluated like every other.
-pub fn initial_state<T: Real>(c: &LinearCoefficients<T>, at: TrackPhase<T>) -> (LinearState<T>, StepOutput<T>) {
+pub fn initial_state<T: Real>(
+    c: &LinearCoefficients<T>,
+    at: TrackPhase<T>,
+) -> (LinearState<T>, StepOutput<T>) {
     let mut s = LinearState::default();
     let out = accelerations(c, &mut s, at);
     (s, out)
@@ -245,7 +251,11 @@ pub fn initial_state<T: Real>(c: &LinearCoefficients<T>, at: TrackPhase<T>) -> (
 
 /// Advances `s` from step n − 1 to step n at track position `at` (that of step n).
 #[inline(always)]
-pub fn step<T: Real>(c: &LinearCoefficients<T>, s: &mut LinearState<T>, at: TrackPhase<T>) -> StepOutput<T> {
+pub fn step<T: Real>(
+    c: &LinearCoefficients<T>,
+    s: &mut LinearState<T>,
+    at: TrackPhase<T>,
+) -> StepOutput<T> {
     let dt = c.dt;
     let half_dt = T::of(0.5) * dt;
     let half_dt2 = half_dt * dt;
@@ -267,7 +277,11 @@ pub fn step<T: Real>(c: &LinearCoefficients<T>, s: &mut LinearState<T>, at: Trac
 
 /// Sets s.a_* from positions and (predicted) velocities in `s`; returns F_c.
 #[inline(always)]
-fn accelerations<T: Real>(c: &LinearCoefficients<T>, s: &mut LinearState<T>, at: TrackPhase<T>) -> StepOutput<T> {
+fn accelerations<T: Real>(
+    c: &LinearCoefficients<T>,
+    s: &mut LinearState<T>,
+    at: TrackPhase<T>,
+) -> StepOutput<T> {
     // Track excitation and the bogie's lateral acceleration ζ.
     let (bump, slope) = c.plates.bump(at.beam_cycles);
     let bump_rate = c.speed * slope;
@@ -291,7 +305,10 @@ fn accelerations<T: Real>(c: &LinearCoefficients<T>, s: &mut LinearState<T>, at:
     let spring = c.k_head * (s.u_frame - s.u_head) + c.c_head * (s.v_frame - s.v_head);
     let sign = tanh(s.v_frame * c.inv_friction_velocity);
     let r_head = spring + excess - c.m_head * zeta;
-    let r_frame = -(c.k_frame * s.u_frame) - c.c_frame * s.v_frame - c.friction * sign - spring
+    let r_frame = -(c.k_frame * s.u_frame)
+        - c.c_frame * s.v_frame
+        - c.friction * sign
+        - spring
         - c.chi * c.m_frame * zeta;
     // (M + ½Δt C_t) a = r, C_t with friction's tangent B s'(ṽ) = B (1 − s²) / v_ε.
     let a_frame = c.a_frame + c.a_friction * (T::ONE - sign * sign);

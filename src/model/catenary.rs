@@ -39,7 +39,8 @@ impl Catenary {
         };
         match (p.profile, p.rail()) {
             (StiffnessLaw::Fem, Some(rail)) => {
-                let fe = rail_stiffness(&rail).expect("a validated physical rail has an FE profile");
+                let fe =
+                    rail_stiffness(&rail).expect("a validated physical rail has an FE profile");
                 Catenary {
                     lambda: fe.first_harmonic,
                     profile: fe.profile,
@@ -79,7 +80,12 @@ pub const PROFILE_TERMS: usize = 8;
 /// profile costs two multiply-adds a term and no table look-up (the lanes and the GPU stay
 /// branch-free). With `terms` = 0 (the cosine law) the result is λ cos 2πp bit for bit.
 #[inline(always)]
-pub fn profile_variation<T: Real>(lambda: T, profile: &[T; PROFILE_TERMS], terms: usize, span_cycles: T) -> T {
+pub fn profile_variation<T: Real>(
+    lambda: T,
+    profile: &[T; PROFILE_TERMS],
+    terms: usize,
+    span_cycles: T,
+) -> T {
     let c1 = cos_cycles(span_cycles);
     let first = lambda * c1;
     if terms == 0 {

@@ -73,11 +73,19 @@ macro_rules! impl_real {
             }
             #[inline(always)]
             fn max(self, other: Self) -> Self {
-                if self > other { self } else { other }
+                if self > other {
+                    self
+                } else {
+                    other
+                }
             }
             #[inline(always)]
             fn min(self, other: Self) -> Self {
-                if self < other { self } else { other }
+                if self < other {
+                    self
+                } else {
+                    other
+                }
             }
             #[inline(always)]
             fn mul_add(self, a: Self, b: Self) -> Self {
@@ -97,7 +105,11 @@ macro_rules! impl_real {
             }
             #[inline(always)]
             fn select(mask: bool, a: Self, b: Self) -> Self {
-                if mask { a } else { b }
+                if mask {
+                    a
+                } else {
+                    b
+                }
             }
         }
         impl Scalar for $t {
@@ -220,7 +232,9 @@ impl<T: Scalar, const W: usize> Real for Lanes<T, W> {
     }
     #[inline(always)]
     fn select(mask: [bool; W], a: Self, b: Self) -> Self {
-        Lanes(std::array::from_fn(|i| if mask[i] { a.0[i] } else { b.0[i] }))
+        Lanes(std::array::from_fn(
+            |i| if mask[i] { a.0[i] } else { b.0[i] },
+        ))
     }
 }
 
@@ -304,7 +318,10 @@ mod tests {
         for i in 0..2000 {
             let p = i as f32 * 0.000_61;
             let exact = (std::f64::consts::TAU * p as f64).cos();
-            assert!((cos_cycles(p) as f64 - exact).abs() < 5e-7, "cos at p = {p}");
+            assert!(
+                (cos_cycles(p) as f64 - exact).abs() < 5e-7,
+                "cos at p = {p}"
+            );
         }
     }
 
@@ -313,7 +330,10 @@ mod tests {
         for i in -3000..3000 {
             let x = i as f64 * 0.011;
             assert!((tanh(x) - x.tanh()).abs() < 1e-10, "tanh at x = {x}");
-            assert!((tanh(x as f32) as f64 - x.tanh()).abs() < 2e-6, "f32 tanh at {x}");
+            assert!(
+                (tanh(x as f32) as f64 - x.tanh()).abs() < 2e-6,
+                "f32 tanh at {x}"
+            );
         }
     }
 }

@@ -12,10 +12,22 @@ pub fn write(path: &Path, samples: &[Sample]) -> Result<(), String> {
     match ext {
         "parquet" => {
             let mut df = DataFrame::new_infer_height(vec![
-                Column::new("t_s".into(), samples.iter().map(|s| s.t).collect::<Vec<_>>()),
-                Column::new("z_head_m".into(), samples.iter().map(|s| s.z_head).collect::<Vec<_>>()),
-                Column::new("z_frame_m".into(), samples.iter().map(|s| s.z_frame).collect::<Vec<_>>()),
-                Column::new("contact_force_n".into(), samples.iter().map(|s| s.contact_force).collect::<Vec<_>>()),
+                Column::new(
+                    "t_s".into(),
+                    samples.iter().map(|s| s.t).collect::<Vec<_>>(),
+                ),
+                Column::new(
+                    "z_head_m".into(),
+                    samples.iter().map(|s| s.z_head).collect::<Vec<_>>(),
+                ),
+                Column::new(
+                    "z_frame_m".into(),
+                    samples.iter().map(|s| s.z_frame).collect::<Vec<_>>(),
+                ),
+                Column::new(
+                    "contact_force_n".into(),
+                    samples.iter().map(|s| s.contact_force).collect::<Vec<_>>(),
+                ),
             ])
             .map_err(|e| e.to_string())?;
             write_atomically(path, |f| {
@@ -35,6 +47,8 @@ pub fn write(path: &Path, samples: &[Sample]) -> Result<(), String> {
             w.flush()
         })
         .map_err(|e| e.to_string()),
-        other => Err(format!("unknown time-series format `.{other}`: use .parquet or .csv")),
+        other => Err(format!(
+            "unknown time-series format `.{other}`: use .parquet or .csv"
+        )),
     }
 }

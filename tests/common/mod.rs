@@ -45,7 +45,10 @@ pub fn gpu_f64_or_skip() -> Option<GpuEngine> {
     if engine.supports_f64() {
         Some(engine)
     } else {
-        skip_gpu_test(&format!("adapter {} has no SHADER_F64", engine.adapter_name()));
+        skip_gpu_test(&format!(
+            "adapter {} has no SHADER_F64",
+            engine.adapter_name()
+        ));
         None
     }
 }
