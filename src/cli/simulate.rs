@@ -110,41 +110,9 @@ pub fn simulate(args: SimulateArgs) -> Result<()> {
 }
 
 fn print_table(rows: &[RunSummary]) {
-    println!(
-        "{:>8} {:>10} {:>9} {:>8} {:>9} {:>9} {:>9} {:>9} {:>8} {:>6}  {}",
-        "V km/h",
-        "model",
-        "mean N",
-        "std N",
-        "max N",
-        "min N",
-        "Fm+3σ N",
-        "Fm−3σ N",
-        "loss %",
-        "losses",
-        "peaks Hz"
-    );
+    println!("{}", RunSummary::table_header());
     for r in rows {
-        let peaks: Vec<String> = r.peaks_hz.iter().map(|f| format!("{f:.2}")).collect();
-        println!(
-            "{:>8.1} {:>10} {:>9.3} {:>8.3} {:>9.3} {:>9.3} {:>9.3} {:>9.3} {:>8.3} {:>6}  {}{}",
-            r.speed_kmh,
-            r.model,
-            r.mean_n,
-            r.std_n,
-            r.max_n,
-            r.min_n,
-            r.upper_extreme_n,
-            r.lower_extreme_n,
-            r.contact_loss_pct,
-            r.contact_losses,
-            peaks.join(", "),
-            if r.status == "ok" {
-                String::new()
-            } else {
-                format!("  [{}]", r.status)
-            }
-        );
+        println!("{}", r.table_line());
     }
 }
 

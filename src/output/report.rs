@@ -239,26 +239,7 @@ fn header(s: &mut String, table: &ResultTable, source: &str) {
 }
 
 fn row_line(s: &mut String, r: &ResultRow) {
-    let _ = writeln!(
-        s,
-        "{:>10} {:>8.2} {:>9.3} {:>8.3} {:>9.3} {:>9.3} {:>9.3} {:>9.3} {:>7.3} {:>6}  {}{}",
-        r.summary.model,
-        r.summary.speed_kmh,
-        r.summary.mean_n,
-        r.summary.std_n,
-        r.summary.max_n,
-        r.summary.min_n,
-        r.summary.upper_extreme_n,
-        r.summary.lower_extreme_n,
-        r.summary.contact_loss_pct,
-        r.summary.contact_losses,
-        fmt_list(&r.summary.peaks_hz, 2),
-        if r.summary.status == "ok" {
-            String::new()
-        } else {
-            format!("  [{}]", r.summary.status)
-        }
-    );
+    let _ = writeln!(s, "{}", r.summary.table_line());
 }
 
 fn summary_tables(s: &mut String, table: &ResultTable) {
@@ -268,20 +249,7 @@ fn summary_tables(s: &mut String, table: &ResultTable) {
         .map(|m| (m.clone(), groups(table, m)))
         .collect();
     let n_groups = by_model.iter().map(|(_, g)| g.len()).max().unwrap_or(0);
-    let head = format!(
-        "{:>10} {:>8} {:>9} {:>8} {:>9} {:>9} {:>9} {:>9} {:>7} {:>6}  {}",
-        "model",
-        "V km/h",
-        "mean N",
-        "std N",
-        "max N",
-        "min N",
-        "Fm+3σ N",
-        "Fm−3σ N",
-        "loss %",
-        "losses",
-        "peaks Hz"
-    );
+    let head = crate::output::summary::RunSummary::table_header();
     if n_groups <= MAX_GROUP_TABLES {
         let _ = writeln!(s, "Contact force by model and speed (the seed's Table 1)");
         for g in 0..n_groups {

@@ -62,3 +62,48 @@ impl RunSummary {
         }
     }
 }
+
+impl RunSummary {
+    /// The header of the Table-1-style listing that `table` and `report` print.
+    pub fn table_header() -> String {
+        format!(
+            "{:>10} {:>8} {:>9} {:>8} {:>9} {:>9} {:>9} {:>9} {:>7} {:>6}  {}",
+            "model",
+            "V km/h",
+            "mean N",
+            "std N",
+            "max N",
+            "min N",
+            "Fm+3σ N",
+            "Fm−3σ N",
+            "loss %",
+            "losses",
+            "peaks Hz"
+        )
+    }
+
+    /// This run as one line of that listing (peaks in Hz, strongest first; a status other than
+    /// `ok` in brackets).
+    pub fn table_line(&self) -> String {
+        let peaks: Vec<String> = self.peaks_hz.iter().map(|f| format!("{f:.2}")).collect();
+        format!(
+            "{:>10} {:>8.2} {:>9.3} {:>8.3} {:>9.3} {:>9.3} {:>9.3} {:>9.3} {:>7.3} {:>6}  {}{}",
+            self.model,
+            self.speed_kmh,
+            self.mean_n,
+            self.std_n,
+            self.max_n,
+            self.min_n,
+            self.upper_extreme_n,
+            self.lower_extreme_n,
+            self.contact_loss_pct,
+            self.contact_losses,
+            peaks.join(", "),
+            if self.status == "ok" {
+                String::new()
+            } else {
+                format!("  [{}]", self.status)
+            }
+        )
+    }
+}
