@@ -27,7 +27,7 @@
 //! stiffest, K_max (losing contact only lowers it). Friction, linearised implicitly, adds no
 //! limit. A dynamic bogie adds ω_b Δt ≤ 2. [`stability_limit`] is the smaller of these.
 
-use crate::model::catenary::{contact_force, profile_variation, Catenary, PROFILE_TERMS};
+use crate::model::catenary::{penalty_contact, profile_variation, Catenary, PROFILE_TERMS};
 use crate::model::pantograph::LinearPantograph;
 use crate::model::real::{tanh, Lanes, Real, Scalar};
 use crate::model::track::{Bogie, FingerPlates};
@@ -291,16 +291,8 @@ fn accelerations<T: Real>(
     let zeta = s.a_bogie;
     // Contact.
     let variation = profile_variation(c.lambda, &c.profile, c.profile_terms, at.span_cycles); // (K − K0)/K0
-    let k = c.k0 + c.k0 * variation;
-    let penetration = c.z_head_static + s.u_head;
-    let in_contact = penetration.gt(T::ZERO);
-    let f_contact = contact_force(k, penetration);
-    // F_s − F_c, formed from deviations so f32 keeps its digits in the small vibration.
-    let excess = T::select(
-        in_contact,
-        -(variation * c.static_force) - k * s.u_head,
-        c.static_force,
-    );
+    let contact = penalty_contact(c.k0, variation, c.z_head_static, c.static_force, s.u_head);
+    let excess = contact.excess;
     // Suspension and frame forces (deviation form; the static parts cancel exactly).
     let spring = c.k_head * (s.u_frame - s.u_head) + c.c_head * (s.v_frame - s.v_head);
     let sign = tanh(s.v_frame * c.inv_friction_velocity);
@@ -316,7 +308,7 @@ fn accelerations<T: Real>(
     s.a_frame = (c.a_head * r_frame - c.a_coupling * r_head) * inv_det;
     s.a_head = (a_frame * r_head - c.a_coupling * r_frame) * inv_det;
     StepOutput {
-        contact_force: f_contact,
-        in_contact,
+        contact_force: contact.force,
+        in_contact: contact.in_contact,
     }
 }

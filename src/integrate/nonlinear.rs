@@ -17,7 +17,7 @@
 //! F_h,s = F_s − M_H g_z is the static head force (F_s with the default g_z = 0), and the frame's
 //! spring preload is calibrated to it ([`FrameParams::calibrate_preload`]) when the model is
 //! built, so the collector at rest at α0 with u_H = 0 is exactly in equilibrium with F_c = F_s.
-//! The contact is [`contact_force`] with K(x) from [`Catenary::variation`], the finger plates
+//! The contact is [`penalty_contact`] with K(x) from [`Catenary::variation`], the finger plates
 //! [`FingerPlates::bump`], ζ the bogie's acceleration ([`Bogie::zeta_paper`], or ÿ_b for the
 //! dynamic bogie), all as in the linear step. χ = 0 in paper mode (ζ acts on the head only);
 //! `simulation.full_base_excitation` sets χ = 1, which loads every frame body with −m_i ζ
@@ -62,7 +62,7 @@
 //! [`FrameParams::calibrate_preload`]: crate::model::frame::FrameParams::calibrate_preload
 
 use crate::integrate::explicit::TrackPhase;
-use crate::model::catenary::{contact_force, Catenary};
+use crate::model::catenary::{penalty_contact, Catenary};
 use crate::model::frame::{FrameCoefficients, FrameError, FrameParams, LinearFrame};
 use crate::model::track::{Bogie, FingerPlates};
 use crate::params::Params;
@@ -164,16 +164,14 @@ impl NonlinearModel {
     #[inline]
     fn contact(&self, at: TrackPhase<f64>, u_head: f64) -> (f64, bool, f64) {
         let variation = self.catenary.variation(at.span_cycles);
-        let k = self.k0 + self.k0 * variation;
-        let penetration = self.z_head_static + u_head;
-        let in_contact = penetration > 0.0;
-        let f_contact = contact_force(k, penetration);
-        let excess = if in_contact {
-            -(variation * self.static_force) - k * u_head
-        } else {
-            self.static_force
-        };
-        (f_contact, in_contact, excess)
+        let c = penalty_contact(
+            self.k0,
+            variation,
+            self.z_head_static,
+            self.static_force,
+            u_head,
+        );
+        (c.force, c.in_contact, c.excess)
     }
 
     /// χ ζ: the bogie acceleration felt by the frame bodies.

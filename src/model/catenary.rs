@@ -127,6 +127,42 @@ pub fn profile_series(k: &[f64], k0: f64) -> (f64, [f64; PROFILE_TERMS]) {
     (coefficient(1), profile)
 }
 
+/// The penalty contact of the head, formed from its deviation u_H = z_H − z_H,s.
+#[derive(Debug, Clone, Copy)]
+pub struct Contact<T: Real> {
+    /// F_c = K · max(z_H,s + u_H, 0), N.
+    pub force: T,
+    /// Whether the head touches the rail (per element).
+    pub in_contact: T::Mask,
+    /// F_s − F_c, N, written −variation · F_s − K u_H in contact so that it is exactly 0 at
+    /// rest and f32 keeps its digits in the small vibration.
+    pub excess: T,
+}
+
+/// The contact at relative stiffness variation `variation` = (K − K0)/K0, for a head at
+/// deviation `u_head` (m) from its static penetration `z_head_static` = F_s / K0 (m).
+#[inline(always)]
+pub fn penalty_contact<T: Real>(
+    k0: T,
+    variation: T,
+    z_head_static: T,
+    static_force: T,
+    u_head: T,
+) -> Contact<T> {
+    let k = k0 + k0 * variation;
+    let penetration = z_head_static + u_head;
+    let in_contact = penetration.gt(T::ZERO);
+    Contact {
+        force: contact_force(k, penetration),
+        in_contact,
+        excess: T::select(
+            in_contact,
+            -(variation * static_force) - k * u_head,
+            static_force,
+        ),
+    }
+}
+
 /// Penalty contact force F_c = K · max(penetration, 0), N. Zero is a loss of contact.
 #[inline(always)]
 pub fn contact_force<T: Real>(stiffness: T, penetration: T) -> T {
