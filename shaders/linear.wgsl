@@ -3,7 +3,7 @@
 // This is the WGSL twin of `src/integrate/explicit.rs` (`step`, `accelerations`), of the
 // polynomials of `src/model/real.rs` (`cos_cycles`, `sin_cycles`, `tanh`), of
 // `FingerPlates::bump` (`src/model/track.rs`) and of the chunk loop of
-// `src/engine/cpu.rs::run_lane_group`. `tests/gpu_parity.rs` ties the two engines together;
+// `src/engine/time_loop.rs::run_group`. `tests/gpu_parity.rs` ties the two engines together;
 // keep every expression in the same order as its CPU twin so that the roundings agree.
 //
 // Precision: this file does not declare `real`. The host (`src/engine/gpu.rs::shader_source`)
@@ -22,10 +22,16 @@
 
 const TAU = 6.283185307179586; // 2π (std::f64::consts::TAU)
 
-// The per-instance constants: `LinearCoefficients` of src/integrate/explicit.rs, field for field
-// in the same order, then the engine's per-instance chunk constants. The host writes them in
-// this order (`gpu::COEFFICIENT_FIELDS`, checked against this struct by tests/shaders.rs).
-struct Coefficients {
+// The per-instance constants: `LinearCoefficients` of src/integrate/explicit.rs, member for
+// member (the host uploads that `#[repr(C)]` struct as it is; tests/shaders.rs checks every
+// member's name and offset against it).
+struct FingerPlates {
+    beam_length: real,           // L_b, m
+    inv_plate_length: real,      // 1 / l_p, 1/m
+    half_tolerance: real,        // e / 2, m
+}
+
+struct LinearCoefficients {
     dt: real,                    // Δt, s
     m_head: real,                // M_H, kg
     k_head: real,                // K_H, N/m
@@ -38,6 +44,10 @@ struct Coefficients {
     static_force: real,          // F_s, N
     k0: real,                    // K0, N/m
     lambda: real,                // λ
+    // The FE stiffness profile (catenary::profile_variation): [a_0, a_2, …, a_8] of
+    // a_0 + Σ_{m=2..8} a_m cos 2πmx/L, and 0 terms for Eq. 12's cosine or 8 for the FE series.
+    profile: array<real, 8>,
+    profile_terms: real,
     z_head_static: real,         // z_H,s = F_s / K0, m
     chi: real,                   // χ: 1 = full base excitation, 0 = paper mode
     a_frame: real,               // (M + ½Δt C)_FF, kg
@@ -45,33 +55,28 @@ struct Coefficients {
     a_head: real,                // (M + ½Δt C)_HH, kg
     a_friction: real,            // ½ Δt B_F / v_ε, kg
     speed: real,                 // V, m/s
-    beam_length: real,           // FingerPlates.beam_length: L_b, m
-    inv_plate_length: real,      // FingerPlates.inv_plate_length: 1 / l_p, 1/m
-    half_tolerance: real,        // FingerPlates.half_tolerance: e / 2, m
+    plates: FingerPlates,
     bogie_k_over_m: real,        // K_b / M_b, 1/s²
     bogie_c_over_m: real,        // C_b / M_b, 1/s
     bogie_feedback: real,        // φ: 1 = dynamic bogie, 0 = paper mode
     bogie_inv_a: real,           // 1 / (1 + φ ½ Δt C_b / M_b)
-    // The FE stiffness profile (catenary::profile_variation): 0 terms for Eq. 12's cosine, 8
-    // for the FE series a_0 + Σ_{m=2..8} a_m cos 2πmx/L (profile_0 = a_0, profile_m = a_{m+1}).
-    profile_terms: real,
-    profile_0: real,
-    profile_1: real,
-    profile_2: real,
-    profile_3: real,
-    profile_4: real,
-    profile_5: real,
-    profile_6: real,
-    profile_7: real,
-    // Engine constants (cpu.rs: d_span, d_beam, inv_decimation).
+}
+
+// The engine's per-instance clock (gpu/layout.rs `Clock`).
+struct Clock {
     d_span: real,                // PhaseRates.span: V Δt / L, cycles per step
     d_beam: real,                // PhaseRates.beam: V Δt / L_b, cycles per step
     inv_decimation: real,        // 1 / Timing.decimation
 }
 
-// `LinearState` (deviations from the static equilibrium), then what the CPU's chunk loop
-// carries from one chunk to the next (`prev_contact`, `decimated_sum`).
-struct State {
+// One element of `instances` (gpu/layout.rs `LinearInstance`).
+struct Instance {
+    c: LinearCoefficients,
+    clock: Clock,
+}
+
+// `LinearState` (deviations from the static equilibrium).
+struct LinearState {
     u_head: real,        // u_H = z_H − z_H,s, m
     v_head: real,        // m/s
     a_head: real,        // m/s²
@@ -81,6 +86,11 @@ struct State {
     y_bogie: real,       // y_b, m (dynamic bogie only)
     v_bogie: real,
     a_bogie: real,
+}
+
+// What a chunk hands to the next (gpu/layout.rs `LinearCarry`).
+struct State {
+    s: LinearState,
     prev_contact: real,  // 1 in contact at the previous step, else 0
     decimated_sum: real, // Σ (F_c − F_s) of the unfinished spectrum block, N
 }
@@ -91,8 +101,8 @@ struct TrackPhase {
     beam_cycles: real, // x / L_b
 }
 
-// One chunk's partial sums (`stats::BlockSums` before the f64 merge) and the end-of-chunk state
-// the host checks for divergence (cpu.rs: |u| ≤ 1 m and finite sums).
+// One chunk's partial sums (src/stats.rs `Block`, merged on the host in f64) and the
+// end-of-chunk excursion the host checks for divergence (finite sums and ≤ 1 m).
 struct Block {
     sum_dev: real,      // Σ (F_c − F_s), N
     sum_dev2: real,     // Σ (F_c − F_s)², N²
@@ -100,8 +110,7 @@ struct Block {
     min_n: real,        // min F_c, N
     loss_samples: real, // steps with F_c = 0
     loss_events: real,  // contact → no-contact transitions
-    abs_u_head: real,   // |u_H| at the chunk's end, m
-    abs_u_frame: real,  // |u_F| at the chunk's end, m
+    excursion: real,    // max(|u_H|, |u_F|) at the chunk's end, m
 }
 
 // The dispatch's chunk (one per dispatch, bound at a dynamic offset).
@@ -117,7 +126,7 @@ struct Chunk {
 }
 
 @group(0) @binding(0) var<uniform> chunk: Chunk;
-@group(0) @binding(1) var<storage, read> coefficients: array<Coefficients>;
+@group(0) @binding(1) var<storage, read> instances: array<Instance>;
 @group(0) @binding(2) var<storage, read> phases: array<TrackPhase>;          // [slot][instance]
 @group(0) @binding(3) var<storage, read_write> states: array<State>;         // [instance]
 @group(0) @binding(4) var<storage, read_write> blocks: array<Block>;         // [slot][instance]
@@ -186,13 +195,13 @@ struct Bump {
 }
 
 // The raised-cosine bump at the joints x_j = j L_b, j ≥ 1, branch-free as on the CPU.
-fn bump(c: Coefficients, beam_cycles: real) -> Bump {
+fn bump(p: FingerPlates, beam_cycles: real) -> Bump {
     let joint = round(beam_cycles);
-    let from_joint = (beam_cycles - joint) * c.beam_length;   // m, signed
-    let q = from_joint * c.inv_plate_length + real(0.5);      // cycles of the bump
-    let on_plate = (abs(from_joint) * c.inv_plate_length < real(0.5)) && (joint > real(0.5));
-    let z = c.half_tolerance * (real(1.0) - cos_cycles(q));
-    let slope = c.half_tolerance * real(TAU) * c.inv_plate_length * sin_cycles(q);
+    let from_joint = (beam_cycles - joint) * p.beam_length;   // m, signed
+    let q = from_joint * p.inv_plate_length + real(0.5);      // cycles of the bump
+    let on_plate = (abs(from_joint) * p.inv_plate_length < real(0.5)) && (joint > real(0.5));
+    let z = p.half_tolerance * (real(1.0) - cos_cycles(q));
+    let slope = p.half_tolerance * real(TAU) * p.inv_plate_length * sin_cycles(q);
     return Bump(select(real(0.0), z, on_plate), select(real(0.0), slope, on_plate));
 }
 
@@ -205,7 +214,7 @@ struct StepOutput {
 
 // `catenary::profile_variation`: (K − K0)/K0 = λ cos 2πp, plus for the FE profile
 // a_0 + Σ a_m T_m(cos 2πp) by the Chebyshev recurrence, in the CPU twin's order.
-fn profile_variation(c: Coefficients, span_cycles: real) -> real {
+fn profile_variation(c: LinearCoefficients, span_cycles: real) -> real {
     let c1 = cos_cycles(span_cycles);
     let first = c.lambda * c1;
     if (c.profile_terms < real(0.5)) {
@@ -214,21 +223,20 @@ fn profile_variation(c: Coefficients, span_cycles: real) -> real {
     let two_c = c1 + c1;
     var t_prev = real(1.0);
     var t = c1;
-    var extra = c.profile_0;
-    let a = array<real, 7>(c.profile_1, c.profile_2, c.profile_3, c.profile_4, c.profile_5, c.profile_6, c.profile_7);
-    for (var m = 0; m < 7; m++) {
+    var extra = c.profile[0];
+    for (var m = 1; m < 8; m++) {
         let next = two_c * t - t_prev;
         t_prev = t;
         t = next;
-        extra += a[m] * t;
+        extra += c.profile[m] * t;
     }
     return first + extra;
 }
 
 // `accelerations`: sets s.a_* from the positions and (predicted) velocities in `s`.
-fn accelerations(c: Coefficients, s: ptr<function, State>, at: TrackPhase) -> StepOutput {
+fn accelerations(c: LinearCoefficients, s: ptr<function, LinearState>, at: TrackPhase) -> StepOutput {
     // Track excitation and the bogie's lateral acceleration ζ (Eq. 15–18).
-    let b = bump(c, at.beam_cycles);
+    let b = bump(c.plates, at.beam_cycles);
     let bump_rate = c.speed * b.slope;
     (*s).a_bogie = c.bogie_inv_a
         * (c.bogie_k_over_m * (b.z - c.bogie_feedback * (*s).y_bogie)
@@ -261,7 +269,7 @@ fn accelerations(c: Coefficients, s: ptr<function, State>, at: TrackPhase) -> St
 }
 
 // `step`: advances `s` from step n − 1 to step n at the track position of step n.
-fn step(c: Coefficients, s: ptr<function, State>, at: TrackPhase) -> StepOutput {
+fn step(c: LinearCoefficients, s: ptr<function, LinearState>, at: TrackPhase) -> StepOutput {
     let dt = c.dt;
     let half_dt = real(0.5) * dt;
     let half_dt2 = half_dt * dt;
@@ -281,7 +289,7 @@ fn step(c: Coefficients, s: ptr<function, State>, at: TrackPhase) -> StepOutput 
     return out;
 }
 
-// ---- src/engine/cpu.rs: the chunk loop of run_lane_group -----------------------------------
+// ---- src/engine/time_loop.rs: the chunk loop of run_group -----------------------------------
 
 @compute @workgroup_size(64)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
@@ -289,8 +297,10 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     if (i >= chunk.instances) {
         return;
     }
-    let c = coefficients[i];
-    var s = states[i];
+    let c = instances[i].c;
+    let clock = instances[i].clock;
+    let carry = states[i];
+    var s = carry.s;
     let base = phases[chunk.slot * chunk.instances + i];
     let out_block = chunk.slot * chunk.instances + i;
     let series_base = out_block * chunk.series_stride;
@@ -302,8 +312,8 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     var min_n = real(1.0e30);
     var losses = real(0.0);
     var events = real(0.0);
-    var prev_contact = s.prev_contact;
-    var decimated_sum = s.decimated_sum;
+    var prev_contact = carry.prev_contact;
+    var decimated_sum = carry.decimated_sum;
     var decimated_count = chunk.decimated_count;
     var emitted = 0u;
 
@@ -311,7 +321,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         let n = chunk.first_step + k;
         // The track position of step n from the chunk's anchor (cpu.rs: base + k · d).
         let kr = real(k);
-        let at = TrackPhase(base.span_cycles + kr * c.d_span, base.beam_cycles + kr * c.d_beam);
+        let at = TrackPhase(base.span_cycles + kr * clock.d_span, base.beam_cycles + kr * clock.d_beam);
         var out: StepOutput;
         if (n == 0u) {
             // initial_state: the accelerations of the equilibrium (the state buffer starts at 0).
@@ -333,7 +343,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
             decimated_sum += dev;
             decimated_count += 1u;
             if (decimated_count == chunk.decimation) {
-                series[series_base + emitted] = decimated_sum * c.inv_decimation;
+                series[series_base + emitted] = decimated_sum * clock.inv_decimation;
                 emitted += 1u;
                 decimated_sum = real(0.0);
                 decimated_count = 0u;
@@ -342,8 +352,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         prev_contact = contact;
     }
 
-    s.prev_contact = prev_contact;
-    s.decimated_sum = decimated_sum;
-    states[i] = s;
-    blocks[out_block] = Block(sum, sum2, max_n, min_n, losses, events, abs(s.u_head), abs(s.u_frame));
+    states[i] = State(s, prev_contact, decimated_sum);
+    let excursion = max(abs(s.u_head), abs(s.u_frame)); // LinearStepper::excursion
+    blocks[out_block] = Block(sum, sum2, max_n, min_n, losses, events, excursion);
 }

@@ -4,6 +4,7 @@
 //! `duration`, with the population standard deviation. Engines accumulate sums of the deviation
 //! F_c − F_s in blocks (in their working precision) and merge the blocks here in f64.
 
+use crate::model::real::Real;
 use rustfft::{num_complex::Complex, Fft, FftPlanner};
 use serde::Serialize;
 use std::cell::RefCell;
@@ -41,6 +42,82 @@ pub struct BlockSums {
     pub min_n: f64,
     pub loss_samples: u64,
     pub loss_events: u64,
+}
+
+/// One chunk's statistics sums of one instance, in the engine's working precision: the block
+/// both engines fill step by step (the CPU in lanes, the GPU kernel in `shaders/*.wgsl`, whose
+/// `Block` struct has this layout) and the host merges in f64 ([`Block::sums`]).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[repr(C)]
+pub struct Block<T> {
+    /// Σ (F_c − F_s), N.
+    pub sum_dev: T,
+    /// Σ (F_c − F_s)², N².
+    pub sum_dev2: T,
+    /// max and min of F_c, N.
+    pub max_n: T,
+    pub min_n: T,
+    /// Steps without contact.
+    pub loss_samples: T,
+    /// Contact → no-contact transitions.
+    pub loss_events: T,
+    /// The state's excursion from equilibrium at the chunk's end, m (`Stepper::excursion`).
+    pub excursion: T,
+}
+
+// SAFETY: `#[repr(C)]` and every field is a `T`.
+unsafe impl<T: Copy> crate::model::real::Reals<T> for Block<T> {}
+unsafe impl<T: bytemuck::Zeroable> bytemuck::Zeroable for Block<T> {}
+unsafe impl<T: bytemuck::Pod> bytemuck::Pod for Block<T> {}
+
+impl<T: Real> Block<T> {
+    /// The empty block: zero sums, max −∞, min +∞.
+    pub fn empty() -> Self {
+        Block {
+            sum_dev: T::ZERO,
+            sum_dev2: T::ZERO,
+            max_n: T::of(f64::NEG_INFINITY),
+            min_n: T::of(f64::INFINITY),
+            loss_samples: T::ZERO,
+            loss_events: T::ZERO,
+            excursion: T::ZERO,
+        }
+    }
+
+    /// Folds one counted step: `force` F_c (N), `contact` 1 or 0 at this step and
+    /// `prev_contact` at the step before, about `static_force` F_s (N). Returns F_c − F_s.
+    #[inline(always)]
+    pub fn fold(&mut self, force: T, contact: T, prev_contact: T, static_force: T) -> T {
+        let dev = force - static_force;
+        self.sum_dev += dev;
+        self.sum_dev2 += dev * dev;
+        self.max_n = self.max_n.max(force);
+        self.min_n = self.min_n.min(force);
+        self.loss_samples += T::ONE - contact;
+        self.loss_events += prev_contact * (T::ONE - contact);
+        dev
+    }
+}
+
+impl Block<f64> {
+    /// The block as f64 sums of `samples` counted steps.
+    pub fn sums(&self, samples: u64) -> BlockSums {
+        BlockSums {
+            samples,
+            sum_dev: self.sum_dev,
+            sum_dev2: self.sum_dev2,
+            max_n: self.max_n,
+            min_n: self.min_n,
+            loss_samples: self.loss_samples.round() as u64,
+            loss_events: self.loss_events.round() as u64,
+        }
+    }
+
+    /// Whether the instance diverged by this chunk's end: non-finite sums, or a state more than
+    /// 1 m from equilibrium (or not finite).
+    pub fn diverged(&self) -> bool {
+        !(self.sum_dev.is_finite() && self.sum_dev2.is_finite() && self.excursion <= 1.0)
+    }
 }
 
 impl StatsAccumulator {

@@ -160,7 +160,7 @@ fn batches_split_at_any_size_give_identical_results() {
         Precision::F32
     };
     let whole = gpu.run_linear(&ps, precision, &|_| {}).expect("gpu run");
-    let timing = cpu::Timing::of(&ps[0]);
+    let timing = pantosweep::engine::timing::Timing::of(&ps[0]);
     assert!(
         gpu.batch_limit(timing, precision) >= ps.len(),
         "one batch holds the whole sweep"

@@ -2,10 +2,10 @@
 //! frequencies, the closed-form frequency response, the order of convergence and the energy
 //! balance of the explicit Newmark step.
 
-use pantosweep::engine::cpu::{run_lane_group, run_single, NoObserver, Timing};
-use pantosweep::integrate::explicit::{
-    initial_state, step, LinearCoefficients, LinearState, TrackPhase,
-};
+use pantosweep::engine::cpu::{run_lane_group, run_single, LinearModel};
+use pantosweep::engine::timing::Timing;
+use pantosweep::integrate::explicit::{initial_state, step, LinearCoefficients, LinearState};
+use pantosweep::integrate::stepper::TrackPhase;
 use pantosweep::model::catenary::Catenary;
 use pantosweep::model::pantograph::LinearPantograph;
 use pantosweep::params::{Params, ParamsBuilder};
@@ -42,7 +42,7 @@ fn equilibrium_is_exact_without_excitation_at_any_speed() {
         assert!(result.stats.std_n <= 1e-12 * f_s);
         // The f32 lanes hold it too: the deviations are exactly zero.
         let timing = Timing::of(&p);
-        let [r32] = run_lane_group::<f32, 1, _>(&[&p], timing, &mut NoObserver);
+        let [r32] = run_lane_group::<f32, 1, _>(&LinearModel, &[&p], timing);
         assert!(
             (r32.stats.mean_n - f_s).abs() <= 1e-5 * f_s && r32.stats.std_n <= 1e-5,
             "f32: {:?}",

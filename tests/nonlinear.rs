@@ -4,13 +4,15 @@
 //! converges to the RK4 reference at second order, and the engine's results do not depend on
 //! the number of threads.
 
-use pantosweep::engine::cpu::{
-    run_nonlinear, run_single, run_single_nonlinear, InstanceWindow, PhaseRates, Timing,
-};
-use pantosweep::engine::{RunResult, CHUNK_STEPS};
+use pantosweep::engine::cpu::{run_linear, run_nonlinear, run_single, run_single_nonlinear};
+use pantosweep::engine::time_loop::{run_group, NoObserver};
+use pantosweep::engine::timing::{LaneClock, PhaseRates, Timing};
+use pantosweep::engine::Precision;
+use pantosweep::engine::RunResult;
 use pantosweep::error::ParamError;
 use pantosweep::integrate::explicit as linear;
 use pantosweep::integrate::nonlinear::*;
+use pantosweep::integrate::stepper::TrackPhase;
 use pantosweep::model::frame::FrameParams;
 use pantosweep::params::{Params, ParamsBuilder};
 
@@ -297,7 +299,7 @@ fn release(p: &Params, d_alpha: f64, t_end: f64) -> (History, History) {
     let rates = PhaseRates::of(p);
     let at = |n: u64| {
         let (span_cycles, beam_cycles) = rates.at(n);
-        linear::TrackPhase {
+        TrackPhase {
             span_cycles,
             beam_cycles,
         }
@@ -543,38 +545,22 @@ fn results_do_not_depend_on_the_thread_count() {
 }
 
 #[test]
-fn the_instance_window_reproduces_the_linear_engine_statistics() {
-    // The linear f64 step driven through the nonlinear engine's window gives the linear engine's
-    // result bit for bit: both engines form their statistics the same way.
-    for p in instances(3) {
-        let timing = Timing::of(&p);
-        let c = linear::LinearCoefficients::new(&p);
-        let rates = PhaseRates::of(&p);
-        let at = |n: u64| {
-            let chunk = n - n % CHUNK_STEPS as u64;
-            let (span, beam) = rates.at(chunk);
-            let k = (n - chunk) as f64;
-            linear::TrackPhase {
-                span_cycles: span + k * rates.span,
-                beam_cycles: beam + k * rates.beam,
-            }
-        };
-        let (mut s, out0) = linear::initial_state(&c, at(0));
-        let mut w = InstanceWindow::new(
-            timing,
-            p.simulation.dt,
-            p.pantograph.static_force,
-            out0.in_contact,
+fn the_scalar_time_loop_reproduces_the_lane_engine_statistics() {
+    // The nonlinear engine's path (one f64 instance through the time loop) run with the linear
+    // stepper gives the SIMD lane engine's result bit for bit: one loop, one way of forming the
+    // statistics, whatever the group width.
+    let ps = instances(3);
+    let lanes = run_linear(&ps, Precision::F64, &|_| {});
+    for (p, want) in ps.iter().zip(lanes) {
+        let mut stepper = linear::LinearStepper::<f64>::new(&[p]);
+        let got = run_group::<f64, _, _>(
+            &mut stepper,
+            &[LaneClock::of(p)],
+            Timing::of(p),
+            &mut NoObserver,
         );
-        for n in 0..=timing.steps {
-            let out = if n == 0 {
-                out0
-            } else {
-                linear::step(&c, &mut s, at(n))
-            };
-            w.push(n, out.contact_force, out.in_contact);
-        }
-        assert_eq!(w.finish(), run_single(&p, false).0);
+        assert_eq!(got, vec![want.clone()]);
+        assert_eq!(want, run_single(p, false).0);
     }
 }
 

@@ -68,56 +68,148 @@ fn f64_needs_the_float64_capability() {
     );
 }
 
-fn struct_members(module: &naga::Module, name: &str) -> Vec<(String, naga::Scalar)> {
-    let (_, ty) = module
+/// The leaves of struct `name` (nested structs flattened, arrays kept whole) as (member name,
+/// offset in bytes, array length or 1), every leaf checked to be `real`.
+fn leaves(module: &naga::Module, name: &str, real: naga::Scalar) -> Vec<(String, u32, u32)> {
+    let (handle, _) = module
         .types
         .iter()
         .find(|(_, t)| t.name.as_deref() == Some(name))
-        .unwrap_or_else(|| panic!("no struct {name} in shaders/linear.wgsl"));
-    let naga::TypeInner::Struct { members, .. } = &ty.inner else {
-        panic!("{name} is not a struct");
+        .unwrap_or_else(|| panic!("no struct {name} in the shader"));
+    let mut out = Vec::new();
+    flatten(module, handle, 0, real, &mut out);
+    out
+}
+
+fn flatten(
+    module: &naga::Module,
+    ty: naga::Handle<naga::Type>,
+    base: u32,
+    real: naga::Scalar,
+    out: &mut Vec<(String, u32, u32)>,
+) {
+    let naga::TypeInner::Struct { members, .. } = &module.types[ty].inner else {
+        panic!("{:?} is not a struct", module.types[ty].name);
     };
-    members
-        .iter()
-        .map(|m| {
-            let scalar = match module.types[m.ty].inner {
-                naga::TypeInner::Scalar(s) => s,
-                ref other => panic!("{name}.{:?} is not a scalar: {other:?}", m.name),
-            };
-            (m.name.clone().unwrap_or_default(), scalar)
-        })
-        .collect()
+    for m in members {
+        let name = m.name.clone().unwrap_or_default();
+        match &module.types[m.ty].inner {
+            naga::TypeInner::Scalar(s) => {
+                assert_eq!(*s, real, "{name} is `real`");
+                out.push((name, base + m.offset, 1));
+            }
+            naga::TypeInner::Array {
+                base: elem, size, ..
+            } => {
+                assert_eq!(module.types[*elem].inner, naga::TypeInner::Scalar(real));
+                let naga::ArraySize::Constant(n) = size else {
+                    panic!("{name}: a fixed-size array")
+                };
+                out.push((name, base + m.offset, n.get()));
+            }
+            naga::TypeInner::Struct { .. } => flatten(module, m.ty, base + m.offset, real, out),
+            other => panic!("{name}: unexpected member type {other:?}"),
+        }
+    }
+}
+
+/// The host struct's leaves, read off its `Debug` text with every real slot set to its own
+/// index: (field name, byte offset, array length or 1). No field list is written anywhere: the
+/// names come from the struct itself.
+fn host_leaves<S: bytemuck::Pod + std::fmt::Debug, T: bytemuck::Pod + From<u16>>(
+) -> Vec<(String, u32, u32)> {
+    let n = std::mem::size_of::<S>() / std::mem::size_of::<T>();
+    let reals: Vec<T> = (0..n).map(|i| T::from(i as u16)).collect();
+    let value: S = bytemuck::pod_read_unaligned(bytemuck::cast_slice(&reals));
+    let text = format!("{value:?}");
+    let mut out = Vec::new();
+    let mut rest = text.as_str();
+    while let Some(colon) = rest.find(": ") {
+        let name: String = rest[..colon]
+            .chars()
+            .rev()
+            .take_while(|c| c.is_alphanumeric() || *c == '_')
+            .collect::<Vec<_>>()
+            .into_iter()
+            .rev()
+            .collect();
+        rest = &rest[colon + 2..];
+        let array = rest.starts_with('[');
+        let body = rest.trim_start_matches('[');
+        let number: String = body
+            .chars()
+            .take_while(|c| c.is_ascii_digit() || *c == '.')
+            .collect();
+        if number.is_empty() {
+            continue; // a nested struct: its fields follow
+        }
+        let slot: f64 = number.parse().expect("a slot index");
+        let len = if array {
+            body[..body.find(']').expect("array end")]
+                .split(',')
+                .count() as u32
+        } else {
+            1
+        };
+        out.push((name, slot as u32 * std::mem::size_of::<T>() as u32, len));
+    }
+    assert_eq!(
+        out.iter().map(|l| l.2 as usize).sum::<usize>(),
+        n,
+        "every real of {} is a leaf",
+        std::any::type_name::<S>()
+    );
+    out
 }
 
 #[test]
 fn host_layouts_match_the_shader_structs() {
+    use pantosweep::engine::gpu::layout::{LinearCarry, LinearInstance};
+    use pantosweep::stats::Block;
     for precision in [Precision::F32, Precision::F64] {
         let module = validated("shaders/linear.wgsl", gpu::LINEAR_WGSL, precision);
-        let real = match precision {
-            Precision::F32 => naga::Scalar::F32,
-            Precision::F64 => naga::Scalar::F64,
+        let (real, host): (naga::Scalar, [Vec<(String, u32, u32)>; 3]) = match precision {
+            Precision::F32 => (
+                naga::Scalar::F32,
+                [
+                    host_leaves::<LinearInstance<f32>, f32>(),
+                    host_leaves::<LinearCarry<f32>, f32>(),
+                    host_leaves::<Block<f32>, f32>(),
+                ],
+            ),
+            Precision::F64 => (
+                naga::Scalar::F64,
+                [
+                    host_leaves::<LinearInstance<f64>, f64>(),
+                    host_leaves::<LinearCarry<f64>, f64>(),
+                    host_leaves::<Block<f64>, f64>(),
+                ],
+            ),
         };
-        for (name, fields) in [
-            ("Coefficients", &gpu::COEFFICIENT_FIELDS[..]),
-            ("State", &gpu::STATE_FIELDS[..]),
-            ("Block", &gpu::BLOCK_FIELDS[..]),
-        ] {
-            let members = struct_members(&module, name);
-            let names: Vec<&str> = members.iter().map(|(n, _)| n.as_str()).collect();
+        for (name, host) in ["Instance", "State", "Block"].into_iter().zip(host) {
+            let shader = leaves(&module, name, real);
             assert_eq!(
-                names, fields,
-                "{name}: the host's field order differs from the shader's"
-            );
-            assert!(
-                members.iter().all(|(_, s)| *s == real),
-                "{name}: every field is `real` ({})",
+                shader,
+                host,
+                "{name} ({}): the shader's members (name, offset, length) differ from the host's",
                 precision.name()
             );
         }
-        let phase = struct_members(&module, "TrackPhase");
+        let phase = leaves(&module, "TrackPhase", real);
         assert_eq!(phase.len(), 2);
-        let chunk = struct_members(&module, "Chunk");
-        assert_eq!(chunk.len(), 8, "Chunk is eight u32 (gpu.rs ChunkUniform)");
-        assert!(chunk.iter().all(|(_, s)| *s == naga::Scalar::U32));
+        let chunk = module
+            .types
+            .iter()
+            .find(|(_, t)| t.name.as_deref() == Some("Chunk"))
+            .expect("struct Chunk");
+        let naga::TypeInner::Struct { members, span } = &chunk.1.inner else {
+            panic!("Chunk is a struct")
+        };
+        assert_eq!(
+            members.len(),
+            8,
+            "Chunk is eight u32 (gpu/layout.rs ChunkUniform)"
+        );
+        assert_eq!(*span as usize, 32);
     }
 }

@@ -6,6 +6,8 @@
 
 pub mod cpu;
 pub mod gpu;
+pub mod time_loop;
+pub mod timing;
 
 use crate::stats::{ContactStats, Peak};
 use serde::Serialize;
@@ -56,6 +58,16 @@ pub struct RunResult {
 }
 
 impl RunResult {
+    /// The result of an instance whose model could not be built: diverged, with empty
+    /// statistics.
+    pub fn diverged_at_start(p: &crate::params::Params) -> Self {
+        RunResult {
+            status: RunStatus::Diverged,
+            stats: crate::stats::StatsAccumulator::new(p.pantograph.static_force).finish(),
+            peaks: Vec::new(),
+        }
+    }
+
     /// The result of a finished window: its statistics, and the spectral peaks of its
     /// decimated series (sampled at `rate_hz`) unless the run diverged.
     pub fn from_window(

@@ -27,9 +27,10 @@
 //! stiffest, K_max (losing contact only lowers it). Friction, linearised implicitly, adds no
 //! limit. A dynamic bogie adds ω_b Δt ≤ 2. [`stability_limit`] is the smaller of these.
 
+use super::stepper::{ChunkSpan, Positions, StepOutput, Stepper, TrackPhase};
 use crate::model::catenary::{penalty_contact, profile_variation, Catenary, PROFILE_TERMS};
 use crate::model::pantograph::LinearPantograph;
-use crate::model::real::{tanh, Lanes, Real, Scalar};
+use crate::model::real::{pack, tanh, LaneBundle, Real, Reals, Scalar};
 use crate::model::track::{Bogie, FingerPlates};
 use crate::params::Params;
 
@@ -46,7 +47,13 @@ pub fn stability_limit(p: &Params) -> f64 {
 }
 
 /// The per-instance constants of the step, derived once on the host in f64.
-#[derive(Debug, Clone, Copy, PartialEq)]
+///
+/// One layout for every engine: a `#[repr(C)]` struct of reals ([`Reals`]), packed into lanes
+/// for the CPU ([`crate::model::real::pack`]) and uploaded as is, at f32 or f64, to the GPU,
+/// whose `shaders/linear.wgsl` declares the same struct (`tests/shaders.rs` checks the
+/// offsets).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[repr(C)]
 pub struct LinearCoefficients<T> {
     /// Δt, s.
     pub dt: T,
@@ -68,9 +75,8 @@ pub struct LinearCoefficients<T> {
     pub lambda: T,
     /// [a_0, a_2, …, a_8] of the FE stiffness profile (zeros for Eq. 12's cosine).
     pub profile: [T; PROFILE_TERMS],
-    /// Terms of `profile` evaluated: 0 (cosine) or [`PROFILE_TERMS`]; for lanes, the most any
-    /// lane needs (the others' zeros leave their result bit for bit unchanged).
-    pub profile_terms: usize,
+    /// Terms of `profile` evaluated: 0 (cosine) or [`PROFILE_TERMS`], as a real.
+    pub profile_terms: T,
     /// z_H,s = F_s / K0, m (penetration at equilibrium).
     pub z_head_static: T,
     /// χ: 1 applies −M_F ζ to the frame too (full base excitation), 0 in paper mode.
@@ -119,7 +125,7 @@ impl LinearCoefficients<f64> {
             k0: catenary.k0,
             lambda: catenary.lambda,
             profile: catenary.profile,
-            profile_terms: catenary.profile_terms,
+            profile_terms: catenary.profile_terms as f64,
             z_head_static: panto.equilibrium(catenary.k0).z_head,
             chi: if params.simulation.full_base_excitation {
                 1.0
@@ -140,69 +146,21 @@ impl LinearCoefficients<f64> {
     }
 }
 
-impl<U> LinearCoefficients<U> {
-    /// Packs the f64 constants of one or more instances into `U`: `pick` receives a field
-    /// accessor and returns that field of every part packed (a scalar cast, or lockstep lanes).
-    pub fn pack(
-        parts: &[LinearCoefficients<f64>],
-        pick: impl Fn(&dyn Fn(&LinearCoefficients<f64>) -> f64, &[LinearCoefficients<f64>]) -> U,
-    ) -> Self {
-        let f = |get: &dyn Fn(&LinearCoefficients<f64>) -> f64| pick(get, parts);
-        LinearCoefficients {
-            dt: f(&|c| c.dt),
-            m_head: f(&|c| c.m_head),
-            k_head: f(&|c| c.k_head),
-            c_head: f(&|c| c.c_head),
-            m_frame: f(&|c| c.m_frame),
-            k_frame: f(&|c| c.k_frame),
-            c_frame: f(&|c| c.c_frame),
-            friction: f(&|c| c.friction),
-            inv_friction_velocity: f(&|c| c.inv_friction_velocity),
-            static_force: f(&|c| c.static_force),
-            k0: f(&|c| c.k0),
-            lambda: f(&|c| c.lambda),
-            profile: std::array::from_fn(|m| f(&|c| c.profile[m])),
-            profile_terms: parts.iter().map(|c| c.profile_terms).max().unwrap_or(0),
-            z_head_static: f(&|c| c.z_head_static),
-            chi: f(&|c| c.chi),
-            a_frame: f(&|c| c.a_frame),
-            a_coupling: f(&|c| c.a_coupling),
-            a_head: f(&|c| c.a_head),
-            a_friction: f(&|c| c.a_friction),
-            speed: f(&|c| c.speed),
-            plates: FingerPlates {
-                beam_length: f(&|c| c.plates.beam_length),
-                inv_plate_length: f(&|c| c.plates.inv_plate_length),
-                half_tolerance: f(&|c| c.plates.half_tolerance),
-            },
-            bogie_k_over_m: f(&|c| c.bogie_k_over_m),
-            bogie_c_over_m: f(&|c| c.bogie_c_over_m),
-            bogie_feedback: f(&|c| c.bogie_feedback),
-            bogie_inv_a: f(&|c| c.bogie_inv_a),
-        }
-    }
-}
+// SAFETY: `#[repr(C)]`, and every field is a `T` or made of `T` (`[T; 8]`, `FingerPlates<T>`).
+unsafe impl<T: Copy> Reals<T> for LinearCoefficients<T> {}
+unsafe impl<T: bytemuck::Zeroable> bytemuck::Zeroable for LinearCoefficients<T> {}
+unsafe impl<T: bytemuck::Pod> bytemuck::Pod for LinearCoefficients<T> {}
 
 impl LinearCoefficients<f64> {
     /// The same constants rounded to the scalar `T`.
-    pub fn cast<T: Scalar>(&self) -> LinearCoefficients<T> {
-        LinearCoefficients::pack(std::slice::from_ref(self), |get, parts| {
-            T::of(get(&parts[0]))
-        })
-    }
-
-    /// The constants of `W` instances as lockstep lanes of `T`.
-    pub fn lanes<T: Scalar, const W: usize>(
-        parts: &[LinearCoefficients<f64>; W],
-    ) -> LinearCoefficients<Lanes<T, W>> {
-        LinearCoefficients::pack(parts, |get, parts| {
-            Lanes(std::array::from_fn(|i| T::of(get(&parts[i]))))
-        })
+    pub fn cast<T: Scalar + LaneBundle>(&self) -> LinearCoefficients<T> {
+        pack(std::slice::from_ref(self))
     }
 }
 
 /// The state of one instance: deviations from the static equilibrium and the bogie.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[repr(C)]
 pub struct LinearState<T> {
     /// u_H = z_H − z_H,s, m; u̇_H, m/s; ü_H, m/s².
     pub u_head: T,
@@ -218,79 +176,115 @@ pub struct LinearState<T> {
     pub a_bogie: T,
 }
 
-/// The position of step n along the track, as phases.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct TrackPhase<T> {
-    /// x / L: catenary spans travelled.
-    pub span_cycles: T,
-    /// x / L_b: beams travelled.
-    pub beam_cycles: T,
+/// The linear model as a [`Stepper`]: the packed coefficients of one instance or one lane
+/// group, and what the group's lanes share.
+#[derive(Debug, Clone)]
+pub struct LinearStepper<T> {
+    /// The per-lane constants.
+    pub c: LinearCoefficients<T>,
+    /// Terms of the FE profile evaluated: the most any lane needs (the others' zero
+    /// coefficients leave their result bit for bit unchanged).
+    profile_terms: usize,
+    /// Per lane: half a plate in beam cycles, ½ l_p / L_b, or `None` where e = 0 (no bump).
+    half_plates: Vec<Option<f64>>,
+    /// Whether any lane may be on a finger plate in the current chunk ([`Stepper::begin_chunk`]).
+    plates_active: bool,
+    /// z_H,s and z_F,s of lane 0, m, for [`Stepper::positions`] of a single instance.
+    statics: Positions<T>,
 }
 
-/// What one step returns for statistics and output.
-#[derive(Debug, Clone, Copy)]
-pub struct StepOutput<T: Real> {
-    /// F_c, N.
-    pub contact_force: T,
-    /// Whether the head touches the rail (per element).
-    pub in_contact: T::Mask,
+impl<T: LaneBundle> LinearStepper<T> {
+    /// The stepper of `params`, one instance per lane (`T::WIDTH` of them).
+    pub fn new(params: &[&Params]) -> Self {
+        let parts: Vec<LinearCoefficients<f64>> =
+            params.iter().map(|p| LinearCoefficients::new(p)).collect();
+        let eq = |i: usize| LinearPantograph::new(&params[i].pantograph).equilibrium(parts[i].k0);
+        LinearStepper {
+            c: pack(&parts),
+            profile_terms: parts
+                .iter()
+                .map(|c| c.profile_terms as usize)
+                .max()
+                .unwrap_or(0),
+            half_plates: params
+                .iter()
+                .map(|p| {
+                    (p.track.tolerance != 0.0)
+                        .then(|| 0.5 * p.track.plate_length / p.track.beam_length)
+                })
+                .collect(),
+            plates_active: true,
+            statics: Positions {
+                z_head: T::from_fn(|i| <T::Elem>::of(eq(i).z_head)),
+                z_frame: T::from_fn(|i| <T::Elem>::of(eq(i).z_frame)),
+            },
+        }
+    }
 }
 
-/// The initial accelerations at n = 0 from the equilibrium state (velocities zero).
-///
-/// At t = 0 the collector stands at x = 0, a support, so F_c already differs from F_s where
-/// λ ≠ 0; the step at n = 0 is evaluated like every other.
-pub fn initial_state<T: Real>(
-    c: &LinearCoefficients<T>,
-    at: TrackPhase<T>,
-) -> (LinearState<T>, StepOutput<T>) {
-    let mut s = LinearState::default();
-    let out = accelerations(c, &mut s, at);
-    (s, out)
+impl<T: Real> Stepper<T> for LinearStepper<T> {
+    type State = LinearState<T>;
+
+    fn initial(&self, at: TrackPhase<T>) -> (LinearState<T>, StepOutput<T>) {
+        let mut s = LinearState::default();
+        let out = accelerations(&self.c, self.profile_terms, self.plates_active, &mut s, at);
+        (s, out)
+    }
+
+    #[inline(always)]
+    fn step(&self, s: &mut LinearState<T>, at: TrackPhase<T>) -> StepOutput<T> {
+        advance(&self.c, self.profile_terms, self.plates_active, s, at)
+    }
+
+    #[inline(always)]
+    fn excursion(&self, s: &LinearState<T>) -> T {
+        s.u_head.abs().max(s.u_frame.abs())
+    }
+
+    fn positions(&self, s: &LinearState<T>) -> Positions<T> {
+        Positions {
+            z_head: self.statics.z_head + s.u_head,
+            z_frame: self.statics.z_frame + s.u_frame,
+        }
+    }
+
+    /// Skips the bump polynomials for the chunk when no lane comes within half a plate of a
+    /// joint (x = k L_b, k ≥ 1): the bump is exactly zero there, so nothing changes.
+    fn begin_chunk(&mut self, lanes: &[ChunkSpan]) {
+        self.plates_active = lanes.iter().zip(&self.half_plates).any(|(span, half)| {
+            half.is_some_and(|h| {
+                // A margin over half a plate covers the working precision's phase rounding.
+                let reach = 1.05 * h + 1e-4;
+                let first_joint = (span.first_beam_cycles - reach).ceil().max(1.0);
+                first_joint <= span.last_beam_cycles + reach
+            })
+        });
+    }
 }
 
-/// Advances `s` from step n − 1 to step n at track position `at` (that of step n).
-#[inline(always)]
-pub fn step<T: Real>(
-    c: &LinearCoefficients<T>,
-    s: &mut LinearState<T>,
-    at: TrackPhase<T>,
-) -> StepOutput<T> {
-    let dt = c.dt;
-    let half_dt = T::of(0.5) * dt;
-    let half_dt2 = half_dt * dt;
-    // 1. positions; 2. the predicted velocities are formed into v_* below.
-    s.u_head += dt * s.v_head + half_dt2 * s.a_head;
-    s.u_frame += dt * s.v_frame + half_dt2 * s.a_frame;
-    s.y_bogie += dt * s.v_bogie + half_dt2 * s.a_bogie;
-    s.v_head += half_dt * s.a_head;
-    s.v_frame += half_dt * s.a_frame;
-    s.v_bogie += half_dt * s.a_bogie;
-    // 3. accelerations at the predicted velocities.
-    let out = accelerations(c, s, at);
-    // 4. trapezoidal velocities.
-    s.v_head += half_dt * s.a_head;
-    s.v_frame += half_dt * s.a_frame;
-    s.v_bogie += half_dt * s.a_bogie;
-    out
-}
-
-/// Sets s.a_* from positions and (predicted) velocities in `s`; returns F_c.
+/// Sets s.a_* from positions and (predicted) velocities in `s`; returns F_c. `terms` of
+/// the FE profile are evaluated; the finger-plate bump only where `plates_active`.
 #[inline(always)]
 fn accelerations<T: Real>(
     c: &LinearCoefficients<T>,
+    terms: usize,
+    plates_active: bool,
     s: &mut LinearState<T>,
     at: TrackPhase<T>,
 ) -> StepOutput<T> {
     // Track excitation and the bogie's lateral acceleration ζ.
-    let (bump, slope) = c.plates.bump(at.beam_cycles);
+    let (bump, slope) = if plates_active {
+        c.plates.bump(at.beam_cycles)
+    } else {
+        (T::ZERO, T::ZERO)
+    };
     let bump_rate = c.speed * slope;
     s.a_bogie = c.bogie_inv_a
         * (c.bogie_k_over_m * (bump - c.bogie_feedback * s.y_bogie)
             + c.bogie_c_over_m * (bump_rate - c.bogie_feedback * s.v_bogie));
     let zeta = s.a_bogie;
-    // Contact.
-    let variation = profile_variation(c.lambda, &c.profile, c.profile_terms, at.span_cycles); // (K − K0)/K0
+    // Contact: (K − K0)/K0 at the head.
+    let variation = profile_variation(c.lambda, &c.profile, terms, at.span_cycles);
     let contact = penalty_contact(c.k0, variation, c.z_head_static, c.static_force, s.u_head);
     let excess = contact.excess;
     // Suspension and frame forces (deviation form; the static parts cancel exactly).
@@ -311,4 +305,54 @@ fn accelerations<T: Real>(
         contact_force: contact.force,
         in_contact: contact.in_contact,
     }
+}
+
+/// Advances `s` from step n − 1 to step n at track position `at` (that of step n): the
+/// explicit Newmark step of the module doc.
+#[inline(always)]
+fn advance<T: Real>(
+    c: &LinearCoefficients<T>,
+    terms: usize,
+    plates_active: bool,
+    s: &mut LinearState<T>,
+    at: TrackPhase<T>,
+) -> StepOutput<T> {
+    let dt = c.dt;
+    let half_dt = T::of(0.5) * dt;
+    let half_dt2 = half_dt * dt;
+    // 1. positions; 2. the predicted velocities are formed into v_* below.
+    s.u_head += dt * s.v_head + half_dt2 * s.a_head;
+    s.u_frame += dt * s.v_frame + half_dt2 * s.a_frame;
+    s.y_bogie += dt * s.v_bogie + half_dt2 * s.a_bogie;
+    s.v_head += half_dt * s.a_head;
+    s.v_frame += half_dt * s.a_frame;
+    s.v_bogie += half_dt * s.a_bogie;
+    // 3. accelerations at the predicted velocities.
+    let out = accelerations(c, terms, plates_active, s, at);
+    // 4. trapezoidal velocities.
+    s.v_head += half_dt * s.a_head;
+    s.v_frame += half_dt * s.a_frame;
+    s.v_bogie += half_dt * s.a_bogie;
+    out
+}
+
+/// The state at step 0 of one scalar instance (equilibrium, velocities zero) and its output:
+/// [`Stepper::initial`] of a one-instance [`LinearStepper`], for references and tests that
+/// drive the step by hand.
+pub fn initial_state<T: Scalar>(
+    c: &LinearCoefficients<T>,
+    at: TrackPhase<T>,
+) -> (LinearState<T>, StepOutput<T>) {
+    let mut s = LinearState::default();
+    let out = accelerations(c, c.profile_terms.to_f64() as usize, true, &mut s, at);
+    (s, out)
+}
+
+/// [`Stepper::step`] of one scalar instance.
+pub fn step<T: Scalar>(
+    c: &LinearCoefficients<T>,
+    s: &mut LinearState<T>,
+    at: TrackPhase<T>,
+) -> StepOutput<T> {
+    advance(c, c.profile_terms.to_f64() as usize, true, s, at)
 }

@@ -9,3 +9,4 @@
 
 pub mod explicit;
 pub mod nonlinear;
+pub mod stepper;

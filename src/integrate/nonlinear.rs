@@ -61,7 +61,7 @@
 //!
 //! [`FrameParams::calibrate_preload`]: crate::model::frame::FrameParams::calibrate_preload
 
-use crate::integrate::explicit::TrackPhase;
+use super::stepper::{Positions, StepOutput, Stepper, TrackPhase};
 use crate::model::catenary::{penalty_contact, Catenary};
 use crate::model::frame::{FrameCoefficients, FrameError, FrameParams, LinearFrame};
 use crate::model::track::{Bogie, FingerPlates};
@@ -366,6 +366,76 @@ fn accelerations(
         contact_force: f_contact,
         in_contact,
     })
+}
+
+/// The nonlinear model as a scalar f64 [`Stepper`]: the paper scheme of [`step`]. A linkage
+/// that leaves the range where it closes makes the state and F_c NaN (the time loop then marks
+/// the run diverged) instead of an error.
+impl Stepper<f64> for NonlinearModel {
+    type State = NonlinearState;
+
+    fn initial(&self, at: TrackPhase<f64>) -> (NonlinearState, StepOutput<f64>) {
+        match initial_state(self, at) {
+            Ok((s, out)) => (s, output(out)),
+            Err(_) => (NonlinearState::failed(), failed_output()),
+        }
+    }
+
+    fn step(&self, s: &mut NonlinearState, at: TrackPhase<f64>) -> StepOutput<f64> {
+        if s.alpha.is_nan() {
+            return failed_output();
+        }
+        match step(self, s, at) {
+            Ok(out) => output(out),
+            Err(_) => {
+                *s = NonlinearState::failed();
+                failed_output()
+            }
+        }
+    }
+
+    fn excursion(&self, s: &NonlinearState) -> f64 {
+        s.u_head.abs().max(s.u_frame.abs())
+    }
+
+    fn positions(&self, s: &NonlinearState) -> Positions<f64> {
+        Positions {
+            z_head: self.z_head_static + s.u_head,
+            z_frame: self.z_frame_static + s.u_frame,
+        }
+    }
+}
+
+impl NonlinearState {
+    /// The state of a failed linkage: every value NaN.
+    fn failed() -> Self {
+        NonlinearState {
+            alpha: f64::NAN,
+            alpha_dot: f64::NAN,
+            alpha_ddot: f64::NAN,
+            u_frame: f64::NAN,
+            u_head: f64::NAN,
+            v_head: f64::NAN,
+            a_head: f64::NAN,
+            y_bogie: f64::NAN,
+            v_bogie: f64::NAN,
+            a_bogie: f64::NAN,
+        }
+    }
+}
+
+fn output(out: NonlinearOutput) -> StepOutput<f64> {
+    StepOutput {
+        contact_force: out.contact_force,
+        in_contact: out.in_contact,
+    }
+}
+
+fn failed_output() -> StepOutput<f64> {
+    StepOutput {
+        contact_force: f64::NAN,
+        in_contact: false,
+    }
 }
 
 /// The state of the first-order ODE the reference integrates.

@@ -238,6 +238,91 @@ impl<T: Scalar, const W: usize> Real for Lanes<T, W> {
     }
 }
 
+/// A bundle of lockstep lanes the engines run a model on: a scalar (one lane), [`Lanes`], or
+/// the CPU engine's x86-64 vector types. Element access is for the chunk boundaries only.
+pub trait LaneBundle: Real {
+    /// The scalar of each lane.
+    type Elem: Scalar;
+    /// Lanes in the bundle.
+    const WIDTH: usize;
+    /// The bundle whose lane i is `f(i)`.
+    fn from_fn(f: impl FnMut(usize) -> Self::Elem) -> Self;
+    /// Lane `i`.
+    fn lane(&self, i: usize) -> Self::Elem;
+}
+
+impl<T: Scalar, const W: usize> LaneBundle for Lanes<T, W> {
+    type Elem = T;
+    const WIDTH: usize = W;
+    #[inline(always)]
+    fn from_fn(f: impl FnMut(usize) -> T) -> Self {
+        Lanes(std::array::from_fn(f))
+    }
+    #[inline(always)]
+    fn lane(&self, i: usize) -> T {
+        self.0[i]
+    }
+}
+
+macro_rules! scalar_bundle {
+    ($t:ty) => {
+        impl LaneBundle for $t {
+            type Elem = $t;
+            const WIDTH: usize = 1;
+            #[inline(always)]
+            fn from_fn(mut f: impl FnMut(usize) -> $t) -> Self {
+                f(0)
+            }
+            #[inline(always)]
+            fn lane(&self, _: usize) -> $t {
+                *self
+            }
+        }
+    };
+}
+scalar_bundle!(f32);
+scalar_bundle!(f64);
+
+/// A `#[repr(C)]` struct whose every field is a `T` (or an array of `T`, or another such
+/// struct of `T`): a model's coefficient, state or statistics block, written once, generic over
+/// its scalar. Its layout is then exactly `[T; size_of::<Self>() / size_of::<T>()]`, so the same
+/// struct is the f64 host value, the f32 or f64 GPU buffer element (`bytemuck::Pod` where `T`
+/// is) and the CPU lane bundle, and [`pack`] converts between them field by field without a
+/// field list.
+///
+/// # Safety
+///
+/// Implement it only for `#[repr(C)]` structs made of `T` alone, as described.
+pub unsafe trait Reals<T>: Copy {}
+
+/// The reals of `value`, in field order.
+pub fn reals_of<S: Reals<f64>>(value: &S) -> &[f64] {
+    let n = std::mem::size_of::<S>() / std::mem::size_of::<f64>();
+    // SAFETY: `Reals<f64>` promises that `S` is laid out as `[f64; n]`.
+    unsafe { std::slice::from_raw_parts((value as *const S).cast::<f64>(), n) }
+}
+
+/// Packs the f64 values of `parts` (one per lane) into the same struct on the lane bundle `V`:
+/// field f of lane i is `parts[i]`'s field f rounded to `V::Elem`. With `V` = `f32` and one part
+/// it is the cast to f32 that the GPU uploads; with a [`Lanes`] bundle it is the CPU's lockstep
+/// group. `S` and `D` must be the same struct at f64 and at `V` (checked by their sizes).
+pub fn pack<S: Reals<f64>, D: Reals<V>, V: LaneBundle>(parts: &[S]) -> D {
+    let fields = std::mem::size_of::<S>() / std::mem::size_of::<f64>();
+    assert_eq!(
+        std::mem::size_of::<D>(),
+        fields * std::mem::size_of::<V>(),
+        "pack: the source and destination are not the same struct of reals"
+    );
+    assert_eq!(parts.len(), V::WIDTH, "pack: one part per lane");
+    let reals: Vec<&[f64]> = parts.iter().map(reals_of).collect();
+    let bundles: Vec<V> = (0..fields)
+        .map(|f| V::from_fn(|i| <V::Elem>::of(reals[i][f])))
+        .collect();
+    // SAFETY: `D: Reals<V>` is laid out as `[V; fields]` (sizes checked above), and `bundles`
+    // holds exactly that many initialised `V`.
+    unsafe { std::ptr::read_unaligned(bundles.as_ptr().cast::<D>()) }
+}
+
 /// cos(2π p) for any real `p` (in cycles).
 ///
 /// Range reduction to r ∈ [−¼, ¼] cycle by symmetry, then the Taylor series of cos to y¹⁶

@@ -54,7 +54,8 @@ impl Bogie {
 }
 
 /// The finger-plate geometry in the form the integrators evaluate.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[repr(C)]
 pub struct FingerPlates<T> {
     /// L_b, m.
     pub beam_length: T,

@@ -1,0 +1,435 @@
+//! The CPU engine: instances in lockstep SIMD lanes, lane groups spread over threads.
+//!
+//! Each group of instances is one lane bundle per state variable (structure of arrays); a
+//! model's [`Stepper`] is generic over [`Real`], so the very function that is the scalar
+//! reference runs all lanes at once, branch-free, through the one time loop of
+//! [`super::time_loop`]. The bundle is chosen at run time ([`SimdLevel`]): on x86-64 with
+//! AVX-512F two 512-bit registers per variable (16 f64 or 32 f32 instances per group), with AVX2
+//! two 256-bit ones, elsewhere the portable [`Lanes`] that the compiler vectorises as it can.
+//! Every level computes bitwise the same results (the vector types do exactly the scalar IEEE
+//! operations; `tests` below check each against the portable path), so a binary built without
+//! `target-cpu=native` is both portable and fast. Groups are independent and each is computed in
+//! a fixed order, so results do not depend on the number of threads (`tests/engine_cpu.rs`).
+//!
+//! The nonlinear frame ([`run_nonlinear`]) is a scalar f64 [`Stepper`]: one instance per rayon
+//! task through the same time loop.
+//!
+//! Note on throughput: the machines this project is built on have 2 cores, said to share
+//! roughly one core's floating-point throughput; the SIMD lanes are where the speed is. README
+//! "Performance" gives the measured figures against the machine's peak and against JAX and
+//! NumPy peers (`benches/peers/run.sh`).
+
+#[cfg(target_arch = "x86_64")]
+mod x86;
+
+use super::time_loop::{run_group, NoObserver, Observer};
+use super::timing::{LaneClock, Timing};
+use super::{Precision, RunResult};
+use crate::integrate::explicit::LinearStepper;
+use crate::integrate::nonlinear::NonlinearModel;
+use crate::integrate::stepper::{StepOutput, Stepper};
+use crate::model::real::{LaneBundle, Lanes, Scalar};
+use crate::params::Params;
+use rayon::prelude::*;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+/// Instances per lockstep group on the portable path ([`SimdLevel::Portable`]); the x86-64
+/// vector paths use [`SimdLevel::group_width`].
+pub const LANES: usize = 8;
+
+/// The instruction set the lane groups of [`run_linear`] are compiled for, chosen at run time.
+///
+/// The step is the same generic function on every level, and every level gives bitwise the
+/// same results (IEEE-754 add, sub, mul, div, compare and select are exact on each; nothing is
+/// fused or reassociated), so the choice only changes the speed. `PANTOSWEEP_CPU_SIMD=portable|
+/// avx2|avx512` lowers the level (for tests and comparisons); it never raises it beyond what the
+/// processor has.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+pub enum SimdLevel {
+    /// [`Lanes`] of [`LANES`] elements; the compiler vectorises what it can (SSE2 on x86-64).
+    Portable,
+    /// x86-64 AVX2: two 256-bit vectors per group (8 f64 or 16 f32 instances).
+    Avx2,
+    /// x86-64 AVX-512F: two 512-bit vectors per group (16 f64 or 32 f32 instances).
+    Avx512,
+}
+
+impl SimdLevel {
+    /// The best level this processor has, lowered by `PANTOSWEEP_CPU_SIMD`.
+    pub fn detect() -> Self {
+        let mut best = SimdLevel::Portable;
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx512f") {
+                best = SimdLevel::Avx512;
+            } else if std::arch::is_x86_feature_detected!("avx2") {
+                best = SimdLevel::Avx2;
+            }
+        }
+        let asked = match std::env::var("PANTOSWEEP_CPU_SIMD").as_deref() {
+            Ok("portable") => SimdLevel::Portable,
+            Ok("avx2") => SimdLevel::Avx2,
+            _ => SimdLevel::Avx512,
+        };
+        best.min(asked)
+    }
+
+    /// Every level this processor can run, lowest first.
+    pub fn available() -> Vec<Self> {
+        let best = Self::detect();
+        [SimdLevel::Portable, SimdLevel::Avx2, SimdLevel::Avx512]
+            .into_iter()
+            .filter(|l| *l <= best)
+            .collect()
+    }
+
+    /// `portable`, `avx2` or `avx512`.
+    pub fn name(self) -> &'static str {
+        match self {
+            SimdLevel::Portable => "portable",
+            SimdLevel::Avx2 => "avx2",
+            SimdLevel::Avx512 => "avx512",
+        }
+    }
+
+    /// Instances per lockstep group at this level.
+    ///
+    /// Two vectors per group, not one: the step is a long chain of dependent operations (the
+    /// polynomials, the 2×2 solve with its division), and two independent vectors let the
+    /// out-of-order core overlap them. Measured on the project's 2-core AVX-512 machine
+    /// (instance-steps per CPU-second): two vectors are ≈ 1.3× one, four are no faster than
+    /// two, eight spill registers and are slower than one.
+    pub fn group_width(self, precision: Precision) -> usize {
+        match (self, precision) {
+            (SimdLevel::Portable, _) => LANES,
+            (SimdLevel::Avx2, Precision::F64) => 8,
+            (SimdLevel::Avx2, Precision::F32) => 16,
+            (SimdLevel::Avx512, Precision::F64) => 16,
+            (SimdLevel::Avx512, Precision::F32) => 32,
+        }
+    }
+}
+
+/// A model the CPU engine runs in lockstep lanes: how a lane group's [`Stepper`] is built.
+pub trait LaneModel: Sync {
+    /// The model's stepper on the lane bundle `V`.
+    type Stepper<V: LaneBundle>: Stepper<V>;
+    /// The stepper of `params`, one instance per lane (`V::WIDTH` of them).
+    fn stepper<V: LaneBundle>(&self, params: &[&Params]) -> Self::Stepper<V>;
+}
+
+/// The lumped, linearised 2-DOF model (`integrate::explicit`).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct LinearModel;
+
+impl LaneModel for LinearModel {
+    type Stepper<V: LaneBundle> = LinearStepper<V>;
+    fn stepper<V: LaneBundle>(&self, params: &[&Params]) -> LinearStepper<V> {
+        LinearStepper::new(params)
+    }
+}
+
+/// Runs `W` instances that share `timing` in lockstep lanes of `T` with `model`.
+pub fn run_lane_group<T: Scalar, const W: usize, M: LaneModel>(
+    model: &M,
+    params: &[&Params; W],
+    timing: Timing,
+) -> [RunResult; W] {
+    let out = run_portable::<Lanes<T, W>, M>(model, params, timing);
+    out.try_into()
+        .unwrap_or_else(|_| unreachable!("one result per lane"))
+}
+
+/// One lane group on the bundle `V`, compiled for the build's own target features.
+fn run_portable<V: LaneBundle, M: LaneModel>(
+    model: &M,
+    params: &[&Params],
+    timing: Timing,
+) -> Vec<RunResult> {
+    let mut stepper = model.stepper::<V>(params);
+    let clocks: Vec<LaneClock> = params.iter().map(|p| LaneClock::of(p)).collect();
+    run_group::<V, _, _>(&mut stepper, &clocks, timing, &mut NoObserver)
+}
+
+/// Runs every instance of `params` with the linear model, in lane groups over rayon threads.
+///
+/// Results come back in the order of `params`. `progress` is called with the number of
+/// instances finished so far, from whichever thread finished them. The groups are compiled for
+/// the best [`SimdLevel`] of the processor; the results are the same on every level.
+pub fn run_linear(
+    params: &[Params],
+    precision: Precision,
+    progress: &(dyn Fn(usize) + Sync),
+) -> Vec<RunResult> {
+    run_lanes_at(
+        &LinearModel,
+        SimdLevel::detect(),
+        params,
+        precision,
+        progress,
+    )
+}
+
+/// [`run_linear`] at a given SIMD level (one of [`SimdLevel::available`]).
+pub fn run_linear_at(
+    level: SimdLevel,
+    params: &[Params],
+    precision: Precision,
+    progress: &(dyn Fn(usize) + Sync),
+) -> Vec<RunResult> {
+    run_lanes_at(&LinearModel, level, params, precision, progress)
+}
+
+/// Runs every instance of `params` with `model` in lane groups of `level` over rayon threads.
+pub fn run_lanes_at<M: LaneModel>(
+    model: &M,
+    level: SimdLevel,
+    params: &[Params],
+    precision: Precision,
+    progress: &(dyn Fn(usize) + Sync),
+) -> Vec<RunResult> {
+    assert!(
+        level <= SimdLevel::detect(),
+        "SIMD level {level:?} is not available on this processor"
+    );
+    let width = level.group_width(precision);
+    // Lanes must share their step counts: group by timing, keeping the input order within.
+    let mut order: Vec<usize> = (0..params.len()).collect();
+    order.sort_by_key(|&i| Timing::of(&params[i]));
+    let mut groups: Vec<Vec<usize>> = Vec::new();
+    for &i in &order {
+        match groups.last_mut() {
+            Some(g) if g.len() < width && Timing::of(&params[g[0]]) == Timing::of(&params[i]) => {
+                g.push(i)
+            }
+            _ => groups.push(vec![i]),
+        }
+    }
+    let done = AtomicUsize::new(0);
+    let results: Vec<(Vec<usize>, Vec<RunResult>)> = groups
+        .into_par_iter()
+        .map(|g| {
+            // Pad a short group with copies of its last instance; their results are dropped.
+            let lane_params: Vec<&Params> =
+                (0..width).map(|l| &params[g[l.min(g.len() - 1)]]).collect();
+            let timing = Timing::of(lane_params[0]);
+            let out = run_group_at(model, level, precision, &lane_params, timing);
+            let finished = done.fetch_add(g.len(), Ordering::Relaxed) + g.len();
+            progress(finished);
+            (g, out)
+        })
+        .collect();
+    in_input_order(params.len(), results)
+}
+
+/// Scatters per-group results back to the input order.
+fn in_input_order(n: usize, groups: Vec<(Vec<usize>, Vec<RunResult>)>) -> Vec<RunResult> {
+    let mut slots: Vec<Option<RunResult>> = vec![None; n];
+    for (g, out) in groups {
+        for (i, r) in g.into_iter().zip(out) {
+            slots[i] = Some(r);
+        }
+    }
+    slots
+        .into_iter()
+        .map(|r| r.expect("every instance ran"))
+        .collect()
+}
+
+/// One lane group of `level.group_width(precision)` instances.
+fn run_group_at<M: LaneModel>(
+    model: &M,
+    level: SimdLevel,
+    precision: Precision,
+    params: &[&Params],
+    timing: Timing,
+) -> Vec<RunResult> {
+    match (level, precision) {
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: `run_lanes_at` checked that the processor has the level's features.
+        (SimdLevel::Avx512, Precision::F64) => unsafe { x86::avx512_f64(model, params, timing) },
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: as above.
+        (SimdLevel::Avx512, Precision::F32) => unsafe { x86::avx512_f32(model, params, timing) },
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: as above.
+        (SimdLevel::Avx2, Precision::F64) => unsafe { x86::avx2_f64(model, params, timing) },
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: as above.
+        (SimdLevel::Avx2, Precision::F32) => unsafe { x86::avx2_f32(model, params, timing) },
+        (_, Precision::F64) => run_portable::<Lanes<f64, LANES>, M>(model, params, timing),
+        (_, Precision::F32) => run_portable::<Lanes<f32, LANES>, M>(model, params, timing),
+    }
+}
+
+/// One sample of a time series: t (s), z_H and z_F (m, from the unloaded rail), F_c (N).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Sample {
+    pub t: f64,
+    pub z_head: f64,
+    pub z_frame: f64,
+    pub contact_force: f64,
+}
+
+/// Records every step of a single f64 instance.
+struct Recorder {
+    dt: f64,
+    samples: Vec<Sample>,
+}
+
+impl<S: Stepper<f64>> Observer<f64, S> for Recorder {
+    fn observe(&mut self, n: u64, stepper: &S, s: &S::State, out: &StepOutput<f64>) {
+        let z = stepper.positions(s);
+        self.samples.push(Sample {
+            t: n as f64 * self.dt,
+            z_head: z.z_head,
+            z_frame: z.z_frame,
+            contact_force: out.contact_force,
+        });
+    }
+}
+
+/// Runs one f64 instance of `stepper`, returning its result and, when `record`, every step's
+/// sample.
+fn run_scalar<S: Stepper<f64>>(
+    stepper: &mut S,
+    p: &Params,
+    record: bool,
+) -> (RunResult, Vec<Sample>) {
+    let timing = Timing::of(p);
+    let clock = [LaneClock::of(p)];
+    if record {
+        let mut rec = Recorder {
+            dt: p.simulation.dt,
+            samples: Vec::with_capacity(timing.steps as usize + 1),
+        };
+        let r = run_group::<f64, _, _>(stepper, &clock, timing, &mut rec);
+        (r.into_iter().next().expect("one lane"), rec.samples)
+    } else {
+        let r = run_group::<f64, _, _>(stepper, &clock, timing, &mut NoObserver);
+        (r.into_iter().next().expect("one lane"), Vec::new())
+    }
+}
+
+/// Runs one instance of the linear model in f64, returning its result and, when `record`,
+/// every step's sample.
+pub fn run_single(params: &Params, record: bool) -> (RunResult, Vec<Sample>) {
+    run_scalar(&mut LinearStepper::<f64>::new(&[params]), params, record)
+}
+
+/// Runs one instance of the nonlinear model, returning its result and, when `record`, every
+/// step's sample (z_F there is z_F,s + z_G(α) − z_G(α0)).
+///
+/// A model that cannot be built (a frame that does not close at its working angle) is a
+/// diverged run, as is a linkage that leaves the range where it closes mid-run.
+pub fn run_single_nonlinear(params: &Params, record: bool) -> (RunResult, Vec<Sample>) {
+    match NonlinearModel::new(params) {
+        Ok(mut model) => run_scalar(&mut model, params, record),
+        Err(_) => (RunResult::diverged_at_start(params), Vec::new()),
+    }
+}
+
+/// Runs every instance of `params` with the nonlinear model (the multibody frame of
+/// `params[i].frame`, its preload calibrated to `pantograph.static_force`), one instance per
+/// rayon task, in f64.
+///
+/// Results come back in the order of `params` and do not depend on the number of threads (each
+/// instance is computed alone, in a fixed order). `progress` is called with the number of
+/// instances finished so far, from whichever thread finished them.
+pub fn run_nonlinear(params: &[Params], progress: &(dyn Fn(usize) + Sync)) -> Vec<RunResult> {
+    let done = AtomicUsize::new(0);
+    params
+        .par_iter()
+        .map(|p| {
+            let (r, _) = run_single_nonlinear(p, false);
+            let finished = done.fetch_add(1, Ordering::Relaxed) + 1;
+            progress(finished);
+            r
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::engine::timing::PhaseRates;
+    use crate::engine::CHUNK_STEPS;
+    use crate::integrate::stepper::TrackPhase;
+    use crate::params::ParamsBuilder;
+    use crate::stats::StatsAccumulator;
+
+    /// Instances over speed, tolerance and stiffness, some losing contact, with uneven group fill.
+    fn instances(n: usize) -> Vec<Params> {
+        (0..n)
+            .map(|i| {
+                let mut b = ParamsBuilder::defaults();
+                let mut set = |k: &str, v: f64| b.set(k, toml::Value::Float(v), "test").unwrap();
+                set("simulation.speed_kmh", 10.0 + 7.0 * i as f64);
+                set("track.tolerance", 0.002 * (1 + i % 7) as f64);
+                set("catenary.k_max", 1.21e5 + 3e4 * (i % 3) as f64);
+                set("simulation.duration", 0.5 + 0.1 * (i % 2) as f64);
+                set("simulation.skip", 0.1);
+                b.build().unwrap()
+            })
+            .collect()
+    }
+
+    #[test]
+    fn every_simd_level_gives_bitwise_the_portable_result() {
+        let ps = instances(45);
+        for precision in [Precision::F64, Precision::F32] {
+            let portable = run_linear_at(SimdLevel::Portable, &ps, precision, &|_| {});
+            assert!(
+                portable.iter().any(|r| r.stats.contact_losses > 0),
+                "some instance loses contact"
+            );
+            for level in SimdLevel::available() {
+                let got = run_linear_at(level, &ps, precision, &|_| {});
+                assert_eq!(got, portable, "{level:?} {precision:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn the_group_loop_matches_a_plain_per_step_loop() {
+        // The scalar reference written the plain way: every step, every statistic, in order,
+        // with the bumps always evaluated (no chunk hint).
+        for p in instances(3) {
+            let timing = Timing::of(&p);
+            let stepper = LinearStepper::<f64>::new(&[&p]);
+            let rates = PhaseRates::of(&p);
+            let at = |n: u64| {
+                let chunk = n - n % CHUNK_STEPS as u64;
+                let (span, beam) = rates.at(chunk);
+                let k = (n - chunk) as f64;
+                TrackPhase {
+                    span_cycles: span + k * rates.span,
+                    beam_cycles: beam + k * rates.beam,
+                }
+            };
+            let (mut s, out0) = stepper.initial(at(0));
+            let mut acc = StatsAccumulator::new(p.pantograph.static_force);
+            let mut prev = out0.in_contact;
+            for n in 0..=timing.steps {
+                let out = if n == 0 {
+                    out0
+                } else {
+                    stepper.step(&mut s, at(n))
+                };
+                if n >= timing.first_counted {
+                    acc.push(out.contact_force, prev);
+                }
+                prev = out.in_contact;
+            }
+            let (r, _) = run_single(&p, false);
+            let want = acc.finish();
+            assert_eq!(r.stats.samples, want.samples);
+            assert_eq!(r.stats.max_n, want.max_n);
+            assert_eq!(r.stats.min_n, want.min_n);
+            assert_eq!(r.stats.contact_losses, want.contact_losses);
+            assert_eq!(r.stats.contact_loss_pct, want.contact_loss_pct);
+            assert!((r.stats.mean_n - want.mean_n).abs() < 1e-9 * want.mean_n);
+            assert!((r.stats.std_n - want.std_n).abs() < 1e-6 * want.std_n.max(1e-9));
+        }
+    }
+}

@@ -1,0 +1,77 @@
+//! What instances in one lane group or GPU batch share (their step counts), and each
+//! instance's track clock (its phase rates).
+
+use crate::params::Params;
+
+/// The step counts that instances in one lane group must share.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct Timing {
+    /// N: the last step index.
+    pub steps: u64,
+    /// The first step counted in the statistics.
+    pub first_counted: u64,
+    /// Steps averaged into one spectrum sample.
+    pub decimation: u32,
+}
+
+impl Timing {
+    pub fn of(p: &Params) -> Self {
+        Timing {
+            steps: p.simulation.steps(),
+            first_counted: p.simulation.first_counted_step(),
+            decimation: p.simulation.spectrum_decimation(),
+        }
+    }
+
+    /// Steps counted in the statistics.
+    pub fn counted(&self) -> u64 {
+        self.steps + 1 - self.first_counted.min(self.steps + 1)
+    }
+}
+
+/// Per-step rates of the track phases of one instance, in cycles per step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PhaseRates {
+    /// V Δt / L.
+    pub span: f64,
+    /// V Δt / L_b.
+    pub beam: f64,
+}
+
+impl PhaseRates {
+    pub fn of(p: &Params) -> Self {
+        let dx = p.simulation.speed_mps() * p.simulation.dt;
+        PhaseRates {
+            span: dx / p.catenary.span,
+            beam: dx / p.track.beam_length,
+        }
+    }
+
+    /// The phases at step `n`, computed in f64: span cycles reduced to [0, 1) (K is periodic),
+    /// beam cycles kept whole (the first joint is at one beam).
+    pub fn at(&self, n: u64) -> (f64, f64) {
+        let span = n as f64 * self.span;
+        (span - span.floor(), n as f64 * self.beam)
+    }
+}
+
+/// What the time loop needs of one instance besides its stepper.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LaneClock {
+    /// Its track phase rates.
+    pub rates: PhaseRates,
+    /// F_s, N: the reference of the statistics sums.
+    pub static_force: f64,
+    /// Δt, s (for the spectrum's sample rate).
+    pub dt: f64,
+}
+
+impl LaneClock {
+    pub fn of(p: &Params) -> Self {
+        LaneClock {
+            rates: PhaseRates::of(p),
+            static_force: p.pantograph.static_force,
+            dt: p.simulation.dt,
+        }
+    }
+}

@@ -1,0 +1,82 @@
+//! The one step abstraction every model implements and every engine drives.
+//!
+//! A model is a [`Stepper`]: its per-instance coefficients (built once on the host in f64 and
+//! packed into the working scalar: `f64`, `f32`, or a bundle of SIMD lanes with one instance
+//! per lane), its state, the initial evaluation at step 0, and the step from n − 1 to n. The
+//! engines' time loop (`engine::time_loop`) does everything else once for all models: chunking,
+//! re-anchoring the track phases, folding the statistics, decimating the spectrum series and
+//! checking for divergence. Adding a model means implementing this trait (and its WGSL twin),
+//! nothing else in the engines.
+//!
+//! Positions along the track are phases in cycles (x / L of the catenary span, x / L_b of the
+//! beams), re-anchored from the step index in f64 at each chunk start and advanced within the
+//! chunk by k · (cycles per step), so f32 keeps its fraction over hundreds of metres.
+
+use crate::model::real::Real;
+
+/// The position of step n along the track, as phases.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TrackPhase<T> {
+    /// x / L: catenary spans travelled (the chunk anchor reduces it to [0, 1): K is periodic).
+    pub span_cycles: T,
+    /// x / L_b: beams travelled (kept whole: the first joint is at one beam).
+    pub beam_cycles: T,
+}
+
+/// What one step returns for the statistics and the outputs.
+#[derive(Debug, Clone, Copy)]
+pub struct StepOutput<T: Real> {
+    /// F_c, N.
+    pub contact_force: T,
+    /// Whether the head touches the rail (per element).
+    pub in_contact: T::Mask,
+}
+
+/// Positions a time series records, m, measured like MODEL.md's z (towards the rail).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Positions<T> {
+    /// z_H: the head (collector shoe).
+    pub z_head: T,
+    /// z_F: the frame, or the chain's lowest mass.
+    pub z_frame: T,
+}
+
+/// The range of beam phases a chunk covers in one lane: [first, last] cycles (x / L_b).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ChunkSpan {
+    pub first_beam_cycles: f64,
+    pub last_beam_cycles: f64,
+}
+
+/// One model's time step on the scalar `T` (f64, f32, or a lane bundle of either).
+///
+/// Invariants every implementation keeps (the tests of each model check them):
+///
+/// - `step` is deterministic and uses no state but `self` and `state`, so results do not depend
+///   on how instances are grouped into lanes or spread over threads;
+/// - the state is a deviation from the static equilibrium, so that a collector at rest with no
+///   excitation gives F_c = F_s exactly;
+/// - a model that fails mid-run (a linkage that no longer closes) sets a non-finite state and
+///   force rather than panicking; the time loop then marks the instance diverged.
+pub trait Stepper<T: Real> {
+    /// Everything that evolves: positions, rates and accelerations of every degree of freedom.
+    type State: Clone;
+
+    /// The state at step 0 (the static equilibrium, velocities zero) and its evaluation at `at`.
+    fn initial(&self, at: TrackPhase<T>) -> (Self::State, StepOutput<T>);
+
+    /// Advances `state` from step n − 1 to step n, at the track position `at` of step n.
+    fn step(&self, state: &mut Self::State, at: TrackPhase<T>) -> StepOutput<T>;
+
+    /// The largest displacement of the state from equilibrium, m: the time loop marks an
+    /// instance diverged when it exceeds 1 m (or is not finite) at a chunk's end.
+    fn excursion(&self, state: &Self::State) -> T;
+
+    /// The positions a time series records.
+    fn positions(&self, state: &Self::State) -> Positions<T>;
+
+    /// Called before each chunk with the beam phases each lane covers in it: a model may skip
+    /// work that is zero for every lane throughout the chunk (the finger-plate bumps). The
+    /// results must not change by it, bit for bit.
+    fn begin_chunk(&mut self, _lanes: &[ChunkSpan]) {}
+}
