@@ -144,14 +144,14 @@ fn cos_cycles(p: real) -> real {
     let y = real(TAU) * a;
     let y2 = y * y;
     var c = real(1.0 / 20922789888000.0);      // 1/16!
-    c = c * y2 + real(-1.0 / 87178291200.0);   // −1/14!
-    c = c * y2 + real(1.0 / 479001600.0);      // 1/12!
-    c = c * y2 + real(-1.0 / 3628800.0);       // −1/10!
-    c = c * y2 + real(1.0 / 40320.0);          // 1/8!
-    c = c * y2 + real(-1.0 / 720.0);           // −1/6!
-    c = c * y2 + real(1.0 / 24.0);             // 1/4!
-    c = c * y2 + real(-0.5);                   // −1/2!
-    c = c * y2 + real(1.0);
+    c = fma(c, y2, real(-1.0 / 87178291200.0));   // −1/14!
+    c = fma(c, y2, real(1.0 / 479001600.0));      // 1/12!
+    c = fma(c, y2, real(-1.0 / 3628800.0));       // −1/10!
+    c = fma(c, y2, real(1.0 / 40320.0));          // 1/8!
+    c = fma(c, y2, real(-1.0 / 720.0));           // −1/6!
+    c = fma(c, y2, real(1.0 / 24.0));             // 1/4!
+    c = fma(c, y2, real(-0.5));                   // −1/2!
+    c = fma(c, y2, real(1.0));
     return select(c, -c, flip);
 }
 
@@ -165,18 +165,18 @@ fn tanh_poly(x: real) -> real {
     let ax = min(abs(x), real(20.0));
     let y = ax * real(-2.0 / 64.0);
     var e = real(1.0 / 479001600.0);           // 1/12!
-    e = e * y + real(1.0 / 39916800.0);
-    e = e * y + real(1.0 / 3628800.0);
-    e = e * y + real(1.0 / 362880.0);
-    e = e * y + real(1.0 / 40320.0);
-    e = e * y + real(1.0 / 5040.0);
-    e = e * y + real(1.0 / 720.0);
-    e = e * y + real(1.0 / 120.0);
-    e = e * y + real(1.0 / 24.0);
-    e = e * y + real(1.0 / 6.0);
-    e = e * y + real(0.5);
-    e = e * y + real(1.0);
-    e = e * y + real(1.0);
+    e = fma(e, y, real(1.0 / 39916800.0));
+    e = fma(e, y, real(1.0 / 3628800.0));
+    e = fma(e, y, real(1.0 / 362880.0));
+    e = fma(e, y, real(1.0 / 40320.0));
+    e = fma(e, y, real(1.0 / 5040.0));
+    e = fma(e, y, real(1.0 / 720.0));
+    e = fma(e, y, real(1.0 / 120.0));
+    e = fma(e, y, real(1.0 / 24.0));
+    e = fma(e, y, real(1.0 / 6.0));
+    e = fma(e, y, real(0.5));
+    e = fma(e, y, real(1.0));
+    e = fma(e, y, real(1.0));
     e = e * e; // six squarings: e^64
     e = e * e;
     e = e * e;
@@ -255,16 +255,16 @@ fn accelerations(c: LinearCoefficients, s: ptr<function, LinearState>, at: Track
         in_contact,
     );
     // Suspension and frame forces (deviation form).
-    let spring = c.k_head * ((*s).u_frame - (*s).u_head) + c.c_head * ((*s).v_frame - (*s).v_head);
+    let spring = fma(c.c_head, (*s).v_frame - (*s).v_head, c.k_head * ((*s).u_frame - (*s).u_head));
     let sign = tanh_poly((*s).v_frame * c.inv_friction_velocity);
     let r_head = spring + excess - c.m_head * zeta;
     let r_frame = -(c.k_frame * (*s).u_frame) - c.c_frame * (*s).v_frame - c.friction * sign - spring
         - c.chi * c.m_frame * zeta;
     // (M + ½Δt C_t) a = r, friction's tangent B (1 − s²) / v_ε in the frame diagonal.
-    let a_frame = c.a_frame + c.a_friction * (real(1.0) - sign * sign);
-    let inv_det = real(1.0) / (a_frame * c.a_head - c.a_coupling * c.a_coupling);
-    (*s).a_frame = (c.a_head * r_frame - c.a_coupling * r_head) * inv_det;
-    (*s).a_head = (a_frame * r_head - c.a_coupling * r_frame) * inv_det;
+    let a_frame = fma(c.a_friction, real(1.0) - sign * sign, c.a_frame);
+    let inv_det = real(1.0) / fma(a_frame, c.a_head, -(c.a_coupling * c.a_coupling));
+    (*s).a_frame = fma(c.a_head, r_frame, -(c.a_coupling * r_head)) * inv_det;
+    (*s).a_head = fma(a_frame, r_head, -(c.a_coupling * r_frame)) * inv_det;
     return StepOutput(f_contact, in_contact);
 }
 
@@ -274,18 +274,18 @@ fn step(c: LinearCoefficients, s: ptr<function, LinearState>, at: TrackPhase) ->
     let half_dt = real(0.5) * dt;
     let half_dt2 = half_dt * dt;
     // 1. positions; 2. predicted velocities.
-    (*s).u_head += dt * (*s).v_head + half_dt2 * (*s).a_head;
-    (*s).u_frame += dt * (*s).v_frame + half_dt2 * (*s).a_frame;
-    (*s).y_bogie += dt * (*s).v_bogie + half_dt2 * (*s).a_bogie;
-    (*s).v_head += half_dt * (*s).a_head;
-    (*s).v_frame += half_dt * (*s).a_frame;
-    (*s).v_bogie += half_dt * (*s).a_bogie;
+    (*s).u_head = fma(dt, (*s).v_head, fma(half_dt2, (*s).a_head, (*s).u_head));
+    (*s).u_frame = fma(dt, (*s).v_frame, fma(half_dt2, (*s).a_frame, (*s).u_frame));
+    (*s).y_bogie = fma(dt, (*s).v_bogie, fma(half_dt2, (*s).a_bogie, (*s).y_bogie));
+    (*s).v_head = fma(half_dt, (*s).a_head, (*s).v_head);
+    (*s).v_frame = fma(half_dt, (*s).a_frame, (*s).v_frame);
+    (*s).v_bogie = fma(half_dt, (*s).a_bogie, (*s).v_bogie);
     // 3. accelerations at the predicted velocities.
     let out = accelerations(c, s, at);
     // 4. trapezoidal velocities.
-    (*s).v_head += half_dt * (*s).a_head;
-    (*s).v_frame += half_dt * (*s).a_frame;
-    (*s).v_bogie += half_dt * (*s).a_bogie;
+    (*s).v_head = fma(half_dt, (*s).a_head, (*s).v_head);
+    (*s).v_frame = fma(half_dt, (*s).a_frame, (*s).v_frame);
+    (*s).v_bogie = fma(half_dt, (*s).a_bogie, (*s).v_bogie);
     return out;
 }
 
@@ -321,7 +321,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         let n = chunk.first_step + k;
         // The track position of step n from the chunk's anchor (cpu.rs: base + k · d).
         let kr = real(k);
-        let at = TrackPhase(base.span_cycles + kr * clock.d_span, base.beam_cycles + kr * clock.d_beam);
+        let at = TrackPhase(fma(kr, clock.d_span, base.span_cycles), fma(kr, clock.d_beam, base.beam_cycles));
         var out: StepOutput;
         if (n == 0u) {
             // initial_state: the accelerations of the equilibrium (the state buffer starts at 0).
@@ -335,7 +335,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
             let force = out.contact_force;
             let dev = force - c.static_force;
             sum += dev;
-            sum2 += dev * dev;
+            sum2 = fma(dev, dev, sum2);
             max_n = select(force, max_n, max_n > force); // Real::max(max, force)
             min_n = select(force, min_n, min_n < force); // Real::min(min, force)
             losses += real(1.0) - contact;

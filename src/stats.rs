@@ -90,7 +90,7 @@ impl<T: Real> Block<T> {
     pub fn fold(&mut self, force: T, contact: T, prev_contact: T, static_force: T) -> T {
         let dev = force - static_force;
         self.sum_dev += dev;
-        self.sum_dev2 += dev * dev;
+        self.sum_dev2 = dev.mul_add(dev, self.sum_dev2);
         self.max_n = self.max_n.max(force);
         self.min_n = self.min_n.min(force);
         self.loss_samples += T::ONE - contact;

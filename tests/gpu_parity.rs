@@ -1,4 +1,5 @@
-//! The GPU engine against the CPU engine, instance by instance (issue 4's tolerances), over a
+//! The GPU engine against the CPU engine, instance by instance (the determinism domains of
+//! README "Reliability": f64 ≤ 1e-10 relative, f32 bounds below), over a
 //! spread of speed, rail stiffness, finger-plate tolerance and static force that includes
 //! instances losing contact; batches split at any size give identical results.
 //!
@@ -49,9 +50,46 @@ struct Deviations {
     losing: usize,
 }
 
-/// Checks `got` against `reference` per instance: mean within 1e-4 relative, σ within `std_tol`
-/// relative, max/min within 1e-3 relative, loss-of-contact % within one sample's worth.
-fn compare(what: &str, got: &[RunResult], reference: &[RunResult], std_tol: f64) -> Deviations {
+/// Per-instance bounds, relative: F_m, σ, and max/min (a min of 0 is compared to the max).
+#[derive(Debug, Clone, Copy)]
+struct Tolerances {
+    mean: f64,
+    std: f64,
+    extreme: f64,
+    /// Loss of contact in samples.
+    loss_samples: f64,
+}
+
+/// f64 on the GPU against f64 on the CPU: the same operations, rounded the same way except
+/// where the GPU's compiler contracts or reorders (measured on lavapipe: F_m 2e-16, σ 4e-15,
+/// max/min 8e-14).
+const F64: Tolerances = Tolerances {
+    mean: 1e-10,
+    std: 1e-10,
+    extreme: 1e-10,
+    loss_samples: 0.0,
+};
+
+/// f32 (GPU or CPU lanes) against the f64 CPU reference: the state is kept as deviations from
+/// equilibrium and the phases are re-anchored in f64 per chunk, so f32 loses only its own
+/// rounding of the vibration (measured: F_m 9e-8, σ 3.4e-6, max/min 5.7e-5).
+const F32_VS_F64: Tolerances = Tolerances {
+    mean: 1e-6,
+    std: 1e-4,
+    extreme: 2e-4,
+    loss_samples: 1.0,
+};
+
+/// f32 on the GPU against f32 on the CPU lanes (measured: F_m 1.7e-7, σ 1.0e-6, max/min 7.9e-5).
+const F32_VS_F32: Tolerances = Tolerances {
+    mean: 1e-6,
+    std: 1e-4,
+    extreme: 2e-4,
+    loss_samples: 1.0,
+};
+
+/// Checks `got` against `reference` per instance within `tol`; returns the largest deviations.
+fn compare(what: &str, got: &[RunResult], reference: &[RunResult], tol: Tolerances) -> Deviations {
     assert_eq!(got.len(), reference.len());
     let mut d = Deviations::default();
     for (i, (g, r)) in got.iter().zip(reference).enumerate() {
@@ -69,20 +107,24 @@ fn compare(what: &str, got: &[RunResult], reference: &[RunResult], std_tol: f64)
             rel(g.min_n, r.min_n)
         });
         let loss = (g.contact_loss_pct - r.contact_loss_pct).abs() * r.samples as f64 / 100.0;
-        assert!(mean <= 1e-4, "mean off by {mean:.2e} relative: {}", ctx());
         assert!(
-            std <= std_tol,
-            "σ off by {std:.2e} relative (tolerance {std_tol:.0e}): {}",
+            mean <= tol.mean,
+            "mean off by {mean:.2e} relative ({tol:?}): {}",
             ctx()
         );
         assert!(
-            extreme <= 1e-3,
-            "max/min off by {extreme:.2e} relative: {}",
+            std <= tol.std,
+            "σ off by {std:.2e} relative ({tol:?}): {}",
             ctx()
         );
         assert!(
-            loss <= 1.0 + 1e-9,
-            "loss of contact off by {loss} samples: {}",
+            extreme <= tol.extreme,
+            "max/min off by {extreme:.2e} relative ({tol:?}): {}",
+            ctx()
+        );
+        assert!(
+            loss <= tol.loss_samples + 1e-9,
+            "loss of contact off by {loss} samples ({tol:?}): {}",
             ctx()
         );
         d.mean = d.mean.max(mean);
@@ -107,7 +149,7 @@ fn f64_gpu_matches_the_cpu_per_instance() {
     let got = gpu
         .run_linear(&ps, Precision::F64, &|_| {})
         .expect("gpu run");
-    let d = compare("gpu f64 vs cpu f64", &got, &reference, 1e-6);
+    let d = compare("gpu f64 vs cpu f64", &got, &reference, F64);
     assert!(
         d.losing >= 5,
         "the spread must include instances that lose contact ({} do)",
@@ -137,7 +179,7 @@ fn f32_gpu_matches_the_cpu_per_instance() {
     let got = gpu
         .run_linear(&ps, Precision::F32, &|_| {})
         .expect("gpu run");
-    let d = compare("gpu f32 vs cpu f64", &got, &reference, 1e-2);
+    let d = compare("gpu f32 vs cpu f64", &got, &reference, F32_VS_F64);
     assert!(
         d.losing >= 5,
         "the spread must include instances that lose contact ({} do)",
@@ -145,7 +187,8 @@ fn f32_gpu_matches_the_cpu_per_instance() {
     );
     // The same f32 arithmetic on the CPU lanes.
     let lanes = cpu::run_linear(&ps, Precision::F32, &|_| {});
-    compare("gpu f32 vs cpu f32", &got, &lanes, 1e-2);
+    compare("gpu f32 vs cpu f32", &got, &lanes, F32_VS_F32);
+    compare("cpu f32 vs cpu f64", &lanes, &reference, F32_VS_F64);
 }
 
 #[test]
@@ -270,5 +313,5 @@ fn fe_profile_instances_match_the_cpu() {
     let got = gpu
         .run_linear(&ps, Precision::F64, &|_| {})
         .expect("gpu run");
-    compare("fe profile: gpu f64 vs cpu f64", &got, &reference, 1e-6);
+    compare("fe profile: gpu f64 vs cpu f64", &got, &reference, F64);
 }

@@ -81,8 +81,8 @@ fn advance<V: Real, S: Stepper<V>, O: Observer<V, S>>(
 ) -> StepOutput<V> {
     let k = V::of(k as f64);
     let at = TrackPhase {
-        span_cycles: base.span_cycles + k * rates.span_cycles,
-        beam_cycles: base.beam_cycles + k * rates.beam_cycles,
+        span_cycles: k.mul_add(rates.span_cycles, base.span_cycles),
+        beam_cycles: k.mul_add(rates.beam_cycles, base.beam_cycles),
     };
     let out = stepper.step(s, at);
     observer.observe(n, stepper, s, &out);

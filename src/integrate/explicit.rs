@@ -288,7 +288,9 @@ fn accelerations<T: Real>(
     let contact = penalty_contact(c.k0, variation, c.z_head_static, c.static_force, s.u_head);
     let excess = contact.excess;
     // Suspension and frame forces (deviation form; the static parts cancel exactly).
-    let spring = c.k_head * (s.u_frame - s.u_head) + c.c_head * (s.v_frame - s.v_head);
+    let spring = c
+        .c_head
+        .mul_add(s.v_frame - s.v_head, c.k_head * (s.u_frame - s.u_head));
     let sign = tanh(s.v_frame * c.inv_friction_velocity);
     let r_head = spring + excess - c.m_head * zeta;
     let r_frame = -(c.k_frame * s.u_frame)
@@ -297,10 +299,10 @@ fn accelerations<T: Real>(
         - spring
         - c.chi * c.m_frame * zeta;
     // (M + ½Δt C_t) a = r, C_t with friction's tangent B s'(ṽ) = B (1 − s²) / v_ε.
-    let a_frame = c.a_frame + c.a_friction * (T::ONE - sign * sign);
-    let inv_det = T::ONE / (a_frame * c.a_head - c.a_coupling * c.a_coupling);
-    s.a_frame = (c.a_head * r_frame - c.a_coupling * r_head) * inv_det;
-    s.a_head = (a_frame * r_head - c.a_coupling * r_frame) * inv_det;
+    let a_frame = c.a_friction.mul_add(T::ONE - sign * sign, c.a_frame);
+    let inv_det = T::ONE / a_frame.mul_add(c.a_head, -(c.a_coupling * c.a_coupling));
+    s.a_frame = c.a_head.mul_add(r_frame, -(c.a_coupling * r_head)) * inv_det;
+    s.a_head = a_frame.mul_add(r_head, -(c.a_coupling * r_frame)) * inv_det;
     StepOutput {
         contact_force: contact.force,
         in_contact: contact.in_contact,
@@ -321,18 +323,18 @@ fn advance<T: Real>(
     let half_dt = T::of(0.5) * dt;
     let half_dt2 = half_dt * dt;
     // 1. positions; 2. the predicted velocities are formed into v_* below.
-    s.u_head += dt * s.v_head + half_dt2 * s.a_head;
-    s.u_frame += dt * s.v_frame + half_dt2 * s.a_frame;
-    s.y_bogie += dt * s.v_bogie + half_dt2 * s.a_bogie;
-    s.v_head += half_dt * s.a_head;
-    s.v_frame += half_dt * s.a_frame;
-    s.v_bogie += half_dt * s.a_bogie;
+    s.u_head = dt.mul_add(s.v_head, half_dt2.mul_add(s.a_head, s.u_head));
+    s.u_frame = dt.mul_add(s.v_frame, half_dt2.mul_add(s.a_frame, s.u_frame));
+    s.y_bogie = dt.mul_add(s.v_bogie, half_dt2.mul_add(s.a_bogie, s.y_bogie));
+    s.v_head = half_dt.mul_add(s.a_head, s.v_head);
+    s.v_frame = half_dt.mul_add(s.a_frame, s.v_frame);
+    s.v_bogie = half_dt.mul_add(s.a_bogie, s.v_bogie);
     // 3. accelerations at the predicted velocities.
     let out = accelerations(c, terms, plates_active, s, at);
     // 4. trapezoidal velocities.
-    s.v_head += half_dt * s.a_head;
-    s.v_frame += half_dt * s.a_frame;
-    s.v_bogie += half_dt * s.a_bogie;
+    s.v_head = half_dt.mul_add(s.a_head, s.v_head);
+    s.v_frame = half_dt.mul_add(s.a_frame, s.v_frame);
+    s.v_bogie = half_dt.mul_add(s.a_bogie, s.v_bogie);
     out
 }
 

@@ -37,6 +37,8 @@ pub trait Real:
     fn abs(self) -> Self;
     fn max(self, other: Self) -> Self;
     fn min(self, other: Self) -> Self;
+    /// self · a + b with one rounding (IEEE-754 fusedMultiplyAdd) on every type, so that a
+    /// kernel using it gives bitwise the same result on every SIMD level.
     fn mul_add(self, a: Self, b: Self) -> Self;
     fn gt(self, other: Self) -> Self::Mask;
     fn lt(self, other: Self) -> Self::Mask;
@@ -89,7 +91,7 @@ macro_rules! impl_real {
             }
             #[inline(always)]
             fn mul_add(self, a: Self, b: Self) -> Self {
-                self * a + b
+                <$t>::mul_add(self, a, b)
             }
             #[inline(always)]
             fn gt(self, other: Self) -> bool {
@@ -216,7 +218,7 @@ impl<T: Scalar, const W: usize> Real for Lanes<T, W> {
     }
     #[inline(always)]
     fn mul_add(self, a: Self, b: Self) -> Self {
-        self * a + b
+        Lanes(std::array::from_fn(|i| self.0[i].mul_add(a.0[i], b.0[i])))
     }
     #[inline(always)]
     fn gt(self, o: Self) -> [bool; W] {

@@ -1,7 +1,7 @@
 //! The CPU engine: instances in lockstep SIMD lanes, lane groups spread over threads.
 //!
 //! Each group of instances is one lane bundle per state variable (structure of arrays); a
-//! model's [`Stepper`] is generic over [`Real`], so the very function that is the scalar
+//! model's [`Stepper`] is generic over [`Real`](crate::model::real::Real), so the very function that is the scalar
 //! reference runs all lanes at once, branch-free, through the one time loop of
 //! [`super::time_loop`]. The bundle is chosen at run time ([`SimdLevel`]): on x86-64 with
 //! AVX-512F two 512-bit registers per variable (16 f64 or 32 f32 instances per group), with AVX2
@@ -40,15 +40,16 @@ pub const LANES: usize = 8;
 /// The instruction set the lane groups of [`run_linear`] are compiled for, chosen at run time.
 ///
 /// The step is the same generic function on every level, and every level gives bitwise the
-/// same results (IEEE-754 add, sub, mul, div, compare and select are exact on each; nothing is
-/// fused or reassociated), so the choice only changes the speed. `PANTOSWEEP_CPU_SIMD=portable|
+/// same results (IEEE-754 add, sub, mul, div, compare, select and the fused multiply-add of
+/// [`Real::mul_add`](crate::model::real::Real::mul_add) are exactly rounded on each; nothing is reassociated), so the choice only
+/// changes the speed. `PANTOSWEEP_CPU_SIMD=portable|
 /// avx2|avx512` lowers the level (for tests and comparisons); it never raises it beyond what the
 /// processor has.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
 pub enum SimdLevel {
     /// [`Lanes`] of [`LANES`] elements; the compiler vectorises what it can (SSE2 on x86-64).
     Portable,
-    /// x86-64 AVX2: two 256-bit vectors per group (8 f64 or 16 f32 instances).
+    /// x86-64 AVX2 with FMA: two 256-bit vectors per group (8 f64 or 16 f32 instances).
     Avx2,
     /// x86-64 AVX-512F: two 512-bit vectors per group (16 f64 or 32 f32 instances).
     Avx512,
@@ -62,7 +63,9 @@ impl SimdLevel {
         {
             if std::arch::is_x86_feature_detected!("avx512f") {
                 best = SimdLevel::Avx512;
-            } else if std::arch::is_x86_feature_detected!("avx2") {
+            } else if std::arch::is_x86_feature_detected!("avx2")
+                && std::arch::is_x86_feature_detected!("fma")
+            {
                 best = SimdLevel::Avx2;
             }
         }
@@ -260,6 +263,44 @@ fn run_group_at<M: LaneModel>(
         (_, Precision::F64) => run_portable::<Lanes<f64, LANES>, M>(model, params, timing),
         (_, Precision::F32) => run_portable::<Lanes<f32, LANES>, M>(model, params, timing),
     }
+}
+
+/// The linear model with the portable lanes compiled for AVX-512F and vectorised by the
+/// compiler, in groups of 16 (f64) or 32 (f32): the runtime-dispatch-over-portable-code
+/// alternative to the hand-written vector types, for `examples/simd_compare.rs`. Returns `None`
+/// where the processor has no AVX-512F.
+#[doc(hidden)]
+pub fn run_linear_autovectorised(
+    params: &[Params],
+    precision: Precision,
+) -> Option<Vec<RunResult>> {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx512f") {
+        let width = SimdLevel::Avx512.group_width(precision);
+        let groups: Vec<(Vec<usize>, Vec<RunResult>)> = (0..params.len())
+            .collect::<Vec<_>>()
+            .chunks(width)
+            .map(|g| g.to_vec())
+            .collect::<Vec<_>>()
+            .into_par_iter()
+            .map(|g| {
+                let lane: Vec<&Params> =
+                    (0..width).map(|l| &params[g[l.min(g.len() - 1)]]).collect();
+                let timing = Timing::of(lane[0]);
+                // SAFETY: AVX-512F was detected above.
+                let out = unsafe {
+                    match precision {
+                        Precision::F64 => x86::autovec_avx512_f64(&LinearModel, &lane, timing),
+                        Precision::F32 => x86::autovec_avx512_f32(&LinearModel, &lane, timing),
+                    }
+                };
+                (g, out)
+            })
+            .collect();
+        return Some(in_input_order(params.len(), groups));
+    }
+    let _ = (params, precision);
+    None
 }
 
 /// One sample of a time series: t (s), z_H and z_F (m, from the unloaded rail), F_c (N).

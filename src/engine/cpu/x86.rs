@@ -6,7 +6,8 @@
 //! operation of [`Real`]'s `f32`/`f64` implementation: IEEE add/sub/mul/div; `max`/`min` as
 //! x86's `max`/`min` (which are `a > b ? a : b` and `a < b ? a : b`, NaN and ±0 included);
 //! `abs` and negation on the sign bit; ordered, quiet comparisons (Rust's `>` and `<`); the
-//! round of [`Real::round`] with the same magic number. Nothing is fused.
+//! round of [`Real::round`] with the same magic number; `mul_add` as the fused multiply-add
+//! (one rounding, as `f64::mul_add`). Nothing else is fused.
 //!
 //! Safety: the intrinsics need the features of their level. The types are private to this
 //! module and are only built inside the `#[target_feature]` entry points below, which
@@ -47,15 +48,38 @@ pub(super) fn avx512_f32<M: LaneModel>(m: &M, p: &[&Params], timing: Timing) -> 
 }
 
 /// Lane group of 8 f64 instances in two `__m256d`.
-#[target_feature(enable = "avx2")]
+#[target_feature(enable = "avx2,fma")]
 pub(super) fn avx2_f64<M: LaneModel>(m: &M, p: &[&Params], timing: Timing) -> Vec<RunResult> {
     group::<Wide<F64x4, 2>, M>(m, p, timing)
 }
 
 /// Lane group of 16 f32 instances in two `__m256`.
-#[target_feature(enable = "avx2")]
+#[target_feature(enable = "avx2,fma")]
 pub(super) fn avx2_f32<M: LaneModel>(m: &M, p: &[&Params], timing: Timing) -> Vec<RunResult> {
     group::<Wide<F32x8, 2>, M>(m, p, timing)
+}
+
+/// The portable [`Lanes`](crate::model::real::Lanes) of 16 f64 compiled for AVX-512F and left
+/// to the compiler's vectoriser: what a runtime-dispatch crate (`multiversion`, `pulp`'s
+/// `Arch::dispatch` over portable code) produces. Kept to measure the hand-written vector types
+/// against it (`examples/simd_compare.rs`); the engine does not use it.
+#[target_feature(enable = "avx512f")]
+pub(super) fn autovec_avx512_f64<M: LaneModel>(
+    m: &M,
+    p: &[&Params],
+    timing: Timing,
+) -> Vec<RunResult> {
+    group::<crate::model::real::Lanes<f64, 16>, M>(m, p, timing)
+}
+
+/// As [`autovec_avx512_f64`], 32 f32 lanes.
+#[target_feature(enable = "avx512f")]
+pub(super) fn autovec_avx512_f32<M: LaneModel>(
+    m: &M,
+    p: &[&Params],
+    timing: Timing,
+) -> Vec<RunResult> {
+    group::<crate::model::real::Lanes<f32, 32>, M>(m, p, timing)
 }
 
 /// The constants of [`Real::round`]'s magic-number rounding (1.5 · 2^mantissa bits).
@@ -134,7 +158,7 @@ macro_rules! vector_ops {
 /// An AVX-512F vector type; masks are the k-register bit masks.
 macro_rules! avx512_type {
     ($name:ident, $t:ty, $w:expr, $v:ty, $mask:ty, $load:ident, $store:ident, $set1:ident, $add:ident,
-     $sub:ident, $mul:ident, $div:ident, $cmp:ident, $blend:ident, $max:ident, $min:ident, $abs:ident,
+     $sub:ident, $mul:ident, $div:ident, $fmadd:ident, $cmp:ident, $blend:ident, $max:ident, $min:ident, $abs:ident,
      $to_int:ident, $of_int:ident, $set1_int:ident, $sign:expr) => {
         #[derive(Clone, Copy)]
         #[repr(C, align(64))]
@@ -188,7 +212,7 @@ macro_rules! avx512_type {
             }
             #[inline(always)]
             fn mul_add(self, a: Self, b: Self) -> Self {
-                self * a + b
+                Self::of_v(unsafe { $fmadd(self.v(), a.v(), b.v()) })
             }
             #[inline(always)]
             fn gt(self, o: Self) -> $mask {
@@ -224,6 +248,7 @@ avx512_type!(
     _mm512_sub_pd,
     _mm512_mul_pd,
     _mm512_div_pd,
+    _mm512_fmadd_pd,
     _mm512_cmp_pd_mask,
     _mm512_mask_blend_pd,
     _mm512_max_pd,
@@ -247,6 +272,7 @@ avx512_type!(
     _mm512_sub_ps,
     _mm512_mul_ps,
     _mm512_div_ps,
+    _mm512_fmadd_ps,
     _mm512_cmp_ps_mask,
     _mm512_mask_blend_ps,
     _mm512_max_ps,
@@ -261,7 +287,7 @@ avx512_type!(
 /// An AVX2 vector type; masks are vectors with all bits set where true, kept as integers.
 macro_rules! avx2_type {
     ($name:ident, $mname:ident, $t:ty, $it:ty, $w:expr, $v:ty, $load:ident, $store:ident, $set1:ident,
-     $add:ident, $sub:ident, $mul:ident, $div:ident, $cmp:ident, $blendv:ident, $max:ident, $min:ident,
+     $add:ident, $sub:ident, $mul:ident, $div:ident, $fmadd:ident, $cmp:ident, $blendv:ident, $max:ident, $min:ident,
      $and:ident, $andnot:ident, $xor:ident, $to_int:ident, $of_int:ident) => {
         #[derive(Clone, Copy)]
         #[repr(C, align(32))]
@@ -329,7 +355,7 @@ macro_rules! avx2_type {
             }
             #[inline(always)]
             fn mul_add(self, a: Self, b: Self) -> Self {
-                self * a + b
+                Self::of_v(unsafe { $fmadd(self.v(), a.v(), b.v()) })
             }
             #[inline(always)]
             fn gt(self, o: Self) -> $mname {
@@ -366,6 +392,7 @@ avx2_type!(
     _mm256_sub_pd,
     _mm256_mul_pd,
     _mm256_div_pd,
+    _mm256_fmadd_pd,
     _mm256_cmp_pd,
     _mm256_blendv_pd,
     _mm256_max_pd,
@@ -390,6 +417,7 @@ avx2_type!(
     _mm256_sub_ps,
     _mm256_mul_ps,
     _mm256_div_ps,
+    _mm256_fmadd_ps,
     _mm256_cmp_ps,
     _mm256_blendv_ps,
     _mm256_max_ps,
@@ -473,7 +501,7 @@ impl<V: Real, const K: usize> Real for Wide<V, K> {
     }
     #[inline(always)]
     fn mul_add(self, a: Self, b: Self) -> Self {
-        self * a + b
+        Wide(std::array::from_fn(|i| self.0[i].mul_add(a.0[i], b.0[i])))
     }
     #[inline(always)]
     fn gt(self, o: Self) -> Self::Mask {
@@ -614,7 +642,8 @@ mod tests {
 
     #[test]
     fn vector_types_are_the_scalar_operations_lane_by_lane() {
-        if std::arch::is_x86_feature_detected!("avx2") {
+        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+        {
             check_against_scalar::<Wide<F64x4, 2>>();
             check_against_scalar::<Wide<F32x8, 2>>();
         } else {
