@@ -13,8 +13,11 @@
 //! | time stepping | [`integrate`] | the paper's explicit central-difference/Newmark scheme |
 //! | statistics | [`stats`] | contact-force statistics and spectra |
 //! | engines | [`engine`] | many instances at once: rayon SIMD lanes on the CPU, WGSL on the GPU |
-//! | sweeps | [`sweep`] | sweep files, plans, shards |
-//! | output | [`output`] | Parquet, reports, plots |
+//! | output | [`output`] | the results store (Parquet parts, merge), reports, plots |
+//! | sweeps | [`sweep`] | sweep files, plans, shards, the run that feeds the store |
+//!
+//! Below them all, [`record`] holds the plain records that several layers share (a swept
+//! value, a time-series sample), so that none reaches sideways or up for them.
 //!
 //! All quantities are SI (m, s, kg, N); speeds enter in km/h and are converted once, in
 //! [`params::SimulationParams::speed_mps`].
@@ -25,5 +28,6 @@ pub mod integrate;
 pub mod model;
 pub mod output;
 pub mod params;
+pub mod record;
 pub mod stats;
 pub mod sweep;

@@ -109,4 +109,6 @@ pub fn is_input_error(e: &anyhow::Error) -> bool {
         || e.is::<InputError>()
         || e.downcast_ref::<pantosweep::sweep::SweepError>()
             .is_some_and(|e| e.is_input())
+        || e.downcast_ref::<pantosweep::output::OutputError>()
+            .is_some_and(|e| e.is_input())
 }

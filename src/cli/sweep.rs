@@ -4,9 +4,10 @@ use super::InputError;
 use anyhow::Result;
 use clap::Args;
 use pantosweep::engine::{EngineChoice, LinearEngine, Precision};
-use pantosweep::output::{parquet, plot, report};
+use pantosweep::output::store::{self, Layout};
+use pantosweep::output::{plot, report};
 use pantosweep::sweep::plan::SweepPlan;
-use pantosweep::sweep::run::{self, Layout, RunOptions};
+use pantosweep::sweep::run::{self, RunOptions};
 use pantosweep::sweep::shard::Shard;
 use pantosweep::sweep::SweepError;
 use std::io::IsTerminal;
@@ -55,8 +56,8 @@ pub struct ReportArgs {
 }
 
 /// Input faults become exit status 2, the machine's exit status 1.
-fn lift(e: SweepError) -> anyhow::Error {
-    e.into()
+fn lift(e: impl Into<SweepError>) -> anyhow::Error {
+    e.into().into()
 }
 
 pub fn run(args: RunArgs) -> Result<()> {
@@ -131,7 +132,7 @@ pub fn run(args: RunArgs) -> Result<()> {
         if let Some(m) = &layout.merged {
             eprintln!(
                 "pantosweep: when every shard is done: pantosweep merge {} --out {}",
-                layout.plan_dir(&plan).display(),
+                layout.plan_dir(plan.hash()).display(),
                 m.display()
             );
         }
@@ -140,7 +141,7 @@ pub fn run(args: RunArgs) -> Result<()> {
 }
 
 pub fn merge(args: MergeArgs) -> Result<()> {
-    let m = run::merge(&args.dir, &args.out).map_err(lift)?;
+    let m = store::merge(&args.dir, &args.out).map_err(lift)?;
     eprintln!(
         "pantosweep: merged {} parts of plan {} ({} rows) into {}",
         m.parts,
@@ -157,7 +158,7 @@ pub fn report(args: ReportArgs) -> Result<()> {
             InputError(format!("{}: no such file or folder", args.result.display())).into(),
         );
     }
-    let table = parquet::read_results(&args.result).map_err(lift)?;
+    let table = store::read_results(&args.result).map_err(lift)?;
     let text = report::render(&table, &args.result.display().to_string());
     // A closed pipe (`report … | head`) is not an error.
     if let Err(e) = std::io::Write::write_all(&mut std::io::stdout().lock(), text.as_bytes()) {

@@ -503,14 +503,8 @@ fn run_group_at(
     }
 }
 
-/// One sample of a time series: t (s), z_H and z_F (m, from the unloaded rail), F_c (N).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Sample {
-    pub t: f64,
-    pub z_head: f64,
-    pub z_frame: f64,
-    pub contact_force: f64,
-}
+/// One sample of a time series (defined in [`crate::record`], which `output` reads too).
+pub use crate::record::Sample;
 
 /// Records every step of a single f64 instance.
 struct Recorder {

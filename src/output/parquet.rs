@@ -1,5 +1,5 @@
-//! Sweep results as Parquet: the row → DataFrame writer and the reader that `merge`, `report`
-//! and the tests use.
+//! The Parquet codec of a [`ResultTable`]: the row → DataFrame writer and the reader that the
+//! store ([`super::store`]: parts, `merge`), `report` and the tests use.
 //!
 //! One row per instance and model. Columns, in order:
 //!
@@ -22,13 +22,12 @@
 //! (keys in [`meta`]) records the crate version, git revision, plan hash, engine, adapter,
 //! precision, dt, the axes, models and the full base parameters as TOML.
 
-use crate::output::summary::RunSummary;
-use crate::output::write_atomically;
-use crate::sweep::plan::SweptValue;
-use crate::sweep::SweepError;
+use super::summary::RunSummary;
+use super::{write_atomically, OutputError};
+use crate::record::SweptValue;
 use polars::prelude::*;
 use std::collections::BTreeMap;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 /// Keys of the file metadata.
 pub mod meta {
@@ -193,8 +192,8 @@ impl ResultTable {
     }
 
     /// Writes the table with its metadata to `path`, atomically.
-    pub fn write(&self, path: &Path) -> Result<(), SweepError> {
-        let out_err = |message: String| SweepError::Output {
+    pub fn write(&self, path: &Path) -> Result<(), OutputError> {
+        let out_err = |message: String| OutputError::Write {
             path: path.to_path_buf(),
             message,
         };
@@ -216,8 +215,8 @@ impl ResultTable {
 }
 
 /// The file metadata of a Parquet file, without reading its data.
-pub fn read_metadata(path: &Path) -> Result<BTreeMap<String, String>, SweepError> {
-    let file = std::fs::File::open(path).map_err(|source| SweepError::Io {
+pub fn read_metadata(path: &Path) -> Result<BTreeMap<String, String>, OutputError> {
+    let file = std::fs::File::open(path).map_err(|source| OutputError::Io {
         path: path.to_path_buf(),
         source,
     })?;
@@ -228,6 +227,17 @@ pub fn read_metadata(path: &Path) -> Result<BTreeMap<String, String>, SweepError
     Ok(key_values(md))
 }
 
+/// The number of rows of a Parquet file, from its footer, without reading its data.
+pub fn read_num_rows(path: &Path) -> Result<usize, OutputError> {
+    let file = std::fs::File::open(path).map_err(|source| OutputError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    ParquetReader::new(file)
+        .num_rows()
+        .map_err(|e| not_results(path, &e.to_string()))
+}
+
 fn key_values(md: &FileMetadataRef) -> BTreeMap<String, String> {
     md.key_value_metadata()
         .iter()
@@ -236,16 +246,16 @@ fn key_values(md: &FileMetadataRef) -> BTreeMap<String, String> {
         .collect()
 }
 
-fn not_results(path: &Path, why: &str) -> SweepError {
-    SweepError::Results {
+fn not_results(path: &Path, why: &str) -> OutputError {
+    OutputError::Results {
         path: path.to_path_buf(),
         reason: format!("not a pantosweep result file: {why}"),
     }
 }
 
 /// Reads a result file written by [`ResultTable::write`].
-pub fn read_file(path: &Path) -> Result<ResultTable, SweepError> {
-    let file = std::fs::File::open(path).map_err(|source| SweepError::Io {
+pub fn read_file(path: &Path) -> Result<ResultTable, OutputError> {
+    let file = std::fs::File::open(path).map_err(|source| OutputError::Io {
         path: path.to_path_buf(),
         source,
     })?;
@@ -368,116 +378,4 @@ fn rows_of(df: &DataFrame, axes: &[String]) -> PolarsResult<Vec<ResultRow>> {
             },
         })
         .collect())
-}
-
-/// Every visible `*.parquet` file under `dir` (hidden names, such as the temporary files of
-/// [`write_atomically`], are skipped), sorted by path.
-pub fn part_files(dir: &Path) -> Result<Vec<PathBuf>, SweepError> {
-    let mut out = Vec::new();
-    let mut stack = vec![dir.to_path_buf()];
-    while let Some(d) = stack.pop() {
-        let entries = std::fs::read_dir(&d).map_err(|source| SweepError::Io {
-            path: d.clone(),
-            source,
-        })?;
-        for entry in entries {
-            let entry = entry.map_err(|source| SweepError::Io {
-                path: d.clone(),
-                source,
-            })?;
-            let path = entry.path();
-            let name = entry.file_name().to_string_lossy().into_owned();
-            if name.starts_with('.') {
-                continue;
-            }
-            if path.is_dir() {
-                stack.push(path);
-            } else if name.ends_with(".parquet") {
-                out.push(path);
-            }
-        }
-    }
-    out.sort();
-    Ok(out)
-}
-
-/// Reads a result file, or every part file under a folder (concatenated; the metadata of the
-/// first, with engines and adapters joined). Plan hashes must agree.
-pub fn read_results(path: &Path) -> Result<ResultTable, SweepError> {
-    if !path.is_dir() {
-        return read_file(path);
-    }
-    let files = part_files(path)?;
-    if files.is_empty() {
-        return Err(SweepError::Results {
-            path: path.to_path_buf(),
-            reason: "holds no .parquet files".into(),
-        });
-    }
-    let mut tables = Vec::new();
-    for f in &files {
-        tables.push((f.clone(), read_file(f)?));
-    }
-    concat(path, tables)
-}
-
-/// Joins tables of one plan; refuses mixed plan hashes.
-pub fn concat(dir: &Path, tables: Vec<(PathBuf, ResultTable)>) -> Result<ResultTable, SweepError> {
-    let mut hashes: BTreeMap<String, Vec<PathBuf>> = BTreeMap::new();
-    for (p, t) in &tables {
-        hashes
-            .entry(t.meta(meta::PLAN_HASH).to_string())
-            .or_default()
-            .push(p.clone());
-    }
-    if hashes.len() > 1 {
-        let list: Vec<String> = hashes
-            .iter()
-            .map(|(h, files)| {
-                format!(
-                    "plan {} ({} files, e.g. {})",
-                    &h[..h.len().min(8)],
-                    files.len(),
-                    files[0].display()
-                )
-            })
-            .collect();
-        return Err(SweepError::Results {
-            path: dir.to_path_buf(),
-            reason: format!(
-                "holds results of {} different plans: {}; merge one `plan=` folder at a time",
-                hashes.len(),
-                list.join("; ")
-            ),
-        });
-    }
-    let mut engines = std::collections::BTreeSet::new();
-    let mut adapters = std::collections::BTreeSet::new();
-    let mut out: Option<ResultTable> = None;
-    for (p, t) in tables {
-        engines.insert(t.meta(meta::ENGINE).to_string());
-        adapters.insert(t.meta(meta::ADAPTER).to_string());
-        match &mut out {
-            None => out = Some(t),
-            Some(o) => {
-                if o.axes != t.axes {
-                    return Err(SweepError::Results {
-                        path: p,
-                        reason: format!("has columns {:?}, other parts {:?}", t.axes, o.axes),
-                    });
-                }
-                o.rows.extend(t.rows);
-            }
-        }
-    }
-    let mut out = out.unwrap_or_default();
-    out.metadata.insert(
-        meta::ENGINE.into(),
-        engines.into_iter().collect::<Vec<_>>().join(","),
-    );
-    out.metadata.insert(
-        meta::ADAPTER.into(),
-        adapters.into_iter().collect::<Vec<_>>().join(","),
-    );
-    Ok(out)
 }

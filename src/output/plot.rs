@@ -13,7 +13,7 @@
 
 use super::parquet::ResultTable;
 use super::report::{groups, models, other_axes, SPEED_KEY};
-use crate::sweep::SweepError;
+use super::OutputError;
 use plotters::prelude::*;
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
@@ -99,8 +99,8 @@ fn viridis(t: f64) -> RGBColor {
     RGBColor(mix(a.0, b.0), mix(a.1, b.1), mix(a.2, b.2))
 }
 
-fn err(path: &Path, e: impl std::fmt::Display) -> SweepError {
-    SweepError::Output {
+fn err(path: &Path, e: impl std::fmt::Display) -> OutputError {
+    OutputError::Write {
         path: path.to_path_buf(),
         message: format!("plot: {e}"),
     }
@@ -130,7 +130,7 @@ fn line_plot(
     y_desc: &str,
     lines: &[Line],
     text: bool,
-) -> Result<(), SweepError> {
+) -> Result<(), OutputError> {
     let xs = lines.iter().flat_map(|l| l.points.iter().map(|p| p.0));
     let ys = lines.iter().flat_map(|l| l.points.iter().map(|p| p.1));
     let (x0, x1) = xs.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| {
@@ -253,7 +253,7 @@ fn heatmap(
     ax: usize,
     ay: usize,
     text: bool,
-) -> Result<bool, SweepError> {
+) -> Result<bool, OutputError> {
     let distinct = |j: usize| -> Vec<f64> {
         let set: BTreeSet<u64> = table
             .rows
@@ -268,7 +268,7 @@ fn heatmap(
         table
             .rows
             .iter()
-            .all(|r| !matches!(r.values[j], crate::sweep::plan::SweptValue::Str(_)))
+            .all(|r| !matches!(r.values[j], crate::record::SweptValue::Str(_)))
     };
     if !numeric(ax) || !numeric(ay) {
         return Ok(false);
@@ -406,7 +406,7 @@ fn heatmap(
 }
 
 /// Draws the figures of `table` into `dir` (created if needed).
-pub fn plot(table: &ResultTable, dir: &Path) -> Result<PlotOutcome, SweepError> {
+pub fn plot(table: &ResultTable, dir: &Path) -> Result<PlotOutcome, OutputError> {
     std::fs::create_dir_all(dir).map_err(|e| err(dir, e))?;
     let font = font();
     let text = font.is_some();

@@ -12,7 +12,7 @@
 
 use super::parquet::{meta, ResultRow, ResultTable};
 use crate::params::Params;
-use crate::sweep::plan::SweptValue;
+use crate::record::SweptValue;
 use std::collections::BTreeMap;
 use std::fmt::Write;
 

@@ -1,7 +1,7 @@
 //! Time series of one run: t (s), z_H (m), z_F (m), F_c (N), as Parquet or CSV.
 
 use super::write_atomically;
-use crate::engine::cpu::Sample;
+use crate::record::Sample;
 use polars::prelude::*;
 use std::io::Write;
 use std::path::Path;

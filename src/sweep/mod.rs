@@ -1,7 +1,7 @@
 //! Sweep files, plans and shards: what the user wrote ([`spec::SweepSpec`]), what will run
 //! ([`plan::SweepPlan`]: every instance's full, validated parameters and a stable id), which
 //! slice of it this process runs ([`shard::Shard`]) and the run itself ([`run`]), streamed to
-//! Parquet part files.
+//! the results store ([`crate::output::store`]).
 //!
 //! The layers keep the ripgrep habit of raw input vs a validated plan: every fault of a sweep
 //! file is found by [`plan::SweepPlan::from_file`] before any simulation starts, and each names
@@ -13,6 +13,7 @@ pub mod shard;
 pub mod spec;
 
 use crate::error::ParamError;
+use crate::output::OutputError;
 use std::path::PathBuf;
 
 /// A sweep that cannot be planned, sharded, run or merged.
@@ -62,13 +63,11 @@ pub enum SweepError {
         value: String,
         reason: String,
     },
-    /// Result files that do not fit the request (another plan's results, mixed plan hashes,
-    /// missing parts, results that exist without `--resume`).
-    #[error("{}: {reason}", path.display())]
-    Results { path: PathBuf, reason: String },
-    /// Writing results failed (disk full, permissions): not the user's input.
-    #[error("{}: {message}", path.display())]
-    Output { path: PathBuf, message: String },
+    /// The results store: result files that do not fit the request (another plan's results,
+    /// mixed plan hashes, missing parts, results that exist without `--resume`), or writing
+    /// them failed (see [`OutputError::is_input`]).
+    #[error(transparent)]
+    Output(#[from] OutputError),
     /// The engine failed.
     #[error(transparent)]
     Engine(#[from] crate::error::SimError),
@@ -78,7 +77,7 @@ impl SweepError {
     /// Whether the fault is in the user's input (exit status 2) rather than the machine's.
     pub fn is_input(&self) -> bool {
         match self {
-            SweepError::Output { .. } => false,
+            SweepError::Output(e) => e.is_input(),
             SweepError::Engine(e) => matches!(e, crate::error::SimError::Params(_)),
             _ => true,
         }

@@ -21,6 +21,8 @@ use super::spec::{AxisBody, Combine, Range, Spaced, SweepSpec, DEFAULT_CHUNK_SIZ
 use super::{line_of, SweepError};
 use crate::engine::{EngineChoice, Precision};
 use crate::params::{Params, ParamsBuilder};
+/// Re-exported from [`crate::record`], where the output layer reads it too.
+pub use crate::record::SweptValue;
 use clap::ValueEnum;
 use serde::Serialize;
 use sha2::{Digest, Sha256};
@@ -55,48 +57,6 @@ impl Model {
 
     pub fn parse(name: &str) -> Option<Model> {
         Model::ALL.into_iter().find(|m| m.name() == name)
-    }
-}
-
-/// The value of a swept parameter in one instance.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-#[serde(untagged)]
-pub enum SweptValue {
-    Float(f64),
-    Bool(bool),
-    /// A string-valued key (an option such as `catenary.profile`).
-    Str(String),
-}
-
-impl SweptValue {
-    /// The swept value of a parameter value; `None` for arrays and tables, which no axis sweeps.
-    pub fn of(v: &toml::Value) -> Option<SweptValue> {
-        match v {
-            toml::Value::Float(f) => Some(SweptValue::Float(*f)),
-            toml::Value::Integer(i) => Some(SweptValue::Float(*i as f64)),
-            toml::Value::Boolean(b) => Some(SweptValue::Bool(*b)),
-            toml::Value::String(s) => Some(SweptValue::Str(s.clone())),
-            _ => None,
-        }
-    }
-
-    /// The value as a number (booleans as 0 or 1, strings as NaN).
-    pub fn as_f64(&self) -> f64 {
-        match self {
-            SweptValue::Float(f) => *f,
-            SweptValue::Bool(b) => *b as u8 as f64,
-            SweptValue::Str(_) => f64::NAN,
-        }
-    }
-}
-
-impl std::fmt::Display for SweptValue {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            SweptValue::Float(v) => write!(f, "{v}"),
-            SweptValue::Bool(b) => write!(f, "{b}"),
-            SweptValue::Str(s) => write!(f, "{s}"),
-        }
     }
 }
 

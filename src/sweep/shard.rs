@@ -17,6 +17,7 @@
 
 use super::plan::{Instance, SweepPlan};
 use super::SweepError;
+use crate::output::store::ShardId;
 
 /// One slice of a plan: shard `index` of `count`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -136,13 +137,21 @@ impl Shard {
         plan.instances.iter().filter(|i| self.owns(i.id)).collect()
     }
 
-    /// The hive-style folder name, `shard=I-of-N`.
-    pub fn dir_name(&self) -> String {
-        format!("shard={}-of-{}", self.index, self.count)
+    /// The shard as the results store names it.
+    pub fn id(&self) -> ShardId {
+        ShardId {
+            index: self.index,
+            count: self.count,
+        }
     }
 
-    /// `I/N`.
+    /// The hive-style folder name, `shard=I-of-N` (the store's [`ShardId::dir_name`]).
+    pub fn dir_name(&self) -> String {
+        self.id().dir_name()
+    }
+
+    /// `I/N` (the store's [`ShardId::label`]).
     pub fn label(&self) -> String {
-        format!("{}/{}", self.index, self.count)
+        self.id().label()
     }
 }

@@ -1,0 +1,599 @@
+//! The results store: where a sweep's results lie on disk, what is already there, and how parts
+//! become one file. The runner ([`crate::sweep::run`]) opens a [`Store`] once, asks
+//! [`Store::is_done`] for each chunk, hands each chunk it runs to [`Store::write_part`] once,
+//! and ends with [`Store::finish`]; `pantosweep merge` is [`merge`].
+//!
+//! # Layout
+//!
+//! `--out` names either a result file or a folder:
+//!
+//! - `--out results/ds.parquet`: part files go under `results/ds.parts/`; an unsharded run
+//!   (shard 0/1) then merges them into `results/ds.parquet` and removes them. A sharded run
+//!   leaves its parts for `pantosweep merge results/ds.parts --out results/ds.parquet`.
+//! - `--out results/ds` (anything not ending in `.parquet`): part files go under
+//!   `results/ds/` and stay there, a hive-partitioned dataset; no merged file.
+//!
+//! Under the parts folder:
+//!
+//! ```text
+//! plan=<first 8 hex digits of the plan hash>/shard=<I>-of-<N>/part-<chunk, 5 digits>.parquet
+//! ```
+//!
+//! Shard I's instances (id % N == I, in id order) are cut into chunks of the plan's
+//! `chunk_size` instances; chunk c is `part-c`, holding every model's row for its instances,
+//! sorted by instance id then model. A part is written to a hidden temporary name
+//! (`.part-00003.parquet.tmp-PID`) and renamed when complete, so a visible part is always a
+//! whole one. `--resume` keeps the parts that exist (after checking that their metadata names
+//! this plan, shard and chunk) and runs the others; without `--resume`, existing results are
+//! an error rather than overwritten. polars (`pl.scan_parquet("results/ds.parts/**/*.parquet",
+//! hive_partitioning=True)`) and DuckDB (`read_parquet('results/ds.parts/**/*.parquet',
+//! hive_partitioning = true)`) read the parts folder directly; `plan` and `shard` then appear as
+//! columns.
+//!
+//! The store knows nothing of sweep plans: the runner tells it what it needs as plain data, a
+//! [`StoreSpec`].
+
+use super::parquet::{self, meta, ResultRow, ResultTable};
+use super::OutputError;
+use std::collections::{BTreeMap, BTreeSet};
+use std::path::{Path, PathBuf};
+
+/// Where a run writes.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Layout {
+    /// The merged result file, in `.parquet` mode.
+    pub merged: Option<PathBuf>,
+    /// The folder that holds `plan=…/shard=…/part-….parquet`.
+    pub parts_root: PathBuf,
+}
+
+impl Layout {
+    /// The layout for `--out PATH` (see the module docs).
+    pub fn for_out(out: &Path) -> Layout {
+        if out.extension().is_some_and(|e| e == "parquet") {
+            Layout {
+                merged: Some(out.to_path_buf()),
+                parts_root: out.with_extension("parts"),
+            }
+        } else {
+            Layout {
+                merged: None,
+                parts_root: out.to_path_buf(),
+            }
+        }
+    }
+
+    /// `PARTS/plan=<hash8>`, for the plan of hash `plan_hash` (64 hex digits; the folder takes
+    /// the first 8).
+    pub fn plan_dir(&self, plan_hash: &str) -> PathBuf {
+        self.parts_root
+            .join(format!("plan={}", &plan_hash[..plan_hash.len().min(8)]))
+    }
+
+    /// `PARTS/plan=<hash8>/shard=I-of-N`.
+    pub fn shard_dir(&self, plan_hash: &str, shard: ShardId) -> PathBuf {
+        self.plan_dir(plan_hash).join(shard.dir_name())
+    }
+
+    /// The part file of chunk `chunk`.
+    pub fn part_path(&self, plan_hash: &str, shard: ShardId, chunk: usize) -> PathBuf {
+        self.shard_dir(plan_hash, shard)
+            .join(format!("part-{chunk:05}.parquet"))
+    }
+}
+
+/// Shard `index` of `count` (0-based), as the store names and labels it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct ShardId {
+    pub index: u64,
+    pub count: u64,
+}
+
+impl ShardId {
+    /// The hive-style folder name, `shard=I-of-N`.
+    pub fn dir_name(self) -> String {
+        format!("shard={}-of-{}", self.index, self.count)
+    }
+
+    /// `I/N`, the part files' [`meta::SHARD`].
+    pub fn label(self) -> String {
+        format!("{}/{}", self.index, self.count)
+    }
+}
+
+/// What the store must know of a run, as plain data.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StoreSpec {
+    /// The plan hash, 64 hex digits.
+    pub plan_hash: String,
+    /// The shard this run writes.
+    pub shard: ShardId,
+    /// Instances per chunk (recorded in, and checked against, each part's metadata).
+    pub chunk_size: usize,
+    /// Rows of each of this shard's chunks, in chunk order: what a complete part holds.
+    pub chunk_rows: Vec<usize>,
+    /// The swept keys: the value columns of every row, in order.
+    pub axes: Vec<String>,
+    /// The metadata every file of the plan carries; the store adds [`meta::PLAN_HASH`],
+    /// [`meta::SHARD`], [`meta::CHUNK_SIZE`] and, per part, [`meta::CHUNK`].
+    pub metadata: BTreeMap<String, String>,
+}
+
+/// What a run stored.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct StoreOutcome {
+    pub parts_written: usize,
+    /// Parts found complete on `--resume` and kept.
+    pub parts_skipped: usize,
+    /// The folder of this shard's parts (removed after a merge).
+    pub shard_dir: PathBuf,
+    /// The merged file, when one was written (or found complete).
+    pub merged: Option<PathBuf>,
+    /// `--resume` found the merged result already complete.
+    pub already_complete: bool,
+}
+
+/// One run's results on disk: opened once (every check on existing results happens there),
+/// written a part at a time, finished once.
+#[derive(Debug)]
+pub struct Store {
+    layout: Layout,
+    spec: StoreSpec,
+    /// The merged file this run ends with (unsharded, `.parquet` mode).
+    merged: Option<PathBuf>,
+    /// Whether chunk c has a complete part.
+    done: Vec<bool>,
+    written: usize,
+    skipped: usize,
+    /// `--resume` found the merged file complete: nothing to write.
+    complete: bool,
+}
+
+impl Store {
+    /// Opens the store of `spec`'s shard under `layout`.
+    ///
+    /// Refuses existing results unless `resume`; with `resume`, a merged file must hold this
+    /// plan (it then completes the run: every chunk [`is_done`](Store::is_done) and nothing is
+    /// written) and every existing part must be this plan's, shard's and chunk's, with the
+    /// chunk's rows. All of these checks happen before anything is written; then the shard's
+    /// folder is made and temporaries a killed run left in it are removed.
+    pub fn open(layout: &Layout, spec: StoreSpec, resume: bool) -> Result<Store, OutputError> {
+        let merged = layout.merged.clone().filter(|_| spec.shard.count == 1);
+        let mut store = Store {
+            layout: layout.clone(),
+            done: vec![false; spec.chunk_rows.len()],
+            merged,
+            written: 0,
+            skipped: 0,
+            complete: false,
+            spec,
+        };
+        store.spec.metadata.extend([
+            (meta::PLAN_HASH.to_string(), store.spec.plan_hash.clone()),
+            (meta::SHARD.to_string(), store.spec.shard.label()),
+            (
+                meta::CHUNK_SIZE.to_string(),
+                store.spec.chunk_size.to_string(),
+            ),
+        ]);
+        if store.check_merged(resume)? {
+            store.complete = true;
+            store.done.fill(true);
+            return Ok(store);
+        }
+        let shard_dir = store.shard_dir();
+        if !resume && has_parts(&shard_dir) {
+            return Err(OutputError::Results {
+                path: shard_dir,
+                reason: "holds results of an earlier run of this plan: pass --resume to complete it, or remove the folder".into(),
+            });
+        }
+        for c in 0..store.done.len() {
+            let path = store.part_path(c);
+            if resume && path.exists() {
+                store.check_part(&path, c)?;
+                store.done[c] = true;
+                store.skipped += 1;
+            }
+        }
+        std::fs::create_dir_all(&shard_dir).map_err(|e| write_err(&shard_dir, e))?;
+        remove_stale_temporaries(&shard_dir, ".part-");
+        Ok(store)
+    }
+
+    /// Whether the merged file exists and (with `resume`) is this plan's: `Ok(true)` completes
+    /// the run.
+    fn check_merged(&self, resume: bool) -> Result<bool, OutputError> {
+        let Some(m) = self.merged.as_ref().filter(|m| m.exists()) else {
+            return Ok(false);
+        };
+        if !resume {
+            return Err(OutputError::Results {
+                path: m.clone(),
+                reason: "exists: pass --resume to keep it (when it is this plan's), or remove it"
+                    .into(),
+            });
+        }
+        let md = parquet::read_metadata(m)?;
+        let theirs = md
+            .get(meta::PLAN_HASH)
+            .map(String::as_str)
+            .unwrap_or("(none)");
+        if theirs != self.spec.plan_hash {
+            return Err(OutputError::Results {
+                path: m.clone(),
+                reason: format!(
+                    "holds plan {} , not this plan {}: choose another --out or remove it",
+                    &theirs[..theirs.len().min(8)],
+                    &self.spec.plan_hash[..self.spec.plan_hash.len().min(8)]
+                ),
+            });
+        }
+        Ok(true)
+    }
+
+    /// Checks that an existing part is the one this run would write.
+    fn check_part(&self, path: &Path, chunk: usize) -> Result<(), OutputError> {
+        let md = parquet::read_metadata(path)?;
+        let expect = [
+            (meta::PLAN_HASH, self.spec.plan_hash.clone()),
+            (meta::SHARD, self.spec.shard.label()),
+            (meta::CHUNK, chunk.to_string()),
+            (meta::CHUNK_SIZE, self.spec.chunk_size.to_string()),
+        ];
+        for (key, want) in expect {
+            let got = md.get(key).map(String::as_str).unwrap_or("(missing)");
+            if got != want {
+                return Err(OutputError::Results {
+                    path: path.to_path_buf(),
+                    reason: format!("metadata {key} is {got}, this run writes {want}: remove the part (or its folder) to rerun it"),
+                });
+            }
+        }
+        let rows = self.spec.chunk_rows[chunk];
+        let n = parquet::read_num_rows(path)?;
+        if n != rows {
+            return Err(OutputError::Results {
+                path: path.to_path_buf(),
+                reason: format!("has {n} rows, this chunk has {rows}: remove it to rerun it"),
+            });
+        }
+        Ok(())
+    }
+
+    /// The number of chunks of this shard.
+    pub fn chunks(&self) -> usize {
+        self.done.len()
+    }
+
+    /// Whether chunk `chunk` has a complete part (kept on `--resume`, or written by this run),
+    /// or the merged file was found complete.
+    pub fn is_done(&self, chunk: usize) -> bool {
+        self.done[chunk]
+    }
+
+    /// The folder of this shard's parts.
+    pub fn shard_dir(&self) -> PathBuf {
+        self.layout.shard_dir(&self.spec.plan_hash, self.spec.shard)
+    }
+
+    /// The part file of chunk `chunk`.
+    pub fn part_path(&self, chunk: usize) -> PathBuf {
+        self.layout
+            .part_path(&self.spec.plan_hash, self.spec.shard, chunk)
+    }
+
+    /// Writes chunk `chunk`'s rows (sorted by instance id, then model) as its part, atomically:
+    /// a temporary beside it (named with this process's id, so another process's temporary is
+    /// left alone) renamed over it when complete.
+    ///
+    /// # Panics
+    /// When `rows` is not the chunk's row count of [`StoreSpec::chunk_rows`], or the chunk
+    /// does not exist: the runner's mistake, which would leave a part that `--resume` refuses.
+    pub fn write_part(&mut self, chunk: usize, rows: Vec<ResultRow>) -> Result<(), OutputError> {
+        assert_eq!(
+            rows.len(),
+            self.spec.chunk_rows[chunk],
+            "chunk {chunk}: rows handed to the store"
+        );
+        assert!(!self.complete, "the merged result is already complete");
+        let mut metadata = self.spec.metadata.clone();
+        metadata.insert(meta::CHUNK.into(), chunk.to_string());
+        let table = ResultTable {
+            axes: self.spec.axes.clone(),
+            rows,
+            metadata,
+        };
+        table.write(&self.part_path(chunk))?;
+        if !self.done[chunk] {
+            self.done[chunk] = true;
+            self.written += 1;
+        }
+        Ok(())
+    }
+
+    /// Ends the run: unsharded in `.parquet` mode, merges the parts into the result file and
+    /// removes them (the merged file supersedes them); otherwise leaves the parts.
+    pub fn finish(self) -> Result<StoreOutcome, OutputError> {
+        let shard_dir = self.shard_dir();
+        let mut outcome = StoreOutcome {
+            parts_written: self.written,
+            parts_skipped: self.skipped,
+            shard_dir: shard_dir.clone(),
+            merged: None,
+            already_complete: self.complete,
+        };
+        let Some(m) = self.merged else {
+            return Ok(outcome);
+        };
+        if !self.complete {
+            if let Some(parent) = m.parent().filter(|p| !p.as_os_str().is_empty()) {
+                std::fs::create_dir_all(parent).map_err(|e| write_err(parent, e))?;
+                let name = m
+                    .file_name()
+                    .map(|n| n.to_string_lossy().into_owned())
+                    .unwrap_or_default();
+                remove_stale_temporaries(parent, &format!(".{name}.tmp-"));
+            }
+            merge(&shard_dir, &m)?;
+            for f in part_files(&shard_dir)? {
+                let _ = std::fs::remove_file(f);
+            }
+            let _ = std::fs::remove_dir(&shard_dir);
+            let _ = std::fs::remove_dir(self.layout.plan_dir(&self.spec.plan_hash));
+            let _ = std::fs::remove_dir(&self.layout.parts_root);
+        }
+        outcome.merged = Some(m);
+        Ok(outcome)
+    }
+}
+
+fn is_temporary(name: &str) -> bool {
+    name.starts_with('.') && name.contains(".tmp-")
+}
+
+/// Removes the temporary files a killed run left in `dir` (those of [`write_atomically`]).
+///
+/// [`write_atomically`]: super::write_atomically
+fn remove_stale_temporaries(dir: &Path, prefix: &str) {
+    if let Ok(entries) = std::fs::read_dir(dir) {
+        for e in entries.flatten() {
+            let name = e.file_name().to_string_lossy().into_owned();
+            if is_temporary(&name) && name.starts_with(prefix) {
+                let _ = std::fs::remove_file(e.path());
+            }
+        }
+    }
+}
+
+fn has_parts(dir: &Path) -> bool {
+    part_files(dir).map(|f| !f.is_empty()).unwrap_or(false)
+}
+
+fn write_err(path: &Path, e: std::io::Error) -> OutputError {
+    OutputError::Write {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    }
+}
+
+fn read_err(path: &Path) -> impl FnOnce(std::io::Error) -> OutputError + '_ {
+    move |source| OutputError::Io {
+        path: path.to_path_buf(),
+        source,
+    }
+}
+
+/// Every visible `*.parquet` file under `dir` (hidden names, such as the temporary files of
+/// [`write_atomically`](super::write_atomically), are skipped), sorted by path.
+pub fn part_files(dir: &Path) -> Result<Vec<PathBuf>, OutputError> {
+    let mut out = Vec::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for entry in std::fs::read_dir(&d).map_err(read_err(&d))? {
+            let entry = entry.map_err(read_err(&d))?;
+            let path = entry.path();
+            let name = entry.file_name().to_string_lossy().into_owned();
+            if name.starts_with('.') {
+                continue;
+            }
+            if path.is_dir() {
+                stack.push(path);
+            } else if name.ends_with(".parquet") {
+                out.push(path);
+            }
+        }
+    }
+    out.sort();
+    Ok(out)
+}
+
+/// Reads a result file, or every part file under a folder (concatenated; the metadata of the
+/// first, with engines and adapters joined). Plan hashes must agree.
+pub fn read_results(path: &Path) -> Result<ResultTable, OutputError> {
+    if !path.is_dir() {
+        return parquet::read_file(path);
+    }
+    let files = part_files(path)?;
+    if files.is_empty() {
+        return Err(OutputError::Results {
+            path: path.to_path_buf(),
+            reason: "holds no .parquet files".into(),
+        });
+    }
+    let mut tables = Vec::new();
+    for f in &files {
+        tables.push((f.clone(), parquet::read_file(f)?));
+    }
+    concat(path, tables)
+}
+
+/// Joins tables of one plan; refuses mixed plan hashes.
+pub fn concat(dir: &Path, tables: Vec<(PathBuf, ResultTable)>) -> Result<ResultTable, OutputError> {
+    let mut hashes: BTreeMap<String, Vec<PathBuf>> = BTreeMap::new();
+    for (p, t) in &tables {
+        hashes
+            .entry(t.meta(meta::PLAN_HASH).to_string())
+            .or_default()
+            .push(p.clone());
+    }
+    if hashes.len() > 1 {
+        let list: Vec<String> = hashes
+            .iter()
+            .map(|(h, files)| {
+                format!(
+                    "plan {} ({} files, e.g. {})",
+                    &h[..h.len().min(8)],
+                    files.len(),
+                    files[0].display()
+                )
+            })
+            .collect();
+        return Err(OutputError::Results {
+            path: dir.to_path_buf(),
+            reason: format!(
+                "holds results of {} different plans: {}; merge one `plan=` folder at a time",
+                hashes.len(),
+                list.join("; ")
+            ),
+        });
+    }
+    let mut engines = BTreeSet::new();
+    let mut adapters = BTreeSet::new();
+    let mut out: Option<ResultTable> = None;
+    for (p, t) in tables {
+        engines.insert(t.meta(meta::ENGINE).to_string());
+        adapters.insert(t.meta(meta::ADAPTER).to_string());
+        match &mut out {
+            None => out = Some(t),
+            Some(o) => {
+                if o.axes != t.axes {
+                    return Err(OutputError::Results {
+                        path: p,
+                        reason: format!("has columns {:?}, other parts {:?}", t.axes, o.axes),
+                    });
+                }
+                o.rows.extend(t.rows);
+            }
+        }
+    }
+    let mut out = out.unwrap_or_default();
+    out.metadata.insert(
+        meta::ENGINE.into(),
+        engines.into_iter().collect::<Vec<_>>().join(","),
+    );
+    out.metadata.insert(
+        meta::ADAPTER.into(),
+        adapters.into_iter().collect::<Vec<_>>().join(","),
+    );
+    Ok(out)
+}
+
+/// What a merge did.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct MergeOutcome {
+    pub parts: usize,
+    pub rows: usize,
+    pub plan_hash: String,
+}
+
+/// Joins the part files under `dir` (one plan: mixed hashes are refused) into `out`, sorted
+/// by instance id then model, written atomically. Every row of the plan must be present
+/// exactly once.
+pub fn merge(dir: &Path, out: &Path) -> Result<MergeOutcome, OutputError> {
+    if !dir.is_dir() {
+        return Err(OutputError::Results {
+            path: dir.to_path_buf(),
+            reason: "is not a folder of part files".into(),
+        });
+    }
+    let out_abs = std::fs::canonicalize(out).ok();
+    let files: Vec<PathBuf> = part_files(dir)?
+        .into_iter()
+        .filter(|f| out_abs.is_none() || std::fs::canonicalize(f).ok() != out_abs)
+        .collect();
+    if files.is_empty() {
+        return Err(OutputError::Results {
+            path: dir.to_path_buf(),
+            reason: "holds no part files (*.parquet)".into(),
+        });
+    }
+    let mut tables = Vec::with_capacity(files.len());
+    let mut layouts = BTreeSet::new();
+    for f in &files {
+        let t = parquet::read_file(f)?;
+        if let Some((_, n)) = t.meta(meta::SHARD).split_once('/') {
+            layouts.insert(n.to_string());
+        }
+        tables.push((f.clone(), t));
+    }
+    let parts = tables.len();
+    let mut table = concat(dir, tables)?;
+    check_complete(dir, &mut table, &layouts)?;
+    table.metadata.insert(meta::SHARD.into(), "merged".into());
+    table.metadata.remove(meta::CHUNK);
+    table.metadata.remove(meta::CHUNK_SIZE);
+    if let Some(parent) = out.parent().filter(|p| !p.as_os_str().is_empty()) {
+        std::fs::create_dir_all(parent).map_err(|e| write_err(parent, e))?;
+    }
+    table.write(out)?;
+    Ok(MergeOutcome {
+        parts,
+        rows: table.rows.len(),
+        plan_hash: table.meta(meta::PLAN_HASH).to_string(),
+    })
+}
+
+/// Sorts the joined rows by instance id, then model (in the plan's order of models), and
+/// checks that every row of the plan is there exactly once. `layouts`: the shard counts of
+/// the parts, named in the message about duplicates.
+fn check_complete(
+    dir: &Path,
+    table: &mut ResultTable,
+    layouts: &BTreeSet<String>,
+) -> Result<(), OutputError> {
+    let models: Vec<String> = serde_json::from_str(table.meta(meta::MODELS)).unwrap_or_default();
+    let instances: u64 = table.meta(meta::INSTANCES).parse().unwrap_or(0);
+    let order = |m: &str| models.iter().position(|x| x == m).unwrap_or(usize::MAX);
+    table.rows.sort_by(|a, b| {
+        (a.instance_id, order(&a.summary.model)).cmp(&(b.instance_id, order(&b.summary.model)))
+    });
+    if let Some(w) = table
+        .rows
+        .windows(2)
+        .find(|w| w[0].instance_id == w[1].instance_id && w[0].summary.model == w[1].summary.model)
+    {
+        return Err(OutputError::Results {
+            path: dir.to_path_buf(),
+            reason: format!(
+                "instance {} ({}) appears more than once{}: merge one shard layout at a time",
+                w[0].instance_id,
+                w[0].summary.model,
+                if layouts.len() > 1 {
+                    format!(" (parts of {} shard counts: {:?})", layouts.len(), layouts)
+                } else {
+                    String::new()
+                }
+            ),
+        });
+    }
+    let expected = instances as usize * models.len();
+    if table.rows.len() != expected {
+        let have: BTreeSet<u64> = table.rows.iter().map(|r| r.instance_id).collect();
+        let missing: Vec<String> = (0..instances)
+            .filter(|i| !have.contains(i))
+            .take(5)
+            .map(|i| i.to_string())
+            .collect();
+        return Err(OutputError::Results {
+            path: dir.to_path_buf(),
+            reason: format!(
+                "holds {} of the plan's {expected} rows ({instances} instances × {} models); missing instances include {}: are shards still running, or did some fail? (rerun them with --resume)",
+                table.rows.len(),
+                models.len(),
+                if missing.is_empty() { "(some models only)".to_string() } else { missing.join(", ") }
+            ),
+        });
+    }
+    Ok(())
+}

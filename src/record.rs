@@ -1,0 +1,66 @@
+//! Plain records that several layers share, defined below all of them so that none reaches
+//! sideways or up for them:
+//!
+//! - [`SweptValue`], the value of a swept key in one instance: `sweep` makes it, `output`
+//!   stores it as a column of the result table;
+//! - [`Sample`], one step of a recorded time series: `engine` makes it, `output::timeseries`
+//!   writes it.
+//!
+//! They are data only: no I/O, no knowledge of plans, engines or files.
+
+use serde::Serialize;
+
+/// The value of a swept parameter in one instance.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(untagged)]
+pub enum SweptValue {
+    Float(f64),
+    Bool(bool),
+    /// A string-valued key (an option such as `catenary.profile`).
+    Str(String),
+}
+
+impl SweptValue {
+    /// The swept value of a parameter value; `None` for arrays and tables, which no axis sweeps.
+    pub fn of(v: &toml::Value) -> Option<SweptValue> {
+        match v {
+            toml::Value::Float(f) => Some(SweptValue::Float(*f)),
+            toml::Value::Integer(i) => Some(SweptValue::Float(*i as f64)),
+            toml::Value::Boolean(b) => Some(SweptValue::Bool(*b)),
+            toml::Value::String(s) => Some(SweptValue::Str(s.clone())),
+            _ => None,
+        }
+    }
+
+    /// The value as a number (booleans as 0 or 1, strings as NaN).
+    pub fn as_f64(&self) -> f64 {
+        match self {
+            SweptValue::Float(f) => *f,
+            SweptValue::Bool(b) => *b as u8 as f64,
+            SweptValue::Str(_) => f64::NAN,
+        }
+    }
+}
+
+impl std::fmt::Display for SweptValue {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            SweptValue::Float(v) => write!(f, "{v}"),
+            SweptValue::Bool(b) => write!(f, "{b}"),
+            SweptValue::Str(s) => write!(f, "{s}"),
+        }
+    }
+}
+
+/// One sample of a time series: t (s), z_H and z_F (m, from the unloaded rail), F_c (N).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Sample {
+    /// Time since the start of the run, s.
+    pub t: f64,
+    /// Pantograph head displacement z_H, m.
+    pub z_head: f64,
+    /// Frame displacement z_F, m.
+    pub z_frame: f64,
+    /// Contact force F_c, N.
+    pub contact_force: f64,
+}

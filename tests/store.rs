@@ -1,0 +1,272 @@
+//! The results store on its own (no plan, no engine): what `--resume` keeps and refuses, that a
+//! part is written without touching another process's temporary, the merge at `finish`, and
+//! which of its errors are the user's.
+
+use pantosweep::output::parquet::{meta, read_file, ResultRow};
+use pantosweep::output::store::{self, Layout, ShardId, Store, StoreSpec};
+use pantosweep::output::summary::RunSummary;
+use pantosweep::output::OutputError;
+use pantosweep::record::SweptValue;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// Two plan hashes that share the 8 digits of the folder name.
+const HASH_A: &str = "abcdef0111111111111111111111111111111111111111111111111111111111";
+const HASH_B: &str = "abcdef0122222222222222222222222222222222222222222222222222222222";
+
+/// A row of instance `id` at `speed` km/h, with a mean force that tells rows apart.
+fn row(id: u64, speed: f64) -> ResultRow {
+    ResultRow {
+        instance_id: id,
+        values: vec![SweptValue::Float(speed)],
+        summary: RunSummary {
+            model: "linear".into(),
+            speed_kmh: speed,
+            status: "ok".into(),
+            samples: 100,
+            mean_n: 70.0 + id as f64,
+            std_n: 5.0,
+            max_n: 90.0,
+            min_n: 55.0,
+            upper_extreme_n: 85.0 + id as f64,
+            lower_extreme_n: 55.0 + id as f64,
+            contact_loss_pct: 0.0,
+            contact_losses: 0,
+            std_check_ok: true,
+            min_check_ok: true,
+            peaks_hz: vec![1.5, 3.0],
+            peak_amplitudes_n: vec![2.0, 1.0],
+            modes_hz: vec![2.1, 13.5],
+        },
+    }
+}
+
+/// Shard `index`/`count` of a plan of `instances` instances (one linear model), chunks of 2.
+fn spec(hash: &str, index: u64, count: u64, instances: u64) -> StoreSpec {
+    let mine = (0..instances).filter(|i| i % count == index).count();
+    let chunk_size = 2;
+    StoreSpec {
+        plan_hash: hash.to_string(),
+        shard: ShardId { index, count },
+        chunk_size,
+        chunk_rows: (0..mine.div_ceil(chunk_size))
+            .map(|c| chunk_size.min(mine - c * chunk_size))
+            .collect(),
+        axes: vec!["simulation.speed_kmh".into()],
+        metadata: BTreeMap::from([
+            (meta::MODELS.to_string(), r#"["linear"]"#.to_string()),
+            (meta::INSTANCES.to_string(), instances.to_string()),
+            (meta::ENGINE.to_string(), "cpu".to_string()),
+            (meta::ADAPTER.to_string(), "none".to_string()),
+        ]),
+    }
+}
+
+/// The rows of chunk `chunk` of shard `index`/`count` (chunks of 2).
+fn chunk(index: u64, count: u64, instances: u64, chunk: usize) -> Vec<ResultRow> {
+    (0..instances)
+        .filter(|i| i % count == index)
+        .skip(2 * chunk)
+        .take(2)
+        .map(|i| row(i, 20.0 + 10.0 * i as f64))
+        .collect()
+}
+
+fn err_text(e: OutputError) -> String {
+    e.to_string()
+}
+
+fn hidden_files(dir: &Path) -> Vec<PathBuf> {
+    let mut out: Vec<PathBuf> = std::fs::read_dir(dir)
+        .unwrap()
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| p.file_name().unwrap().to_string_lossy().starts_with('.'))
+        .collect();
+    out.sort();
+    out
+}
+
+#[test]
+fn resume_keeps_complete_parts_and_refuses_another_plans_part_naming_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let layout = Layout::for_out(&dir.path().join("ds"));
+    // 5 instances in chunks of 2: chunks of 2, 2 and 1 rows. A run writes chunk 0, then dies.
+    let mut first = Store::open(&layout, spec(HASH_A, 0, 1, 5), false).unwrap();
+    assert_eq!(first.chunks(), 3);
+    assert!(!(0..3).any(|c| first.is_done(c)));
+    first.write_part(0, chunk(0, 1, 5, 0)).unwrap();
+    assert!(first.is_done(0) && !first.is_done(1));
+    let part0 = first.part_path(0);
+    assert_eq!(
+        part0,
+        dir.path()
+            .join("ds/plan=abcdef01/shard=0-of-1/part-00000.parquet")
+    );
+    drop(first);
+
+    // Without --resume the parts are not overwritten.
+    let e = err_text(Store::open(&layout, spec(HASH_A, 0, 1, 5), false).unwrap_err());
+    assert!(e.contains("shard=0-of-1") && e.contains("--resume"), "{e}");
+    assert_eq!(read_file(&part0).unwrap().rows, chunk(0, 1, 5, 0));
+
+    // With it, chunk 0 is done and the others are not.
+    let resumed = Store::open(&layout, spec(HASH_A, 0, 1, 5), true).unwrap();
+    assert_eq!(
+        (0..3).map(|c| resumed.is_done(c)).collect::<Vec<_>>(),
+        [true, false, false]
+    );
+    let out = resumed.finish().unwrap();
+    assert_eq!((out.parts_written, out.parts_skipped), (0, 1));
+    assert_eq!(out.merged, None, "folder mode merges nothing");
+
+    // Another plan whose hash shares the folder's 8 digits: its resume refuses the part.
+    let e = err_text(Store::open(&layout, spec(HASH_B, 0, 1, 5), true).unwrap_err());
+    assert!(e.starts_with(&part0.display().to_string()), "{e}");
+    assert!(
+        e.contains(&format!("{} is {HASH_A}", meta::PLAN_HASH)) && e.contains(HASH_B),
+        "{e}"
+    );
+
+    // A part under another chunk's name is refused; so is one whose metadata fits the chunk
+    // but whose rows do not (chunk 2 holds 1 row, not 2).
+    let part2 = part0.with_file_name("part-00002.parquet");
+    std::fs::copy(&part0, &part2).unwrap();
+    let e = err_text(Store::open(&layout, spec(HASH_A, 0, 1, 5), true).unwrap_err());
+    assert!(e.starts_with(&part2.display().to_string()), "{e}");
+    assert!(
+        e.contains(&format!("{} is 0, this run writes 2", meta::CHUNK)),
+        "{e}"
+    );
+    let mut table = read_file(&part0).unwrap();
+    table.metadata.insert(meta::CHUNK.into(), "2".into());
+    table.write(&part2).unwrap();
+    let e = err_text(Store::open(&layout, spec(HASH_A, 0, 1, 5), true).unwrap_err());
+    assert!(e.contains("has 2 rows, this chunk has 1"), "{e}");
+}
+
+#[test]
+fn a_part_is_written_without_touching_another_writers_temporary() {
+    let dir = tempfile::tempdir().unwrap();
+    let layout = Layout::for_out(&dir.path().join("ds"));
+    let shard_dir = layout.shard_dir(HASH_A, ShardId { index: 1, count: 2 });
+    // A killed run left a temporary; opening the store removes it.
+    std::fs::create_dir_all(&shard_dir).unwrap();
+    let stale = shard_dir.join(".part-00000.parquet.tmp-4000000");
+    std::fs::write(&stale, b"half a part").unwrap();
+    let mut store = Store::open(&layout, spec(HASH_A, 1, 2, 7), false).unwrap();
+    assert!(!stale.exists(), "the stale temporary is still there");
+
+    // Another process (another PID) is writing part 1 right now: its temporary stays.
+    let theirs = shard_dir.join(format!(
+        ".part-00001.parquet.tmp-{}",
+        std::process::id() + 1
+    ));
+    std::fs::write(&theirs, b"their bytes").unwrap();
+    store.write_part(1, chunk(1, 2, 7, 1)).unwrap();
+    assert_eq!(std::fs::read(&theirs).unwrap(), b"their bytes");
+    assert_eq!(hidden_files(&shard_dir), [theirs.clone()]);
+    let part = read_file(&store.part_path(1)).unwrap();
+    // Shard 1 of 2 of 7 instances owns 1, 3, 5: chunk 1 is instance 5 alone.
+    assert_eq!(
+        part.rows.iter().map(|r| r.instance_id).collect::<Vec<_>>(),
+        [5]
+    );
+    assert_eq!(part.meta(meta::SHARD), "1/2");
+    assert_eq!(part.meta(meta::CHUNK), "1");
+    assert_eq!(part.meta(meta::CHUNK_SIZE), "2");
+    assert_eq!(part.meta(meta::PLAN_HASH), HASH_A);
+}
+
+#[test]
+fn an_unsharded_parquet_run_merges_at_finish_and_resume_then_has_nothing_to_do() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("res/ds.parquet");
+    let layout = Layout::for_out(&out);
+    let mut store = Store::open(&layout, spec(HASH_A, 0, 1, 3), false).unwrap();
+    // Chunks written out of order: the merged file is sorted by instance.
+    store.write_part(1, chunk(0, 1, 3, 1)).unwrap();
+    store.write_part(0, chunk(0, 1, 3, 0)).unwrap();
+    let done = store.finish().unwrap();
+    assert_eq!(done.merged.as_deref(), Some(out.as_path()));
+    assert_eq!((done.parts_written, done.already_complete), (2, false));
+    assert!(!dir.path().join("res/ds.parts").exists(), "parts left");
+    let merged = read_file(&out).unwrap();
+    assert_eq!(
+        merged.rows,
+        (0..3)
+            .map(|i| row(i, 20.0 + 10.0 * i as f64))
+            .collect::<Vec<_>>()
+    );
+    assert_eq!(merged.meta(meta::SHARD), "merged");
+    assert!(!merged.metadata.contains_key(meta::CHUNK));
+
+    let e = err_text(Store::open(&layout, spec(HASH_A, 0, 1, 3), false).unwrap_err());
+    assert!(
+        e.contains("ds.parquet: exists") && e.contains("--resume"),
+        "{e}"
+    );
+    let e = err_text(Store::open(&layout, spec(HASH_B, 0, 1, 3), true).unwrap_err());
+    assert!(
+        e.contains("holds plan abcdef01 , not this plan abcdef01"),
+        "{e}"
+    );
+    let again = Store::open(&layout, spec(HASH_A, 0, 1, 3), true).unwrap();
+    assert!((0..again.chunks()).all(|c| again.is_done(c)));
+    let again = again.finish().unwrap();
+    assert!(again.already_complete);
+    assert_eq!((again.parts_written, again.parts_skipped), (0, 0));
+    assert!(
+        !dir.path().join("res/ds.parts").exists(),
+        "resume wrote parts"
+    );
+    assert_eq!(read_file(&out).unwrap(), merged);
+}
+
+#[test]
+fn shards_leave_parts_that_merge_refuses_to_mix_across_shard_counts() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("ds.parquet");
+    let layout = Layout::for_out(&out);
+    for i in 0..2 {
+        let mut s = Store::open(&layout, spec(HASH_A, i, 2, 4), false).unwrap();
+        s.write_part(0, chunk(i, 2, 4, 0)).unwrap();
+        let o = s.finish().unwrap();
+        assert_eq!(o.merged, None, "a sharded run merges nothing");
+    }
+    assert!(!out.exists());
+    let m = store::merge(&layout.parts_root, &out).unwrap();
+    assert_eq!((m.parts, m.rows, m.plan_hash.as_str()), (2, 4, HASH_A));
+
+    // The same plan also run unsharded into the same parts folder: every row twice.
+    let mut s = Store::open(&layout, spec(HASH_A, 0, 1, 4), false).unwrap();
+    s.write_part(0, chunk(0, 1, 4, 0)).unwrap();
+    s.write_part(1, chunk(0, 1, 4, 1)).unwrap();
+    drop(s);
+    let mixed = dir.path().join("mixed.parquet");
+    let e = err_text(store::merge(&layout.parts_root, &mixed).unwrap_err());
+    assert!(
+        e.contains("instance 0 (linear) appears more than once")
+            && e.contains("parts of 2 shard counts"),
+        "{e}"
+    );
+    assert!(!mixed.exists());
+}
+
+#[test]
+fn a_write_failure_is_the_machines_fault_and_a_refusal_the_users() {
+    let dir = tempfile::tempdir().unwrap();
+    // The parts folder cannot be made: a file stands where it would go.
+    let blocked = dir.path().join("blocked");
+    std::fs::write(&blocked, b"").unwrap();
+    let e = Store::open(&Layout::for_out(&blocked), spec(HASH_A, 0, 1, 2), false).unwrap_err();
+    assert!(matches!(e, OutputError::Write { .. }), "{e}");
+    assert!(!e.is_input());
+
+    let e = store::merge(&dir.path().join("nowhere"), &dir.path().join("m.parquet")).unwrap_err();
+    assert!(e.is_input(), "{e}");
+    assert!(
+        e.to_string().contains("is not a folder of part files"),
+        "{e}"
+    );
+}
