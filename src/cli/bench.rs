@@ -50,6 +50,11 @@ pub struct BenchArgs {
     /// Print one JSON object (timing, the batch's set-up, per-instance statistics).
     #[arg(long)]
     json: bool,
+    /// Measurement only: run the CPU linear engine's portable lanes compiled for AVX-512F and
+    /// vectorised by the compiler instead of its hand-written vector types (README
+    /// "Performance" compares the two).
+    #[arg(long, hide = true)]
+    autovectorised: bool,
 }
 
 #[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -146,6 +151,9 @@ pub fn bench(args: BenchArgs) -> Result<()> {
     let start = Instant::now();
     let results: Vec<RunResult> = if nonlinear {
         pantosweep::engine::cpu::run_nonlinear(&params, &|_| {})
+    } else if args.autovectorised {
+        pantosweep::engine::cpu::run_linear_autovectorised(&params, args.precision)
+            .ok_or_else(|| InputError("bench --autovectorised needs AVX-512F".into()))?
     } else {
         engine.run_linear(&params, args.precision, &|_| {})?
     };
@@ -158,8 +166,13 @@ pub fn bench(args: BenchArgs) -> Result<()> {
     let report = BenchReport {
         engine: engine.name().to_string(),
         adapter: engine.adapter(),
-        simd: (matches!(engine, LinearEngine::Cpu) && !nonlinear)
-            .then(|| SimdLevel::detect().name()),
+        simd: (matches!(engine, LinearEngine::Cpu) && !nonlinear).then(|| {
+            if args.autovectorised {
+                "avx512-autovectorised"
+            } else {
+                SimdLevel::detect().name()
+            }
+        }),
         model: if nonlinear { "nonlinear" } else { "linear" },
         precision: args.precision.name(),
         instances: params.len(),

@@ -267,7 +267,7 @@ fn run_group_at<M: LaneModel>(
 
 /// The linear model with the portable lanes compiled for AVX-512F and vectorised by the
 /// compiler, in groups of 16 (f64) or 32 (f32): the runtime-dispatch-over-portable-code
-/// alternative to the hand-written vector types, for `examples/simd_compare.rs`. Returns `None`
+/// alternative to the hand-written vector types, for `pantosweep bench --autovectorised`. Returns `None`
 /// where the processor has no AVX-512F.
 #[doc(hidden)]
 pub fn run_linear_autovectorised(

@@ -62,7 +62,7 @@ pub(super) fn avx2_f32<M: LaneModel>(m: &M, p: &[&Params], timing: Timing) -> Ve
 /// The portable [`Lanes`](crate::model::real::Lanes) of 16 f64 compiled for AVX-512F and left
 /// to the compiler's vectoriser: what a runtime-dispatch crate (`multiversion`, `pulp`'s
 /// `Arch::dispatch` over portable code) produces. Kept to measure the hand-written vector types
-/// against it (`examples/simd_compare.rs`); the engine does not use it.
+/// against it (`pantosweep bench --autovectorised`); the engine does not use it.
 #[target_feature(enable = "avx512f")]
 pub(super) fn autovec_avx512_f64<M: LaneModel>(
     m: &M,
