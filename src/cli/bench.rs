@@ -55,6 +55,9 @@ pub struct BenchArgs {
     /// "Performance" compares the two).
     #[arg(long, hide = true)]
     autovectorised: bool,
+    /// Measurement only: the hand-written AVX-512 vector types in both precisions.
+    #[arg(long, hide = true, conflicts_with = "autovectorised")]
+    hand_vectorised: bool,
 }
 
 #[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -151,9 +154,15 @@ pub fn bench(args: BenchArgs) -> Result<()> {
     let start = Instant::now();
     let results: Vec<RunResult> = if nonlinear {
         pantosweep::engine::cpu::run_nonlinear(&params, &|_| {})
-    } else if args.autovectorised {
-        pantosweep::engine::cpu::run_linear_autovectorised(&params, args.precision)
-            .ok_or_else(|| InputError("bench --autovectorised needs AVX-512F".into()))?
+    } else if args.autovectorised || args.hand_vectorised {
+        pantosweep::engine::cpu::run_linear_avx512_variant(
+            &params,
+            args.precision,
+            args.autovectorised,
+        )
+        .ok_or_else(|| {
+            InputError("bench --autovectorised/--hand-vectorised need AVX-512F".into())
+        })?
     } else {
         engine.run_linear(&params, args.precision, &|_| {})?
     };
@@ -169,6 +178,8 @@ pub fn bench(args: BenchArgs) -> Result<()> {
         simd: (matches!(engine, LinearEngine::Cpu) && !nonlinear).then(|| {
             if args.autovectorised {
                 "avx512-autovectorised"
+            } else if args.hand_vectorised {
+                "avx512-hand-vectorised"
             } else {
                 SimdLevel::detect().name()
             }

@@ -250,7 +250,11 @@ fn run_group_at<M: LaneModel>(
     match (level, precision) {
         #[cfg(target_arch = "x86_64")]
         // SAFETY: `run_lanes_at` checked that the processor has the level's features.
-        (SimdLevel::Avx512, Precision::F64) => unsafe { x86::avx512_f64(model, params, timing) },
+        // f64 at AVX-512: the compiler's vectorisation of the portable lanes measured 1.5×
+        // faster than the hand-written vector types (README "Performance"); both bitwise equal.
+        (SimdLevel::Avx512, Precision::F64) => unsafe {
+            x86::autovec_avx512_f64(model, params, timing)
+        },
         #[cfg(target_arch = "x86_64")]
         // SAFETY: as above.
         (SimdLevel::Avx512, Precision::F32) => unsafe { x86::avx512_f32(model, params, timing) },
@@ -265,14 +269,15 @@ fn run_group_at<M: LaneModel>(
     }
 }
 
-/// The linear model with the portable lanes compiled for AVX-512F and vectorised by the
-/// compiler, in groups of 16 (f64) or 32 (f32): the runtime-dispatch-over-portable-code
-/// alternative to the hand-written vector types, for `pantosweep bench --autovectorised`. Returns `None`
-/// where the processor has no AVX-512F.
+/// The linear model at AVX-512F in groups of 16 (f64) or 32 (f32), on the portable lanes
+/// vectorised by the compiler (`autovectorised`: the runtime-dispatch-over-portable-code
+/// alternative) or on the hand-written vector types, for `pantosweep bench --autovectorised` /
+/// `--hand-vectorised`. Returns `None` where the processor has no AVX-512F.
 #[doc(hidden)]
-pub fn run_linear_autovectorised(
+pub fn run_linear_avx512_variant(
     params: &[Params],
     precision: Precision,
+    autovectorised: bool,
 ) -> Option<Vec<RunResult>> {
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx512f") {
@@ -289,9 +294,15 @@ pub fn run_linear_autovectorised(
                 let timing = Timing::of(lane[0]);
                 // SAFETY: AVX-512F was detected above.
                 let out = unsafe {
-                    match precision {
-                        Precision::F64 => x86::autovec_avx512_f64(&LinearModel, &lane, timing),
-                        Precision::F32 => x86::autovec_avx512_f32(&LinearModel, &lane, timing),
+                    match (precision, autovectorised) {
+                        (Precision::F64, true) => {
+                            x86::autovec_avx512_f64(&LinearModel, &lane, timing)
+                        }
+                        (Precision::F32, true) => {
+                            x86::autovec_avx512_f32(&LinearModel, &lane, timing)
+                        }
+                        (Precision::F64, false) => x86::avx512_f64(&LinearModel, &lane, timing),
+                        (Precision::F32, false) => x86::avx512_f32(&LinearModel, &lane, timing),
                     }
                 };
                 (g, out)
@@ -299,7 +310,7 @@ pub fn run_linear_autovectorised(
             .collect();
         return Some(in_input_order(params.len(), groups));
     }
-    let _ = (params, precision);
+    let _ = (params, precision, autovectorised);
     None
 }
 

@@ -61,8 +61,9 @@ pub(super) fn avx2_f32<M: LaneModel>(m: &M, p: &[&Params], timing: Timing) -> Ve
 
 /// The portable [`Lanes`](crate::model::real::Lanes) of 16 f64 compiled for AVX-512F and left
 /// to the compiler's vectoriser: what a runtime-dispatch crate (`multiversion`, `pulp`'s
-/// `Arch::dispatch` over portable code) produces. Kept to measure the hand-written vector types
-/// against it (`pantosweep bench --autovectorised`); the engine does not use it.
+/// `Arch::dispatch` over portable code) produces. Measured against the hand-written vector types
+/// (`pantosweep bench --autovectorised`): 1.5× faster in f64, so the engine's AVX-512 f64 path
+/// uses it; 8× slower in f32 ([`autovec_avx512_f32`]), where the hand-written types stay.
 #[target_feature(enable = "avx512f")]
 pub(super) fn autovec_avx512_f64<M: LaneModel>(
     m: &M,
@@ -501,7 +502,13 @@ impl<V: Real, const K: usize> Real for Wide<V, K> {
     }
     #[inline(always)]
     fn mul_add(self, a: Self, b: Self) -> Self {
-        Wide(std::array::from_fn(|i| self.0[i].mul_add(a.0[i], b.0[i])))
+        // A loop, not `from_fn`'s closure: a closure is compiled without the entry point's
+        // target features, and the fused multiply-add intrinsic would not inline into it.
+        let mut r = self.0;
+        for i in 0..K {
+            r[i] = self.0[i].mul_add(a.0[i], b.0[i]);
+        }
+        Wide(r)
     }
     #[inline(always)]
     fn gt(self, o: Self) -> Self::Mask {
