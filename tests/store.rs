@@ -235,7 +235,8 @@ fn shards_leave_parts_that_merge_refuses_to_mix_across_shard_counts() {
         assert_eq!(o.merged, None, "a sharded run merges nothing");
     }
     assert!(!out.exists());
-    let m = store::merge(&layout.parts_root, &out).unwrap();
+    let joined = dir.path().join("joined.parquet");
+    let m = store::merge(&layout.parts_root, &joined).unwrap();
     assert_eq!((m.parts, m.rows, m.plan_hash.as_str()), (2, 4, HASH_A));
 
     // The same plan also run unsharded into the same parts folder: every row twice.

@@ -1,5 +1,5 @@
 //! The results store: where a sweep's results lie on disk, what is already there, and how parts
-//! become one file. The runner ([`crate::sweep::run`]) opens a [`Store`] once, asks
+//! become one file. The runner (`sweep::run`) opens a [`Store`] once, asks
 //! [`Store::is_done`] for each chunk, hands each chunk it runs to [`Store::write_part`] once,
 //! and ends with [`Store::finish`]; `pantosweep merge` is [`merge`].
 //!
@@ -114,8 +114,9 @@ pub struct StoreSpec {
     pub chunk_rows: Vec<usize>,
     /// The swept keys: the value columns of every row, in order.
     pub axes: Vec<String>,
-    /// The metadata every file of the plan carries; the store adds [`meta::PLAN_HASH`],
-    /// [`meta::SHARD`], [`meta::CHUNK_SIZE`] and, per part, [`meta::CHUNK`].
+    /// The metadata every file of the plan carries; the store sets [`meta::PLAN_HASH`],
+    /// [`meta::AXES`], [`meta::SHARD`], [`meta::CHUNK_SIZE`] from the fields above and, per
+    /// part, [`meta::CHUNK`].
     pub metadata: BTreeMap<String, String>,
 }
 
@@ -174,6 +175,10 @@ impl Store {
             (
                 meta::CHUNK_SIZE.to_string(),
                 store.spec.chunk_size.to_string(),
+            ),
+            (
+                meta::AXES.to_string(),
+                serde_json::to_string(&store.spec.axes).expect("strings serialise"),
             ),
         ]);
         if store.check_merged(resume)? {
