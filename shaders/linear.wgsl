@@ -37,6 +37,7 @@ struct LinearCoefficients {
     k_head: real,                // K_H, N/m
     c_head: real,                // C_H, N·s/m
     m_frame: real,               // M_F, kg
+    m_frame_excitation: real,    // M_exc, kg: χ ζ loads the frame with −M_exc ζ
     k_frame: real,               // K_F, N/m
     c_frame: real,               // C_F, N·s/m
     friction: real,              // B_F, N
@@ -49,7 +50,7 @@ struct LinearCoefficients {
     profile: array<real, 8>,
     profile_terms: real,
     z_head_static: real,         // z_H,s = F_s / K0, m
-    chi: real,                   // χ: 1 = full base excitation, 0 = paper mode
+    chi: real,                   // χ: 1 = full base excitation (−M_exc ζ on the frame), 0 = paper mode
     a_frame: real,               // (M + ½Δt C)_FF, kg
     a_coupling: real,            // (M + ½Δt C)_FH, kg
     a_head: real,                // (M + ½Δt C)_HH, kg
@@ -259,7 +260,7 @@ fn accelerations(c: LinearCoefficients, s: ptr<function, LinearState>, at: Track
     let sign = tanh_poly((*s).v_frame * c.inv_friction_velocity);
     let r_head = spring + excess - c.m_head * zeta;
     let r_frame = -(c.k_frame * (*s).u_frame) - c.c_frame * (*s).v_frame - c.friction * sign - spring
-        - c.chi * c.m_frame * zeta;
+        - c.chi * c.m_frame_excitation * zeta;
     // (M + ½Δt C_t) a = r, friction's tangent B (1 − s²) / v_ε in the frame diagonal.
     let a_frame = fma(c.a_friction, real(1.0) - sign * sign, c.a_frame);
     let inv_det = real(1.0) / fma(a_frame, c.a_head, -(c.a_coupling * c.a_coupling));

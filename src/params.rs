@@ -38,6 +38,12 @@ pub struct PantographParams {
     pub friction_frame: f64,
     /// v_ε of the regularised sign s(v) = tanh(v / v_ε), m/s.
     pub friction_velocity: f64,
+    /// Extension: M_exc, the frame's excitation mass, kg: with
+    /// `simulation.full_base_excitation` the bogie acceleration ζ loads the frame with −M_exc ζ
+    /// (the head keeps −M_H ζ). For the linearised linkage it is Σ m_i z_Qi'/z_G' at α0
+    /// ([`crate::model::frame::LinearFrame::m_excitation`]), not M_F. Left out of a file it
+    /// equals `m_frame` (the behaviour before the key existed).
+    pub frame_excitation_mass: f64,
     /// F_s, static contact force (uplift), N.
     pub static_force: f64,
 }
@@ -404,6 +410,7 @@ impl ParamsBuilder {
     pub fn build(&self) -> Result<Params, ParamError> {
         let mut table = self.table.clone();
         self.derive_rail_stiffness(&mut table)?;
+        default_excitation_mass(&mut table);
         for (section, key, value) in default_keys() {
             let body = table
                 .entry(section.clone())
@@ -501,12 +508,26 @@ impl ParamsBuilder {
     }
 }
 
+/// `pantograph.frame_excitation_mass` left out: it equals the table's `pantograph.m_frame`
+/// (when that is missing too, the required-key check reports m_frame).
+fn default_excitation_mass(table: &mut toml::Table) {
+    let Some(body) = table.get_mut("pantograph").and_then(|b| b.as_table_mut()) else {
+        return;
+    };
+    if !body.contains_key("frame_excitation_mass") {
+        if let Some(m_frame) = body.get("m_frame").cloned() {
+            body.insert("frame_excitation_mass".into(), m_frame);
+        }
+    }
+}
+
 /// Keys that extensions add: they may be left out of a file. Every `frame.*` key is one (the
 /// `[frame]` section is needed by the nonlinear model only).
 pub fn is_extension_key(dotted: &str) -> bool {
     matches!(
         dotted,
         "bogie.dynamic"
+            | "pantograph.frame_excitation_mass"
             | "simulation.full_base_excitation"
             | "simulation.spectrum_max_hz"
             | "catenary.profile"
@@ -607,6 +628,7 @@ fn validate(p: &Params) -> Result<(), (&'static str, String)> {
     non_negative("pantograph.c_frame", ph.c_frame)?;
     non_negative("pantograph.friction_frame", ph.friction_frame)?;
     positive("pantograph.friction_velocity", ph.friction_velocity)?;
+    positive("pantograph.frame_excitation_mass", ph.frame_excitation_mass)?;
     positive("pantograph.static_force", ph.static_force)?;
     let c = &p.catenary;
     positive("catenary.k_min", c.k_min)?;

@@ -1,7 +1,8 @@
 //! The GPU engine against the CPU engine, instance by instance (the determinism domains of
 //! README "Reliability": f64 ≤ 1e-10 relative, f32 bounds below), over a
 //! spread of speed, rail stiffness, finger-plate tolerance and static force that includes
-//! instances losing contact; batches split at any size give identical results.
+//! instances losing contact; batches split at any size give identical results; full base
+//! excitation with an excitation mass other than M_F (issue 13) loads the frame alike.
 //!
 //! Without an adapter these tests print `SKIPPED: no GPU adapter` and pass; with
 //! `PANTOSWEEP_REQUIRE_GPU=1` (CI, on lavapipe) they fail instead (`tests/common/mod.rs`).
@@ -314,4 +315,84 @@ fn fe_profile_instances_match_the_cpu() {
         .run_linear(&ps, Precision::F64, &|_| {})
         .expect("gpu run");
     compare("fe profile: gpu f64 vs cpu f64", &got, &reference, F64);
+}
+
+/// Full base excitation (χ = 1) with excitation masses other than M_F
+/// (`pantograph.frame_excitation_mass`, 4–16 kg; M_F = 8.5 kg) mixed with paper-mode instances in one batch:
+/// the GPU loads the frame with the same −M_exc ζ as the CPU lanes.
+#[test]
+fn full_base_excitation_with_an_excitation_mass_matches_the_cpu() {
+    let Some(gpu) = common::gpu_or_skip() else {
+        return;
+    };
+    let ps: Vec<Params> = (0..24)
+        .map(|i| {
+            let mut b = ParamsBuilder::defaults();
+            let f = |v: f64| toml::Value::Float(v);
+            b.set(
+                "simulation.full_base_excitation",
+                toml::Value::Boolean(i % 4 != 3),
+                "test",
+            )
+            .unwrap();
+            b.set(
+                "pantograph.frame_excitation_mass",
+                f([4.0, 6.0, 10.6, 13.0, 16.0][i % 5]),
+                "test",
+            )
+            .unwrap();
+            b.set("simulation.speed_kmh", f(20.0 + 5.0 * i as f64), "test")
+                .unwrap();
+            b.set("track.beam_length", f(4.0), "test").unwrap();
+            b.set("track.tolerance", f(0.01), "test").unwrap();
+            b.set("simulation.duration", f(2.0), "test").unwrap();
+            b.set("simulation.skip", f(0.5), "test").unwrap();
+            b.build().unwrap()
+        })
+        .collect();
+    let reference = cpu::run_linear(&ps, Precision::F64, &|_| {});
+    // The excitation mass acts: with M_exc = M_F the CPU gives other σ under χ = 1.
+    let with_m_frame: Vec<Params> = ps
+        .iter()
+        .map(|p| {
+            let mut q = p.clone();
+            q.pantograph.frame_excitation_mass = q.pantograph.m_frame;
+            q
+        })
+        .collect();
+    let old = cpu::run_linear(&with_m_frame, Precision::F64, &|_| {});
+    for (i, (r, o)) in reference.iter().zip(&old).enumerate() {
+        let differs = (r.stats.std_n - o.stats.std_n).abs() > 1e-3 * o.stats.std_n;
+        assert_eq!(
+            differs, ps[i].simulation.full_base_excitation,
+            "instance {i}"
+        );
+    }
+    if gpu.supports_f64() {
+        let got = gpu
+            .run_linear(&ps, Precision::F64, &|_| {})
+            .expect("gpu run");
+        compare(
+            "full base excitation: gpu f64 vs cpu f64",
+            &got,
+            &reference,
+            F64,
+        );
+    }
+    let got = gpu
+        .run_linear(&ps, Precision::F32, &|_| {})
+        .expect("gpu run");
+    compare(
+        "full base excitation: gpu f32 vs cpu f64",
+        &got,
+        &reference,
+        F32_VS_F64,
+    );
+    let lanes = cpu::run_linear(&ps, Precision::F32, &|_| {});
+    compare(
+        "full base excitation: gpu f32 vs cpu f32",
+        &got,
+        &lanes,
+        F32_VS_F32,
+    );
 }

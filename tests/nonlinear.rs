@@ -58,6 +58,11 @@ fn shipped_linear_defaults_are_the_linearised_default_frame() {
             ph.friction_velocity,
             lin.friction_velocity,
         ),
+        (
+            "frame_excitation_mass",
+            ph.frame_excitation_mass,
+            lin.m_excitation,
+        ),
     ] {
         assert!(
             rel(shipped, derived) < 1e-3,

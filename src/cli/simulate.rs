@@ -166,14 +166,15 @@ pub fn modes(args: ParamArgs) -> Result<()> {
     let model = nonlinear_model(&p)?;
     let lin = &model.linear;
     println!(
-        "nonlinear frame linearised at alpha0 = {:.3} deg (k1 = {:.5} m/rad): M_F = {:.5} kg, K_F = {:.5} N/m, C_F = {:.5} N·s/m, B_F = {:.5} N, v_eps = {:.5e} m/s",
+        "nonlinear frame linearised at alpha0 = {:.3} deg (k1 = {:.5} m/rad): M_F = {:.5} kg, K_F = {:.5} N/m, C_F = {:.5} N·s/m, B_F = {:.5} N, v_eps = {:.5e} m/s, M_exc = {:.5} kg",
         lin.alpha0.to_degrees(),
         lin.k1,
         lin.m_frame,
         lin.k_frame,
         lin.c_frame,
         lin.friction_frame,
-        lin.friction_velocity
+        lin.friction_velocity,
+        lin.m_excitation
     );
     let modes: Vec<String> = nonlinear_modes_hz(&p)?
         .iter()

@@ -61,6 +61,9 @@ pub struct LinearCoefficients<T> {
     pub k_head: T,
     pub c_head: T,
     pub m_frame: T,
+    /// M_exc, the frame's excitation mass (`pantograph.frame_excitation_mass`), kg: χ ζ loads
+    /// the frame with −M_exc ζ.
+    pub m_frame_excitation: T,
     pub k_frame: T,
     pub c_frame: T,
     /// B_F, N.
@@ -79,7 +82,7 @@ pub struct LinearCoefficients<T> {
     pub profile_terms: T,
     /// z_H,s = F_s / K0, m (penetration at equilibrium).
     pub z_head_static: T,
-    /// χ: 1 applies −M_F ζ to the frame too (full base excitation), 0 in paper mode.
+    /// χ: 1 applies −M_exc ζ to the frame too (full base excitation), 0 in paper mode.
     pub chi: T,
     /// M + ½ Δt C, order (F, H), kg: the frame diagonal, the coupling and the head diagonal
     /// (friction's tangent damping is added to the frame diagonal each step).
@@ -117,6 +120,7 @@ impl LinearCoefficients<f64> {
             k_head: p.k_head,
             c_head: p.c_head,
             m_frame: p.m_frame,
+            m_frame_excitation: p.frame_excitation_mass,
             k_frame: p.k_frame,
             c_frame: p.c_frame,
             friction: p.friction_frame,
@@ -297,7 +301,7 @@ fn accelerations<T: Real>(
         - c.c_frame * s.v_frame
         - c.friction * sign
         - spring
-        - c.chi * c.m_frame * zeta;
+        - c.chi * c.m_frame_excitation * zeta;
     // (M + ½Δt C_t) a = r, C_t with friction's tangent B s'(ṽ) = B (1 − s²) / v_ε.
     let a_frame = c.a_friction.mul_add(T::ONE - sign * sign, c.a_frame);
     let inv_det = T::ONE / a_frame.mul_add(c.a_head, -(c.a_coupling * c.a_coupling));

@@ -21,9 +21,10 @@
 //! [`FingerPlates::bump`], ζ the bogie's acceleration ([`Bogie::zeta_paper`], or ÿ_b for the
 //! dynamic bogie), all as in the linear step. χ = 0 in paper mode (ζ acts on the head only);
 //! `simulation.full_base_excitation` sets χ = 1, which loads every frame body with −m_i ζ
-//! ([`crate::model::frame::FrameCoefficients::base_excitation_force`]). Note that the linearised
-//! frame's load is then −m_excitation ζ, not −M_F ζ as the linear model's χ = 1 assumes
-//! ([`LinearFrame::m_excitation`]): the two models agree in paper mode, not in that extension.
+//! ([`crate::model::frame::FrameCoefficients::base_excitation_force`]). The linearised frame's
+//! load is then −m_excitation ζ ([`LinearFrame::m_excitation`]), not −M_F ζ: the linear model
+//! loads its frame with −M_exc ζ, M_exc = `pantograph.frame_excitation_mass`, and agrees with
+//! this one when M_exc is the linearised value (as in the default collector).
 //!
 //! # The paper scheme (Eq. 7–11)
 //!
@@ -185,8 +186,9 @@ impl NonlinearModel {
     }
 
     /// The linear model's parameters derived from this frame: `params` with the `[pantograph]`
-    /// frame keys (m_frame, k_frame, c_frame, friction_frame, friction_velocity) replaced by the
-    /// linearisation. `--model linear` with these describes the same collector.
+    /// frame keys (m_frame, k_frame, c_frame, friction_frame, friction_velocity,
+    /// frame_excitation_mass) replaced by the linearisation. `--model linear` with these
+    /// describes the same collector.
     pub fn linearized_params(&self, params: &Params) -> Params {
         let mut out = params.clone();
         let p = &mut out.pantograph;
@@ -195,6 +197,7 @@ impl NonlinearModel {
         p.c_frame = self.linear.c_frame;
         p.friction_frame = self.linear.friction_frame;
         p.friction_velocity = self.linear.friction_velocity;
+        p.frame_excitation_mass = self.linear.m_excitation;
         out
     }
 }

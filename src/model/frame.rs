@@ -556,8 +556,10 @@ pub struct LinearFrame {
     pub friction_velocity: f64,
     /// k1 = dz_G/dα at α0, m/rad.
     pub k1: f64,
-    /// Σ m_i z_Qi'(α0)/k1, kg: the base-excitation load on the linearised frame is
-    /// −m_excitation ζ (the linear model's χ M_F ζ with χ = m_excitation/M_F).
+    /// M_exc = Σ m_i z_Qi'(α0)/k1, kg: the base-excitation load on the linearised frame is
+    /// −M_exc ζ (the linear model's `pantograph.frame_excitation_mass`). M_F weighs each body by
+    /// its velocity ratio squared (an effective mass), M_exc by its velocity ratio (a
+    /// participation factor): they differ in general.
     pub m_excitation: f64,
     /// α0, rad.
     pub alpha0: f64,
