@@ -143,8 +143,11 @@ pub fn run_lane_group<T: Scalar, const W: usize, M: LaneModel>(
         .unwrap_or_else(|_| unreachable!("one result per lane"))
 }
 
-/// One lane group on the bundle `V`, compiled for the build's own target features.
-fn run_portable<V: LaneBundle, M: LaneModel>(
+/// One lane group on the bundle `V`. Inlined into its caller, so that called from the x86
+/// entry points (`x86.rs`) the whole step is compiled with their target features; elsewhere,
+/// with the build's own.
+#[inline(always)]
+pub(super) fn run_portable<V: LaneBundle, M: LaneModel>(
     model: &M,
     params: &[&Params],
     timing: Timing,
@@ -196,7 +199,21 @@ pub fn run_lanes_at<M: LaneModel>(
         "SIMD level {level:?} is not available on this processor"
     );
     let width = level.group_width(precision);
-    // Lanes must share their step counts: group by timing, keeping the input order within.
+    run_in_groups(params, width, progress, |lanes, timing| {
+        run_group_at(model, level, precision, lanes, timing)
+    })
+}
+
+/// Runs `params` in lane groups of `width` instances that share their [`Timing`] (grouped by
+/// it, input order kept within), the groups over rayon threads, each through `run_group`;
+/// results in the order of `params`. A short group is padded with copies of its last instance,
+/// whose results are dropped. `progress` gets the number of instances finished.
+fn run_in_groups(
+    params: &[Params],
+    width: usize,
+    progress: &(dyn Fn(usize) + Sync),
+    run_group: impl Fn(&[&Params], Timing) -> Vec<RunResult> + Sync,
+) -> Vec<RunResult> {
     let mut order: Vec<usize> = (0..params.len()).collect();
     order.sort_by_key(|&i| Timing::of(&params[i]));
     let mut groups: Vec<Vec<usize>> = Vec::new();
@@ -212,11 +229,9 @@ pub fn run_lanes_at<M: LaneModel>(
     let results: Vec<(Vec<usize>, Vec<RunResult>)> = groups
         .into_par_iter()
         .map(|g| {
-            // Pad a short group with copies of its last instance; their results are dropped.
             let lane_params: Vec<&Params> =
                 (0..width).map(|l| &params[g[l.min(g.len() - 1)]]).collect();
-            let timing = Timing::of(lane_params[0]);
-            let out = run_group_at(model, level, precision, &lane_params, timing);
+            let out = run_group(&lane_params, Timing::of(lane_params[0]));
             let finished = done.fetch_add(g.len(), Ordering::Relaxed) + g.len();
             progress(finished);
             (g, out)
@@ -250,7 +265,7 @@ fn run_group_at<M: LaneModel>(
     match (level, precision) {
         #[cfg(target_arch = "x86_64")]
         // SAFETY: `run_lanes_at` checked that the processor has the level's features.
-        // f64 at AVX-512: the compiler's vectorisation of the portable lanes measured 1.5×
+        // f64 at AVX-512: the compiler's vectorisation of the portable lanes measured 1.7×
         // faster than the hand-written vector types (README "Performance"); both bitwise equal.
         (SimdLevel::Avx512, Precision::F64) => unsafe {
             x86::autovec_avx512_f64(model, params, timing)
@@ -282,33 +297,18 @@ pub fn run_linear_avx512_variant(
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx512f") {
         let width = SimdLevel::Avx512.group_width(precision);
-        let groups: Vec<(Vec<usize>, Vec<RunResult>)> = (0..params.len())
-            .collect::<Vec<_>>()
-            .chunks(width)
-            .map(|g| g.to_vec())
-            .collect::<Vec<_>>()
-            .into_par_iter()
-            .map(|g| {
-                let lane: Vec<&Params> =
-                    (0..width).map(|l| &params[g[l.min(g.len() - 1)]]).collect();
-                let timing = Timing::of(lane[0]);
-                // SAFETY: AVX-512F was detected above.
-                let out = unsafe {
-                    match (precision, autovectorised) {
-                        (Precision::F64, true) => {
-                            x86::autovec_avx512_f64(&LinearModel, &lane, timing)
-                        }
-                        (Precision::F32, true) => {
-                            x86::autovec_avx512_f32(&LinearModel, &lane, timing)
-                        }
-                        (Precision::F64, false) => x86::avx512_f64(&LinearModel, &lane, timing),
-                        (Precision::F32, false) => x86::avx512_f32(&LinearModel, &lane, timing),
-                    }
-                };
-                (g, out)
-            })
-            .collect();
-        return Some(in_input_order(params.len(), groups));
+        let run = |lanes: &[&Params], timing: Timing| {
+            // SAFETY: AVX-512F was detected above.
+            unsafe {
+                match (precision, autovectorised) {
+                    (Precision::F64, true) => x86::autovec_avx512_f64(&LinearModel, lanes, timing),
+                    (Precision::F32, true) => x86::autovec_avx512_f32(&LinearModel, lanes, timing),
+                    (Precision::F64, false) => x86::avx512_f64(&LinearModel, lanes, timing),
+                    (Precision::F32, false) => x86::avx512_f32(&LinearModel, lanes, timing),
+                }
+            }
+        };
+        return Some(run_in_groups(params, width, &|_| {}, run));
     }
     let _ = (params, precision, autovectorised);
     None

@@ -14,26 +14,16 @@
 //! [`super::run_group_at`] calls only after [`super::SimdLevel::detect`] found the features.
 
 use super::LaneModel;
-use crate::engine::time_loop::{run_group, NoObserver};
-use crate::engine::timing::{LaneClock, Timing};
+use crate::engine::timing::Timing;
 use crate::engine::RunResult;
 use crate::model::real::{LaneBundle, Real};
 use crate::params::Params;
 use std::arch::x86_64::*;
 use std::ops::{Add, AddAssign, Div, Mul, Neg, Sub};
 
-/// Runs one lane group of `model` on the bundle `V`; inlined into the entry points below so
-/// that the whole step is compiled with their target features.
-#[inline(always)]
-fn group<V: LaneBundle, M: LaneModel>(
-    model: &M,
-    params: &[&Params],
-    timing: Timing,
-) -> Vec<RunResult> {
-    let mut stepper = model.stepper::<V>(params);
-    let clocks: Vec<LaneClock> = params.iter().map(|p| LaneClock::of(p)).collect();
-    run_group::<V, _, _>(&mut stepper, &clocks, timing, &mut NoObserver)
-}
+// One lane group of a model on a bundle: `super::run_portable`, `#[inline(always)]`, so that in
+// each entry point below the whole step is compiled with the entry point's target features.
+use super::run_portable as group;
 
 /// Lane group of 16 f64 instances in two `__m512d`.
 #[target_feature(enable = "avx512f")]
@@ -62,7 +52,7 @@ pub(super) fn avx2_f32<M: LaneModel>(m: &M, p: &[&Params], timing: Timing) -> Ve
 /// The portable [`Lanes`](crate::model::real::Lanes) of 16 f64 compiled for AVX-512F and left
 /// to the compiler's vectoriser: what a runtime-dispatch crate (`multiversion`, `pulp`'s
 /// `Arch::dispatch` over portable code) produces. Measured against the hand-written vector types
-/// (`pantosweep bench --autovectorised`): 1.5× faster in f64, so the engine's AVX-512 f64 path
+/// (`pantosweep bench --autovectorised`): 1.7× faster in f64, so the engine's AVX-512 f64 path
 /// uses it; 8× slower in f32 ([`autovec_avx512_f32`]), where the hand-written types stay.
 #[target_feature(enable = "avx512f")]
 pub(super) fn autovec_avx512_f64<M: LaneModel>(
