@@ -6,6 +6,13 @@ use clap::Parser;
 use std::process::ExitCode;
 
 fn main() -> ExitCode {
+    if let Some(n) = slurm_threads(
+        std::env::var("SLURM_CPUS_PER_TASK").ok().as_deref(),
+        std::env::var_os("RAYON_NUM_THREADS").is_some(),
+    ) {
+        // Fails only when the pool already exists, which it cannot before this point.
+        let _ = rayon::ThreadPoolBuilder::new().num_threads(n).build_global();
+    }
     let cli = cli::Cli::parse();
     match cli.command.run() {
         Ok(()) => ExitCode::SUCCESS,
@@ -16,6 +23,37 @@ fn main() -> ExitCode {
             } else {
                 ExitCode::from(1)
             }
+        }
+    }
+}
+
+/// rayon's pool size inside a Slurm job: `SLURM_CPUS_PER_TASK` (set by `--cpus-per-task`), so
+/// that the CPU engine uses the CPUs it was given rather than every core of the node. `None`
+/// (rayon's default, or `RAYON_NUM_THREADS`) when the variable is absent or not a positive
+/// integer, or when `RAYON_NUM_THREADS` is set (it wins).
+fn slurm_threads(cpus_per_task: Option<&str>, rayon_num_threads_set: bool) -> Option<usize> {
+    if rayon_num_threads_set {
+        return None;
+    }
+    cpus_per_task?
+        .trim()
+        .parse::<usize>()
+        .ok()
+        .filter(|&n| n > 0)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::slurm_threads;
+
+    #[test]
+    fn slurm_cpus_per_task_sizes_the_pool_unless_rayon_is_told() {
+        assert_eq!(slurm_threads(Some("3"), false), Some(3));
+        assert_eq!(slurm_threads(Some(" 1\n"), false), Some(1));
+        assert_eq!(slurm_threads(Some("3"), true), None);
+        assert_eq!(slurm_threads(None, false), None);
+        for bad in ["0", "-2", "", "two", "2.5"] {
+            assert_eq!(slurm_threads(Some(bad), false), None, "{bad:?}");
         }
     }
 }

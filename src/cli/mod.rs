@@ -5,6 +5,7 @@
 mod bench;
 mod catenary;
 mod gpu;
+mod plan;
 mod simulate;
 mod sweep;
 
@@ -42,6 +43,8 @@ pub enum Command {
     Bench(bench::BenchArgs),
     /// Run a sweep file: every instance and model, streamed to Parquet (shardable, resumable).
     Run(sweep::RunArgs),
+    /// Check a sweep file and print its plan (hash, instances, rows, parts folder) without running it.
+    Plan(plan::PlanArgs),
     /// Merge the part files of one plan (e.g. the shards of a job array) into one Parquet file.
     Merge(sweep::MergeArgs),
     /// Summarise a sweep's results: Table 1 by speed, resonances, failing designs; --plot for PNGs.
@@ -55,6 +58,7 @@ impl Command {
             Command::Modes(a) => simulate::modes(a),
             Command::Table(a) => simulate::table(a),
             Command::Run(a) => sweep::run(a),
+            Command::Plan(a) => plan::plan(a),
             Command::Merge(a) => sweep::merge(a),
             Command::Report(a) => sweep::report(a),
             Command::Catenary(a) => catenary::catenary(a),

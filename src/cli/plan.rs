@@ -1,0 +1,47 @@
+//! `plan`: what a sweep file expands to, without running it, so that a job script can name the
+//! plan's folder (`OUT.parts/plan=<hash8>`) before any shard has run.
+
+use anyhow::Result;
+use clap::Args;
+use pantosweep::sweep::plan::SweepPlan;
+use pantosweep::sweep::run::Layout;
+use std::path::PathBuf;
+
+#[derive(Args)]
+pub struct PlanArgs {
+    /// The sweep file (TOML; see `sweeps/*.toml`).
+    sweep: PathBuf,
+    /// The `--out` that `pantosweep run` will be given (default: `results/<sweep name>.parquet`).
+    #[arg(long, value_name = "PATH")]
+    out: Option<PathBuf>,
+    /// Print only the plan's parts folder (`OUT.parts/plan=<hash8>`), the folder to merge.
+    #[arg(long)]
+    dir: bool,
+}
+
+/// Validates and expands the sweep (every instance, as `run` does) and prints `key value`
+/// lines: `hash`, `instances`, `models`, `rows`, `parts` (the plan's folder); with `--dir`, only
+/// the folder.
+pub fn plan(args: PlanArgs) -> Result<()> {
+    let plan = SweepPlan::from_file(&args.sweep)?;
+    let out = args.out.unwrap_or_else(|| {
+        let stem = args
+            .sweep
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_else(|| "sweep".into());
+        PathBuf::from("results").join(format!("{stem}.parquet"))
+    });
+    let dir = Layout::for_out(&out).plan_dir(&plan);
+    if args.dir {
+        println!("{}", dir.display());
+        return Ok(());
+    }
+    let models: Vec<&str> = plan.models.iter().map(|m| m.name()).collect();
+    println!("hash {}", plan.hash());
+    println!("instances {}", plan.instances.len());
+    println!("models {}", models.join(","));
+    println!("rows {}", plan.rows());
+    println!("parts {}", dir.display());
+    Ok(())
+}
