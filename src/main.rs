@@ -11,7 +11,9 @@ fn main() -> ExitCode {
         std::env::var_os("RAYON_NUM_THREADS").is_some(),
     ) {
         // Fails only when the pool already exists, which it cannot before this point.
-        let _ = rayon::ThreadPoolBuilder::new().num_threads(n).build_global();
+        let _ = rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build_global();
     }
     let cli = cli::Cli::parse();
     match cli.command.run() {

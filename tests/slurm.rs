@@ -83,10 +83,9 @@ fn tasks(cluster: &Cluster, array: &str) -> BTreeMap<String, (String, String, St
 fn submit(cluster: &Cluster, work: &Path, sweep: &str, env: &[(&str, String)]) -> Submission {
     let script = repo().join("sweeps/sbatch-array.sh");
     let bin_dir = Path::new(BIN).parent().expect("the binary's folder");
-    let path = std::env::join_paths(
-        std::iter::once(bin_dir.to_path_buf())
-            .chain(std::env::split_paths(&std::env::var_os("PATH").unwrap_or_default())),
-    )
+    let path = std::env::join_paths(std::iter::once(bin_dir.to_path_buf()).chain(
+        std::env::split_paths(&std::env::var_os("PATH").unwrap_or_default()),
+    ))
     .expect("PATH");
     let shown: Vec<String> = env.iter().map(|(k, v)| format!("{k}={v}")).collect();
     println!(
@@ -96,7 +95,10 @@ fn submit(cluster: &Cluster, work: &Path, sweep: &str, env: &[(&str, String)]) -
         work.display()
     );
     let mut cmd = cluster.command("bash");
-    cmd.arg(&script).arg(sweep).current_dir(work).env("PATH", path);
+    cmd.arg(&script)
+        .arg(sweep)
+        .current_dir(work)
+        .env("PATH", path);
     for (k, v) in env {
         cmd.env(k, v);
     }
@@ -129,11 +131,18 @@ fn submit(cluster: &Cluster, work: &Path, sweep: &str, env: &[(&str, String)]) -
 fn wait(cluster: &Cluster, sub: &Submission, work: &Path) -> End {
     loop {
         let after = sub.submitted.elapsed();
-        let line = cluster.jobs(&sub.merge).into_iter().next().unwrap_or_default();
+        let line = cluster
+            .jobs(&sub.merge)
+            .into_iter()
+            .next()
+            .unwrap_or_default();
         let state = field(&line, "JobState");
         match state {
             "COMPLETED" if sub.merged.exists() => return End::Merged(after),
-            "COMPLETED" => panic!("the merge job completed but wrote no {}", sub.merged.display()),
+            "COMPLETED" => panic!(
+                "the merge job completed but wrote no {}",
+                sub.merged.display()
+            ),
             "" | "PENDING" | "RUNNING" | "COMPLETING" | "CONFIGURING" | "REQUEUED" => {}
             _ => {
                 return End::Ended {
@@ -179,7 +188,9 @@ fn task_log(work: &Path, name: &str, sub: &Submission, task: u32) -> String {
 
 /// The unsharded reference result of `sweep` (engine and precision from the sweep file).
 fn reference(work: &Path, sweep: &str) -> PathBuf {
-    let out = work.join(format!("reference/{sweep}")).with_extension("parquet");
+    let out = work
+        .join(format!("reference/{sweep}"))
+        .with_extension("parquet");
     println!("  $ pantosweep run {sweep} --out {}", out.display());
     let o = Command::new(BIN)
         .args(["run", sweep, "--out"])
@@ -377,8 +388,16 @@ fn requeued_task_resumes(cluster: &Cluster, work: &Path) {
         assert_eq!(after.get(p), Some(id), "{} was rewritten", p.display());
     }
     let merges: Vec<String> = cluster
-        .client("squeue", &["-h", "-t", "all", "-n", "slurm-requeue-merge", "-o", "%i"])
-        .map(|o| String::from_utf8_lossy(&o.stdout).split_whitespace().map(String::from).collect())
+        .client(
+            "squeue",
+            &["-h", "-t", "all", "-n", "slurm-requeue-merge", "-o", "%i"],
+        )
+        .map(|o| {
+            String::from_utf8_lossy(&o.stdout)
+                .split_whitespace()
+                .map(String::from)
+                .collect()
+        })
         .unwrap_or_default();
     assert_eq!(merges, [sub.merge.clone()], "one merge job");
     let same = assert_same(&sub.merged, &reference);

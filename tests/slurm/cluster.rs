@@ -53,7 +53,10 @@ pub fn find_tools() -> Result<Tools, String> {
     if !missing.is_empty() {
         return Err(format!("not found: {}", missing.join(", ")));
     }
-    let uid = Command::new("id").arg("-u").output().map_err(|e| e.to_string())?;
+    let uid = Command::new("id")
+        .arg("-u")
+        .output()
+        .map_err(|e| e.to_string())?;
     if String::from_utf8_lossy(&uid.stdout).trim() != "0" {
         return Err("not root (the test runs slurmd and its jobs as root)".into());
     }
@@ -157,10 +160,15 @@ impl Cluster {
             .arg(format!("--seed-file={}", d.join("munge/seed").display()))
             .arg(format!("--log-file={}", d.join("log/munged.log").display()));
         cluster.spawn("munged", munged)?;
-        wait_for("munged's socket", Duration::from_secs(10), || socket.exists())?;
+        wait_for("munged's socket", Duration::from_secs(10), || {
+            socket.exists()
+        })?;
 
-        std::fs::write(&cluster.conf, slurm_conf(&d, &cluster.node, &node_line, &socket))
-            .map_err(|e| e.to_string())?;
+        std::fs::write(
+            &cluster.conf,
+            slurm_conf(&d, &cluster.node, &node_line, &socket),
+        )
+        .map_err(|e| e.to_string())?;
         let mut ctld = Command::new(&tools.slurmctld);
         ctld.arg("-D").arg("-f").arg(&cluster.conf);
         cluster.spawn("slurmctld", ctld)?;
@@ -239,9 +247,15 @@ impl Cluster {
                 );
             }
         }
-        for log in ["slurmctld.log", "slurmd.log", "munged.log", "slurmctld.err", "slurmd.err"] {
-            let text = std::fs::read_to_string(self.dir.path().join("log").join(log))
-                .unwrap_or_default();
+        for log in [
+            "slurmctld.log",
+            "slurmd.log",
+            "munged.log",
+            "slurmctld.err",
+            "slurmd.err",
+        ] {
+            let text =
+                std::fs::read_to_string(self.dir.path().join("log").join(log)).unwrap_or_default();
             let lines: Vec<&str> = text.lines().collect();
             let tail = &lines[lines.len().saturating_sub(25)..];
             s += &format!("--- tail of {log}\n{}\n", tail.join("\n"));
@@ -269,7 +283,9 @@ impl Drop for Cluster {
         }
         for pid in marked_processes(self.dir.path()) {
             eprintln!("slurm cluster: killing leftover process {pid}");
-            let _ = Command::new("kill").args(["-KILL", &pid.to_string()]).status();
+            let _ = Command::new("kill")
+                .args(["-KILL", &pid.to_string()])
+                .status();
         }
     }
 }
@@ -314,7 +330,13 @@ pub fn marked_processes(dir: &Path) -> Vec<u32> {
             continue;
         };
         let zombie = std::fs::read_to_string(e.path().join("stat"))
-            .map(|s| s.rsplit(')').next().unwrap_or("").trim_start().starts_with('Z'))
+            .map(|s| {
+                s.rsplit(')')
+                    .next()
+                    .unwrap_or("")
+                    .trim_start()
+                    .starts_with('Z')
+            })
             .unwrap_or(false);
         if !zombie && env.split(|&b| b == 0).any(|v| v == needle.as_slice()) {
             pids.push(pid);
@@ -364,6 +386,9 @@ ReturnToService=2
 # Finished jobs stay visible to `scontrol show job` for 10 minutes.
 MinJobAge=600
 KillWait=5
+# Pending jobs (a requeued task past its hold, a merge whose dependency is settled) are
+# reconsidered every second, not every 60 s (main loop) / 30 s (backfill).
+SchedulerParameters=sched_interval=1,bf_interval=1
 {node_line}
 PartitionName=test Nodes={node} Default=YES MaxTime=INFINITE State=UP
 ",

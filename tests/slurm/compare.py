@@ -2,10 +2,12 @@
 
     python3 tests/slurm/compare.py MERGED.parquet REFERENCE.parquet
 
-Both are sorted by (instance_id, model) before comparing; floats must be equal bit for bit (the
-same binary and engine computed both). Prints one line `rows=… columns=… plan=…` on success; on
-a difference, names the column and the first row that differs and exits 1.
+Rows are matched by (instance_id, model); floats must be equal bit for bit (the same binary
+and engine computed both; NaN matches NaN). Prints one line `rows=… columns=… instances=…
+plan=…` on success; on a difference, names the column and the row and exits 1.
 """
+import math
+import struct
 import sys
 
 import pyarrow.parquet as pq
@@ -13,27 +15,39 @@ import pyarrow.parquet as pq
 
 def load(path):
     table = pq.read_table(path)
-    return table.sort_by([("instance_id", "ascending"), ("model", "ascending")]), table.schema.metadata or {}
+    rows = sorted(table.to_pylist(), key=lambda r: (r["instance_id"], r["model"]))
+    # pantosweep's key-value metadata is the file's (not the Arrow schema's).
+    return table.column_names, rows, pq.ParquetFile(path).metadata.metadata or {}
+
+
+def same(u, v):
+    if isinstance(u, float) and isinstance(v, float):
+        return struct.pack("<d", u) == struct.pack("<d", v) or (math.isnan(u) and math.isnan(v))
+    if isinstance(u, list) and isinstance(v, list):
+        return len(u) == len(v) and all(same(x, y) for x, y in zip(u, v))
+    return type(u) is type(v) and u == v
 
 
 def main(a_path, b_path):
-    a, a_meta = load(a_path)
-    b, b_meta = load(b_path)
-    if a.column_names != b.column_names:
-        sys.exit(f"columns differ:\n  {a_path}: {a.column_names}\n  {b_path}: {b.column_names}")
-    if a.num_rows != b.num_rows:
-        sys.exit(f"rows differ: {a_path} has {a.num_rows}, {b_path} has {b.num_rows}")
-    for name in a.column_names:
-        x, y = a.column(name).to_pylist(), b.column(name).to_pylist()
-        for i, (u, v) in enumerate(zip(x, y)):
-            if u != v:
-                sys.exit(f"column {name} differs at sorted row {i}: {u!r} vs {v!r}")
+    a_cols, a, a_meta = load(a_path)
+    b_cols, b, b_meta = load(b_path)
+    if a_cols != b_cols:
+        sys.exit(f"columns differ:\n  {a_path}: {a_cols}\n  {b_path}: {b_cols}")
+    if len(a) != len(b):
+        sys.exit(f"rows differ: {a_path} has {len(a)}, {b_path} has {len(b)}")
+    for x, y in zip(a, b):
+        for name in a_cols:
+            if not same(x[name], y[name]):
+                sys.exit(
+                    f"instance {x['instance_id']} ({x['model']}) vs instance {y['instance_id']}"
+                    f" ({y['model']}): column {name} is {x[name]!r} vs {y[name]!r}"
+                )
     plan = b"pantosweep.plan_hash"
     if a_meta.get(plan) != b_meta.get(plan):
         sys.exit(f"plan hashes differ: {a_meta.get(plan)!r} vs {b_meta.get(plan)!r}")
-    ids = a.column("instance_id").to_pylist()
+    instances = len({r["instance_id"] for r in a})
     print(
-        f"rows={a.num_rows} columns={a.num_columns} instances={len(set(ids))} "
+        f"rows={len(a)} columns={len(a_cols)} instances={instances} "
         f"plan={a_meta.get(plan, b'?').decode()[:8]}"
     )
 
