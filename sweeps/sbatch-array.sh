@@ -30,8 +30,8 @@
 #                              threads (pantosweep sizes its pool from SLURM_CPUS_PER_TASK)
 #   PANTOSWEEP_MEM             memory per task, e.g. 4G (--mem); unset: the partition's default
 #   PANTOSWEEP_TIME            time limit per task, e.g. 01:00:00; unset: the partition's default
-#   PANTOSWEEP_MERGE_MEM       memory of the merge job (it holds every row in memory)
-#   PANTOSWEEP_MERGE_TIME      and its time limit; unset: the partition's defaults
+#   PANTOSWEEP_MERGE_MEM       the merge job's memory (it holds every row) and time limit;
+#   PANTOSWEEP_MERGE_TIME      unset: the partition's defaults
 #   PANTOSWEEP_OUT             results/<sweep name>: the result is OUT.parquet, parts OUT.parts/
 #   PANTOSWEEP_LOGS=logs       task I logs to LOGS/<name>-<array id>_<I>.out (appended to when
 #                              requeued), the merge to LOGS/<name>-merge-<job id>.out
