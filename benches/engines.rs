@@ -55,7 +55,7 @@ fn batch(n: usize, duration: f64) -> Vec<Params> {
         .unwrap();
     b.set("simulation.skip", toml::Value::Float(skip), "bench")
         .unwrap();
-    let base = b.build().expect("bench batch");
+    let base = pantosweep::model::validated(&b).expect("bench batch");
     (0..n)
         .map(|i| {
             let mut p = base.clone();

@@ -42,7 +42,7 @@ fn instances(n: usize, duration: f64) -> Vec<Params> {
                 "gpu_throughput",
             )
             .unwrap();
-            b.build().expect("valid parameters")
+            pantosweep::model::validated(&b).expect("valid parameters")
         })
         .collect()
 }

@@ -4,17 +4,20 @@
 //! against its rigid side catenary, after Du et al., *Mechanika* 26(3), 2020, restated in
 //! `MODEL.md`, and sweeps of thousands of design variants over speed × stiffness × tolerance.
 //!
-//! The crate is layered so that each layer knows only the one below it:
+//! The crate is layered one way: each layer uses only layers above it in this table (and
+//! [`error`]), never one below or beside it. `tests/layers.rs` checks that on every `cargo test`.
 //!
 //! | layer | module | knows about |
 //! | --- | --- | --- |
-//! | parameters | [`params`] | the TOML file, units, validation |
-//! | physics | [`model`] | catenary, track excitation, bogie, pantograph (linear and multibody) |
+//! | parameters | [`params`] | the TOML file, units, each key's type and range: values only |
+//! | physics | [`model`] | [`model::build()`] (what the values imply: a physical rail's FE stiffness, the stability limit, the frame linkage), catenary, track excitation, bogie, pantograph (linear and multibody) |
 //! | time stepping | [`integrate`] | the paper's explicit central-difference/Newmark scheme |
 //! | statistics | [`stats`] | contact-force statistics and spectra |
 //! | engines | [`engine`] | many instances at once: rayon SIMD lanes on the CPU, WGSL on the GPU |
-//! | sweeps | [`sweep`] | sweep files, plans, shards |
 //! | output | [`output`] | Parquet, reports, plots |
+//! | sweeps | [`sweep`] | sweep files, plans, shards |
+//!
+//! The command line (`src/cli/`, in the binary) is the only place that knows clap.
 //!
 //! All quantities are SI (m, s, kg, N); speeds enter in km/h and are converted once, in
 //! [`params::SimulationParams::speed_mps`].

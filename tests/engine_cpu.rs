@@ -17,7 +17,7 @@ fn instances(n: usize) -> Vec<Params> {
             set(&mut b, "catenary.k_max", 1.21e5 + 2e3 * (i % 3) as f64);
             set(&mut b, "simulation.duration", 2.0);
             set(&mut b, "simulation.skip", 0.5);
-            b.build().unwrap()
+            pantosweep::model::validated(&b).unwrap()
         })
         .collect()
 }

@@ -33,7 +33,7 @@ fn instances(n: usize) -> Vec<Params> {
             );
             set("simulation.duration", if i % 5 == 4 { 2.5 } else { 3.0 });
             set("simulation.skip", 0.5);
-            b.build().unwrap()
+            pantosweep::model::validated(&b).unwrap()
         })
         .collect()
 }
@@ -263,7 +263,7 @@ fn fe_profile_instances_match_the_cpu() {
                 .unwrap();
             b.set("simulation.duration", f(2.0), "test").unwrap();
             b.set("simulation.skip", f(0.5), "test").unwrap();
-            b.build().unwrap()
+            pantosweep::model::validated(&b).unwrap()
         })
         .collect();
     let reference = cpu::run_linear(&ps, Precision::F64, &|_| {});

@@ -16,7 +16,7 @@ fn params(sets: &[(&str, f64)]) -> Params {
     for (k, v) in sets {
         b.set(k, toml::Value::Float(*v), "test").unwrap();
     }
-    b.build().unwrap()
+    pantosweep::model::validated(&b).unwrap()
 }
 
 /// With λ = 0 and no track excitation the state stays at equilibrium: F_c = F_s at every step.

@@ -19,7 +19,7 @@ fn build(sets: &[(&str, toml::Value)]) -> Params {
     for (k, v) in sets {
         b.set(k, v.clone(), "test").unwrap();
     }
-    b.build().unwrap()
+    pantosweep::model::validated(&b).unwrap()
 }
 
 fn params(sets: &[(&str, f64)]) -> Params {
@@ -118,7 +118,10 @@ fn a_file_without_the_frame_section_builds_and_frame_keys_are_checked() {
     // Faults name their key.
     let fault = |k: &str, v: toml::Value| -> String {
         let mut b = ParamsBuilder::defaults();
-        match b.set(k, v, "--set").and_then(|_| b.build().map(|_| ())) {
+        match b
+            .set(k, v, "--set")
+            .and_then(|_| pantosweep::model::validated(&b).map(|_| ()))
+        {
             Err(ParamError::Invalid { key, reason, .. }) => {
                 println!("{k}: {key}: {reason}");
                 key

@@ -14,7 +14,7 @@ fn a_physical_rail_gives_the_fe_extremes() {
     set(&mut b, "catenary.ei", 12_000.0);
     set(&mut b, "catenary.k_support", 5.5e4);
     set(&mut b, "catenary.span", 0.85);
-    let p = b.build().unwrap();
+    let p = pantosweep::model::validated(&b).unwrap();
     let rail = RailSpec {
         ei: 12_000.0,
         mass_per_m: 0.0,
@@ -34,7 +34,7 @@ fn a_physical_rail_gives_the_fe_extremes() {
     );
     // A softer bracket lowers both.
     set(&mut b, "catenary.k_support", 3.0e4);
-    let soft = b.build().unwrap();
+    let soft = pantosweep::model::validated(&b).unwrap();
     assert!(soft.catenary.k_max < p.catenary.k_max && soft.catenary.k_min < p.catenary.k_min);
 }
 
@@ -68,7 +68,7 @@ fn the_two_rail_descriptions_cannot_be_mixed() {
     let mut b = ParamsBuilder::defaults();
     set(&mut b, "catenary.ei", -5.0);
     set(&mut b, "catenary.k_support", 5.5e4);
-    let err = b.build().unwrap_err().to_string();
+    let err = pantosweep::model::validated(&b).unwrap_err().to_string();
     assert!(err.contains("catenary.ei") && err.contains("-5"), "{err}");
 }
 
@@ -91,7 +91,7 @@ fn the_fe_profile_series_reproduces_the_fe_stiffness() {
             "test",
         )
         .unwrap();
-        let p = b.build().unwrap();
+        let p = pantosweep::model::validated(&b).unwrap();
         let law = Catenary::new(&p.catenary);
         let rail = p.catenary.rail().unwrap();
         let fe = stiffness_profile(&rail, &FemOptions::default()).unwrap();
@@ -137,7 +137,10 @@ fn cosine_instances_are_unchanged_beside_fe_profile_lanes() {
         "test",
     )
     .unwrap();
-    let (c, f) = (cosine.build().unwrap(), fem.build().unwrap());
+    let (c, f) = (
+        pantosweep::model::validated(&cosine).unwrap(),
+        pantosweep::model::validated(&fem).unwrap(),
+    );
     let mixed = cpu::run_linear(&[f.clone(), c.clone(), f], Precision::F64, &|_| {});
     let (alone, _) = cpu::run_single(&c, false);
     assert_eq!(mixed[1], alone);

@@ -19,11 +19,12 @@
 //! `run_linear` (or `run_nonlinear`) call alone (the step n = 0 is the evaluation of the initial accelerations; the
 //! parameter set-up is not timed; the per-instance spectrum is).
 
-use super::{InputError, ParamArgs};
+use super::{EngineArg, InputError, ParamArgs, PrecisionArg};
 use anyhow::Result;
 use clap::Args;
 use pantosweep::engine::cpu::SimdLevel;
 use pantosweep::engine::{EngineChoice, LinearEngine, Precision, RunResult};
+use pantosweep::model;
 use pantosweep::params::Params;
 use serde::Serialize;
 use std::time::Instant;
@@ -40,10 +41,10 @@ pub struct BenchArgs {
     duration: Option<f64>,
     /// Working precision.
     #[arg(long, value_enum, default_value = "f64")]
-    precision: Precision,
+    precision: PrecisionArg,
     /// Engine.
     #[arg(long, value_enum, default_value = "cpu")]
-    engine: EngineChoice,
+    engine: EngineArg,
     /// Pantograph model.
     #[arg(long, value_enum, default_value = "linear")]
     model: BenchModel,
@@ -113,7 +114,7 @@ fn batch(args: &BenchArgs) -> Result<Vec<Params>> {
     }
     let mut base = args.params.builder()?;
     if let Some(d) = args.duration {
-        let file_skip = base.build()?.simulation.skip;
+        let file_skip = model::validated(&base)?.simulation.skip;
         base.set("simulation.duration", toml::Value::Float(d), "--duration")?;
         base.set(
             "simulation.skip",
@@ -121,7 +122,7 @@ fn batch(args: &BenchArgs) -> Result<Vec<Params>> {
             "--duration",
         )?;
     }
-    let base = base.build()?;
+    let base = model::validated(&base)?;
     Ok((0..args.instances)
         .map(|i| {
             let mut p = base.clone();
@@ -133,21 +134,25 @@ fn batch(args: &BenchArgs) -> Result<Vec<Params>> {
 
 pub fn bench(args: BenchArgs) -> Result<()> {
     let nonlinear = args.model == BenchModel::Nonlinear;
-    if nonlinear && (args.engine == EngineChoice::Gpu || args.precision != Precision::F64) {
+    let (choice, precision) = (
+        EngineChoice::from(args.engine),
+        Precision::from(args.precision),
+    );
+    if nonlinear && (choice == EngineChoice::Gpu || precision != Precision::F64) {
         return Err(InputError("bench --model nonlinear: the nonlinear engine is the CPU's, in f64 (use --engine cpu|auto --precision f64)".into()).into());
     }
     let params = batch(&args)?;
     let engine = if nonlinear {
         LinearEngine::Cpu
     } else {
-        LinearEngine::select_for(args.engine, Some(args.precision))?
+        LinearEngine::select_for(choice, Some(precision))?
     };
     let cpu0 = process_cpu_s();
     let start = Instant::now();
     let results: Vec<RunResult> = if nonlinear {
         pantosweep::engine::cpu::run_nonlinear(&params, &|_| {})
     } else {
-        engine.run_linear(&params, args.precision, &|_| {})?
+        engine.run_linear(&params, precision, &|_| {})?
     };
     let wall_s = start.elapsed().as_secs_f64();
     let cpu_s = process_cpu_s().zip(cpu0).map(|(b, a)| b - a);
@@ -161,7 +166,7 @@ pub fn bench(args: BenchArgs) -> Result<()> {
         simd: (matches!(engine, LinearEngine::Cpu) && !nonlinear)
             .then(|| SimdLevel::detect().name()),
         model: if nonlinear { "nonlinear" } else { "linear" },
-        precision: args.precision.name(),
+        precision: precision.name(),
         instances: params.len(),
         threads: rayon::current_num_threads(),
         dt_s: sim.dt,

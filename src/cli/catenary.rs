@@ -20,7 +20,7 @@ pub struct CatenaryArgs {
 }
 
 pub fn catenary(args: CatenaryArgs) -> Result<()> {
-    let p = args.params.builder()?.build()?;
+    let p = pantosweep::model::validated(&args.params.builder()?)?;
     let cosine = Catenary::new(&p.catenary);
     let Some(rail) = p.catenary.rail() else {
         println!("K_max and K_min are given (no physical rail): K(x) = K0 (1 + λ cos 2πx/L)");

@@ -10,7 +10,9 @@ mod sweep;
 
 use anyhow::Result;
 use clap::{Args, Parser, Subcommand};
+use pantosweep::engine::{EngineChoice, Precision};
 use pantosweep::error::ParamError;
+use pantosweep::model;
 use pantosweep::params::{Params, ParamsBuilder};
 use std::path::PathBuf;
 
@@ -88,13 +90,51 @@ impl ParamArgs {
         Ok(b)
     }
 
-    /// Validated parameters, with the speed overridden when given.
+    /// Validated parameters (every key, then the model's checks), with the speed overridden
+    /// when given.
     pub fn build_at_speed(&self, speed_kmh: Option<f64>) -> Result<Params, ParamError> {
         let mut b = self.builder()?;
         if let Some(v) = speed_kmh {
             b.set("simulation.speed_kmh", toml::Value::Float(v), "--speed-kmh")?;
         }
-        b.build()
+        model::validated(&b)
+    }
+}
+
+/// `--engine`: the command line's spelling of [`EngineChoice`].
+#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum EngineArg {
+    /// A GPU adapter when one exists, otherwise the CPU engine (saying so).
+    Auto,
+    /// A GPU adapter, or an error.
+    Gpu,
+    /// The CPU engine.
+    Cpu,
+}
+
+impl From<EngineArg> for EngineChoice {
+    fn from(e: EngineArg) -> Self {
+        match e {
+            EngineArg::Auto => EngineChoice::Auto,
+            EngineArg::Gpu => EngineChoice::Gpu,
+            EngineArg::Cpu => EngineChoice::Cpu,
+        }
+    }
+}
+
+/// `--precision`: the command line's spelling of [`Precision`].
+#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum PrecisionArg {
+    F32,
+    F64,
+}
+
+impl From<PrecisionArg> for Precision {
+    fn from(p: PrecisionArg) -> Self {
+        match p {
+            PrecisionArg::F32 => Precision::F32,
+            PrecisionArg::F64 => Precision::F64,
+        }
     }
 }
 
@@ -109,4 +149,35 @@ pub fn is_input_error(e: &anyhow::Error) -> bool {
         || e.is::<InputError>()
         || e.downcast_ref::<pantosweep::sweep::SweepError>()
             .is_some_and(|e| e.is_input())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::ValueEnum;
+
+    /// The command line and a sweep file's `engine =`/`precision =` spell the values alike.
+    #[test]
+    fn value_enums_map_to_the_library_variant_of_the_same_name() {
+        for e in EngineArg::value_variants() {
+            let name = e
+                .to_possible_value()
+                .expect("visible")
+                .get_name()
+                .to_string();
+            assert_eq!(name, EngineChoice::from(*e).name());
+            assert_eq!(name.parse::<EngineChoice>(), Ok(EngineChoice::from(*e)));
+        }
+        for p in PrecisionArg::value_variants() {
+            let name = p
+                .to_possible_value()
+                .expect("visible")
+                .get_name()
+                .to_string();
+            assert_eq!(name, Precision::from(*p).name());
+            assert_eq!(name.parse::<Precision>(), Ok(Precision::from(*p)));
+        }
+        assert_eq!(EngineArg::value_variants().len(), 3);
+        assert!("GPU".parse::<EngineChoice>().is_err());
+    }
 }

@@ -1,11 +1,12 @@
 //! `simulate`, `modes` and `table`: single runs of the default or a user's collector.
 
-use super::ParamArgs;
+use super::{EngineArg, ParamArgs, PrecisionArg};
 use anyhow::Result;
 use clap::Args;
 use pantosweep::engine::cpu;
-use pantosweep::engine::{EngineChoice, LinearEngine, Precision};
+use pantosweep::engine::{LinearEngine, Precision};
 use pantosweep::integrate::nonlinear::NonlinearModel;
+use pantosweep::model;
 use pantosweep::model::catenary::Catenary;
 use pantosweep::model::pantograph::LinearPantograph;
 use pantosweep::output::summary::RunSummary;
@@ -39,10 +40,10 @@ pub struct TableArgs {
     speeds: Vec<f64>,
     /// Engine: `auto` takes a GPU adapter when there is one, else the CPU (saying which).
     #[arg(long, value_enum, default_value = "auto")]
-    engine: EngineChoice,
+    engine: EngineArg,
     /// Working precision of the engine.
     #[arg(long, value_enum, default_value = "f64")]
-    precision: Precision,
+    precision: PrecisionArg,
 }
 
 #[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -122,8 +123,9 @@ pub fn table(args: TableArgs) -> Result<()> {
         .iter()
         .map(|&v| args.params.build_at_speed(Some(v)))
         .collect::<Result<_, _>>()?;
-    let engine = LinearEngine::select_for(args.engine, Some(args.precision))?;
-    let results = engine.run_linear(&runs, args.precision, &|_| {})?;
+    let precision = Precision::from(args.precision);
+    let engine = LinearEngine::select_for(args.engine.into(), Some(precision))?;
+    let results = engine.run_linear(&runs, precision, &|_| {})?;
     // The nonlinear model on the CPU (each speed one rayon task), beside the linear one.
     let nonlinear = cpu::run_nonlinear(&runs, &|_| {});
     let mut rows: Vec<RunSummary> = Vec::with_capacity(2 * runs.len());
@@ -146,7 +148,7 @@ pub fn table(args: TableArgs) -> Result<()> {
 }
 
 pub fn modes(args: ParamArgs) -> Result<()> {
-    let p = args.builder()?.build()?;
+    let p = model::validated(&args.builder()?)?;
     let catenary = Catenary::new(&p.catenary);
     let panto = LinearPantograph::new(&p.pantograph);
     println!(

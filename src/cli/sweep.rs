@@ -1,9 +1,9 @@
 //! `run`, `merge` and `report`: sweeps from a sweep file to Parquet and back to a report.
 
-use super::InputError;
+use super::{EngineArg, InputError, PrecisionArg};
 use anyhow::Result;
 use clap::Args;
-use pantosweep::engine::{EngineChoice, LinearEngine, Precision};
+use pantosweep::engine::LinearEngine;
 use pantosweep::output::{parquet, plot, report};
 use pantosweep::sweep::plan::SweepPlan;
 use pantosweep::sweep::run::{self, Layout, RunOptions};
@@ -23,10 +23,10 @@ pub struct RunArgs {
     out: Option<PathBuf>,
     /// Engine for the linear model (default: the sweep file's `engine`, else auto).
     #[arg(long, value_enum)]
-    engine: Option<EngineChoice>,
+    engine: Option<EngineArg>,
     /// Working precision (default: the sweep file's `precision`, else f64).
     #[arg(long, value_enum)]
-    precision: Option<Precision>,
+    precision: Option<PrecisionArg>,
     /// Run shard I of N (0-based, I from 0 to N − 1). Default: from SLURM_ARRAY_TASK_ID /
     /// SLURM_ARRAY_TASK_COUNT, or JOB_COMPLETION_INDEX / PANTOSWEEP_SHARD_COUNT; else all.
     #[arg(long, value_name = "I/N")]
@@ -63,7 +63,7 @@ pub fn run(args: RunArgs) -> Result<()> {
     // Everything that can be wrong with the input is checked before anything is written.
     let mut plan = SweepPlan::from_file(&args.sweep).map_err(lift)?;
     if let Some(p) = args.precision {
-        plan.set_precision(p);
+        plan.set_precision(p.into());
     }
     let shard = Shard::resolve(args.shard.as_deref()).map_err(lift)?;
     let out = match args.out {
@@ -77,7 +77,7 @@ pub fn run(args: RunArgs) -> Result<()> {
             PathBuf::from("results").join(format!("{stem}.parquet"))
         }
     };
-    let choice = args.engine.unwrap_or(plan.engine);
+    let choice = args.engine.map_or(plan.engine, Into::into);
     let engine = LinearEngine::select(choice)?;
     // `LinearEngine::select` says itself when `auto` falls back to the CPU engine.
     let started = Instant::now();

@@ -11,7 +11,7 @@ use crate::stats::{ContactStats, Peak};
 use serde::Serialize;
 
 /// Working precision of an engine.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Precision {
     F32,
@@ -24,6 +24,17 @@ impl Precision {
             Precision::F32 => "f32",
             Precision::F64 => "f64",
         }
+    }
+}
+
+impl std::str::FromStr for Precision {
+    type Err = ();
+    /// `"f32"` or `"f64"` ([`Precision::name`]).
+    fn from_str(s: &str) -> Result<Self, ()> {
+        [Precision::F32, Precision::F64]
+            .into_iter()
+            .find(|p| p.name() == s)
+            .ok_or(())
     }
 }
 
@@ -84,7 +95,7 @@ impl RunResult {
 pub const CHUNK_STEPS: u32 = 2048;
 
 /// Which engine runs the linear instances (`--engine`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum EngineChoice {
     /// A GPU adapter when one exists, otherwise the CPU engine (saying so).
@@ -93,6 +104,27 @@ pub enum EngineChoice {
     Gpu,
     /// The CPU engine.
     Cpu,
+}
+
+impl EngineChoice {
+    pub fn name(self) -> &'static str {
+        match self {
+            EngineChoice::Auto => "auto",
+            EngineChoice::Gpu => "gpu",
+            EngineChoice::Cpu => "cpu",
+        }
+    }
+}
+
+impl std::str::FromStr for EngineChoice {
+    type Err = ();
+    /// `"auto"`, `"gpu"` or `"cpu"` ([`EngineChoice::name`]).
+    fn from_str(s: &str) -> Result<Self, ()> {
+        [EngineChoice::Auto, EngineChoice::Gpu, EngineChoice::Cpu]
+            .into_iter()
+            .find(|e| e.name() == s)
+            .ok_or(())
+    }
 }
 
 /// The engine chosen for the linear model, built once and reused for every batch.

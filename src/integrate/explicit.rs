@@ -25,25 +25,14 @@
 //! For β = 0, γ = ½ the undamped limit is ω_max Δt ≤ 2, whatever the viscous damping
 //! (Newmark's Ω_crit = 2 for γ = ½); ω_max is the highest natural frequency with the rail at its
 //! stiffest, K_max (losing contact only lowers it). Friction, linearised implicitly, adds no
-//! limit. A dynamic bogie adds ω_b Δt ≤ 2. [`stability_limit`] is the smaller of these.
+//! limit. A dynamic bogie adds ω_b Δt ≤ 2. The smaller of these is
+//! [`crate::model::build::stability_limit`].
 
 use crate::model::catenary::{penalty_contact, profile_variation, Catenary, PROFILE_TERMS};
 use crate::model::pantograph::LinearPantograph;
 use crate::model::real::{tanh, Lanes, Real, Scalar};
 use crate::model::track::{Bogie, FingerPlates};
 use crate::params::Params;
-
-/// The largest stable Δt, s (see the module doc).
-pub fn stability_limit(p: &Params) -> f64 {
-    let catenary = Catenary::new(&p.catenary);
-    let panto = LinearPantograph::new(&p.pantograph);
-    let omega_max = panto.natural_omegas(catenary.k_max())[1];
-    let mut limit = 2.0 / omega_max;
-    if p.bogie.dynamic {
-        limit = limit.min(2.0 / Bogie::new(&p.bogie).omega());
-    }
-    limit
-}
 
 /// The per-instance constants of the step, derived once on the host in f64.
 #[derive(Debug, Clone, Copy, PartialEq)]

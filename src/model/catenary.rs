@@ -3,8 +3,9 @@
 //! K(x) = K0 (1 + λ cos(2π x / L)), maximal at a support (x = 0), and the penalty contact
 //! F_c = K(x) · max(z_H − w, 0); in paper mode w = 0.
 
+use super::rail_fem::{stiffness_profile, FemError, FemOptions, RailSpec};
 use super::real::{cos_cycles, Real};
-use crate::params::{rail_stiffness, CatenaryParams, StiffnessLaw};
+use crate::params::{CatenaryParams, StiffnessLaw};
 
 /// The stiffness law of the rail along a span: Eq. 12's cosine with its Eq. 13 coefficients,
 /// or (`catenary.profile = "fem"`) the cosine series of the FE profile.
@@ -26,28 +27,40 @@ pub struct Catenary {
 }
 
 impl Catenary {
-    /// The law of `p`; the FE profile of a physical rail comes from its (cached) FE model.
+    /// The law of `p`. A physical rail's stiffness is its FE model's, which [`rail_stiffness`]
+    /// computed when the model was built ([`crate::model::build()`]) and keeps.
+    ///
+    /// # Panics
+    ///
+    /// If `p` describes a physical rail that the FE model rejects: building the model reports
+    /// that as an error first.
     pub fn new(p: &CatenaryParams) -> Self {
-        let k0 = 0.5 * (p.k_max + p.k_min);
+        let fe = p.rail().map(|rail| {
+            rail_stiffness(&rail)
+                .expect("a physical rail that model::build accepted has an FE model")
+        });
+        Self::with_rail(p, fe.as_ref())
+    }
+
+    /// The law of `p` with `fe`, the FE stiffness of its physical rail (`None` without one):
+    /// K_max and K_min are then the FE model's, and `catenary.profile = "fem"` takes its series.
+    pub fn with_rail(p: &CatenaryParams, fe: Option<&RailStiffness>) -> Self {
+        let (k_max, k_min) = fe.map_or((p.k_max, p.k_min), |fe| (fe.k_max, fe.k_min));
         let cosine = Catenary {
-            k0,
-            lambda: (p.k_max - p.k_min) / (p.k_max + p.k_min),
+            k0: 0.5 * (k_max + k_min),
+            lambda: (k_max - k_min) / (k_max + k_min),
             profile: [0.0; PROFILE_TERMS],
             profile_terms: 0,
             span: p.span,
-            k_max: p.k_max,
+            k_max,
         };
-        match (p.profile, p.rail()) {
-            (StiffnessLaw::Fem, Some(rail)) => {
-                let fe =
-                    rail_stiffness(&rail).expect("a validated physical rail has an FE profile");
-                Catenary {
-                    lambda: fe.first_harmonic,
-                    profile: fe.profile,
-                    profile_terms: PROFILE_TERMS,
-                    ..cosine
-                }
-            }
+        match (p.profile, fe) {
+            (StiffnessLaw::Fem, Some(fe)) => Catenary {
+                lambda: fe.first_harmonic,
+                profile: fe.profile,
+                profile_terms: PROFILE_TERMS,
+                ..cosine
+            },
             _ => cosine,
         }
     }
@@ -125,6 +138,48 @@ pub fn profile_series(k: &[f64], k0: f64) -> (f64, [f64; PROFILE_TERMS]) {
         *a = coefficient(i + 1);
     }
     (coefficient(1), profile)
+}
+
+/// What the finite-element model gives of a rail: its extremes and the cosine series of its
+/// stiffness profile about K0 = (K_max + K_min)/2.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RailStiffness {
+    /// K_max (at a support) and K_min (at mid-span), N/m.
+    pub k_max: f64,
+    pub k_min: f64,
+    /// a_1 and [a_0, a_2, …, a_8] of [`profile_series`].
+    pub first_harmonic: f64,
+    pub profile: [f64; PROFILE_TERMS],
+}
+
+/// The FE stiffness of `rail` ([`stiffness_profile`] with the default mesh), cached: a sweep
+/// builds the same rail for many instances, and every [`Catenary::new`] of it reads it again.
+pub fn rail_stiffness(rail: &RailSpec) -> Result<RailStiffness, FemError> {
+    use std::collections::HashMap;
+    use std::sync::{Mutex, OnceLock};
+    static CACHE: OnceLock<Mutex<HashMap<[u64; 5], RailStiffness>>> = OnceLock::new();
+    let key = [
+        rail.ei,
+        rail.mass_per_m,
+        rail.span,
+        rail.k_support,
+        rail.m_support,
+    ]
+    .map(f64::to_bits);
+    let cache = CACHE.get_or_init(|| Mutex::new(HashMap::new()));
+    if let Some(hit) = cache.lock().expect("cache lock").get(&key) {
+        return Ok(*hit);
+    }
+    let fe = stiffness_profile(rail, &FemOptions::default())?;
+    let (first_harmonic, profile) = profile_series(&fe.k, fe.k0);
+    let stiffness = RailStiffness {
+        k_max: fe.k_max,
+        k_min: fe.k_min,
+        first_harmonic,
+        profile,
+    };
+    cache.lock().expect("cache lock").insert(key, stiffness);
+    Ok(stiffness)
 }
 
 /// The penalty contact of the head, formed from its deviation u_H = z_H − z_H,s.

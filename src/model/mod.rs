@@ -1,14 +1,21 @@
 //! The physics of MODEL.md: what each body is and what forces act on it. Nothing here knows
 //! about time stepping, threads or buffers.
 //!
+//! - [`build`](mod@build): a parameter set made into the model: what its values imply (a physical rail's FE
+//!   stiffness, the explicit scheme's stability limit, the frame linkage) computed and checked;
 //! - [`catenary`]: the rail as a spring of periodic stiffness and the penalty contact;
+//! - [`rail_fem`]: the finite-element model of a physical rail on its brackets;
 //! - [`track`]: finger plates at the beam joints and the bogie's lateral acceleration ζ;
 //! - [`pantograph`]: the lumped, linearised 2-DOF collector, its equilibrium and modes;
+//! - [`frame`]: the nonlinear multibody frame, its kinematics and linearisation;
 //! - [`real`]: the scalar abstraction and branch-free elementary functions both engines use.
 
+pub mod build;
 pub mod catenary;
 pub mod frame;
 pub mod pantograph;
 pub mod rail_fem;
 pub mod real;
 pub mod track;
+
+pub use build::{build, validated, BuiltModel, ModelError};

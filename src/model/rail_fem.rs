@@ -53,26 +53,9 @@
 use nalgebra::{Cholesky, DMatrix, DVector, Dyn, SymmetricEigen};
 use serde::{Deserialize, Serialize};
 
-/// Physical description of a conductor rail on its brackets. SI units.
-#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
-pub struct RailSpec {
-    /// Bending stiffness `EI` of the rail (profile + contact strip) about the axis about which the
-    /// contact force bends it, N·m². Must be positive and finite.
-    pub ei: f64,
-    /// Mass per unit length of rail plus contact strip, kg/m. Does not enter the static stiffness;
-    /// used by [`first_span_frequency_hz`] and carried for the dynamic extension. Must be finite
-    /// and ≥ 0.
-    pub mass_per_m: f64,
-    /// Support (insulator bracket) spacing `L`, m. Must be positive and finite.
-    pub span: f64,
-    /// Lateral stiffness of one bracket/insulator in the direction of the contact force, N/m.
-    /// Must be positive; `f64::INFINITY` means a rigid support.
-    pub k_support: f64,
-    /// Lumped mass of one bracket/insulator moving with the rail at the support, kg. Does not
-    /// enter the static stiffness; used by [`first_span_frequency_hz`] and carried for the
-    /// dynamic extension. Must be finite and ≥ 0.
-    pub m_support: f64,
-}
+/// The rail's description is a plain input value and lives with the other parameters in
+/// [`crate::params::rail`]; this module computes what it implies.
+pub use crate::params::rail::RailSpec;
 
 /// Discretisation options of the FE model.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]

@@ -4,7 +4,8 @@
 //! [`SweepPlan::from_file`] finds every fault of a sweep file before any simulation starts:
 //! unknown keys and wrong types (through [`ParamsBuilder`], so the message names the key and
 //! value), empty axes, zip axes of unequal length, bad ranges, unknown or unavailable models,
-//! and instances that are not valid parameter sets.
+//! and instances that are not valid parameter sets (each key, and what the model derives from
+//! them: [`crate::model::validated`]).
 //!
 //! Canonical expansion (the instance id is the index in it, a `u64`):
 //! - `product`: row-major, the first axis varies slowest (nested loops in file order);
@@ -21,7 +22,6 @@ use super::spec::{AxisBody, Combine, Range, Spaced, SweepSpec, DEFAULT_CHUNK_SIZ
 use super::{line_of, SweepError};
 use crate::engine::{EngineChoice, Precision};
 use crate::params::{Params, ParamsBuilder};
-use clap::ValueEnum;
 use serde::Serialize;
 use sha2::{Digest, Sha256};
 use std::collections::BTreeSet;
@@ -256,7 +256,7 @@ impl Planner<'_> {
         let models = self.models(&spec)?;
         let engine = match &spec.engine {
             None => EngineChoice::Auto,
-            Some(e) => EngineChoice::from_str(e.get_ref(), false).map_err(|_| {
+            Some(e) => e.get_ref().parse::<EngineChoice>().map_err(|_| {
                 self.invalid(
                     self.line(e),
                     "engine",
@@ -267,7 +267,7 @@ impl Planner<'_> {
         };
         let precision = match &spec.precision {
             None => Precision::F64,
-            Some(p) => Precision::from_str(p.get_ref(), false).map_err(|_| {
+            Some(p) => p.get_ref().parse::<Precision>().map_err(|_| {
                 self.invalid(
                     self.line(p),
                     "precision",
@@ -348,7 +348,7 @@ impl Planner<'_> {
             for (axis, v) in axes.iter().zip(&values) {
                 b.set(&axis.key, v.clone(), &axis.origin)?;
             }
-            let params = b.build().map_err(|source| SweepError::Instance {
+            let params = crate::model::validated(&b).map_err(|source| SweepError::Instance {
                 file: self.file.clone(),
                 id: id as u64,
                 values: axes
@@ -368,7 +368,7 @@ impl Planner<'_> {
                 params,
             });
         }
-        let base_params = match base.build() {
+        let base_params = match crate::model::validated(&base) {
             Ok(p) => p,
             Err(_) => instances[0].params.clone(),
         };

@@ -1,0 +1,333 @@
+//! Building the model from a parameter set: what the values imply, computed once and checked
+//! before anything runs.
+//!
+//! [`crate::params`] checks each key on its own. What the keys mean together is the model's
+//! business, and [`build()`] works it out:
+//!
+//! - a physical rail (`catenary.ei`, `catenary.k_support`) gets its finite-element K_max and K_min
+//!   ([`rail_stiffness`]), which take the place of the NaN the parameter set holds for them;
+//! - Δt must be below the explicit scheme's stability limit ([`stability_limit`]);
+//! - the frame linkage must close without a toggle over its working range, z_G' must keep its
+//!   sign there, and the spring preload must be calibratable ([`FrameParams::validate`],
+//!   [`FrameParams::calibrate_preload`]).
+//!
+//! A fault is a [`ModelError`] naming the key, its value and the reason; [`validated`] parses a
+//! [`ParamsBuilder`] and builds in one step, and reports a fault as a [`ParamError`] with the
+//! file (or `--set`, or sweep line) the key came from, as every command does before it runs.
+
+use super::catenary::{rail_stiffness, Catenary, RailStiffness};
+use super::frame::{FrameError, FrameParams, DEFAULT_STATIC_FORCE};
+use super::pantograph::LinearPantograph;
+use super::rail_fem::{FemError, RailSpec};
+use super::track::Bogie;
+use crate::error::ParamError;
+use crate::params::{Params, ParamsBuilder};
+use std::fmt;
+
+/// A parameter set with everything it implies computed and checked.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BuiltModel {
+    /// The parameter set the engines run: a physical rail's FE K_max and K_min in place.
+    pub params: Params,
+    /// The rail's stiffness law K(x).
+    pub catenary: Catenary,
+    /// The FE stiffness of the physical rail, when there is one.
+    pub rail: Option<RailStiffness>,
+    /// Δt_max of the explicit scheme, s ([`stability_limit`]).
+    pub stability_limit: f64,
+}
+
+/// What the model rejects in a parameter set: each names the key to change, its value and why.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ModelError {
+    /// Δt (s) above the explicit scheme's stability limit `limit` (s).
+    Unstable { dt: f64, limit: f64 },
+    /// The physical rail's FE model rejects `key` = `value`.
+    Rail {
+        key: String,
+        value: f64,
+        fault: FemError,
+    },
+    /// The frame linkage fails in the part of the working range that `key` (an angle, rad) bounds.
+    Linkage {
+        key: &'static str,
+        value: f64,
+        fault: FrameError,
+    },
+    /// The spring preload cannot be calibrated with the spring eye P at `eye` ([s, n], m).
+    Preload { eye: [f64; 2], fault: FrameError },
+}
+
+impl ModelError {
+    /// The dotted key to change.
+    pub fn key(&self) -> &str {
+        match self {
+            ModelError::Unstable { .. } => "simulation.dt",
+            ModelError::Rail { key, .. } => key,
+            ModelError::Linkage { key, .. } => key,
+            ModelError::Preload { .. } => "frame.spring_eye",
+        }
+    }
+
+    /// The key's value, as the model saw it.
+    pub fn value(&self) -> String {
+        match self {
+            ModelError::Unstable { dt, .. } => dt.to_string(),
+            ModelError::Rail { value, .. } | ModelError::Linkage { value, .. } => value.to_string(),
+            ModelError::Preload { eye, .. } => format!("[{}, {}]", eye[0], eye[1]),
+        }
+    }
+
+    /// Why the model rejects it.
+    pub fn reason(&self) -> String {
+        match self {
+            ModelError::Unstable { limit, .. } => format!(
+                "exceeds the explicit scheme's stability limit Δt_max = {limit:.6e} s \
+                 (see model::build::stability_limit)"
+            ),
+            ModelError::Rail { fault, .. } => fault.to_string(),
+            ModelError::Linkage { fault, .. } => format!("the frame linkage: {fault}"),
+            ModelError::Preload { fault, .. } => {
+                format!("the spring preload cannot be calibrated: {fault}")
+            }
+        }
+    }
+
+    /// The fault as a parameter error of `b`: the origin of the key's value (file, `--set`, sweep
+    /// line) and the value as written there.
+    pub fn locate(&self, b: &ParamsBuilder) -> ParamError {
+        let key = self.key();
+        let written = b.value_of(key);
+        ParamError::Invalid {
+            origin: b.origin_of(key),
+            key: key.to_string(),
+            value: if written == "(missing)" {
+                self.value()
+            } else {
+                written
+            },
+            reason: self.reason(),
+        }
+    }
+}
+
+impl fmt::Display for ModelError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(
+            f,
+            "key `{}` = {}: {}",
+            self.key(),
+            self.value(),
+            self.reason()
+        )
+    }
+}
+
+/// The parameter set `b` describes, every check done: each key's ([`ParamsBuilder::build`]),
+/// then the model's ([`build()`]). Faults name the file, key and value (exit status 2).
+pub fn validated(b: &ParamsBuilder) -> Result<Params, ParamError> {
+    let parsed = b.build()?;
+    build(&parsed)
+        .map(|model| model.params)
+        .map_err(|e| e.locate(b))
+}
+
+/// Builds the model of `p` (see the module doc); `p` as [`ParamsBuilder::build`] gives it.
+pub fn build(p: &Params) -> Result<BuiltModel, ModelError> {
+    let mut params = p.clone();
+    let rail = match p.catenary.rail() {
+        Some(spec) => {
+            let fe = rail_stiffness(&spec).map_err(|fault| rail_error(&spec, fault))?;
+            params.catenary.k_max = fe.k_max;
+            params.catenary.k_min = fe.k_min;
+            Some(fe)
+        }
+        None => None,
+    };
+    let catenary = Catenary::with_rail(&params.catenary, rail.as_ref());
+    let limit = stability_limit(&params);
+    if params.simulation.dt > limit {
+        return Err(ModelError::Unstable {
+            dt: params.simulation.dt,
+            limit,
+        });
+    }
+    check_frame(&params.frame)?;
+    Ok(BuiltModel {
+        params,
+        catenary,
+        rail,
+        stability_limit: limit,
+    })
+}
+
+fn rail_error(spec: &RailSpec, fault: FemError) -> ModelError {
+    let (key, value) = match &fault {
+        FemError::InvalidSpec { field, value, .. } => (format!("catenary.{field}"), *value),
+        _ => ("catenary.ei".to_string(), spec.ei),
+    };
+    ModelError::Rail { key, value, fault }
+}
+
+/// The largest stable Δt of the explicit Newmark step (β = 0, γ = ½), s.
+///
+/// The undamped limit is ω_max Δt ≤ 2 whatever the viscous damping (Newmark's Ω_crit = 2 for
+/// γ = ½); ω_max is the highest natural frequency of the linear pantograph with the rail at its
+/// stiffest, K_max (losing contact only lowers it). Friction, linearised implicitly in the step,
+/// adds no limit. A dynamic bogie adds ω_b Δt ≤ 2. This is the smaller of the two, for `p` with
+/// its K_max in place (a physical rail's from [`build()`]).
+pub fn stability_limit(p: &Params) -> f64 {
+    let panto = LinearPantograph::new(&p.pantograph);
+    let omega_max = panto.natural_omegas(p.catenary.k_max)[1];
+    let mut limit = 2.0 / omega_max;
+    if p.bogie.dynamic {
+        limit = limit.min(2.0 / Bogie::new(&p.bogie).omega());
+    }
+    limit
+}
+
+/// The frame's checks (the module doc), the default frame's computed once: a sweep builds
+/// thousands of parameter sets with it.
+fn check_frame(f: &FrameParams) -> Result<(), ModelError> {
+    use std::sync::OnceLock;
+    static DEFAULT: OnceLock<(FrameParams, Result<(), ModelError>)> = OnceLock::new();
+    let (default, result) = DEFAULT.get_or_init(|| {
+        let d = FrameParams::default();
+        let r = check_linkage(&d);
+        (d, r)
+    });
+    if f == default {
+        return result.clone();
+    }
+    check_linkage(f)
+}
+
+fn check_linkage(f: &FrameParams) -> Result<(), ModelError> {
+    // A failure at α is blamed on the end of the working range it lies in.
+    let range_key = |alpha: f64| {
+        if alpha == f.working_angle {
+            ("frame.working_angle", f.working_angle)
+        } else if alpha < f.working_angle {
+            ("frame.alpha_min", f.alpha_min)
+        } else {
+            ("frame.alpha_max", f.alpha_max)
+        }
+    };
+    f.validate().map_err(|fault| {
+        let (key, value) = match &fault {
+            FrameError::NoClosure { alpha, .. }
+            | FrameError::Toggle { alpha, .. }
+            | FrameError::SignChange { alpha } => range_key(*alpha),
+            _ => ("frame.working_angle", f.working_angle),
+        };
+        ModelError::Linkage { key, value, fault }
+    })?;
+    f.clone()
+        .calibrate_preload(DEFAULT_STATIC_FORCE)
+        .map_err(|fault| ModelError::Preload {
+            eye: f.spring_eye,
+            fault,
+        })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn with(key: &str, value: toml::Value) -> ParamsBuilder {
+        let mut b = ParamsBuilder::defaults();
+        b.set(key, value, "--set").unwrap();
+        b
+    }
+
+    #[test]
+    fn the_stability_limit_is_two_over_the_highest_natural_frequency() {
+        let p = Params::default();
+        let limit = stability_limit(&p);
+        // The 2×2 system with K_max: ω_max² is the larger root of det(K − ω² M) = 0.
+        let ph = &p.pantograph;
+        let (m_f, m_h) = (ph.m_frame, ph.m_head);
+        let (k11, k12, k22) = (
+            ph.k_frame + ph.k_head,
+            -ph.k_head,
+            ph.k_head + p.catenary.k_max,
+        );
+        let (a, b, c) = (m_f * m_h, -(k11 * m_h + k22 * m_f), k11 * k22 - k12 * k12);
+        let omega2 = (-b + (b * b - 4.0 * a * c).sqrt()) / (2.0 * a);
+        assert!((limit * omega2.sqrt() / 2.0 - 1.0).abs() < 1e-9, "{limit}");
+        assert!(!p.bogie.dynamic);
+        // Over it the build fails, naming Δt and the limit; just under it, it builds.
+        let over = with("simulation.dt", toml::Value::Float(limit * 1.001));
+        let e = validated(&over).unwrap_err().to_string();
+        assert!(
+            e.contains("simulation.dt") && e.contains(&format!("{limit:.6e}")),
+            "{e}"
+        );
+        let under = with("simulation.dt", toml::Value::Float(limit * 0.999));
+        assert_eq!(
+            build(&under.build().unwrap()).unwrap().stability_limit,
+            limit
+        );
+    }
+
+    #[test]
+    fn a_physical_rail_is_nan_until_built_and_its_fe_extremes_after() {
+        let mut b = ParamsBuilder::defaults();
+        for (k, v) in [("catenary.ei", 12_000.0), ("catenary.k_support", 5.5e4)] {
+            b.set(k, toml::Value::Float(v), "test").unwrap();
+        }
+        let parsed = b.build().unwrap();
+        assert!(parsed.catenary.k_max.is_nan() && parsed.catenary.k_min.is_nan());
+        let model = build(&parsed).unwrap();
+        let fe = model.rail.expect("a physical rail");
+        assert_eq!(
+            (model.params.catenary.k_max, model.params.catenary.k_min),
+            (fe.k_max, fe.k_min)
+        );
+        assert!(fe.k_max > fe.k_min && fe.k_min > 0.0);
+        assert_eq!(model.catenary, Catenary::new(&model.params.catenary));
+        assert_eq!(model.catenary.k_max(), fe.k_max);
+    }
+
+    #[test]
+    fn frame_faults_are_typed_and_name_the_end_of_the_range() {
+        // α_max far beyond the linkage's reach: it cannot close there.
+        let b = with("frame.alpha_max", toml::Value::Float(1.4));
+        match build(&b.build().unwrap()) {
+            Err(ModelError::Linkage { key, value, .. }) => {
+                assert_eq!((key, value), ("frame.alpha_max", 1.4));
+            }
+            other => panic!("expected a linkage fault, got {other:?}"),
+        }
+        let e = validated(&b).unwrap_err().to_string();
+        assert!(
+            e.starts_with("--set: key `frame.alpha_max` = 1.4: the frame linkage"),
+            "{e}"
+        );
+        // The default frame builds, and it is the frame calibrated for the default F_s.
+        build(&Params::default()).unwrap();
+        let mut d = FrameParams::default();
+        let l0 = d.spring_free_length;
+        d.calibrate_preload(DEFAULT_STATIC_FORCE).unwrap();
+        assert_eq!(d.spring_free_length, l0);
+    }
+
+    #[test]
+    fn a_rail_fault_names_the_rail_key_and_its_value() {
+        let mut b = ParamsBuilder::defaults();
+        for (k, v) in [("catenary.ei", -5.0), ("catenary.k_support", 5.5e4)] {
+            b.set(k, toml::Value::Float(v), "rail.toml").unwrap();
+        }
+        let e = build(&b.build().unwrap()).unwrap_err();
+        assert_eq!((e.key(), e.value()), ("catenary.ei", "-5".to_string()));
+        match validated(&b).unwrap_err() {
+            ParamError::Invalid {
+                origin, key, value, ..
+            } => assert_eq!(
+                (origin.as_str(), key.as_str(), value.as_str()),
+                ("rail.toml", "catenary.ei", "-5.0")
+            ),
+            other => panic!("{other:?}"),
+        }
+    }
+}

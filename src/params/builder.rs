@@ -1,0 +1,314 @@
+//! [`ParamsBuilder`]: a parameter table assembled from the defaults, a file and overrides, each
+//! key checked as it is set (known key, type) and the whole checked by [`ParamsBuilder::build`].
+
+use super::validate::validate;
+use super::{Params, DEFAULT_COLLECTOR_TOML, DEFAULT_ORIGIN, RAIL_KEYS};
+use crate::error::ParamError;
+use std::collections::BTreeMap;
+use std::path::Path;
+
+/// A parameter table being assembled from a file and overrides, before validation.
+#[derive(Debug, Clone)]
+pub struct ParamsBuilder {
+    table: toml::Table,
+    origin: String,
+    /// dotted key → where its value was set, for keys set after the file was read.
+    overridden: BTreeMap<String, String>,
+}
+
+impl ParamsBuilder {
+    /// The built-in default collector.
+    pub fn defaults() -> Self {
+        let table = DEFAULT_COLLECTOR_TOML
+            .parse::<toml::Table>()
+            .expect("built-in defaults parse");
+        ParamsBuilder {
+            table,
+            origin: DEFAULT_ORIGIN.to_string(),
+            overridden: BTreeMap::new(),
+        }
+    }
+
+    /// A parameter file. Only MODEL.md's keys are required; extension keys default.
+    pub fn from_file(path: &Path) -> Result<Self, ParamError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ParamError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        Self::from_toml_str(&text, &path.display().to_string())
+    }
+
+    /// A parameter table given as TOML text; `origin` names it in messages.
+    pub fn from_toml_str(text: &str, origin: &str) -> Result<Self, ParamError> {
+        let table = text.parse::<toml::Table>().map_err(|e| ParamError::Parse {
+            origin: origin.to_string(),
+            message: one_line(&e.to_string()),
+        })?;
+        let mut builder = ParamsBuilder {
+            table: toml::Table::new(),
+            origin: origin.to_string(),
+            overridden: BTreeMap::new(),
+        };
+        for (section, body) in table {
+            let Some(body) = body.as_table() else {
+                return Err(ParamError::Parse {
+                    origin: origin.to_string(),
+                    message: format!("`{section}` must be a [section] table"),
+                });
+            };
+            for (key, value) in body {
+                builder.insert(&format!("{section}.{key}"), value.clone(), origin)?;
+            }
+        }
+        Ok(builder)
+    }
+
+    /// Where the file's values came from.
+    pub fn origin(&self) -> &str {
+        &self.origin
+    }
+
+    /// Sets `section.key` to `value`; `origin` (e.g. `--set`, a sweep file) names it in messages.
+    pub fn set(
+        &mut self,
+        dotted: &str,
+        value: toml::Value,
+        origin: &str,
+    ) -> Result<(), ParamError> {
+        self.insert(dotted, value, origin)?;
+        self.overridden
+            .insert(dotted.to_string(), origin.to_string());
+        Ok(())
+    }
+
+    /// Parses `section.key=VALUE` (VALUE in TOML syntax; a bare word is taken as a string).
+    pub fn set_assignment(&mut self, assignment: &str, origin: &str) -> Result<(), ParamError> {
+        let Some((key, value)) = assignment.split_once('=') else {
+            return Err(ParamError::Parse {
+                origin: origin.to_string(),
+                message: format!("`{assignment}` is not of the form section.key=VALUE"),
+            });
+        };
+        let (key, value) = (key.trim(), value.trim());
+        self.set(key, parse_value(value), origin)
+    }
+
+    fn insert(&mut self, dotted: &str, value: toml::Value, origin: &str) -> Result<(), ParamError> {
+        let default_value = lookup_default(dotted).ok_or_else(|| ParamError::UnknownKey {
+            origin: origin.to_string(),
+            key: dotted.to_string(),
+            value: value.to_string(),
+            known: known_keys_near(dotted),
+        })?;
+        // An integer where the default is a float is that float (TOML `k_max = 140000`).
+        let value = match (&value, default_value) {
+            (toml::Value::Integer(i), toml::Value::Float(_)) => toml::Value::Float(*i as f64),
+            _ => value,
+        };
+        if std::mem::discriminant(&value) != std::mem::discriminant(default_value) {
+            return Err(ParamError::Invalid {
+                origin: origin.to_string(),
+                key: dotted.to_string(),
+                value: value.to_string(),
+                reason: format!("expected {}", type_name(default_value)),
+            });
+        }
+        let (section, key) = dotted.split_once('.').expect("known keys are dotted");
+        let section = self
+            .table
+            .entry(section.to_string())
+            .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+        section
+            .as_table_mut()
+            .expect("sections are tables")
+            .insert(key.to_string(), value);
+        Ok(())
+    }
+
+    /// The origin of `dotted`'s value: an override's origin, else the file's.
+    pub fn origin_of(&self, dotted: &str) -> String {
+        self.overridden
+            .get(dotted)
+            .cloned()
+            .unwrap_or_else(|| self.origin.clone())
+    }
+
+    /// The value of `dotted` as written, for messages; `(missing)` when it is not set.
+    pub fn value_of(&self, dotted: &str) -> String {
+        let (section, key) = dotted.split_once('.').unwrap_or((dotted, ""));
+        self.table
+            .get(section)
+            .and_then(|s| s.get(key))
+            .map(|v| v.to_string())
+            .unwrap_or_else(|| "(missing)".into())
+    }
+
+    /// Fills extension keys with their defaults, deserialises and checks every key.
+    ///
+    /// With a physical rail (`catenary.ei` and `catenary.k_support`) K_max and K_min are left
+    /// NaN: the model computes them ([`crate::model::build()`]), so a parameter set that was not
+    /// built cannot run with the defaults' stiffness by mistake.
+    pub fn build(&self) -> Result<Params, ParamError> {
+        let mut table = self.table.clone();
+        if self.physical_rail()? {
+            let body = table
+                .entry("catenary")
+                .or_insert_with(|| toml::Value::Table(toml::Table::new()))
+                .as_table_mut()
+                .expect("sections are tables");
+            for key in ["k_max", "k_min"] {
+                body.insert(key.into(), toml::Value::Float(f64::NAN));
+            }
+        }
+        for (section, key, value) in default_keys() {
+            let body = table
+                .entry(section.clone())
+                .or_insert_with(|| toml::Value::Table(toml::Table::new()))
+                .as_table_mut()
+                .expect("sections are tables");
+            if !body.contains_key(&key) {
+                if !is_extension_key(&format!("{section}.{key}")) {
+                    return Err(ParamError::Invalid {
+                        origin: self.origin.clone(),
+                        key: format!("{section}.{key}"),
+                        value: "(missing)".into(),
+                        reason: "this key is required (MODEL.md, parameter table)".into(),
+                    });
+                }
+                body.insert(key, value);
+            }
+        }
+        let params: Params =
+            toml::Value::Table(table)
+                .try_into()
+                .map_err(|e: toml::de::Error| ParamError::Parse {
+                    origin: self.origin.clone(),
+                    message: one_line(&e.to_string()),
+                })?;
+        validate(&params).map_err(|(key, reason)| ParamError::Invalid {
+            origin: self.origin_of(key),
+            key: key.to_string(),
+            value: self.value_of(key),
+            reason,
+        })?;
+        Ok(params)
+    }
+}
+
+impl ParamsBuilder {
+    /// Whether `[catenary]` describes the rail physically. Both `ei` and `k_support` are needed,
+    /// and then K_max and K_min may only come from the built-in defaults (which they replace): a
+    /// user's file or override that gives both descriptions is an error.
+    fn physical_rail(&self) -> Result<bool, ParamError> {
+        let given = |key: &str| self.value_of(key) != "(missing)";
+        let (ei, k_support) = (given("catenary.ei"), given("catenary.k_support"));
+        if ei != k_support {
+            let (key, other) = if ei {
+                ("catenary.ei", "k_support")
+            } else {
+                ("catenary.k_support", "ei")
+            };
+            return Err(ParamError::Invalid {
+                origin: self.origin_of(key),
+                key: key.to_string(),
+                value: self.value_of(key),
+                reason: format!("a physical rail needs catenary.{other} too"),
+            });
+        }
+        if !ei {
+            return Ok(false);
+        }
+        for key in ["catenary.k_max", "catenary.k_min"] {
+            if given(key) && self.origin_of(key) != DEFAULT_ORIGIN {
+                return Err(ParamError::Invalid {
+                    origin: self.origin_of(key),
+                    key: key.to_string(),
+                    value: self.value_of(key),
+                    reason: "give either catenary.k_max/k_min or the physical rail (catenary.ei, k_support), not both".into(),
+                });
+            }
+        }
+        Ok(true)
+    }
+}
+
+/// Keys that extensions add: they may be left out of a file. Every `frame.*` key is one (the
+/// `[frame]` section is needed by the nonlinear model only).
+pub fn is_extension_key(dotted: &str) -> bool {
+    matches!(
+        dotted,
+        "bogie.dynamic"
+            | "simulation.full_base_excitation"
+            | "simulation.spectrum_max_hz"
+            | "catenary.profile"
+    ) || dotted.starts_with("frame.")
+}
+
+/// Every key of the default collector as (section, key, value), in file order.
+pub fn default_keys() -> Vec<(String, String, toml::Value)> {
+    let table = DEFAULT_COLLECTOR_TOML
+        .parse::<toml::Table>()
+        .expect("built-in defaults parse");
+    let mut out = Vec::new();
+    for (section, body) in table {
+        for (key, value) in body.as_table().expect("sections are tables") {
+            out.push((section.clone(), key.clone(), value.clone()));
+        }
+    }
+    out
+}
+
+fn lookup_default(dotted: &str) -> Option<&'static toml::Value> {
+    use std::sync::OnceLock;
+    static DEFAULTS: OnceLock<toml::Table> = OnceLock::new();
+    let table = DEFAULTS.get_or_init(|| {
+        DEFAULT_COLLECTOR_TOML
+            .parse::<toml::Table>()
+            .expect("built-in defaults parse")
+    });
+    static RAIL_TYPE: toml::Value = toml::Value::Float(0.0);
+    if RAIL_KEYS.contains(&dotted) {
+        return Some(&RAIL_TYPE);
+    }
+    let (section, key) = dotted.split_once('.')?;
+    table.get(section)?.as_table()?.get(key)
+}
+
+fn known_keys_near(dotted: &str) -> String {
+    let section = dotted.split_once('.').map(|(s, _)| s).unwrap_or(dotted);
+    let keys: Vec<String> = default_keys()
+        .into_iter()
+        .filter(|(s, _, _)| s == section)
+        .map(|(s, k, _)| format!("{s}.{k}"))
+        .collect();
+    if keys.is_empty() {
+        let mut sections: Vec<String> = default_keys().into_iter().map(|(s, _, _)| s).collect();
+        sections.dedup();
+        format!("sections are [{}]", sections.join("], ["))
+    } else {
+        keys.join(", ")
+    }
+}
+
+fn type_name(v: &toml::Value) -> &'static str {
+    match v {
+        toml::Value::Float(_) => "a number",
+        toml::Value::Integer(_) => "an integer",
+        toml::Value::Boolean(_) => "true or false",
+        toml::Value::String(_) => "a string",
+        _ => "a table or array",
+    }
+}
+
+/// A command-line value in TOML syntax; a bare word is a string.
+pub fn parse_value(text: &str) -> toml::Value {
+    format!("v = {text}")
+        .parse::<toml::Table>()
+        .ok()
+        .and_then(|mut t| t.remove("v"))
+        .unwrap_or_else(|| toml::Value::String(text.to_string()))
+}
+
+fn one_line(s: &str) -> String {
+    s.split_whitespace().collect::<Vec<_>>().join(" ")
+}

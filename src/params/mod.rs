@@ -1,0 +1,239 @@
+//! Parameter sets: the TOML file of MODEL.md's "Parameter file" table, with units.
+//!
+//! One mechanism serves the user's file, `--set section.key=VALUE` on the command line and the
+//! axes of a sweep: a [`ParamsBuilder`] holds the TOML table and where each key came from, and
+//! [`ParamsBuilder::build`] turns it into [`Params`], every key checked on its own (its type, its
+//! range, unknown keys, required keys), each fault naming the file, key and value. The shipped
+//! default collector, `sweeps/collector.toml`, is compiled in and is the only place the default
+//! values live.
+//!
+//! This layer holds values only. What they imply (the explicit scheme's stability limit, a
+//! physical rail's finite-element K_max and K_min, whether the frame linkage closes and can be
+//! calibrated) is computed by the model when it is built from them: [`crate::model::build()`], or
+//! [`crate::model::validated`] for a builder, which does both steps.
+
+mod builder;
+pub mod frame;
+pub mod rail;
+mod validate;
+
+pub use builder::{default_keys, is_extension_key, parse_value, ParamsBuilder};
+pub use frame::FrameParams;
+pub use rail::RailSpec;
+
+use crate::error::ParamError;
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// The shipped default collector (see the comments in the file for every value and unit).
+pub const DEFAULT_COLLECTOR_TOML: &str = include_str!("../../sweeps/collector.toml");
+/// The origin named in messages about the built-in defaults.
+pub const DEFAULT_ORIGIN: &str = "sweeps/collector.toml (built-in defaults)";
+
+/// The lumped, linearised 2-DOF pantograph (MODEL.md, "Linear pantograph").
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PantographParams {
+    /// M_H, head mass, kg.
+    pub m_head: f64,
+    /// K_H, head suspension stiffness, N/m.
+    pub k_head: f64,
+    /// C_H, head suspension damping, N·s/m.
+    pub c_head: f64,
+    /// M_F, equivalent frame mass at G, kg.
+    pub m_frame: f64,
+    /// K_F, equivalent frame stiffness about the static equilibrium, N/m.
+    pub k_frame: f64,
+    /// C_F, equivalent frame damping, N·s/m.
+    pub c_frame: f64,
+    /// B_F, equivalent frame dry friction, N.
+    pub friction_frame: f64,
+    /// v_ε of the regularised sign s(v) = tanh(v / v_ε), m/s.
+    pub friction_velocity: f64,
+    /// F_s, static contact force (uplift), N.
+    pub static_force: f64,
+}
+
+/// The rigid catenary as a spring of periodic stiffness (MODEL.md, Eq. 12–13).
+///
+/// Either K_max and K_min are given, or the rail is given physically (`ei` and `k_support`,
+/// optionally `mass_per_m` and `m_support`): then [`ParamsBuilder::build`] leaves K_max and
+/// K_min NaN, and building the model ([`crate::model::build()`]) puts those of the rail's
+/// finite-element model ([`crate::model::rail_fem`]) in their place.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CatenaryParams {
+    /// K_max, point stiffness at a support, N/m. NaN for a physical rail until the model is built.
+    pub k_max: f64,
+    /// K_min, point stiffness at mid-span, N/m. NaN for a physical rail until the model is built.
+    pub k_min: f64,
+    /// L, span (support spacing), m.
+    pub span: f64,
+    /// Extension: bending stiffness EI of rail + contact strip, N·m².
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ei: Option<f64>,
+    /// Extension: mass per metre of rail + contact strip, kg/m (not in the static stiffness).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mass_per_m: Option<f64>,
+    /// Extension: lateral stiffness of one bracket/insulator, N/m.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub k_support: Option<f64>,
+    /// Extension: lumped mass of one bracket/insulator, kg (not in the static stiffness).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub m_support: Option<f64>,
+    /// Extension: the law of K(x); `"fem"` needs the physical rail. Default `"cosine"` (Eq. 12).
+    #[serde(default)]
+    pub profile: StiffnessLaw,
+}
+
+impl CatenaryParams {
+    /// The physical rail, when the file describes one.
+    pub fn rail(&self) -> Option<RailSpec> {
+        Some(RailSpec {
+            ei: self.ei?,
+            mass_per_m: self.mass_per_m.unwrap_or(0.0),
+            span: self.span,
+            k_support: self.k_support?,
+            m_support: self.m_support.unwrap_or(0.0),
+        })
+    }
+}
+
+/// The `[catenary]` keys of the physical rail: optional, no default.
+pub const RAIL_KEYS: [&str; 4] = [
+    "catenary.ei",
+    "catenary.mass_per_m",
+    "catenary.k_support",
+    "catenary.m_support",
+];
+
+/// The law of K(x) along a span.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum StiffnessLaw {
+    /// K0 (1 + λ cos 2πx/L), the paper's Eq. 12 (default).
+    #[default]
+    Cosine,
+    /// The FE profile of the physical rail itself (its cosine series to the 8th harmonic).
+    Fem,
+}
+
+/// Track beams and their finger plates (MODEL.md, "Track excitation").
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TrackParams {
+    /// L_b, beam length (joint spacing), m.
+    pub beam_length: f64,
+    /// e, lateral installation tolerance of a finger plate (bump height), m.
+    pub tolerance: f64,
+    /// l_p, length of the raised-cosine bump centred on a joint, m.
+    pub plate_length: f64,
+}
+
+/// The bogie's lateral suspension (MODEL.md, Eq. 15–18).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BogieParams {
+    /// M_b, bogie mass, kg.
+    pub mass: f64,
+    /// K_AS, lateral stiffness of the air springs, N/m.
+    pub k_air_spring: f64,
+    /// K_OD, lateral stiffness of the oil-pressure damper, N/m.
+    pub k_oil_damper: f64,
+    /// K_RT, lateral stiffness of one running tyre (four act), N/m.
+    pub k_running_tyre: f64,
+    /// K_GT, radial stiffness of one guide tyre (two act), N/m.
+    pub k_guide_tyre: f64,
+    /// K_ST, radial stiffness of the stabilising tyres, N/m.
+    pub k_stabilizing_tyre: f64,
+    /// C_AS, N·s/m.
+    pub c_air_spring: f64,
+    /// C_OD, N·s/m.
+    pub c_oil_damper: f64,
+    /// C_RT (each of four), N·s/m.
+    pub c_running_tyre: f64,
+    /// C_GT (each of two), N·s/m.
+    pub c_guide_tyre: f64,
+    /// C_ST, N·s/m.
+    pub c_stabilizing_tyre: f64,
+    /// Extension: the bogie as a mass on its springs, ζ = ÿ_b. Default false (paper Eq. 18).
+    #[serde(default)]
+    pub dynamic: bool,
+}
+
+/// Time stepping, speed and the evaluation window.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SimulationParams {
+    /// Running speed, km/h.
+    pub speed_kmh: f64,
+    /// Time step Δt, s.
+    pub dt: f64,
+    /// Simulated time, s.
+    pub duration: f64,
+    /// Start-up time left out of the statistics, s.
+    pub skip: f64,
+    /// Extension: apply the bogie's inertial load −m ζ to every body (χ = 1), not the head only.
+    #[serde(default)]
+    pub full_base_excitation: bool,
+    /// Extension: highest frequency kept for the spectrum, Hz. The contact force is averaged
+    /// over blocks of [`SimulationParams::spectrum_decimation`] steps, a rate of at least twice
+    /// this. Default 250 Hz (above the seed's 48.5 Hz mode).
+    #[serde(default = "default_spectrum_max_hz")]
+    pub spectrum_max_hz: f64,
+}
+
+fn default_spectrum_max_hz() -> f64 {
+    250.0
+}
+
+impl SimulationParams {
+    /// V, running speed, m/s.
+    pub fn speed_mps(&self) -> f64 {
+        self.speed_kmh / 3.6
+    }
+    /// The last step index: N = round(duration / dt).
+    pub fn steps(&self) -> u64 {
+        (self.duration / self.dt).round() as u64
+    }
+    /// The first step in the statistics: the smallest n with n·dt ≥ skip.
+    pub fn first_counted_step(&self) -> u64 {
+        ((self.skip / self.dt) - 1e-9).ceil().max(0.0) as u64
+    }
+    /// Steps averaged into one spectrum sample.
+    pub fn spectrum_decimation(&self) -> u32 {
+        ((1.0 / (2.0 * self.spectrum_max_hz * self.dt)).floor() as u32).max(1)
+    }
+}
+
+/// A complete parameter set, every key checked ([`ParamsBuilder::build`]). The checks that need
+/// the model are [`crate::model::build()`]'s; the engines run the parameter set it returns.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Params {
+    pub pantograph: PantographParams,
+    pub catenary: CatenaryParams,
+    pub track: TrackParams,
+    pub bogie: BogieParams,
+    pub simulation: SimulationParams,
+    /// The nonlinear multibody frame (`[frame]`, every key an extension key): used by the
+    /// nonlinear model only, which calibrates its spring preload to `pantograph.static_force`.
+    #[serde(default)]
+    pub frame: FrameParams,
+}
+
+impl Default for Params {
+    fn default() -> Self {
+        ParamsBuilder::defaults()
+            .build()
+            .expect("the built-in default collector is valid")
+    }
+}
+
+impl Params {
+    /// Reads a parameter file and checks every key ([`ParamsBuilder::build`]); the model's checks
+    /// are [`crate::model::validated`]'s.
+    pub fn from_file(path: &Path) -> Result<Self, ParamError> {
+        ParamsBuilder::from_file(path)?.build()
+    }
+}

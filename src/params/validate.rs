@@ -1,0 +1,203 @@
+//! Per-key checks of a parameter set: ranges, and the relations between keys that need no model.
+
+use super::{FrameParams, Params, StiffnessLaw};
+
+/// Physical validity of each key; returns the first fault as (dotted key, reason).
+pub(super) fn validate(p: &Params) -> Result<(), (&'static str, String)> {
+    fn positive(key: &'static str, v: f64) -> Result<(), (&'static str, String)> {
+        if v.is_finite() && v > 0.0 {
+            Ok(())
+        } else {
+            Err((key, "must be a finite number > 0".into()))
+        }
+    }
+    fn non_negative(key: &'static str, v: f64) -> Result<(), (&'static str, String)> {
+        if v.is_finite() && v >= 0.0 {
+            Ok(())
+        } else {
+            Err((key, "must be a finite number ≥ 0".into()))
+        }
+    }
+    let ph = &p.pantograph;
+    positive("pantograph.m_head", ph.m_head)?;
+    positive("pantograph.k_head", ph.k_head)?;
+    non_negative("pantograph.c_head", ph.c_head)?;
+    positive("pantograph.m_frame", ph.m_frame)?;
+    non_negative("pantograph.k_frame", ph.k_frame)?;
+    non_negative("pantograph.c_frame", ph.c_frame)?;
+    non_negative("pantograph.friction_frame", ph.friction_frame)?;
+    positive("pantograph.friction_velocity", ph.friction_velocity)?;
+    positive("pantograph.static_force", ph.static_force)?;
+    let c = &p.catenary;
+    // A physical rail's K_max and K_min are the model's to compute (NaN until then).
+    if c.rail().is_none() {
+        positive("catenary.k_min", c.k_min)?;
+        positive("catenary.k_max", c.k_max)?;
+        if c.k_max < c.k_min {
+            return Err((
+                "catenary.k_max",
+                format!("must be ≥ catenary.k_min = {}", c.k_min),
+            ));
+        }
+    }
+    positive("catenary.span", c.span)?;
+    if c.profile == StiffnessLaw::Fem && c.rail().is_none() {
+        return Err((
+            "catenary.profile",
+            "\"fem\" needs the physical rail: give catenary.ei and catenary.k_support".into(),
+        ));
+    }
+    let t = &p.track;
+    positive("track.beam_length", t.beam_length)?;
+    non_negative("track.tolerance", t.tolerance)?;
+    positive("track.plate_length", t.plate_length)?;
+    if t.plate_length >= t.beam_length {
+        return Err((
+            "track.plate_length",
+            format!("must be shorter than track.beam_length = {}", t.beam_length),
+        ));
+    }
+    let b = &p.bogie;
+    positive("bogie.mass", b.mass)?;
+    non_negative("bogie.k_air_spring", b.k_air_spring)?;
+    non_negative("bogie.k_oil_damper", b.k_oil_damper)?;
+    non_negative("bogie.k_running_tyre", b.k_running_tyre)?;
+    non_negative("bogie.k_guide_tyre", b.k_guide_tyre)?;
+    non_negative("bogie.k_stabilizing_tyre", b.k_stabilizing_tyre)?;
+    non_negative("bogie.c_air_spring", b.c_air_spring)?;
+    non_negative("bogie.c_oil_damper", b.c_oil_damper)?;
+    non_negative("bogie.c_running_tyre", b.c_running_tyre)?;
+    non_negative("bogie.c_guide_tyre", b.c_guide_tyre)?;
+    non_negative("bogie.c_stabilizing_tyre", b.c_stabilizing_tyre)?;
+    let s = &p.simulation;
+    non_negative("simulation.speed_kmh", s.speed_kmh)?;
+    positive("simulation.dt", s.dt)?;
+    positive("simulation.duration", s.duration)?;
+    non_negative("simulation.skip", s.skip)?;
+    if s.skip >= s.duration {
+        return Err((
+            "simulation.skip",
+            format!("must be shorter than simulation.duration = {}", s.duration),
+        ));
+    }
+    if s.steps() > u32::MAX as u64 {
+        return Err(("simulation.duration", "more than 2³² steps".into()));
+    }
+    positive("simulation.spectrum_max_hz", s.spectrum_max_hz)?;
+    check_frame(&p.frame)
+}
+
+/// The `[frame]` keys one by one: lengths, masses, damping, branches and the working range.
+/// Whether the linkage closes over that range and can be calibrated is the model's check
+/// ([`crate::model::build()`]).
+fn check_frame(f: &FrameParams) -> Result<(), (&'static str, String)> {
+    let finite = |key: &'static str, v: f64| {
+        if v.is_finite() {
+            Ok(())
+        } else {
+            Err((key, "must be a finite number".to_string()))
+        }
+    };
+    let positive = |key: &'static str, v: f64| {
+        if v.is_finite() && v > 0.0 {
+            Ok(())
+        } else {
+            Err((key, "must be a finite number > 0".to_string()))
+        }
+    };
+    let non_negative = |key: &'static str, v: f64| {
+        if v.is_finite() && v >= 0.0 {
+            Ok(())
+        } else {
+            Err((key, "must be a finite number ≥ 0".to_string()))
+        }
+    };
+    for (key, v) in [
+        ("frame.l_ac", f.l_ac),
+        ("frame.l_cd", f.l_cd),
+        ("frame.l_bd", f.l_bd),
+        ("frame.l_cg", f.l_cg),
+        ("frame.l_ef", f.l_ef),
+        ("frame.l_gf", f.l_gf),
+        ("frame.spring_stiffness", f.spring_stiffness),
+        ("frame.friction_velocity", f.friction_velocity),
+    ] {
+        positive(key, v)?;
+    }
+    for (key, v) in [
+        ("frame.mass_lower", f.mass_lower),
+        ("frame.inertia_lower", f.inertia_lower),
+        ("frame.mass_upper", f.mass_upper),
+        ("frame.inertia_upper", f.inertia_upper),
+        ("frame.mass_rod", f.mass_rod),
+        ("frame.inertia_rod", f.inertia_rod),
+        ("frame.mass_balance", f.mass_balance),
+        ("frame.inertia_balance", f.inertia_balance),
+        ("frame.mass_seat", f.mass_seat),
+        ("frame.inertia_seat", f.inertia_seat),
+        ("frame.damping_a", f.damping_a),
+        ("frame.damping_b", f.damping_b),
+        ("frame.damping_c", f.damping_c),
+        ("frame.damping_d", f.damping_d),
+        ("frame.damping_e", f.damping_e),
+        ("frame.damping_f", f.damping_f),
+        ("frame.damping_g", f.damping_g),
+        ("frame.friction_a", f.friction_a),
+        ("frame.friction_b", f.friction_b),
+        ("frame.friction_c", f.friction_c),
+        ("frame.friction_d", f.friction_d),
+        ("frame.friction_e", f.friction_e),
+        ("frame.friction_f", f.friction_f),
+        ("frame.friction_g", f.friction_g),
+        ("frame.spring_damping", f.spring_damping),
+    ] {
+        non_negative(key, v)?;
+    }
+    for (key, v) in [
+        ("frame.b", f.b[0]),
+        ("frame.b", f.b[1]),
+        ("frame.e_on_rod", f.e_on_rod[0]),
+        ("frame.e_on_rod", f.e_on_rod[1]),
+        ("frame.spring_anchor", f.spring_anchor[0]),
+        ("frame.spring_anchor", f.spring_anchor[1]),
+        ("frame.spring_eye", f.spring_eye[0]),
+        ("frame.spring_eye", f.spring_eye[1]),
+        ("frame.centre_lower", f.centre_lower[0]),
+        ("frame.centre_lower", f.centre_lower[1]),
+        ("frame.centre_upper", f.centre_upper[0]),
+        ("frame.centre_upper", f.centre_upper[1]),
+        ("frame.centre_rod", f.centre_rod[0]),
+        ("frame.centre_rod", f.centre_rod[1]),
+        ("frame.centre_balance", f.centre_balance[0]),
+        ("frame.centre_balance", f.centre_balance[1]),
+        ("frame.centre_seat", f.centre_seat[0]),
+        ("frame.centre_seat", f.centre_seat[1]),
+        ("frame.epsilon", f.epsilon),
+        ("frame.spring_free_length", f.spring_free_length),
+        ("frame.working_angle", f.working_angle),
+        ("frame.alpha_min", f.alpha_min),
+        ("frame.alpha_max", f.alpha_max),
+        ("frame.gravity_z", f.gravity_z),
+    ] {
+        finite(key, v)?;
+    }
+    if f.branch_rod.abs() != 1 {
+        return Err(("frame.branch_rod", "must be +1 or -1".into()));
+    }
+    if f.branch_seat.abs() != 1 {
+        return Err(("frame.branch_seat", "must be +1 or -1".into()));
+    }
+    if f.alpha_min >= f.working_angle {
+        return Err((
+            "frame.alpha_min",
+            format!("must be below frame.working_angle = {}", f.working_angle),
+        ));
+    }
+    if f.alpha_max <= f.working_angle {
+        return Err((
+            "frame.alpha_max",
+            format!("must be above frame.working_angle = {}", f.working_angle),
+        ));
+    }
+    Ok(())
+}
