@@ -6,6 +6,9 @@
 //! - [`nonlinear`]: the paper's scheme (Eq. 7–11) for the multibody frame in α carrying the head:
 //!   explicit positions, trapezoidal velocities, the quadratic in α̈ solved on its continuous
 //!   root; and a classical RK4 reference on the same ODE (f64).
+//! - [`coupled`]: a collector chain on the modal dynamic rail, Newmark average acceleration with
+//!   the penalty contact as an exact rank-1 coupling.
 
+pub mod coupled;
 pub mod explicit;
 pub mod nonlinear;

@@ -4,11 +4,13 @@
 //! - [`catenary`]: the rail as a spring of periodic stiffness and the penalty contact;
 //! - [`track`]: finger plates at the beam joints and the bogie's lateral acceleration ζ;
 //! - [`pantograph`]: the lumped, linearised 2-DOF collector, its equilibrium and modes;
+//! - [`rail_dynamic`]: the rail as a beam on mass–spring–damper brackets, reduced to its modes;
 //! - [`real`]: the scalar abstraction and branch-free elementary functions both engines use.
 
 pub mod catenary;
 pub mod frame;
 pub mod pantograph;
+pub mod rail_dynamic;
 pub mod rail_fem;
 pub mod real;
 pub mod track;

@@ -279,7 +279,7 @@ impl StiffnessProfile {
 
 /// Hermite shape functions of a beam element of length `le` at `ξ ∈ [0, 1]`, for the dofs
 /// `(w1, θ1, w2, θ2)`.
-fn hermite(xi: f64, le: f64) -> [f64; 4] {
+pub(crate) fn hermite(xi: f64, le: f64) -> [f64; 4] {
     let x2 = xi * xi;
     let x3 = x2 * xi;
     [
@@ -291,7 +291,7 @@ fn hermite(xi: f64, le: f64) -> [f64; 4] {
 }
 
 /// Element stiffness matrix of an Euler–Bernoulli beam element, dofs `(w1, θ1, w2, θ2)`.
-fn element_stiffness(ei: f64, le: f64) -> [[f64; 4]; 4] {
+pub(crate) fn element_stiffness(ei: f64, le: f64) -> [[f64; 4]; 4] {
     let c = ei / (le * le * le);
     let l = le;
     let l2 = le * le;
@@ -304,7 +304,7 @@ fn element_stiffness(ei: f64, le: f64) -> [[f64; 4]; 4] {
 }
 
 /// Consistent mass matrix of a beam element, dofs `(w1, θ1, w2, θ2)`.
-fn element_mass(m: f64, le: f64) -> [[f64; 4]; 4] {
+pub(crate) fn element_mass(m: f64, le: f64) -> [[f64; 4]; 4] {
     let c = m * le / 420.0;
     let l = le;
     let l2 = le * le;
@@ -553,27 +553,42 @@ pub fn first_span_frequency_hz(rail: &RailSpec, opts: &FemOptions) -> Result<f64
             mmat[(ri, ri)] += rail.m_support;
         }
     }
-    // K φ = ω² M φ with M = L Lᵀ  ⇒  (L⁻¹ K L⁻ᵀ) ψ = ω² ψ.
+    let (w2, _) = generalized_eigen(&kmat, mmat)?;
+    let w2 = w2[0];
+    if w2.is_nan() || w2 <= 0.0 {
+        return Err(FemError::NotPositiveDefinite("stiffness"));
+    }
+    Ok(w2.sqrt() / (2.0 * std::f64::consts::PI))
+}
+
+/// The generalized symmetric eigenproblem `K φ = ω² M φ` (`M` positive definite), reduced to
+/// standard form with the Cholesky factor of `M = L Lᵀ`: `(L⁻¹ K L⁻ᵀ) ψ = ω² ψ`, `φ = L⁻ᵀ ψ`.
+/// Returns the eigenvalues `ω²` [rad²/s²] in ascending order and the eigenvectors as the matching
+/// columns, mass-normalised (`Φᵀ M Φ = I` up to rounding).
+pub(crate) fn generalized_eigen(
+    kmat: &DMatrix<f64>,
+    mmat: DMatrix<f64>,
+) -> Result<(Vec<f64>, DMatrix<f64>), FemError> {
     let l = Cholesky::new(mmat)
         .ok_or(FemError::NotPositiveDefinite("mass"))?
         .unpack();
     let x = l
-        .solve_lower_triangular(&kmat)
+        .solve_lower_triangular(kmat)
         .ok_or(FemError::NotPositiveDefinite("mass"))?; // L⁻¹ K
     let mut a = l
         .solve_lower_triangular(&x.transpose())
         .ok_or(FemError::NotPositiveDefinite("mass"))?; // L⁻¹ K L⁻ᵀ
     a = (&a + a.transpose()) * 0.5;
     let eig = SymmetricEigen::new(a);
-    let w2 = eig
-        .eigenvalues
-        .iter()
-        .copied()
-        .fold(f64::INFINITY, f64::min);
-    if w2.is_nan() || w2 <= 0.0 {
-        return Err(FemError::NotPositiveDefinite("stiffness"));
-    }
-    Ok(w2.sqrt() / (2.0 * std::f64::consts::PI))
+    let mut order: Vec<usize> = (0..eig.eigenvalues.len()).collect();
+    order.sort_by(|&i, &j| eig.eigenvalues[i].total_cmp(&eig.eigenvalues[j]));
+    let values = order.iter().map(|&i| eig.eigenvalues[i]).collect();
+    let psi = eig.eigenvectors.select_columns(&order);
+    let phi = l
+        .transpose()
+        .solve_upper_triangular(&psi)
+        .ok_or(FemError::NotPositiveDefinite("mass"))?; // L⁻ᵀ Ψ
+    Ok((values, phi))
 }
 
 /// A physically plausible aluminium conductor rail for a monorail, tuned to the default

@@ -1,0 +1,140 @@
+//! The rail's modal coordinates under Newmark's average acceleration.
+
+use super::CoupledError;
+use crate::model::rail_dynamic::DynamicRail;
+use std::sync::Arc;
+
+/// The rail's modal coordinates q_j [√kg·m], q̇_j, q̈_j, one entry per retained mode.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ModalState {
+    pub q: Vec<f64>,
+    pub qd: Vec<f64>,
+    pub qdd: Vec<f64>,
+}
+
+impl ModalState {
+    /// The rail at rest in its static state (all deviations 0).
+    pub fn rest(modes: usize) -> Self {
+        ModalState {
+            q: vec![0.0; modes],
+            qd: vec![0.0; modes],
+            qdd: vec![0.0; modes],
+        }
+    }
+}
+
+/// Newmark (β = ¼, γ = ½) coefficients of the decoupled modal equations
+/// `q̈_j + 2ζ_jω_j q̇_j + ω_j² q_j = φ_j(x) F`, for one rail and one time step.
+///
+/// With `a0 = 4/Δt²`, `a1 = 4/Δt`, `c_j = 2ζ_jω_j` and `d_j = ω_j² + 2c_j/Δt + a0`, the
+/// displacement at t_{n+1} is `q_j = A_j q_j,n + B_j q̇_j,n + C_j q̈_j,n + C_j φ_j F`, with
+/// `A_j = (a0 + 2c_j/Δt)/d_j`, `B_j = (a1 + c_j)/d_j`, `C_j = 1/d_j`.
+#[derive(Debug, Clone)]
+pub struct ModalNewmark {
+    rail: Arc<DynamicRail>,
+    dt: f64,
+    a0: f64,
+    a1: f64,
+    half_dt: f64,
+    coef_a: Vec<f64>,
+    coef_b: Vec<f64>,
+    coef_c: Vec<f64>,
+}
+
+impl ModalNewmark {
+    /// Coefficients for `rail` at time step `dt` [s] (positive, finite).
+    pub fn new(rail: Arc<DynamicRail>, dt: f64) -> Result<Self, CoupledError> {
+        if !(dt.is_finite() && dt > 0.0) {
+            return Err(CoupledError::Invalid {
+                field: "dt",
+                value: dt,
+                reason: "must be positive and finite (s)",
+            });
+        }
+        let (a0, a1) = (4.0 / (dt * dt), 4.0 / dt);
+        let m = rail.modes();
+        let (mut coef_a, mut coef_b, mut coef_c) = (vec![0.0; m], vec![0.0; m], vec![0.0; m]);
+        for j in 0..m {
+            let w = rail.omegas()[j];
+            let c = 2.0 * rail.damping_ratios()[j] * w;
+            let d = w * w + 2.0 * c / dt + a0;
+            coef_a[j] = (a0 + 2.0 * c / dt) / d;
+            coef_b[j] = (a1 + c) / d;
+            coef_c[j] = 1.0 / d;
+        }
+        Ok(ModalNewmark {
+            rail,
+            dt,
+            a0,
+            a1,
+            half_dt: dt / 2.0,
+            coef_a,
+            coef_b,
+            coef_c,
+        })
+    }
+
+    /// The rail.
+    pub fn rail(&self) -> &Arc<DynamicRail> {
+        &self.rail
+    }
+
+    /// The time step, s.
+    pub fn dt(&self) -> f64 {
+        self.dt
+    }
+
+    /// The predictor of a step loaded on element `e` with shape functions `n`: returns
+    /// `Σ_j φ_j y_j` [m] (the rail's deflection at the load without the new load; y the free
+    /// solution) and `Σ_j φ_j² C_j` [m/N] (its compliance to the new load).
+    #[inline]
+    pub(crate) fn predict(&self, s: &ModalState, e: usize, n: &[f64; 4]) -> (f64, f64) {
+        let block = self.rail.element_modes(e);
+        let (mut phi_y, mut compliance) = (0.0, 0.0);
+        let coefs = self.coef_a.iter().zip(&self.coef_b).zip(&self.coef_c);
+        let states = s.q.iter().zip(&s.qd).zip(&s.qdd);
+        for ((((ca, cb), cc), ((q, qd), qdd)), b) in coefs.zip(states).zip(block.chunks_exact(4)) {
+            let p = n[0] * b[0] + n[1] * b[1] + n[2] * b[2] + n[3] * b[3];
+            let y = ca * q + cb * qd + cc * qdd;
+            phi_y += p * y;
+            compliance += p * p * cc;
+        }
+        (phi_y, compliance)
+    }
+
+    /// The corrector: advances `s` to t_{n+1} under the force `force` [N] on element `e` at the
+    /// shape functions `n`.
+    #[inline]
+    pub(crate) fn correct(&self, s: &mut ModalState, e: usize, n: &[f64; 4], force: f64) {
+        let block = self.rail.element_modes(e);
+        let coefs = self.coef_a.iter().zip(&self.coef_b).zip(&self.coef_c);
+        let states = s.q.iter_mut().zip(s.qd.iter_mut()).zip(s.qdd.iter_mut());
+        for ((((ca, cb), cc), ((q, qd), qdd)), b) in coefs.zip(states).zip(block.chunks_exact(4)) {
+            let p = n[0] * b[0] + n[1] * b[1] + n[2] * b[2] + n[3] * b[3];
+            let q_new = ca * *q + cb * *qd + cc * (*qdd + p * force);
+            let a_new = self.a0 * (q_new - *q) - self.a1 * *qd - *qdd;
+            *qd += self.half_dt * (*qdd + a_new);
+            *q = q_new;
+            *qdd = a_new;
+        }
+    }
+
+    /// One step of the rail alone under a prescribed force `force` [N] at `x` [m] at t_{n+1}: the
+    /// same corrector as the coupled step (a moving load with no collector).
+    pub fn step_force(&self, s: &mut ModalState, x: f64, force: f64) {
+        let (e, xi) = self.rail.shape_at(x);
+        let n = self.rail.shape_functions(xi);
+        self.correct(s, e, &n, force);
+    }
+
+    /// The rail's deviation Σ_j φ_j(x) q_j [m] at `x` in state `s`.
+    pub fn deflection(&self, s: &ModalState, x: f64) -> f64 {
+        let (e, xi) = self.rail.shape_at(x);
+        let n = self.rail.shape_functions(xi);
+        let block = self.rail.element_modes(e);
+        s.q.iter()
+            .zip(block.chunks_exact(4))
+            .map(|(q, b)| q * (n[0] * b[0] + n[1] * b[1] + n[2] * b[2] + n[3] * b[3]))
+            .sum()
+    }
+}

@@ -1,0 +1,453 @@
+//! The rail as a dynamic structure (MODEL.md, "Dynamic rail (paper Eq. 14) and chain
+//! collectors"): an Euler–Bernoulli beam on mass–spring–damper brackets, reduced to its lowest
+//! modes.
+//!
+//! # Model
+//!
+//! The rail (EI, ρA = `mass_per_m`) runs over x ∈ [0, N·L], N = `spans`, discretised with
+//! two-node Hermite (cubic) beam elements, `elements_per_span` per span of length h, dofs
+//! `(w, θ)` per node; the element matrices are those of [`crate::model::rail_fem`] (stiffness and
+//! consistent mass). `w(x, t)` [m] is the deflection in +z, the direction the collector pushes.
+//!
+//! - **Brackets** at x = j·L, j = 0 … N (both ends included: the end conditions are brackets like
+//!   every other support) are a spring `k_support` and a damper `c_support` from the rail's `w`
+//!   dof at that node to ground, and the bracket mass `m_support` lumped on the same `w` dof (the
+//!   bracket moves with the rail at its clamp). `k_support = ∞` is a rigid bracket: its `w` dof
+//!   is eliminated (then `m_support` and `c_support` do not act).
+//! - **Joints** (busbar or expansion joints) are point masses `joint_mass` at x = k·`joint_spacing`,
+//!   k = 0, 1, … (`joint_spacing = 0`: none). They are *distributed consistently*: a point mass m at
+//!   local coordinate ξ of an element adds `m N(ξ)ᵀ N(ξ)` to its mass matrix (N the Hermite shape
+//!   functions), the exact kinetic energy of the point under the element's interpolation. A joint
+//!   on a node (within 1e-9 of the element length) is snapped onto it, where this is a lumped mass
+//!   on the node's `w` dof; the mesh need not be aligned with the joints.
+//! - **Damping** is Rayleigh, `C = α M + β K` of the assembled rail (beam, brackets and joints),
+//!   plus the bracket dampers. The modal damping matrix `Φᵀ C Φ` is projected and only its diagonal
+//!   kept, `2 ζ_j ω_j = φ_jᵀ C φ_j`. The Rayleigh part is diagonal exactly; the bracket dampers are
+//!   not proportional and couple modes: [`DynamicRail::damping_coupling`] reports the largest
+//!   dropped off-diagonal term relative to the diagonal, `max_{j≠k} |c_jk| / √(c_jj c_kk)` (0 for
+//!   `c_support = 0`).
+//!
+//! # Modal reduction
+//!
+//! `K φ = ω² M φ` is solved densely (Cholesky of M, symmetric eigen of `L⁻¹ K L⁻ᵀ`), with the
+//! bracket and joint masses inside M. The lowest `modes` modes are kept, each re-normalised to
+//! `φᵀ M φ = 1` and its ω² taken as the Rayleigh quotient `φᵀ K φ` (more accurate for the low modes
+//! than the dense eigenvalue, whose absolute error scales with the largest eigenvalue). The rail's
+//! deflection is `w(x, t) = Σ_j φ_j(x) q_j(t)`, φ_j(x) evaluated through the shape functions of the
+//! element holding x ([`DynamicRail::deflection_weights`]). φ_j are in m/√kg, q_j in √kg·m.
+//!
+//! A point force inside an element also bends the element between its nodes, which the nodal
+//! interpolation misses; the exact Euler–Bernoulli completion is the clamped–clamped "bubble"
+//! compliance `b(ξ) = ξ³ (1−ξ)³ h³ / (3 EI)` [m/N] at the load ([`DynamicRail::bubble_compliance`],
+//! as in `rail_fem`). The coupled step puts it in series with the contact spring (a massless static
+//! correction), so that the all-modes static compliance equals the FE rail's for any mesh.
+//!
+//! # Gravity and the static state
+//!
+//! `gravity` g is the acceleration towards the collector, i.e. in −z. The static state is the rail
+//! sagging under ρA g and `joint_mass` g with every bracket held at the design height (w = 0): the
+//! brackets' springs are unstrained there, their preload carries the rail's and their own weight
+//! (`m_support` g acts on a held dof and does not bend the rail). It is solved on the beam with the
+//! bracket `w` dofs constrained to 0, independent of `k_support`. [`DynamicRail::static_sag`]
+//! interpolates the exact nodal values and adds the element bubbles of the uniform load
+//! (`q ξ²(1−ξ)² h⁴ / (24 EI)`) and of the joint point loads, so it is exact for the Euler–Bernoulli
+//! beam on any mesh. Dynamics are deviations from this state: `w_total = w_g(x) + Σ φ_j q_j`.
+//!
+//! Units: SI throughout (m, N, kg, s, rad).
+
+mod assembly;
+
+use assembly::{gauss_mean, Mesh};
+use serde::{Deserialize, Serialize};
+use std::sync::Arc;
+
+/// The physical description of a dynamic rail and its discretisation. SI units.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct DynamicRailSpec {
+    /// Number of spans N ≥ 1; the rail runs over x ∈ [0, N·L] with brackets at x = j·L, j = 0 … N.
+    pub spans: usize,
+    /// Bracket spacing L, m; positive and finite.
+    pub span: f64,
+    /// Bending stiffness EI in the contact direction, N·m²; positive and finite.
+    pub ei: f64,
+    /// Mass per metre ρA of rail and contact strip, kg/m; positive and finite.
+    pub mass_per_m: f64,
+    /// Bracket stiffness to ground, N/m; positive, `f64::INFINITY` for rigid brackets.
+    pub k_support: f64,
+    /// Bracket mass lumped on the rail's `w` dof at the bracket, kg; finite, ≥ 0.
+    pub m_support: f64,
+    /// Bracket viscous damper to ground, N·s/m; finite, ≥ 0.
+    pub c_support: f64,
+    /// Point mass of one joint, kg; finite, ≥ 0.
+    pub joint_mass: f64,
+    /// Joint spacing, m: joints at x = k·`joint_spacing`, k = 0, 1, …; 0 for none; finite, ≥ 0.
+    pub joint_spacing: f64,
+    /// Rayleigh mass-proportional coefficient α of C = αM + βK, 1/s; finite, ≥ 0.
+    pub rayleigh_alpha: f64,
+    /// Rayleigh stiffness-proportional coefficient β of C = αM + βK, s; finite, ≥ 0.
+    pub rayleigh_beta: f64,
+    /// Gravitational acceleration towards the collector (−z), m/s²: 9.81 for an overhead
+    /// conductor rail, 0 for a monorail's side rail; finite, ≥ 0.
+    pub gravity: f64,
+    /// Hermite beam elements per span, ≥ 1 (at most [`MAX_ELEMENTS`] in all).
+    pub elements_per_span: usize,
+    /// Number of retained modes, 1 … the FE model's free dofs.
+    pub modes: usize,
+}
+
+/// The largest number of elements of one rail (the dense eigenproblem is O(dofs³)).
+pub const MAX_ELEMENTS: usize = 1200;
+
+/// Errors of the dynamic rail. Each message names the offending field.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum DynamicRailError {
+    /// A [`DynamicRailSpec`] field is out of range.
+    #[error("invalid dynamic rail parameter `{field}` = {value}: {reason}")]
+    InvalidSpec {
+        /// Field name, e.g. `"modes"`.
+        field: &'static str,
+        /// The rejected value (integers converted to f64).
+        value: f64,
+        /// What was expected.
+        reason: String,
+    },
+    /// A position or window outside the rail [0, N·L].
+    #[error("`{field}` = {value} m is outside the rail [0, {length}] m")]
+    OutsideRail {
+        /// What the position is, e.g. `"window start"`.
+        field: &'static str,
+        /// The rejected position, m.
+        value: f64,
+        /// The rail length N·L, m.
+        length: f64,
+    },
+    /// A matrix that should be positive definite is not (should not happen for a valid spec).
+    #[error("the {0} matrix of the dynamic rail is not positive definite")]
+    NotPositiveDefinite(&'static str),
+}
+
+fn bad(field: &'static str, value: f64, reason: impl Into<String>) -> DynamicRailError {
+    DynamicRailError::InvalidSpec {
+        field,
+        value,
+        reason: reason.into(),
+    }
+}
+
+impl DynamicRailSpec {
+    /// Number of free dofs of the FE model: 2 per node, less the rigid brackets' `w` dofs.
+    pub fn free_dofs(&self) -> usize {
+        let nodes = self.spans * self.elements_per_span + 1;
+        let rigid = if self.k_support.is_infinite() {
+            self.spans + 1
+        } else {
+            0
+        };
+        2 * nodes - rigid
+    }
+
+    /// Checks every field (see the field docs for the ranges).
+    pub fn validate(&self) -> Result<(), DynamicRailError> {
+        let positive = |field, v: f64, unit: &str| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(bad(
+                    field,
+                    v,
+                    format!("must be positive and finite ({unit})"),
+                ))
+            }
+        };
+        let non_negative = |field, v: f64, unit: &str| {
+            if v.is_finite() && v >= 0.0 {
+                Ok(())
+            } else {
+                Err(bad(field, v, format!("must be finite and >= 0 ({unit})")))
+            }
+        };
+        if self.spans == 0 {
+            return Err(bad("spans", 0.0, "must be at least 1"));
+        }
+        positive("span", self.span, "m")?;
+        positive("ei", self.ei, "N·m²")?;
+        positive("mass_per_m", self.mass_per_m, "kg/m")?;
+        if self.k_support.is_nan() || self.k_support <= 0.0 {
+            return Err(bad(
+                "k_support",
+                self.k_support,
+                "must be positive (N/m; inf = rigid)",
+            ));
+        }
+        non_negative("m_support", self.m_support, "kg")?;
+        non_negative("c_support", self.c_support, "N·s/m")?;
+        non_negative("joint_mass", self.joint_mass, "kg")?;
+        non_negative("joint_spacing", self.joint_spacing, "m; 0 = no joints")?;
+        non_negative("rayleigh_alpha", self.rayleigh_alpha, "1/s")?;
+        non_negative("rayleigh_beta", self.rayleigh_beta, "s")?;
+        non_negative("gravity", self.gravity, "m/s²")?;
+        let ne = self.elements_per_span;
+        if ne == 0 || self.spans.saturating_mul(ne) > MAX_ELEMENTS {
+            return Err(bad(
+                "elements_per_span",
+                ne as f64,
+                format!(
+                    "must be at least 1, with spans × elements_per_span <= {MAX_ELEMENTS} \
+                     (here {} spans)",
+                    self.spans
+                ),
+            ));
+        }
+        let dofs = self.free_dofs();
+        if self.modes == 0 || self.modes > dofs {
+            return Err(bad(
+                "modes",
+                self.modes as f64,
+                format!("must be between 1 and the FE model's {dofs} free dofs"),
+            ));
+        }
+        Ok(())
+    }
+
+    /// The rail length N·L, m.
+    pub fn length(&self) -> f64 {
+        self.spans as f64 * self.span
+    }
+
+    /// The bits of every field: the key of [`shared_rail`]'s cache.
+    fn key(&self) -> [u64; 14] {
+        [
+            self.spans as u64,
+            self.span.to_bits(),
+            self.ei.to_bits(),
+            self.mass_per_m.to_bits(),
+            self.k_support.to_bits(),
+            self.m_support.to_bits(),
+            self.c_support.to_bits(),
+            self.joint_mass.to_bits(),
+            self.joint_spacing.to_bits(),
+            self.rayleigh_alpha.to_bits(),
+            self.rayleigh_beta.to_bits(),
+            self.gravity.to_bits(),
+            self.elements_per_span as u64,
+            self.modes as u64,
+        ]
+    }
+}
+
+/// A dynamic rail reduced to its lowest modes, with its static sag. Build it once per distinct
+/// rail ([`shared_rail`]) and share it between instances.
+#[derive(Debug, Clone)]
+pub struct DynamicRail {
+    spec: DynamicRailSpec,
+    mesh: Mesh,
+    /// ω_j, rad/s, ascending.
+    omegas: Vec<f64>,
+    /// ζ_j = φ_jᵀ C φ_j / (2 ω_j), dimensionless.
+    zetas: Vec<f64>,
+    /// max_{j≠k} |c_jk| / √(c_jj c_kk) of the dropped modal damping coupling.
+    coupling: f64,
+    /// `[element][mode][4]`: the mode's dof values (w1, θ1, w2, θ2) on each element.
+    table: Vec<f64>,
+    /// Static sag per node (w, θ), m and rad.
+    sag: Vec<f64>,
+}
+
+impl DynamicRail {
+    /// Validates the spec, assembles the FE model, reduces it to `spec.modes` modes and solves the
+    /// static sag.
+    pub fn new(spec: &DynamicRailSpec) -> Result<Self, DynamicRailError> {
+        spec.validate()?;
+        let mesh = Mesh::new(spec);
+        let modal = assembly::reduce(spec, &mesh)?;
+        let sag = assembly::static_sag(spec, &mesh)?;
+        Ok(DynamicRail {
+            spec: *spec,
+            mesh,
+            omegas: modal.omegas,
+            zetas: modal.zetas,
+            coupling: modal.coupling,
+            table: modal.table,
+            sag,
+        })
+    }
+
+    /// The spec it was built from.
+    pub fn spec(&self) -> &DynamicRailSpec {
+        &self.spec
+    }
+
+    /// The rail length N·L, m.
+    pub fn length(&self) -> f64 {
+        self.mesh.length
+    }
+
+    /// Number of elements.
+    pub fn elements(&self) -> usize {
+        self.mesh.n_el
+    }
+
+    /// Element length h, m.
+    pub fn element_length(&self) -> f64 {
+        self.mesh.h
+    }
+
+    /// Number of retained modes.
+    pub fn modes(&self) -> usize {
+        self.omegas.len()
+    }
+
+    /// Natural circular frequencies ω_j [rad/s] of the retained modes, ascending.
+    pub fn omegas(&self) -> &[f64] {
+        &self.omegas
+    }
+
+    /// Modal damping ratios ζ_j (dimensionless) of the retained modes: `φ_jᵀ C φ_j / (2 ω_j)`,
+    /// i.e. `α/(2ω_j) + β ω_j/2` plus the bracket dampers' diagonal share.
+    pub fn damping_ratios(&self) -> &[f64] {
+        &self.zetas
+    }
+
+    /// The dropped off-diagonal modal damping, `max_{j≠k} |c_jk| / √(c_jj c_kk)` over the retained
+    /// modes (dimensionless, ≤ 1 since C is positive semi-definite); 0 for proportional damping.
+    pub fn damping_coupling(&self) -> f64 {
+        self.coupling
+    }
+
+    /// The mode table, laid out `[element][mode][4]`: entry `(e · modes + j) · 4 + a` is mode j's
+    /// value of dof a ∈ (w1 [m/√kg], θ1 [rad/√kg], w2, θ2) on element e (0 for an eliminated
+    /// dof). One element's block of `modes × 4` values is contiguous.
+    pub fn mode_table(&self) -> &[f64] {
+        &self.table
+    }
+
+    /// Element e's block of the mode table: `modes × 4` values.
+    #[inline]
+    pub fn element_modes(&self, e: usize) -> &[f64] {
+        let m4 = 4 * self.omegas.len();
+        &self.table[e * m4..(e + 1) * m4]
+    }
+
+    /// Element index and local coordinate ξ ∈ [0, 1] of position x [m]; x is clamped to the rail
+    /// [0, N·L] (callers keep the collector on the rail).
+    #[inline]
+    pub fn shape_at(&self, x: f64) -> (usize, f64) {
+        self.mesh.locate(x)
+    }
+
+    /// Hermite shape functions of the mesh's elements at ξ, for the dofs (w1, θ1, w2, θ2)
+    /// (dimensionless, m, dimensionless, m).
+    #[inline]
+    pub fn shape_functions(&self, xi: f64) -> [f64; 4] {
+        crate::model::rail_fem::hermite(xi, self.mesh.h)
+    }
+
+    /// φ_j(x) [m/√kg] for every retained mode j, through the shape functions of the element
+    /// holding x. `out.len()` must equal [`DynamicRail::modes`].
+    pub fn deflection_weights(&self, x: f64, out: &mut [f64]) {
+        assert_eq!(out.len(), self.modes(), "one weight per mode");
+        let (e, xi) = self.shape_at(x);
+        let n = self.shape_functions(xi);
+        for (o, b) in out.iter_mut().zip(self.element_modes(e).chunks_exact(4)) {
+            *o = n[0] * b[0] + n[1] * b[1] + n[2] * b[2] + n[3] * b[3];
+        }
+    }
+
+    /// The element's clamped–clamped point compliance at x, `ξ³(1−ξ)³ h³ / (3 EI)` [m/N]: the
+    /// deflection under a unit force between the nodes that the nodal interpolation misses.
+    #[inline]
+    pub fn bubble_compliance(&self, x: f64) -> f64 {
+        let (_, xi) = self.shape_at(x);
+        self.bubble_at(xi)
+    }
+
+    /// [`DynamicRail::bubble_compliance`] at local coordinate ξ.
+    #[inline]
+    pub(crate) fn bubble_at(&self, xi: f64) -> f64 {
+        let s = xi * (1.0 - xi);
+        s * s * s * self.mesh.bubble_scale
+    }
+
+    /// The static compliance of the reduced model at x, `Σ_j φ_j(x)² / ω_j² + b(x)` [m/N]: the
+    /// deflection at x under a unit static force at x. With all modes it is the FE rail's.
+    pub fn modal_static_compliance(&self, x: f64) -> f64 {
+        let mut phi = vec![0.0; self.modes()];
+        self.deflection_weights(x, &mut phi);
+        self.static_compliance_of(&phi) + self.bubble_compliance(x)
+    }
+
+    fn static_compliance_of(&self, phi: &[f64]) -> f64 {
+        phi.iter()
+            .zip(&self.omegas)
+            .map(|(p, w)| p * p / (w * w))
+            .sum()
+    }
+
+    /// The static sag w_g(x) [m] of the rail under its weight (≤ 0 for gravity > 0: towards the
+    /// collector), brackets at the design height; exact for the Euler–Bernoulli beam.
+    pub fn static_sag(&self, x: f64) -> f64 {
+        let (e, xi) = self.shape_at(x);
+        self.static_sag_local(e, xi)
+    }
+
+    /// [`DynamicRail::static_sag`] on element e at ξ.
+    #[inline]
+    pub(crate) fn static_sag_local(&self, e: usize, xi: f64) -> f64 {
+        let n = self.shape_functions(xi);
+        let d = &self.sag[2 * e..2 * e + 4];
+        let nodal = n[0] * d[0] + n[1] * d[1] + n[2] * d[2] + n[3] * d[3];
+        let s = xi * (1.0 - xi);
+        nodal + s * s * self.mesh.sag_bubble + self.mesh.joint_bubbles(e, xi)
+    }
+
+    fn check_window(&self, x0: f64, x1: f64) -> Result<(), DynamicRailError> {
+        let length = self.length();
+        let outside = |field, value| DynamicRailError::OutsideRail {
+            field,
+            value,
+            length,
+        };
+        if !(x0.is_finite() && (0.0..length).contains(&x0)) {
+            return Err(outside("window start", x0));
+        }
+        if !(x1.is_finite() && x1 > x0 && x1 <= length) {
+            return Err(outside("window end", x1));
+        }
+        Ok(())
+    }
+
+    /// Mean static sag over [x0, x1] [m] (exact Gauss quadrature of the piecewise polynomial).
+    pub fn mean_static_sag(&self, x0: f64, x1: f64) -> Result<f64, DynamicRailError> {
+        self.check_window(x0, x1)?;
+        Ok(gauss_mean(&self.mesh, x0, x1, |x| self.static_sag(x)))
+    }
+
+    /// Mean of [`DynamicRail::modal_static_compliance`] over [x0, x1] [m/N] (exact Gauss
+    /// quadrature).
+    pub fn mean_static_compliance(&self, x0: f64, x1: f64) -> Result<f64, DynamicRailError> {
+        self.check_window(x0, x1)?;
+        let mut phi = vec![0.0; self.modes()];
+        Ok(gauss_mean(&self.mesh, x0, x1, |x| {
+            self.deflection_weights(x, &mut phi);
+            self.static_compliance_of(&phi) + self.bubble_compliance(x)
+        }))
+    }
+}
+
+/// The reduced rail of `spec`, built once per distinct spec (keyed by the bits of every field)
+/// and shared: a sweep's instances on one rail share one reduction.
+pub fn shared_rail(spec: &DynamicRailSpec) -> Result<Arc<DynamicRail>, DynamicRailError> {
+    use std::collections::HashMap;
+    use std::sync::{Mutex, OnceLock};
+    type Cache = Mutex<HashMap<[u64; 14], Arc<DynamicRail>>>;
+    static CACHE: OnceLock<Cache> = OnceLock::new();
+    let cache = CACHE.get_or_init(|| Mutex::new(HashMap::new()));
+    let key = spec.key();
+    if let Some(hit) = cache.lock().expect("cache lock").get(&key) {
+        return Ok(Arc::clone(hit));
+    }
+    // Built outside the lock: a reduction can take seconds and other rails need not wait.
+    let rail = Arc::new(DynamicRail::new(spec)?);
+    let mut guard = cache.lock().expect("cache lock");
+    Ok(Arc::clone(guard.entry(key).or_insert(rail)))
+}
