@@ -88,6 +88,39 @@ fn static_equilibrium_defines_the_static_force_and_is_a_fixed_point() {
 }
 
 #[test]
+fn slow_motion_follows_the_static_equilibrium() {
+    // 1 km/h, gravity 0, a contact spring far stiffer than the rail: the step's contact force is
+    // the quasi-static one of the reduced model at every x (the limit the stiffness model with
+    // the FE profile must reproduce).
+    let spec = DynamicRailSpec {
+        gravity: 0.0,
+        ..metro(5, 8, 40)
+    };
+    let chain = metro_chain();
+    let rail = shared_rail(&spec).unwrap();
+    let kc = 1e9;
+    let z0 = head_static_height(&rail, chain.static_force, kc, (8.0, 32.0)).unwrap();
+    let c = CoupledCoefficients::new(&chain, rail, kc, 1e-3, z0).unwrap();
+    let (speed, x0) = (1.0 / 3.6, 2.0 * spec.span);
+    let (mut s, _) = c.initial(x0, 0.0);
+    let steps = (spec.span / speed / c.dt()) as usize;
+    let (mut worst, mut fmin, mut fmax) = (0.0f64, f64::INFINITY, 0.0f64);
+    for k in 1..=steps {
+        let x = x0 + speed * k as f64 * c.dt();
+        let f = c.step(&mut s, x, 0.0).contact_force;
+        let f_static = c.initial(x, 0.0).1.contact_force;
+        worst = worst.max(((f - f_static) / f_static).abs());
+        (fmin, fmax) = (fmin.min(f), fmax.max(f));
+    }
+    println!("1 km/h over a span: F_c in [{fmin:.4}, {fmax:.4}] N, max |F − F_static|/F_static = {worst:.2e}");
+    assert!(
+        fmax - fmin > 1.0,
+        "the static force must vary along the span"
+    );
+    assert!(worst <= 1e-3);
+}
+
+#[test]
 fn contact_is_exact_in_every_step_through_losses_of_contact() {
     let chain = ChainSpec {
         static_force: 20.0,

@@ -462,3 +462,109 @@ fn shared_rail_is_built_once_per_spec() {
         assert!((w - phi[j]).abs() <= 1e-15 * w.abs().max(1e-12));
     }
 }
+
+/// The rail's deflection under a 100 N force moving at 100 km/h, read under the force, stepped
+/// by Newmark (β = ¼, γ = ½) with the full modal damping matrix `c_full` (modes × modes).
+fn moving_force_full_damping(
+    rail: &DynamicRail,
+    c_full: &nalgebra::DMatrix<f64>,
+    dt: f64,
+) -> Vec<f64> {
+    let m = rail.modes();
+    let (a0, a1, speed) = (4.0 / (dt * dt), 4.0 / dt, 100.0 / 3.6);
+    let lambda = nalgebra::DMatrix::from_diagonal(&nalgebra::DVector::from_iterator(
+        m,
+        rail.omegas().iter().map(|w| w * w),
+    ));
+    let eye = nalgebra::DMatrix::<f64>::identity(m, m);
+    let keff_inv = (lambda + c_full * (2.0 / dt) + &eye * a0)
+        .try_inverse()
+        .unwrap();
+    let (mut q, mut qd, mut qdd) = (
+        nalgebra::DVector::zeros(m),
+        nalgebra::DVector::zeros(m),
+        nalgebra::DVector::zeros(m),
+    );
+    let mut phi = vec![0.0; m];
+    let mut out = Vec::new();
+    let steps = ((rail.length() - 1.0) / speed / dt) as usize;
+    for k in 1..=steps {
+        let x = speed * k as f64 * dt;
+        rail.deflection_weights(x, &mut phi);
+        let p = nalgebra::DVector::from_column_slice(&phi);
+        let rhs = &p * 100.0 + (&q * a0 + &qd * a1 + &qdd) + c_full * (&q * (2.0 / dt) + &qd);
+        let q_new = &keff_inv * rhs;
+        let a_new = (&q_new - &q) * a0 - &qd * a1 - &qdd;
+        qd += (&qdd + &a_new) * (dt / 2.0);
+        (q, qdd) = (q_new, a_new);
+        out.push(p.dot(&q));
+    }
+    out
+}
+
+#[test]
+fn dropping_the_bracket_dampers_modal_coupling() {
+    // The full modal damping matrix, rebuilt from the public API: Rayleigh on the diagonal plus
+    // c Σ_brackets φ_j(x_b) φ_k(x_b). The diagonal is what the model keeps.
+    let spec = DynamicRailSpec {
+        c_support: 100.0,
+        ..metro(5, 6, 24)
+    };
+    let rail = DynamicRail::new(&spec).unwrap();
+    let m = rail.modes();
+    let mut c_full = nalgebra::DMatrix::<f64>::zeros(m, m);
+    let mut phi = vec![0.0; m];
+    for jb in 0..=spec.spans {
+        rail.deflection_weights(jb as f64 * spec.span, &mut phi);
+        for j in 0..m {
+            for k in 0..m {
+                c_full[(j, k)] += spec.c_support * phi[j] * phi[k];
+            }
+        }
+    }
+    let c_brackets = c_full.clone();
+    for (j, w) in rail.omegas().iter().enumerate() {
+        c_full[(j, j)] += spec.rayleigh_alpha + spec.rayleigh_beta * w * w;
+        let kept = 2.0 * rail.damping_ratios()[j] * w;
+        assert!(
+            rel(c_full[(j, j)], kept) <= 1e-10,
+            "mode {j}: diagonal {kept}"
+        );
+    }
+    let diagonal = nalgebra::DMatrix::from_diagonal(&c_full.diagonal());
+    let no_brackets = &c_full - &c_brackets;
+    let dt = 5e-4;
+    let full = moving_force_full_damping(&rail, &c_full, dt);
+    let kept = moving_force_full_damping(&rail, &diagonal, dt);
+    let none = moving_force_full_damping(&rail, &no_brackets, dt);
+    // The diagonal run through the model's own modal step gives the same history.
+    let modal = ModalNewmark::new(Arc::new(rail.clone()), dt).unwrap();
+    let mut s = ModalState::rest(m);
+    let speed = 100.0 / 3.6;
+    for (k, w) in kept.iter().enumerate() {
+        let x = speed * (k + 1) as f64 * dt;
+        modal.step_force(&mut s, x, 100.0);
+        assert!((modal.deflection(&s, x) - w).abs() <= 1e-9 * w.abs().max(1e-6));
+    }
+    let peak = full.iter().fold(0.0f64, |a, w| a.max(w.abs()));
+    let dropped = max_abs_diff(&full, &kept) / peak;
+    let dampers = max_abs_diff(&full, &none) / peak;
+    println!(
+        "c_support = {} N·s/m, coupling {:.3}: |w_diag − w_full| = {dropped:.3e}, \
+         |w_no_dampers − w_full| = {dampers:.3e} of the peak {peak:.3e} m",
+        spec.c_support,
+        rail.damping_coupling()
+    );
+    assert!(dampers > 1e-3, "the dampers must matter in this case");
+    assert!(
+        dropped < 0.5 * dampers,
+        "the diagonal keeps most of the dampers' effect"
+    );
+}
+
+fn max_abs_diff(a: &[f64], b: &[f64]) -> f64 {
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, f64::max)
+}

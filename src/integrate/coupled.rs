@@ -106,7 +106,7 @@ pub struct StepOutput {
 /// The per-instance coefficients of the coupled step, all in f64.
 #[derive(Debug, Clone)]
 pub struct CoupledCoefficients {
-    modal: ModalNewmark,
+    modal: Arc<ModalNewmark>,
     chain: ChainNewmark,
     /// k_c, N/m.
     contact_stiffness: f64,
@@ -142,6 +142,18 @@ impl CoupledCoefficients {
         dt: f64,
         head_static: f64,
     ) -> Result<Self, CoupledError> {
+        let modal = Arc::new(ModalNewmark::new(rail, dt)?);
+        Self::with_modal(chain, modal, contact_stiffness, head_static)
+    }
+
+    /// As [`CoupledCoefficients::new`], sharing the rail's modal Newmark coefficients (one per
+    /// rail and time step) between instances; the time step is `modal.dt()`.
+    pub fn with_modal(
+        chain: &ChainSpec,
+        modal: Arc<ModalNewmark>,
+        contact_stiffness: f64,
+        head_static: f64,
+    ) -> Result<Self, CoupledError> {
         if !(contact_stiffness.is_finite() && contact_stiffness > 0.0) {
             return Err(CoupledError::Invalid {
                 field: "contact_stiffness",
@@ -156,14 +168,18 @@ impl CoupledCoefficients {
                 reason: "must be finite (m)",
             });
         }
-        let modal = ModalNewmark::new(rail, dt)?;
-        let chain = ChainNewmark::new(chain, dt)?;
+        let chain = ChainNewmark::new(chain, modal.dt())?;
         Ok(CoupledCoefficients {
             modal,
             chain,
             contact_stiffness,
             head_static,
         })
+    }
+
+    /// The rail's modal Newmark coefficients (shareable, see [`CoupledCoefficients::with_modal`]).
+    pub fn modal(&self) -> &Arc<ModalNewmark> {
+        &self.modal
     }
 
     /// The rail.
