@@ -226,9 +226,9 @@ fn rayleigh_damping_ratios_and_bracket_dampers() {
             *s += damped.c_support * p * p;
         }
     }
-    for j in 0..rail_c.modes() {
+    for (j, sh) in share.iter().enumerate() {
         let w = rail_c.omegas()[j];
-        let expected = a / (2.0 * w) + b * w / 2.0 + share[j] / (2.0 * w);
+        let expected = a / (2.0 * w) + b * w / 2.0 + sh / (2.0 * w);
         assert!(rel(rail_c.damping_ratios()[j], expected) <= 1e-10);
     }
     let coupling = rail_c.damping_coupling();

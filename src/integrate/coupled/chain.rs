@@ -133,11 +133,12 @@ impl ChainNewmark {
             BaseExcitation::AllMasses => ch.base[..n].copy_from_slice(&spec.masses),
         }
         let k = &spec.stiffnesses;
-        // Effective tridiagonal: diagonal dd, off-diagonal off (between i and i + 1).
+        // Effective tridiagonal: diagonal dd, off-diagonal −eff(i) between i and i + 1 (eff(n−1)
+        // goes to the vehicle).
         let eff = |i: usize| k[i] + two_dt * spec.dampings[i];
         let mut dd = [0.0; MAX_CHAIN];
-        for i in 0..n {
-            dd[i] = eff(i) + a0 * spec.masses[i] + if i > 0 { eff(i - 1) } else { 0.0 };
+        for (i, d) in dd.iter_mut().enumerate().take(n) {
+            *d = eff(i) + a0 * spec.masses[i] + if i > 0 { eff(i - 1) } else { 0.0 };
         }
         let mut d = dd[0];
         for i in 0..n - 1 {
