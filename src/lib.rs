@@ -25,5 +25,7 @@ pub mod integrate;
 pub mod model;
 pub mod output;
 pub mod params;
+pub mod signal;
 pub mod stats;
 pub mod sweep;
+pub mod window;

@@ -7,5 +7,7 @@
 //!   explicit positions, trapezoidal velocities, the quadratic in α̈ solved on its continuous
 //!   root; and a classical RK4 reference on the same ODE (f64).
 
+pub mod base_motion;
+pub mod chain;
 pub mod explicit;
 pub mod nonlinear;

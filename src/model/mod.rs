@@ -7,6 +7,7 @@
 //! - [`real`]: the scalar abstraction and branch-free elementary functions both engines use.
 
 pub mod catenary;
+pub mod chain;
 pub mod frame;
 pub mod pantograph;
 pub mod rail_fem;

@@ -1,0 +1,82 @@
+//! The collector's base: the finger-plate excitation and the bogie's lateral acceleration ζ
+//! (MODEL.md, "Track excitation and bogie", Eq. 15–18), in the form the explicit steps evaluate.
+//!
+//! One function for every collector model: the chain step ([`super::chain`]) calls it, and its
+//! arithmetic is that of the 2-DOF step's excitation ([`super::explicit`]) operation for
+//! operation, so that the 2-DOF step can call it too.
+//!
+//! Paper mode (φ = 0): ζ = (K_b Z_b + C_b Ż_b) / M_b. Dynamic bogie (φ = 1):
+//! M_b ÿ_b = K_b (Z_b − y_b) + C_b (Ż_b − ẏ_b), ζ = ÿ_b, with the bogie's velocity taken at the
+//! explicit step's predicted value ẏ_b + ½Δt ÿ_b and its damping made implicit:
+//!
+//! ```text
+//! ÿ_b = [K_b/M_b (Z_b − φ y_b) + C_b/M_b (Ż_b − φ ỹ̇_b)] / (1 + φ ½Δt C_b / M_b)
+//! ```
+
+use crate::model::real::Real;
+use crate::model::track::{Bogie, FingerPlates};
+use crate::params::TrackParams;
+
+/// The per-instance constants of the base excitation, derived once on the host in f64.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BaseMotion<T> {
+    /// V, m/s.
+    pub speed: T,
+    pub plates: FingerPlates<T>,
+    /// K_b / M_b, 1/s².
+    pub bogie_k_over_m: T,
+    /// C_b / M_b, 1/s.
+    pub bogie_c_over_m: T,
+    /// φ: 1 for the dynamic bogie (ÿ_b feeds back), 0 in paper mode.
+    pub bogie_feedback: T,
+    /// 1 / (1 + φ ½ Δt C_b / M_b).
+    pub bogie_inv_a: T,
+}
+
+impl BaseMotion<f64> {
+    /// The constants for `track`'s plates and `bogie`, at time step `dt` (s) and speed `speed`
+    /// (m/s).
+    pub fn new(track: &TrackParams, bogie: &Bogie, dt: f64, speed: f64) -> Self {
+        let feedback = if bogie.dynamic { 1.0 } else { 0.0 };
+        BaseMotion {
+            speed,
+            plates: FingerPlates::new(track),
+            bogie_k_over_m: bogie.stiffness / bogie.mass,
+            bogie_c_over_m: bogie.damping / bogie.mass,
+            bogie_feedback: feedback,
+            bogie_inv_a: 1.0 / (1.0 + feedback * 0.5 * dt * bogie.damping / bogie.mass),
+        }
+    }
+}
+
+impl<U> BaseMotion<U> {
+    /// Packs f64 constants into `U`: `pick` receives a field accessor and returns that field of
+    /// every instance packed (a scalar cast, or lockstep lanes).
+    pub fn pack(pick: impl Fn(&dyn Fn(&BaseMotion<f64>) -> f64) -> U) -> Self {
+        BaseMotion {
+            speed: pick(&|b| b.speed),
+            plates: FingerPlates {
+                beam_length: pick(&|b| b.plates.beam_length),
+                inv_plate_length: pick(&|b| b.plates.inv_plate_length),
+                half_tolerance: pick(&|b| b.plates.half_tolerance),
+            },
+            bogie_k_over_m: pick(&|b| b.bogie_k_over_m),
+            bogie_c_over_m: pick(&|b| b.bogie_c_over_m),
+            bogie_feedback: pick(&|b| b.bogie_feedback),
+            bogie_inv_a: pick(&|b| b.bogie_inv_a),
+        }
+    }
+}
+
+impl<T: Real> BaseMotion<T> {
+    /// ζ (m/s²), the bogie's lateral acceleration, at `beam_cycles` = x / L_b, for a bogie at
+    /// y_b = `y` (m) moving at (predicted) ẏ_b = `v` (m/s); `y`, `v` are unused in paper mode.
+    #[inline(always)]
+    pub fn acceleration(&self, beam_cycles: T, y: T, v: T) -> T {
+        let (bump, slope) = self.plates.bump(beam_cycles);
+        let bump_rate = self.speed * slope;
+        self.bogie_inv_a
+            * (self.bogie_k_over_m * (bump - self.bogie_feedback * y)
+                + self.bogie_c_over_m * (bump_rate - self.bogie_feedback * v))
+    }
+}
