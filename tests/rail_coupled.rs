@@ -2,6 +2,7 @@
 //! `--nocapture` for the tables.
 
 use pantosweep::integrate::coupled::*;
+use pantosweep::model::chain::ChainSpec;
 use pantosweep::model::rail_dynamic::*;
 use std::f64::consts::PI;
 
@@ -32,17 +33,25 @@ fn metro_chain() -> ChainSpec {
         stiffnesses: vec![53_415.8, 6_754.2, 40_687.0],
         dampings: vec![29.6, 0.2, 1.14],
         static_force: 110.0,
-        base_excitation: BaseExcitation::Head,
     }
 }
 
 const KC: f64 = 82_300.0;
 
 fn coefficients(spec: &DynamicRailSpec, chain: &ChainSpec, dt: f64) -> CoupledCoefficients {
+    coefficients_with(spec, chain, BaseExcitation::Head, dt)
+}
+
+fn coefficients_with(
+    spec: &DynamicRailSpec,
+    chain: &ChainSpec,
+    base: BaseExcitation,
+    dt: f64,
+) -> CoupledCoefficients {
     let rail = shared_rail(spec).unwrap();
     let window = (spec.span, rail.length() - spec.span);
     let z0 = head_static_height(&rail, chain.static_force, KC, window).unwrap();
-    CoupledCoefficients::new(chain, rail, KC, dt, z0).unwrap()
+    CoupledCoefficients::new(chain, base, rail, KC, dt, z0).unwrap()
 }
 
 /// The gap after a step, from the new state: z_H0 + u_1 − w(x_c) − b(x_c) F_c.
@@ -100,7 +109,7 @@ fn slow_motion_follows_the_static_equilibrium() {
     let rail = shared_rail(&spec).unwrap();
     let kc = 1e9;
     let z0 = head_static_height(&rail, chain.static_force, kc, (8.0, 32.0)).unwrap();
-    let c = CoupledCoefficients::new(&chain, rail, kc, 1e-3, z0).unwrap();
+    let c = CoupledCoefficients::new(&chain, BaseExcitation::Head, rail, kc, 1e-3, z0).unwrap();
     let (speed, x0) = (1.0 / 3.6, 2.0 * spec.span);
     let (mut s, _) = c.initial(x0, 0.0);
     let steps = (spec.span / speed / c.dt()) as usize;
@@ -168,10 +177,9 @@ fn base_excitation_loads_the_head_or_every_mass() {
     for mode in [BaseExcitation::Head, BaseExcitation::AllMasses] {
         let chain = ChainSpec {
             dampings: vec![400.0, 300.0, 500.0],
-            base_excitation: mode,
             ..metro_chain()
         };
-        let c = coefficients(&spec, &chain, 1e-3);
+        let c = coefficients_with(&spec, &chain, mode, 1e-3);
         let (mut s, _) = c.initial(x, 0.0);
         let mut out = None;
         for k in 1..=8000 {

@@ -2,6 +2,7 @@
 //! collector-chain step on it (issue 11). Run with `--nocapture` for the tables.
 
 use pantosweep::integrate::coupled::*;
+use pantosweep::model::chain::ChainSpec;
 use pantosweep::model::rail_dynamic::*;
 use pantosweep::model::rail_fem::{FemOptions, RailFem, RailSpec};
 use std::f64::consts::PI;
@@ -55,7 +56,6 @@ fn metro_chain() -> ChainSpec {
         stiffnesses: vec![53_415.8, 6_754.2, 40_687.0],
         dampings: vec![29.6, 0.2, 1.14],
         static_force: 110.0,
-        base_excitation: BaseExcitation::Head,
     }
 }
 
@@ -405,7 +405,7 @@ fn bad_specs_name_the_field() {
     assert!(window.contains("window end"), "{window}");
 
     let chain_err = |c: ChainSpec| {
-        CoupledCoefficients::new(&c, Arc::clone(&rail), 8e4, 1e-4, 0.0)
+        CoupledCoefficients::new(&c, BaseExcitation::Head, Arc::clone(&rail), 8e4, 1e-4, 0.0)
             .unwrap_err()
             .to_string()
     };
@@ -414,30 +414,30 @@ fn bad_specs_name_the_field() {
         masses: vec![],
         ..c.clone()
     });
-    assert!(m.contains("`masses`"), "{m}");
+    assert!(m.contains("`pantograph.masses`"), "{m}");
     let m = chain_err(ChainSpec {
         stiffnesses: vec![1.0, 2.0],
         ..c.clone()
     });
-    assert!(m.contains("`stiffnesses`"), "{m}");
+    assert!(m.contains("`pantograph.stiffnesses`"), "{m}");
     let m = chain_err(ChainSpec {
         dampings: vec![1.0, -2.0, 3.0],
         ..c.clone()
     });
-    assert!(m.contains("`dampings`[1]"), "{m}");
+    assert!(m.contains("`pantograph.dampings`"), "{m}");
     let m = chain_err(ChainSpec {
         masses: vec![1.0, 0.0, 3.0],
         ..c.clone()
     });
-    assert!(m.contains("`masses`[1]"), "{m}");
+    assert!(m.contains("`pantograph.masses`"), "{m}");
     let m = chain_err(ChainSpec {
         static_force: f64::NAN,
         ..c.clone()
     });
-    assert!(m.contains("`static_force`"), "{m}");
-    let m = CoupledCoefficients::new(&c, Arc::clone(&rail), 0.0, 1e-4, 0.0).unwrap_err();
+    assert!(m.contains("`pantograph.static_force`"), "{m}");
+    let m = CoupledCoefficients::new(&c, BaseExcitation::Head, Arc::clone(&rail), 0.0, 1e-4, 0.0).unwrap_err();
     assert!(m.to_string().contains("`contact_stiffness`"), "{m}");
-    let m = CoupledCoefficients::new(&c, Arc::clone(&rail), 8e4, 0.0, 0.0).unwrap_err();
+    let m = CoupledCoefficients::new(&c, BaseExcitation::Head, Arc::clone(&rail), 8e4, 0.0, 0.0).unwrap_err();
     assert!(m.to_string().contains("`dt`"), "{m}");
 }
 

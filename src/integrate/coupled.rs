@@ -48,7 +48,8 @@ use std::sync::Arc;
 mod chain;
 mod modal;
 
-pub use chain::{BaseExcitation, ChainSpec, MAX_CHAIN};
+pub use chain::BaseExcitation;
+use crate::model::chain::{ChainError, ChainSpec, MAX_MASSES as MAX_CHAIN};
 pub use modal::{ModalNewmark, ModalState};
 
 use chain::ChainNewmark;
@@ -56,18 +57,9 @@ use chain::ChainNewmark;
 /// Errors of the coupled model. Each message names the offending field.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum CoupledError {
-    /// A chain field is out of range (`index` is the mass or spring, head = 0).
-    #[error("invalid chain parameter `{field}`[{index}] = {value}: {reason}")]
-    InvalidChain {
-        /// Field name, e.g. `"stiffnesses"`.
-        field: &'static str,
-        /// Element of the list, head = 0.
-        index: usize,
-        /// The rejected value.
-        value: f64,
-        /// What was expected.
-        reason: String,
-    },
+    /// The chain collector is invalid (its error names the `pantograph.*` key).
+    #[error(transparent)]
+    Chain(#[from] ChainError),
     /// A scalar input is out of range.
     #[error("invalid coupled-model parameter `{field}` = {value}: {reason}")]
     Invalid {
@@ -137,19 +129,21 @@ impl CoupledCoefficients {
     /// the head's static position `head_static` z_H0 [m] (see [`head_static_height`]).
     pub fn new(
         chain: &ChainSpec,
+        base: BaseExcitation,
         rail: Arc<DynamicRail>,
         contact_stiffness: f64,
         dt: f64,
         head_static: f64,
     ) -> Result<Self, CoupledError> {
         let modal = Arc::new(ModalNewmark::new(rail, dt)?);
-        Self::with_modal(chain, modal, contact_stiffness, head_static)
+        Self::with_modal(chain, base, modal, contact_stiffness, head_static)
     }
 
     /// As [`CoupledCoefficients::new`], sharing the rail's modal Newmark coefficients (one per
     /// rail and time step) between instances; the time step is `modal.dt()`.
     pub fn with_modal(
         chain: &ChainSpec,
+        base: BaseExcitation,
         modal: Arc<ModalNewmark>,
         contact_stiffness: f64,
         head_static: f64,
@@ -168,7 +162,7 @@ impl CoupledCoefficients {
                 reason: "must be finite (m)",
             });
         }
-        let chain = ChainNewmark::new(chain, modal.dt())?;
+        let chain = ChainNewmark::new(chain, base, modal.dt())?;
         Ok(CoupledCoefficients {
             modal,
             chain,

@@ -9,6 +9,8 @@
 //! - [`coupled`]: a collector chain on the modal dynamic rail, Newmark average acceleration with
 //!   the penalty contact as an exact rank-1 coupling.
 
+pub mod base_motion;
+pub mod chain;
 pub mod coupled;
 pub mod explicit;
 pub mod nonlinear;

@@ -13,6 +13,7 @@
 
 pub mod build;
 pub mod catenary;
+pub mod chain;
 pub mod frame;
 pub mod pantograph;
 pub mod rail_dynamic;

@@ -12,7 +12,7 @@ use crate::params::PantographParams;
 use nalgebra::{Matrix2, SymmetricEigen};
 
 /// The 2-DOF collector.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct LinearPantograph {
     pub params: PantographParams,
 }
@@ -28,7 +28,7 @@ pub struct Equilibrium {
 
 impl LinearPantograph {
     pub fn new(params: &PantographParams) -> Self {
-        LinearPantograph { params: *params }
+        LinearPantograph { params: params.clone() }
     }
 
     /// The static equilibrium against contact stiffness `k0` (N/m).

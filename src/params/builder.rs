@@ -2,7 +2,7 @@
 //! key checked as it is set (known key, type) and the whole checked by [`ParamsBuilder::build`].
 
 use super::validate::validate;
-use super::{Params, DEFAULT_COLLECTOR_TOML, DEFAULT_ORIGIN, RAIL_KEYS};
+use super::{Params, DEFAULT_COLLECTOR_TOML, DEFAULT_ORIGIN, DYNAMIC_RAIL_KEYS, RAIL_KEYS};
 use crate::error::ParamError;
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -253,6 +253,22 @@ pub fn is_extension_key(dotted: &str) -> bool {
         dotted,
         "bogie.dynamic"
             | "pantograph.frame_excitation_mass"
+            | "pantograph.model"
+            | "pantograph.masses"
+            | "pantograph.stiffnesses"
+            | "pantograph.dampings"
+            | "catenary.model"
+            | "catenary.c_support"
+            | "catenary.joint_mass"
+            | "catenary.joint_spacing"
+            | "catenary.rayleigh_alpha"
+            | "catenary.rayleigh_beta"
+            | "catenary.gravity"
+            | "catenary.elements_per_span"
+            | "simulation.lowpass_hz"
+            | "simulation.lowpass_order"
+            | "simulation.skip_spans"
+            | "simulation.end_skip_spans"
             | "simulation.full_base_excitation"
             | "simulation.spectrum_max_hz"
             | "catenary.profile"
@@ -282,8 +298,12 @@ fn lookup_default(dotted: &str) -> Option<&'static toml::Value> {
             .expect("built-in defaults parse")
     });
     static RAIL_TYPE: toml::Value = toml::Value::Float(0.0);
+    static COUNT_TYPE: toml::Value = toml::Value::Integer(0);
     if RAIL_KEYS.contains(&dotted) {
         return Some(&RAIL_TYPE);
+    }
+    if let Some((_, integer)) = DYNAMIC_RAIL_KEYS.iter().find(|(k, _)| *k == dotted) {
+        return Some(if *integer { &COUNT_TYPE } else { &RAIL_TYPE });
     }
     let (section, key) = dotted.split_once('.')?;
     table.get(section)?.as_table()?.get(key)

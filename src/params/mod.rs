@@ -31,7 +31,7 @@ pub const DEFAULT_COLLECTOR_TOML: &str = include_str!("../../sweeps/collector.to
 pub const DEFAULT_ORIGIN: &str = "sweeps/collector.toml (built-in defaults)";
 
 /// The lumped, linearised 2-DOF pantograph (MODEL.md, "Linear pantograph").
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PantographParams {
     /// M_H, head mass, kg.
@@ -58,6 +58,40 @@ pub struct PantographParams {
     pub frame_excitation_mass: f64,
     /// F_s, static contact force (uplift), N.
     pub static_force: f64,
+    /// Extension: the collector model, `"two_mass"` (the keys above, default) or `"chain"`.
+    #[serde(default)]
+    pub model: CollectorModel,
+    /// Extension, chain: m_i, kg, head first.
+    #[serde(default)]
+    pub masses: Vec<f64>,
+    /// Extension, chain: k_i, N/m: k_i joins m_i to m_{i+1}, the last to the vehicle.
+    #[serde(default)]
+    pub stiffnesses: Vec<f64>,
+    /// Extension, chain: c_i, N·s/m, paired with `stiffnesses`.
+    #[serde(default)]
+    pub dampings: Vec<f64>,
+}
+
+/// Which collector model `[pantograph]` describes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CollectorModel {
+    /// The lumped, linearised 2-DOF head + frame with frame friction (the paper's, default).
+    #[default]
+    TwoMass,
+    /// A chain of masses, springs and dampers (EN 50318's 2- and 3-mass models), no friction.
+    Chain,
+}
+
+/// Which rail model `[catenary]` describes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum RailModel {
+    /// A point spring of periodic stiffness K(x) (the paper's simplification, default).
+    #[default]
+    Stiffness,
+    /// The rail as an Euler beam on mass–spring–damper brackets, reduced to its modes (Eq. 14).
+    Dynamic,
 }
 
 /// The rigid catenary as a spring of periodic stiffness (MODEL.md, Eq. 12–13).
@@ -90,6 +124,43 @@ pub struct CatenaryParams {
     /// Extension: the law of K(x); `"fem"` needs the physical rail. Default `"cosine"` (Eq. 12).
     #[serde(default)]
     pub profile: StiffnessLaw,
+    /// Extension: the rail model, `"stiffness"` (K(x), default) or `"dynamic"` (the keys below).
+    #[serde(default)]
+    pub model: RailModel,
+    /// Extension, dynamic: N, spans of the line (the rail runs over [0, N·L]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub spans: Option<u32>,
+    /// Extension, dynamic: k_c, penalty stiffness between head and rail, N/m.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub contact_stiffness: Option<f64>,
+    /// Extension, dynamic: rail modes retained.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub modes: Option<u32>,
+    /// Extension, dynamic: damper of one bracket to ground, N·s/m.
+    #[serde(default)]
+    pub c_support: f64,
+    /// Extension, dynamic: point mass of one joint, kg.
+    #[serde(default)]
+    pub joint_mass: f64,
+    /// Extension, dynamic: joint spacing, m (joints at x = k·spacing; 0 for none).
+    #[serde(default)]
+    pub joint_spacing: f64,
+    /// Extension, dynamic: Rayleigh α of C = αM + βK, 1/s.
+    #[serde(default)]
+    pub rayleigh_alpha: f64,
+    /// Extension, dynamic: Rayleigh β, s.
+    #[serde(default)]
+    pub rayleigh_beta: f64,
+    /// Extension, dynamic: acceleration towards the collector (−z), m/s².
+    #[serde(default)]
+    pub gravity: f64,
+    /// Extension, dynamic: Hermite beam elements per span.
+    #[serde(default = "default_elements_per_span")]
+    pub elements_per_span: u32,
+}
+
+fn default_elements_per_span() -> u32 {
+    4
 }
 
 impl CatenaryParams {
@@ -111,6 +182,14 @@ pub const RAIL_KEYS: [&str; 4] = [
     "catenary.mass_per_m",
     "catenary.k_support",
     "catenary.m_support",
+];
+
+/// The `[catenary]` keys of the dynamic rail with no default (required with
+/// `catenary.model = "dynamic"`), and whether each is an integer.
+pub const DYNAMIC_RAIL_KEYS: [(&str, bool); 3] = [
+    ("catenary.spans", true),
+    ("catenary.contact_stiffness", false),
+    ("catenary.modes", true),
 ];
 
 /// The law of K(x) along a span.
@@ -187,6 +266,23 @@ pub struct SimulationParams {
     /// this. Default 250 Hz (above the seed's 48.5 Hz mode).
     #[serde(default = "default_spectrum_max_hz")]
     pub spectrum_max_hz: f64,
+    /// Extension: cut-off of the causal Butterworth low-pass applied to F_c before its mean, σ,
+    /// max and min, Hz; 0 = off (default). Loss of contact is counted on the unfiltered force.
+    #[serde(default)]
+    pub lowpass_hz: f64,
+    /// Extension: the low-pass's order (1 to 10), default 6.
+    #[serde(default = "default_lowpass_order")]
+    pub lowpass_order: u32,
+    /// Extension: spans of L left out at the start of the statistics window (besides `skip`).
+    #[serde(default)]
+    pub skip_spans: u32,
+    /// Extension: spans left out at the end of the line (the dynamic rail's `spans`).
+    #[serde(default)]
+    pub end_skip_spans: u32,
+}
+
+fn default_lowpass_order() -> u32 {
+    6
 }
 
 fn default_spectrum_max_hz() -> f64 {

@@ -1,9 +1,7 @@
 //! The collector chain under Newmark's average acceleration: tridiagonal, pre-factorised.
 
 use super::CoupledError;
-
-/// The most masses a chain may have (its step works in fixed-size arrays, allocation-free).
-pub const MAX_CHAIN: usize = 8;
+use crate::model::chain::{ChainSpec, MAX_MASSES as MAX_CHAIN};
 
 /// Where the bogie's lateral acceleration ζ loads the chain.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -13,76 +11,6 @@ pub enum BaseExcitation {
     Head,
     /// −m_i ζ on every mass (`full_base_excitation`).
     AllMasses,
-}
-
-/// A collector chain: masses m_1 (head) … m_n, (k_i, c_i) between m_i and m_{i+1}, (k_n, c_n)
-/// from m_n to the vehicle; the uplift on m_n. A 2-mass chain is the head + frame model.
-#[derive(Debug, Clone, PartialEq)]
-pub struct ChainSpec {
-    /// m_i, kg, head first; positive, finite; 1 … [`MAX_CHAIN`] of them.
-    pub masses: Vec<f64>,
-    /// k_i, N/m, head first (the last to the vehicle); positive, finite; one per mass.
-    pub stiffnesses: Vec<f64>,
-    /// c_i, N·s/m, head first (the last to the vehicle); finite, ≥ 0; one per mass.
-    pub dampings: Vec<f64>,
-    /// F_s, N: the uplift on m_n and the static contact force; finite, ≥ 0.
-    pub static_force: f64,
-    /// Where ζ acts.
-    pub base_excitation: BaseExcitation,
-}
-
-impl ChainSpec {
-    /// Checks every field (see the field docs).
-    pub fn validate(&self) -> Result<(), CoupledError> {
-        let n = self.masses.len();
-        let bad = |field, index, value, reason: &str| CoupledError::InvalidChain {
-            field,
-            index,
-            value,
-            reason: reason.to_string(),
-        };
-        if n == 0 || n > MAX_CHAIN {
-            let reason = format!("a chain has 1 to {MAX_CHAIN} masses");
-            return Err(bad("masses", 0, n as f64, &reason));
-        }
-        for (field, list) in [
-            ("stiffnesses", &self.stiffnesses),
-            ("dampings", &self.dampings),
-        ] {
-            if list.len() != n {
-                let reason = format!("one per mass: {n} expected (this is the count)");
-                return Err(bad(field, 0, list.len() as f64, &reason));
-            }
-        }
-        for (i, &m) in self.masses.iter().enumerate() {
-            if !(m.is_finite() && m > 0.0) {
-                return Err(bad("masses", i, m, "must be positive and finite (kg)"));
-            }
-        }
-        for (i, &k) in self.stiffnesses.iter().enumerate() {
-            if !(k.is_finite() && k > 0.0) {
-                return Err(bad(
-                    "stiffnesses",
-                    i,
-                    k,
-                    "must be positive and finite (N/m)",
-                ));
-            }
-        }
-        for (i, &c) in self.dampings.iter().enumerate() {
-            if !(c.is_finite() && c >= 0.0) {
-                return Err(bad("dampings", i, c, "must be finite and >= 0 (N·s/m)"));
-            }
-        }
-        if !(self.static_force.is_finite() && self.static_force >= 0.0) {
-            return Err(CoupledError::Invalid {
-                field: "static_force",
-                value: self.static_force,
-                reason: "must be finite and >= 0 (N)",
-            });
-        }
-        Ok(())
-    }
 }
 
 /// Newmark coefficients of a chain: the effective stiffness K̂ = K + 2C/Δt + 4M/Δt² as LDLᵀ
@@ -107,7 +35,7 @@ pub(super) struct ChainNewmark {
 }
 
 impl ChainNewmark {
-    pub fn new(spec: &ChainSpec, dt: f64) -> Result<Self, CoupledError> {
+    pub fn new(spec: &ChainSpec, base: BaseExcitation, dt: f64) -> Result<Self, CoupledError> {
         spec.validate()?;
         let n = spec.masses.len();
         let (a0, a1, two_dt) = (4.0 / (dt * dt), 4.0 / dt, 2.0 / dt);
@@ -128,7 +56,7 @@ impl ChainNewmark {
         };
         ch.m[..n].copy_from_slice(&spec.masses);
         ch.c[..n].copy_from_slice(&spec.dampings);
-        match spec.base_excitation {
+        match base {
             BaseExcitation::Head => ch.base[0] = spec.masses[0],
             BaseExcitation::AllMasses => ch.base[..n].copy_from_slice(&spec.masses),
         }

@@ -4,6 +4,9 @@
 //! `duration`, with the population standard deviation. Engines accumulate sums of the deviation
 //! F_c − F_s in blocks (in their working precision) and merge the blocks here in f64.
 
+pub mod lowpass;
+pub mod window;
+
 use crate::model::real::Real;
 use rustfft::{num_complex::Complex, Fft, FftPlanner};
 use serde::Serialize;
