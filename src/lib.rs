@@ -17,7 +17,8 @@
 //! | output | [`output`] | the results store (Parquet parts, merge), reports, plots |
 //! | sweeps | [`sweep`] | sweep files, plans, shards, the run that feeds the store |
 //!
-//! Below them all, [`record`] holds the plain records that several layers share (a swept
+//! Below them all, [`real`] is the scalar abstraction (f32, f64, SIMD lanes) and the branch-free
+//! elementary functions every layer computes with, and [`record`] holds the plain records that several layers share (a swept
 //! value, a time-series sample), so that none reaches sideways or up for them. The command line
 //! (`src/cli/`, in the binary) is the only place that knows clap.
 //!
@@ -30,6 +31,7 @@ pub mod integrate;
 pub mod model;
 pub mod output;
 pub mod params;
+pub mod real;
 pub mod record;
 pub mod stats;
 pub mod sweep;

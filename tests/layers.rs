@@ -16,15 +16,16 @@ use std::path::{Path, PathBuf};
 
 /// Each library module and the modules it may use, bottom layer first.
 const LAYERS: &[(&str, &[&str])] = &[
+    ("real", &[]),
     ("record", &[]),
     ("error", &[]),
     ("params", &["error"]),
-    ("model", &["params", "error"]),
-    ("integrate", &["model", "params", "error"]),
-    ("stats", &["model", "params", "error"]),
+    ("stats", &["params", "real", "error"]),
+    ("model", &["stats", "params", "real", "error"]),
+    ("integrate", &["model", "stats", "params", "real", "error"]),
     (
         "engine",
-        &["integrate", "stats", "model", "params", "record", "error"],
+        &["integrate", "stats", "model", "params", "real", "record", "error"],
     ),
     (
         "output",
@@ -39,6 +40,7 @@ const LAYERS: &[(&str, &[&str])] = &[
             "stats",
             "model",
             "params",
+            "real",
             "record",
             "error",
         ],

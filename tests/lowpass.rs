@@ -3,7 +3,7 @@
 //! and from the filtered response of long sines; its DC gain, steady state, poles, group delay,
 //! lanes, and its rejection of bad input.
 
-use pantosweep::model::real::Lanes;
+use pantosweep::real::Lanes;
 use pantosweep::stats::lowpass::{
     bilinear_butterworth_gain, Butterworth, ButterworthState, FilterError, DEFAULT_ORDER,
     KEY_CUTOFF, KEY_ORDER, KEY_SAMPLE_STEP, MAX_ORDER,

@@ -12,7 +12,8 @@
 use super::timing::{LaneClock, Timing};
 use super::{RunResult, CHUNK_STEPS};
 use crate::integrate::stepper::{ChunkSpan, StepOutput, Stepper, TrackPhase};
-use crate::model::real::{LaneBundle, Real, Scalar};
+use crate::real::{LaneBundle, Real, Scalar};
+use crate::stats::lowpass::{Butterworth, ButterworthState};
 use crate::stats::{Block, StatsAccumulator};
 
 /// Sees every step of a lane group (time series); [`NoObserver`] costs nothing.
@@ -38,6 +39,9 @@ struct Window<V: LaneBundle> {
     decimated_sum: V,
     decimated_count: u32,
     inv_decimation: V::Elem,
+    /// One low-pass per lane, in f64 whatever the working precision (its poles sit close to
+    /// z = 1, where f32 registers lose ~1e-4 of the signal: `stats::lowpass`); empty when off.
+    filters: Vec<ButterworthState<f64>>,
 }
 
 impl<V: LaneBundle> Window<V> {
@@ -50,16 +54,31 @@ impl<V: LaneBundle> Window<V> {
         self.decimated_count = 0;
     }
 
-    /// Folds one counted step.
+    /// The force the statistics see: F_c, or F_c through each lane's low-pass. Every step
+    /// passes here once, counted or not, so the filters run over the whole history.
+    #[inline(always)]
+    fn conditioned(&mut self, force: V) -> V {
+        if self.filters.is_empty() {
+            return force;
+        }
+        let filters = &mut self.filters;
+        V::from_fn(|i| <V::Elem>::of(filters[i].process(force.lane(i).to_f64())))
+    }
+
+    /// A step before the window: only the filters and the contact state advance.
+    #[inline(always)]
+    fn pass(&mut self, out: &StepOutput<V>) {
+        self.conditioned(out.contact_force);
+        self.prev_contact = V::select(out.in_contact, V::ONE, V::ZERO);
+    }
+
+    /// Folds one counted step: the statistics of the conditioned force; loss of contact from
+    /// the unfiltered contact state.
     #[inline(always)]
     fn fold(&mut self, b: &mut Block<V>, out: &StepOutput<V>) {
         let contact = V::select(out.in_contact, V::ONE, V::ZERO);
-        self.decimated_sum += b.fold(
-            out.contact_force,
-            contact,
-            self.prev_contact,
-            self.static_force,
-        );
+        let force = self.conditioned(out.contact_force);
+        self.decimated_sum += b.fold(force, contact, self.prev_contact, self.static_force);
         self.prev_contact = contact;
     }
 }
@@ -125,6 +144,18 @@ pub fn run_group<V: LaneBundle, S: Stepper<V>, O: Observer<V, S>>(
         decimated_sum: V::ZERO,
         decimated_count: 0,
         inv_decimation: <E<V>>::of(1.0 / timing.decimation as f64),
+        filters: if timing.lowpass_order == 0 {
+            Vec::new()
+        } else {
+            lanes
+                .iter()
+                .map(|c| {
+                    Butterworth::new(timing.lowpass_order as usize, c.lowpass_hz, 1.0 / c.dt)
+                        .unwrap_or_else(|e| panic!("the low-pass of a built model: {e}"))
+                        .state()
+                })
+                .collect()
+        },
     };
 
     let mut chunk_start = 0u64;
@@ -147,11 +178,16 @@ pub fn run_group<V: LaneBundle, S: Stepper<V>, O: Observer<V, S>>(
         let s = state.get_or_insert_with(|| {
             let (s, out0) = stepper.initial(base);
             observer.observe(0, stepper, &s, &out0);
-            win.prev_contact = V::select(out0.in_contact, V::ONE, V::ZERO);
+            for (i, f) in win.filters.iter_mut().enumerate() {
+                f.steady_state(out0.contact_force.lane(i).to_f64());
+            }
             if timing.first_counted == 0 {
+                win.prev_contact = V::select(out0.in_contact, V::ONE, V::ZERO);
                 win.fold(&mut b, &out0);
                 samples += 1;
                 win.decimated_count += 1;
+            } else {
+                win.pass(&out0);
             }
             n = 1;
             s
@@ -160,7 +196,7 @@ pub fn run_group<V: LaneBundle, S: Stepper<V>, O: Observer<V, S>>(
         let window = timing.first_counted.clamp(n, chunk_end + 1);
         while n < window {
             let out = advance(stepper, s, &base, &rates, n - chunk_start, n, observer);
-            win.prev_contact = V::select(out.in_contact, V::ONE, V::ZERO);
+            win.pass(&out);
             n += 1;
         }
         // Inside it, up to each spectrum sample.

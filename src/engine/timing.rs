@@ -2,24 +2,34 @@
 //! instance's track clock (its phase rates).
 
 use crate::params::Params;
+use crate::stats::window::{span_window, WindowSpec};
 
 /// The step counts that instances in one lane group must share.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub struct Timing {
-    /// N: the last step index.
+    /// N: the last step index (the statistics window's last step: nothing after it is run).
     pub steps: u64,
     /// The first step counted in the statistics.
     pub first_counted: u64,
     /// Steps averaged into one spectrum sample.
     pub decimation: u32,
+    /// The order of the low-pass applied to F_c before its statistics; 0 when off.
+    pub lowpass_order: u32,
 }
 
 impl Timing {
+    /// The steps of `p`: its statistics window ([`span_window`]: the time skip, the spans left
+    /// out at either end, the run's end) and its filter. `p` must have been built
+    /// ([`crate::model::build()`] checks the window).
     pub fn of(p: &Params) -> Self {
+        let window = span_window(&WindowSpec::of(p))
+            .unwrap_or_else(|e| panic!("the statistics window of a built model: {e}"));
+        let s = &p.simulation;
         Timing {
-            steps: p.simulation.steps(),
-            first_counted: p.simulation.first_counted_step(),
-            decimation: p.simulation.spectrum_decimation(),
+            steps: window.last,
+            first_counted: window.first,
+            decimation: s.spectrum_decimation(),
+            lowpass_order: if s.lowpass_hz > 0.0 { s.lowpass_order } else { 0 },
         }
     }
 
@@ -64,6 +74,8 @@ pub struct LaneClock {
     pub static_force: f64,
     /// Δt, s (for the spectrum's sample rate).
     pub dt: f64,
+    /// The low-pass cut-off, Hz (used when [`Timing::lowpass_order`] > 0).
+    pub lowpass_hz: f64,
 }
 
 impl LaneClock {
@@ -72,6 +84,7 @@ impl LaneClock {
             rates: PhaseRates::of(p),
             static_force: p.pantograph.static_force,
             dt: p.simulation.dt,
+            lowpass_hz: p.simulation.lowpass_hz,
         }
     }
 }

@@ -13,7 +13,7 @@
 //! ÿ_b = [K_b/M_b (Z_b − φ y_b) + C_b/M_b (Ż_b − φ ỹ̇_b)] / (1 + φ ½Δt C_b / M_b)
 //! ```
 
-use crate::model::real::Real;
+use crate::real::Real;
 use crate::model::track::{Bogie, FingerPlates};
 use crate::params::TrackParams;
 

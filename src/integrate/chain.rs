@@ -33,12 +33,12 @@
 //! ω_b Δt ≤ 2. [`stability_limit`] is the smaller of these.
 
 use super::base_motion::BaseMotion;
-use super::stepper::{StepOutput, TrackPhase};
+use super::stepper::{Positions, StepOutput, Stepper, TrackPhase};
 use crate::model::catenary::{penalty_contact, profile_variation, Catenary, PROFILE_TERMS};
 use crate::model::chain::{ChainError, ChainSpec, MAX_MASSES};
-use crate::model::real::{Lanes, Real, Scalar};
+use crate::real::{LaneBundle, Lanes, Real, Scalar};
 use crate::model::track::Bogie;
-use crate::params::TrackParams;
+use crate::params::{Params, TrackParams};
 
 /// How a chain is stepped: time step, speed, base excitation.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -99,6 +99,8 @@ pub struct ChainCoefficients<T> {
     pub profile_terms: usize,
     /// z_1,s = F_s / K0, m (the head's penetration at equilibrium).
     pub z_head_static: T,
+    /// z_n,s, m: the lowest mass's static position (for time series).
+    pub z_last_static: T,
     /// The finger plates and the bogie.
     pub base: BaseMotion<T>,
 }
@@ -132,6 +134,7 @@ impl ChainCoefficients<f64> {
             profile: catenary.profile,
             profile_terms: catenary.profile_terms,
             z_head_static: spec.static_force / catenary.k0,
+            z_last_static: spec.static_force / catenary.k0 + spec.static_offset(n - 1),
             base: BaseMotion::new(track, bogie, dt, setup.speed),
         };
         // A = M + ½Δt C: diagonal m_i + ½Δt (c_{i−1} + c_i), off-diagonal −½Δt c_i.
@@ -191,12 +194,42 @@ impl<U> ChainCoefficients<U> {
             profile: std::array::from_fn(|m| f(&|c| c.profile[m])),
             profile_terms: parts.iter().map(|c| c.profile_terms).max().unwrap_or(0),
             z_head_static: f(&|c| c.z_head_static),
+            z_last_static: f(&|c| c.z_last_static),
             base: BaseMotion::pack(|get| f(&|c| get(&c.base))),
         }
     }
 }
 
 impl ChainCoefficients<f64> {
+    /// The constants of parameter set `p` (its chain, [`ChainSpec::of`], on its stiffness rail).
+    /// Fails if the chain is invalid.
+    pub fn of(p: &Params) -> Result<Self, ChainError> {
+        let setup = ChainSetup {
+            dt: p.simulation.dt,
+            speed: p.simulation.speed_mps(),
+            full_base_excitation: p.simulation.full_base_excitation,
+        };
+        Self::new(
+            &ChainSpec::of(&p.pantograph),
+            &Catenary::new(&p.catenary),
+            &p.track,
+            &Bogie::new(&p.bogie),
+            &setup,
+        )
+    }
+
+    /// The constants of one lane group, one parameter set per lane of `V`. Every set must
+    /// have passed [`crate::model::build()`].
+    pub fn lane_group<V: LaneBundle>(params: &[&Params]) -> ChainCoefficients<V> {
+        let parts: Vec<ChainCoefficients<f64>> = params
+            .iter()
+            .map(|p| Self::of(p).unwrap_or_else(|e| panic!("a chain that model::build accepted: {e}")))
+            .collect();
+        ChainCoefficients::pack(&parts, |get, parts| {
+            V::from_fn(|i| <V::Elem>::of(get(&parts[i])))
+        })
+    }
+
     /// The same constants rounded to the scalar `T`.
     pub fn cast<T: Scalar>(&self) -> ChainCoefficients<T> {
         ChainCoefficients::pack(std::slice::from_ref(self), |get, parts| {
@@ -318,5 +351,31 @@ pub fn accelerations<T: Real>(
     StepOutput {
         contact_force: contact.force,
         in_contact: contact.in_contact,
+    }
+}
+
+/// The chain on the stiffness rail is a [`Stepper`]: its coefficients are the stepper.
+impl<T: Real> Stepper<T> for ChainCoefficients<T> {
+    type State = ChainState<T>;
+
+    fn initial(&self, at: TrackPhase<T>) -> (ChainState<T>, StepOutput<T>) {
+        initial_state(self, at)
+    }
+
+    #[inline(always)]
+    fn step(&self, state: &mut ChainState<T>, at: TrackPhase<T>) -> StepOutput<T> {
+        step(self, state, at)
+    }
+
+    fn excursion(&self, s: &ChainState<T>) -> T {
+        s.u.iter().fold(T::ZERO, |m, u| m.max(u.abs()))
+    }
+
+    fn positions(&self, s: &ChainState<T>) -> Positions<T> {
+        let last = self.len.clamp(1, MAX_MASSES) - 1;
+        Positions {
+            z_head: self.z_head_static + s.u[0],
+            z_frame: self.z_last_static + s.u[last],
+        }
     }
 }

@@ -40,7 +40,7 @@
 //! "in contact" when g_free > 0 and "separated" otherwise never needs a flip, and the step is
 //! exact for the penalty spring. Per step: O(modes) for the modal part (diagonal), O(n) for the
 //! chain (a pre-factorised tridiagonal LDLᵀ), no allocation. The arithmetic is `+ − × ÷` and one
-//! `max`, ready to become generic over [`crate::model::real::Real`].
+//! `max`, ready to become generic over [`crate::real::Real`].
 
 use crate::model::rail_dynamic::DynamicRail;
 use std::sync::Arc;

@@ -31,14 +31,14 @@
 use super::stepper::{ChunkSpan, Positions, StepOutput, Stepper, TrackPhase};
 use crate::model::catenary::{penalty_contact, profile_variation, Catenary, PROFILE_TERMS};
 use crate::model::pantograph::LinearPantograph;
-use crate::model::real::{pack, tanh, LaneBundle, Real, Reals, Scalar};
+use crate::real::{pack, tanh, LaneBundle, Real, Reals, Scalar};
 use crate::model::track::{Bogie, FingerPlates};
 use crate::params::Params;
 
 /// The per-instance constants of the step, derived once on the host in f64.
 ///
 /// One layout for every engine: a `#[repr(C)]` struct of reals ([`Reals`]), packed into lanes
-/// for the CPU ([`crate::model::real::pack`]) and uploaded as is, at f32 or f64, to the GPU,
+/// for the CPU ([`crate::real::pack`]) and uploaded as is, at f32 or f64, to the GPU,
 /// whose `shaders/linear.wgsl` declares the same struct (`tests/shaders.rs` checks the
 /// offsets).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]

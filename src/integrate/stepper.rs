@@ -12,7 +12,7 @@
 //! beams), re-anchored from the step index in f64 at each chunk start and advanced within the
 //! chunk by k · (cycles per step), so f32 keeps its fraction over hundreds of metres.
 
-use crate::model::real::Real;
+use crate::real::Real;
 
 /// The position of step n along the track, as phases.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -4,7 +4,7 @@
 //! F_c = K(x) · max(z_H − w, 0); in paper mode w = 0.
 
 use super::rail_fem::{stiffness_profile, FemError, FemOptions, RailSpec};
-use super::real::{cos_cycles, Real};
+use crate::real::{cos_cycles, Real};
 use crate::params::{CatenaryParams, StiffnessLaw};
 
 /// The stiffness law of the rail along a span: Eq. 12's cosine with its Eq. 13 coefficients,

@@ -76,6 +76,28 @@ impl ChainSpec {
         }
     }
 
+    /// The chain `p` describes: its `masses`, `stiffnesses` and `dampings` with
+    /// `pantograph.model = "chain"`, the 2-mass chain of [`ChainSpec::two_mass`] otherwise.
+    pub fn of(p: &crate::params::PantographParams) -> Self {
+        match p.model {
+            crate::params::CollectorModel::TwoMass => Self::two_mass(p),
+            crate::params::CollectorModel::Chain => ChainSpec {
+                masses: p.masses.clone(),
+                stiffnesses: p.stiffnesses.clone(),
+                dampings: p.dampings.clone(),
+                static_force: p.static_force,
+            },
+        }
+    }
+
+    /// The static position of mass i above the head's, z_i,s − z_1,s = F_s Σ_{l<i} 1/k_l, m.
+    pub fn static_offset(&self, i: usize) -> f64 {
+        self.stiffnesses[..i]
+            .iter()
+            .map(|k| self.static_force / k)
+            .sum()
+    }
+
     /// n, the number of masses (valid after [`ChainSpec::validate`]).
     pub fn len(&self) -> usize {
         self.masses.len()

@@ -9,7 +9,6 @@
 //! - [`pantograph`]: the lumped, linearised 2-DOF collector, its equilibrium and modes;
 //! - [`frame`]: the nonlinear multibody frame, its kinematics and linearisation;
 //! - [`rail_dynamic`]: the rail as a beam on mass–spring–damper brackets, reduced to its modes;
-//! - [`real`]: the scalar abstraction and branch-free elementary functions both engines use.
 
 pub mod build;
 pub mod catenary;
@@ -18,7 +17,6 @@ pub mod frame;
 pub mod pantograph;
 pub mod rail_dynamic;
 pub mod rail_fem;
-pub mod real;
 pub mod track;
 
 pub use build::{build, validated, BuiltModel, ModelError};

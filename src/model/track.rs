@@ -8,7 +8,7 @@
 //! Paper mode (Eq. 18): ζ = (K_b Z_b + C_b Ż_b) / M_b with Ż_b = V dZ_b/dx.
 //! Dynamic mode: M_b ÿ_b = K_b (Z_b − y_b) + C_b (Ż_b − ẏ_b), ζ = ÿ_b.
 
-use super::real::{cos_cycles, sin_cycles, Real};
+use crate::real::{cos_cycles, sin_cycles, Real};
 use crate::params::{BogieParams, TrackParams};
 
 /// The bogie's equivalent lateral suspension (Eq. 16–17).

@@ -43,7 +43,7 @@
 //! cheap beside the step), or in f32 only on the deviation F_c − F_s, where the floor applies to
 //! the small vibration rather than to the static force.
 
-use crate::model::real::{Lanes, Real, Scalar};
+use crate::real::{Lanes, Real, Scalar};
 use rustfft::num_complex::Complex64;
 use std::f64::consts::PI;
 

@@ -7,7 +7,7 @@
 pub mod lowpass;
 pub mod window;
 
-use crate::model::real::Real;
+use crate::real::Real;
 use rustfft::{num_complex::Complex, Fft, FftPlanner};
 use serde::Serialize;
 use std::cell::RefCell;
@@ -69,7 +69,7 @@ pub struct Block<T> {
 }
 
 // SAFETY: `#[repr(C)]` and every field is a `T`.
-unsafe impl<T: Copy> crate::model::real::Reals<T> for Block<T> {}
+unsafe impl<T: Copy> crate::real::Reals<T> for Block<T> {}
 unsafe impl<T: bytemuck::Zeroable> bytemuck::Zeroable for Block<T> {}
 unsafe impl<T: bytemuck::Pod> bytemuck::Pod for Block<T> {}
 

@@ -36,6 +36,36 @@ pub struct WindowSpec {
     pub steps: u64,
 }
 
+impl WindowSpec {
+    /// The window of `p`. On the dynamic rail (`catenary.model = "dynamic"`) the line has
+    /// `catenary.spans` spans and the run lasts until the contact point reaches its end,
+    /// floor(N L / (V Δt)) steps (`simulation.duration` is not used); on the stiffness rail it
+    /// lasts round(duration / Δt) steps.
+    pub fn of(p: &crate::params::Params) -> Self {
+        let s = &p.simulation;
+        let c = &p.catenary;
+        let dynamic = c.model == crate::params::RailModel::Dynamic;
+        let spans = if dynamic { c.spans } else { None };
+        let steps = match spans {
+            Some(n) if s.speed_mps() > 0.0 => {
+                let q = n as f64 * c.span / (s.speed_mps() * s.dt);
+                (q + STEP_TOLERANCE * q.max(1.0)).floor() as u64
+            }
+            _ => s.steps(),
+        };
+        WindowSpec {
+            speed: s.speed_mps(),
+            dt: s.dt,
+            span: c.span,
+            spans,
+            skip_spans: s.skip_spans,
+            end_skip_spans: s.end_skip_spans,
+            skip: s.skip,
+            steps,
+        }
+    }
+}
+
 /// The counted steps n_first ..= n_last (never empty).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct StepWindow {

@@ -1,7 +1,7 @@
 //! The CPU engine: instances in lockstep SIMD lanes, lane groups spread over threads.
 //!
 //! Each group of instances is one lane bundle per state variable (structure of arrays); a
-//! model's [`Stepper`] is generic over [`Real`](crate::model::real::Real), so the very function that is the scalar
+//! model's [`Stepper`] is generic over [`Real`](crate::real::Real), so the very function that is the scalar
 //! reference runs all lanes at once, branch-free, through the one time loop of
 //! [`super::time_loop`]. The bundle is chosen at run time ([`SimdLevel`]): on x86-64 with
 //! AVX-512F two 512-bit registers per variable (16 f64 or 32 f32 instances per group), with AVX2
@@ -28,7 +28,7 @@ use super::{Precision, RunResult};
 use crate::integrate::explicit::LinearStepper;
 use crate::integrate::nonlinear::NonlinearModel;
 use crate::integrate::stepper::{StepOutput, Stepper};
-use crate::model::real::{LaneBundle, Lanes, Scalar};
+use crate::real::{LaneBundle, Lanes, Scalar};
 use crate::params::Params;
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -41,7 +41,7 @@ pub const LANES: usize = 8;
 ///
 /// The step is the same generic function on every level, and every level gives bitwise the
 /// same results (IEEE-754 add, sub, mul, div, compare, select and the fused multiply-add of
-/// [`Real::mul_add`](crate::model::real::Real::mul_add) are exactly rounded on each; nothing is reassociated), so the choice only
+/// [`Real::mul_add`](crate::real::Real::mul_add) are exactly rounded on each; nothing is reassociated), so the choice only
 /// changes the speed. `PANTOSWEEP_CPU_SIMD=portable|
 /// avx2|avx512` lowers the level (for tests and comparisons); it never raises it beyond what the
 /// processor has.

@@ -16,7 +16,7 @@
 use super::LaneModel;
 use crate::engine::timing::Timing;
 use crate::engine::RunResult;
-use crate::model::real::{LaneBundle, Real};
+use crate::real::{LaneBundle, Real};
 use crate::params::Params;
 use std::arch::x86_64::*;
 use std::ops::{Add, AddAssign, Div, Mul, Neg, Sub};
@@ -49,7 +49,7 @@ pub(super) fn avx2_f32<M: LaneModel>(m: &M, p: &[&Params], timing: Timing) -> Ve
     group::<Wide<F32x8, 2>, M>(m, p, timing)
 }
 
-/// The portable [`Lanes`](crate::model::real::Lanes) of 16 f64 compiled for AVX-512F and left
+/// The portable [`Lanes`](crate::real::Lanes) of 16 f64 compiled for AVX-512F and left
 /// to the compiler's vectoriser: what a runtime-dispatch crate (`multiversion`, `pulp`'s
 /// `Arch::dispatch` over portable code) produces. Measured against the hand-written vector types
 /// (`pantosweep bench --autovectorised`): 1.7× faster in f64, so the engine's AVX-512 f64 path
@@ -60,7 +60,7 @@ pub(super) fn autovec_avx512_f64<M: LaneModel>(
     p: &[&Params],
     timing: Timing,
 ) -> Vec<RunResult> {
-    group::<crate::model::real::Lanes<f64, 16>, M>(m, p, timing)
+    group::<crate::real::Lanes<f64, 16>, M>(m, p, timing)
 }
 
 /// As [`autovec_avx512_f64`], 32 f32 lanes.
@@ -70,7 +70,7 @@ pub(super) fn autovec_avx512_f32<M: LaneModel>(
     p: &[&Params],
     timing: Timing,
 ) -> Vec<RunResult> {
-    group::<crate::model::real::Lanes<f32, 32>, M>(m, p, timing)
+    group::<crate::real::Lanes<f32, 32>, M>(m, p, timing)
 }
 
 /// The constants of [`Real::round`]'s magic-number rounding (1.5 · 2^mantissa bits).
@@ -534,7 +534,7 @@ impl<V: LaneBundle, const K: usize> LaneBundle for Wide<V, K> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::model::real::{cos_cycles, tanh, Scalar};
+    use crate::real::{cos_cycles, tanh, Scalar};
 
     /// Awkward inputs: ties, ±0, NaN, infinities, tiny and huge values.
     fn inputs<T: Scalar>() -> Vec<T> {

@@ -5,7 +5,7 @@
 use crate::engine::timing::{PhaseRates, Timing};
 use crate::engine::Precision;
 use crate::integrate::explicit::{LinearCoefficients, LinearState};
-use crate::model::real::{pack, Reals};
+use crate::real::{pack, Reals};
 use crate::params::Params;
 use crate::stats::Block;
 
@@ -141,7 +141,7 @@ mod tests {
         let wide = LinearInstance::new(&p, timing);
         let narrow: Vec<f32> =
             bytemuck::cast_slice(&instance_bytes(&[&p], timing, Precision::F32)).to_vec();
-        let reals = crate::model::real::reals_of(&wide);
+        let reals = crate::real::reals_of(&wide);
         assert_eq!(narrow.len(), reals.len());
         for (n, w) in narrow.iter().zip(reals) {
             assert_eq!(*n, *w as f32);
