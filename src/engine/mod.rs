@@ -103,6 +103,63 @@ impl RunResult {
     }
 }
 
+/// Which stepper runs an instance of the linear model, from its `pantograph.model` and
+/// `catenary.model`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum StepperKind {
+    /// The 2-DOF collector on the stiffness rail (`integrate::explicit`): CPU lanes and GPU.
+    TwoMass,
+    /// The chain collector on the stiffness rail (`integrate::chain`): CPU lanes.
+    Chain,
+    /// Any collector on the dynamic rail (`integrate::coupled`): CPU, f64, one per task.
+    Coupled,
+}
+
+impl StepperKind {
+    pub fn of(p: &crate::params::Params) -> Self {
+        use crate::params::{CollectorModel, RailModel};
+        match (p.catenary.model, p.pantograph.model) {
+            (RailModel::Dynamic, _) => StepperKind::Coupled,
+            (RailModel::Stiffness, CollectorModel::Chain) => StepperKind::Chain,
+            (RailModel::Stiffness, CollectorModel::TwoMass) => StepperKind::TwoMass,
+        }
+    }
+}
+
+/// Runs `params` kind by kind: `run(kind, part, progress)` gets the instances of one kind (in
+/// input order) and a progress callback that counts on from the kinds before; results in the
+/// order of `params`. A batch of one kind is passed through without copying.
+pub(crate) fn run_by_kind(
+    params: &[crate::params::Params],
+    progress: &(dyn Fn(usize) + Sync),
+    run: impl Fn(StepperKind, &[crate::params::Params], &(dyn Fn(usize) + Sync)) -> Vec<RunResult>,
+) -> Vec<RunResult> {
+    let kinds: Vec<StepperKind> = params.iter().map(StepperKind::of).collect();
+    if let Some(&first) = kinds.first() {
+        if kinds.iter().all(|k| *k == first) {
+            return run(first, params, progress);
+        }
+    }
+    let mut slots: Vec<Option<RunResult>> = vec![None; params.len()];
+    let mut done = 0;
+    for kind in [StepperKind::TwoMass, StepperKind::Chain, StepperKind::Coupled] {
+        let index: Vec<usize> = (0..params.len()).filter(|&i| kinds[i] == kind).collect();
+        if index.is_empty() {
+            continue;
+        }
+        let part: Vec<crate::params::Params> = index.iter().map(|&i| params[i].clone()).collect();
+        let out = run(kind, &part, &|n| progress(done + n));
+        done += index.len();
+        for (i, r) in index.into_iter().zip(out) {
+            slots[i] = Some(r);
+        }
+    }
+    slots
+        .into_iter()
+        .map(|r| r.expect("every instance ran"))
+        .collect()
+}
+
 /// Steps between host-side merges: statistics blocks, f32 phase re-anchoring, GPU dispatches.
 pub const CHUNK_STEPS: u32 = 2048;
 
@@ -231,7 +288,35 @@ impl LinearEngine {
     ) -> Result<Vec<RunResult>, crate::error::SimError> {
         match self {
             LinearEngine::Cpu => Ok(cpu::run_linear(params, precision, progress)),
-            LinearEngine::Gpu(g) => g.run_linear(params, precision, progress),
+            LinearEngine::Gpu(g) => {
+                // The WGSL kernel is the 2-DOF model's, without the low-pass; the rest run on
+                // the CPU engine (saying so once).
+                let on_gpu = |p: &crate::params::Params| {
+                    StepperKind::of(p) == StepperKind::TwoMass && p.simulation.lowpass_hz == 0.0
+                };
+                if params.iter().all(on_gpu) {
+                    return g.run_linear(params, precision, progress);
+                }
+                static SAID: std::sync::Once = std::sync::Once::new();
+                SAID.call_once(|| {
+                    eprintln!(
+                        "pantosweep: the chain collector, the dynamic rail and the low-pass run on \
+                         the CPU engine (the GPU kernel is the 2-DOF model's)"
+                    )
+                });
+                let (gpu, cpu): (Vec<usize>, Vec<usize>) =
+                    (0..params.len()).partition(|&i| on_gpu(&params[i]));
+                let pick = |idx: &[usize]| -> Vec<crate::params::Params> {
+                    idx.iter().map(|&i| params[i].clone()).collect()
+                };
+                let gpu_out = g.run_linear(&pick(&gpu), precision, progress)?;
+                let cpu_out = cpu::run_linear(&pick(&cpu), precision, &|n| progress(gpu.len() + n));
+                let mut slots: Vec<Option<RunResult>> = vec![None; params.len()];
+                for (i, r) in gpu.into_iter().chain(cpu).zip(gpu_out.into_iter().chain(cpu_out)) {
+                    slots[i] = Some(r);
+                }
+                Ok(slots.into_iter().map(|r| r.expect("every instance ran")).collect())
+            }
         }
     }
 }

@@ -42,7 +42,11 @@
 //! chain (a pre-factorised tridiagonal LDLᵀ), no allocation. The arithmetic is `+ − × ÷` and one
 //! `max`, ready to become generic over [`crate::real::Real`].
 
-use crate::model::rail_dynamic::DynamicRail;
+use super::base_motion::BaseMotion;
+use super::stepper::{self as stepping, Positions, Stepper, TrackPhase};
+use crate::model::rail_dynamic::{shared_rail, DynamicRail, DynamicRailSpec};
+use crate::model::track::Bogie;
+use crate::params::Params;
 use std::sync::Arc;
 
 mod chain;
@@ -262,5 +266,117 @@ impl CoupledCoefficients {
     /// The rail's total position w_g(x) + Σ φ_j(x) q_j [m] at x in state `s`.
     pub fn rail_position(&self, s: &CoupledState, x: f64) -> f64 {
         self.modal.rail().static_sag(x) + self.modal.deflection(&s.rail, x)
+    }
+}
+
+/// The coupled model of a parameter set as a [`Stepper`] (f64, one instance): the chain
+/// ([`ChainSpec::of`]) on the shared dynamic rail, the contact point at x_c = V t (from the
+/// track phase, x / L_b, times L_b), and the bogie's ζ from the finger plates
+/// ([`BaseMotion`], the dynamic bogie stepped explicitly as in the other models).
+#[derive(Debug, Clone)]
+pub struct CoupledStepper {
+    c: CoupledCoefficients,
+    base: BaseMotion<f64>,
+    /// L_b, m.
+    beam_length: f64,
+    /// z_n,s − z_1,s, m.
+    last_offset: f64,
+}
+
+/// The state of a [`CoupledStepper`]: the coupled state and the bogie's.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CoupledRun {
+    pub coupled: CoupledState,
+    /// Bogie lateral displacement y_b (m) and its rates (the dynamic bogie only).
+    pub y_bogie: f64,
+    pub v_bogie: f64,
+    pub a_bogie: f64,
+}
+
+impl CoupledStepper {
+    /// The stepper of `p` (`catenary.model = "dynamic"`), built on [`shared_rail`]: instances
+    /// on one rail share its reduction. The head's static height z_H0 makes F_s the static
+    /// contact force at the rail's mean height over the statistics window in spans
+    /// ([`head_static_height`]). `p` must have passed [`crate::model::build()`].
+    pub fn of(p: &Params) -> Result<Self, CoupledError> {
+        let spec = DynamicRailSpec::of(&p.catenary).map_err(|key| CoupledError::Invalid {
+            field: key,
+            value: f64::NAN,
+            reason: "the dynamic rail needs this key",
+        })?;
+        let rail = shared_rail(&spec)?;
+        let kc = p.catenary.contact_stiffness.unwrap_or(f64::NAN);
+        let s = &p.simulation;
+        let window = (
+            s.skip_spans as f64 * spec.span,
+            (spec.spans as f64 - s.end_skip_spans as f64) * spec.span,
+        );
+        let chain = ChainSpec::of(&p.pantograph);
+        let z0 = head_static_height(&rail, chain.static_force, kc, window)?;
+        let base = if s.full_base_excitation {
+            BaseExcitation::AllMasses
+        } else {
+            BaseExcitation::Head
+        };
+        let last_offset = chain.static_offset(chain.len().max(1) - 1);
+        Ok(CoupledStepper {
+            c: CoupledCoefficients::new(&chain, base, rail, kc, s.dt, z0)?,
+            base: BaseMotion::new(&p.track, &Bogie::new(&p.bogie), s.dt, s.speed_mps()),
+            beam_length: p.track.beam_length,
+            last_offset,
+        })
+    }
+
+    /// The coupled coefficients.
+    pub fn coefficients(&self) -> &CoupledCoefficients {
+        &self.c
+    }
+}
+
+fn output(out: StepOutput) -> stepping::StepOutput<f64> {
+    stepping::StepOutput {
+        contact_force: out.contact_force,
+        in_contact: out.in_contact,
+    }
+}
+
+impl Stepper<f64> for CoupledStepper {
+    type State = CoupledRun;
+
+    fn initial(&self, at: TrackPhase<f64>) -> (CoupledRun, stepping::StepOutput<f64>) {
+        let zeta = self.base.acceleration(at.beam_cycles, 0.0, 0.0);
+        let (coupled, out) = self.c.initial(at.beam_cycles * self.beam_length, zeta);
+        let run = CoupledRun {
+            coupled,
+            y_bogie: 0.0,
+            v_bogie: 0.0,
+            a_bogie: zeta,
+        };
+        (run, output(out))
+    }
+
+    fn step(&self, s: &mut CoupledRun, at: TrackPhase<f64>) -> stepping::StepOutput<f64> {
+        let dt = self.c.dt();
+        s.y_bogie += dt * s.v_bogie + 0.5 * dt * dt * s.a_bogie;
+        s.v_bogie += 0.5 * dt * s.a_bogie;
+        let zeta = self.base.acceleration(at.beam_cycles, s.y_bogie, s.v_bogie);
+        s.a_bogie = zeta;
+        s.v_bogie += 0.5 * dt * zeta;
+        output(
+            self.c
+                .step(&mut s.coupled, at.beam_cycles * self.beam_length, zeta),
+        )
+    }
+
+    fn excursion(&self, s: &CoupledRun) -> f64 {
+        s.coupled.u.iter().fold(0.0, |m, u| m.max(u.abs()))
+    }
+
+    fn positions(&self, s: &CoupledRun) -> Positions<f64> {
+        let u = &s.coupled.u;
+        Positions {
+            z_head: self.c.head_static() + u[0],
+            z_frame: self.c.head_static() + self.last_offset + u[u.len() - 1],
+        }
     }
 }

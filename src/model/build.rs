@@ -16,6 +16,11 @@
 //! file (or `--set`, or sweep line) the key came from, as every command does before it runs.
 
 use super::catenary::{rail_stiffness, Catenary, RailStiffness};
+use super::chain::{ChainError, ChainSpec};
+use super::rail_dynamic::{key_of, shared_rail, DynamicRailError, DynamicRailSpec};
+use crate::params::{CollectorModel, RailModel};
+use crate::stats::lowpass::{Butterworth, FilterError};
+use crate::stats::window::{span_window, WindowError, WindowSpec};
 use super::frame::{FrameError, FrameParams, DEFAULT_STATIC_FORCE};
 use super::pantograph::LinearPantograph;
 use super::rail_fem::{FemError, RailSpec};
@@ -56,6 +61,50 @@ pub enum ModelError {
     },
     /// The spring preload cannot be calibrated with the spring eye P at `eye` ([s, n], m).
     Preload { eye: [f64; 2], fault: FrameError },
+    /// An extension's key (the chain, the dynamic rail, the statistics window, the low-pass)
+    /// that the model rejects: `value` as the model saw it.
+    Invalid {
+        key: String,
+        value: String,
+        reason: String,
+    },
+}
+
+impl ModelError {
+    fn invalid(key: impl Into<String>, value: impl ToString, reason: impl Into<String>) -> Self {
+        ModelError::Invalid {
+            key: key.into(),
+            value: value.to_string(),
+            reason: reason.into(),
+        }
+    }
+}
+
+impl From<ChainError> for ModelError {
+    fn from(e: ChainError) -> Self {
+        let ChainError::Invalid { key, value, reason } = e;
+        ModelError::invalid(key, value, reason)
+    }
+}
+
+impl From<WindowError> for ModelError {
+    fn from(e: WindowError) -> Self {
+        match e {
+            WindowError::Invalid { key, value, reason } => ModelError::invalid(key, value, reason),
+            WindowError::Empty { key, value, reason } => ModelError::invalid(
+                key,
+                value,
+                format!("the statistics window holds no step: {reason}"),
+            ),
+        }
+    }
+}
+
+impl From<FilterError> for ModelError {
+    fn from(e: FilterError) -> Self {
+        let FilterError::Invalid { key, value, reason } = e;
+        ModelError::invalid(key, value, reason)
+    }
 }
 
 impl ModelError {
@@ -66,6 +115,7 @@ impl ModelError {
             ModelError::Rail { key, .. } => key,
             ModelError::Linkage { key, .. } => key,
             ModelError::Preload { .. } => "frame.spring_eye",
+            ModelError::Invalid { key, .. } => key,
         }
     }
 
@@ -75,6 +125,7 @@ impl ModelError {
             ModelError::Unstable { dt, .. } => dt.to_string(),
             ModelError::Rail { value, .. } | ModelError::Linkage { value, .. } => value.to_string(),
             ModelError::Preload { eye, .. } => format!("[{}, {}]", eye[0], eye[1]),
+            ModelError::Invalid { value, .. } => value.clone(),
         }
     }
 
@@ -90,6 +141,7 @@ impl ModelError {
             ModelError::Preload { fault, .. } => {
                 format!("the spring preload cannot be calibrated: {fault}")
             }
+            ModelError::Invalid { reason, .. } => reason.clone(),
         }
     }
 
@@ -145,6 +197,7 @@ pub fn build(p: &Params) -> Result<BuiltModel, ModelError> {
         None => None,
     };
     let catenary = Catenary::with_rail(&params.catenary, rail.as_ref());
+    check_extensions(&params)?;
     let limit = stability_limit(&params);
     if params.simulation.dt > limit {
         return Err(ModelError::Unstable {
@@ -169,6 +222,75 @@ fn rail_error(spec: &RailSpec, fault: FemError) -> ModelError {
     ModelError::Rail { key, value, fault }
 }
 
+/// The checks of the extension models: the chain collector, the dynamic rail (its keys, its FE
+/// model and reduction, built here once per distinct rail and shared: [`shared_rail`]), the
+/// statistics window in spans and the low-pass.
+fn check_extensions(p: &Params) -> Result<(), ModelError> {
+    let dynamic = p.catenary.model == RailModel::Dynamic;
+    if p.pantograph.model == CollectorModel::Chain || dynamic {
+        ChainSpec::of(&p.pantograph).validate()?;
+    }
+    if dynamic {
+        check_dynamic_rail(p)?;
+    }
+    span_window(&WindowSpec::of(p))?;
+    let s = &p.simulation;
+    if !(s.lowpass_hz.is_finite() && s.lowpass_hz >= 0.0) {
+        return Err(ModelError::invalid(
+            "simulation.lowpass_hz",
+            s.lowpass_hz,
+            "must be a finite cut-off ≥ 0 Hz (0: no filter)",
+        ));
+    }
+    if s.lowpass_hz > 0.0 {
+        Butterworth::new(s.lowpass_order as usize, s.lowpass_hz, 1.0 / s.dt)?;
+    }
+    Ok(())
+}
+
+fn check_dynamic_rail(p: &Params) -> Result<(), ModelError> {
+    let needs = "catenary.model = \"dynamic\" needs it (ei, mass_per_m, k_support, spans, \
+                 contact_stiffness and modes have no default)";
+    let spec = DynamicRailSpec::of(&p.catenary)
+        .map_err(|key| ModelError::invalid(key, "(missing)", needs))?;
+    let ph = &p.pantograph;
+    if ph.model == CollectorModel::TwoMass && ph.friction_frame > 0.0 {
+        return Err(ModelError::invalid(
+            "pantograph.friction_frame",
+            ph.friction_frame,
+            "the dynamic rail's coupled step has no dry friction: set it to 0 (the two_mass \
+             collector then runs as its 2-mass chain) or use pantograph.model = \"chain\"",
+        ));
+    }
+    let kc = p.catenary.contact_stiffness.unwrap_or(f64::NAN);
+    if !(kc.is_finite() && kc > 0.0) {
+        return Err(ModelError::invalid(
+            "catenary.contact_stiffness",
+            kc,
+            "must be a finite penalty stiffness > 0 N/m",
+        ));
+    }
+    if p.simulation.speed_kmh <= 0.0 {
+        return Err(ModelError::invalid(
+            "simulation.speed_kmh",
+            p.simulation.speed_kmh,
+            "the dynamic rail's run lasts until the collector reaches the rail's end: it needs \
+             a speed > 0",
+        ));
+    }
+    let rail_fault = |e: DynamicRailError| match e {
+        DynamicRailError::InvalidSpec {
+            field,
+            value,
+            reason,
+        } => ModelError::invalid(key_of(field), value, reason),
+        other => ModelError::invalid("catenary.ei", spec.ei, other.to_string()),
+    };
+    spec.validate().map_err(rail_fault)?;
+    shared_rail(&spec).map_err(rail_fault)?;
+    Ok(())
+}
+
 /// The largest stable Δt of the explicit Newmark step (β = 0, γ = ½), s.
 ///
 /// The undamped limit is ω_max Δt ≤ 2 whatever the viscous damping (Newmark's Ω_crit = 2 for
@@ -176,9 +298,21 @@ fn rail_error(spec: &RailSpec, fault: FemError) -> ModelError {
 /// stiffest, K_max (losing contact only lowers it). Friction, linearised implicitly in the step,
 /// adds no limit. A dynamic bogie adds ω_b Δt ≤ 2. This is the smaller of the two, for `p` with
 /// its K_max in place (a physical rail's from [`build()`]).
+///
+/// The chain collector's explicit step has the same limit with the chain's highest frequency
+/// ([`ChainSpec::natural_omegas`]). The dynamic rail's step (Newmark average acceleration) is
+/// unconditionally stable: only a dynamic bogie limits it.
 pub fn stability_limit(p: &Params) -> f64 {
-    let panto = LinearPantograph::new(&p.pantograph);
-    let omega_max = panto.natural_omegas(p.catenary.k_max)[1];
+    let omega_max = match (p.catenary.model, p.pantograph.model) {
+        (RailModel::Dynamic, _) => 0.0,
+        (RailModel::Stiffness, CollectorModel::Chain) => ChainSpec::of(&p.pantograph)
+            .natural_omegas(p.catenary.k_max)
+            .into_iter()
+            .fold(0.0, f64::max),
+        (RailModel::Stiffness, CollectorModel::TwoMass) => {
+            LinearPantograph::new(&p.pantograph).natural_omegas(p.catenary.k_max)[1]
+        }
+    };
     let mut limit = 2.0 / omega_max;
     if p.bogie.dynamic {
         limit = limit.min(2.0 / Bogie::new(&p.bogie).omega());

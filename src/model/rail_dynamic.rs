@@ -134,7 +134,40 @@ fn bad(field: &'static str, value: f64, reason: impl Into<String>) -> DynamicRai
     }
 }
 
+/// The `[catenary]` key of each [`DynamicRailSpec`] field.
+pub fn key_of(field: &str) -> String {
+    format!("catenary.{field}")
+}
+
 impl DynamicRailSpec {
+    /// The dynamic rail `c` describes (`catenary.model = "dynamic"`), or the first key it
+    /// lacks: `ei`, `mass_per_m`, `k_support`, `spans`, `contact_stiffness` (checked here though
+    /// not a field: the coupled model needs it) and `modes` have no default.
+    pub fn of(c: &crate::params::CatenaryParams) -> Result<Self, &'static str> {
+        let ei = c.ei.ok_or("catenary.ei")?;
+        let mass_per_m = c.mass_per_m.ok_or("catenary.mass_per_m")?;
+        let k_support = c.k_support.ok_or("catenary.k_support")?;
+        let spans = c.spans.ok_or("catenary.spans")?;
+        c.contact_stiffness.ok_or("catenary.contact_stiffness")?;
+        let modes = c.modes.ok_or("catenary.modes")?;
+        Ok(DynamicRailSpec {
+            spans: spans as usize,
+            span: c.span,
+            ei,
+            mass_per_m,
+            k_support,
+            m_support: c.m_support.unwrap_or(0.0),
+            c_support: c.c_support,
+            joint_mass: c.joint_mass,
+            joint_spacing: c.joint_spacing,
+            rayleigh_alpha: c.rayleigh_alpha,
+            rayleigh_beta: c.rayleigh_beta,
+            gravity: c.gravity,
+            elements_per_span: c.elements_per_span as usize,
+            modes: modes as usize,
+        })
+    }
+
     /// Number of free dofs of the FE model: 2 per node, less the rigid brackets' `w` dofs.
     pub fn free_dofs(&self) -> usize {
         let nodes = self.spans * self.elements_per_span + 1;

@@ -25,6 +25,9 @@ mod x86;
 use super::time_loop::{run_group, NoObserver, Observer};
 use super::timing::{LaneClock, Timing};
 use super::{Precision, RunResult};
+use super::StepperKind;
+use crate::integrate::chain::ChainCoefficients;
+use crate::integrate::coupled::CoupledStepper;
 use crate::integrate::explicit::LinearStepper;
 use crate::integrate::nonlinear::NonlinearModel;
 use crate::integrate::stepper::{StepOutput, Stepper};
@@ -132,6 +135,17 @@ impl LaneModel for LinearModel {
     }
 }
 
+/// The chain collector on the stiffness rail (`integrate::chain`).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct ChainModel;
+
+impl LaneModel for ChainModel {
+    type Stepper<V: LaneBundle> = ChainCoefficients<V>;
+    fn stepper<V: LaneBundle>(&self, params: &[&Params]) -> ChainCoefficients<V> {
+        ChainCoefficients::lane_group(params)
+    }
+}
+
 /// Runs `W` instances that share `timing` in lockstep lanes of `T` with `model`.
 pub fn run_lane_group<T: Scalar, const W: usize, M: LaneModel>(
     model: &M,
@@ -157,7 +171,9 @@ pub(super) fn run_portable<V: LaneBundle, M: LaneModel>(
     run_group::<V, _, _>(&mut stepper, &clocks, timing, &mut NoObserver)
 }
 
-/// Runs every instance of `params` with the linear model, in lane groups over rayon threads.
+/// Runs every instance of `params` with its linear model ([`StepperKind`]): the 2-DOF and the
+/// chain collector on the stiffness rail in lane groups over rayon threads, the dynamic rail one
+/// instance per rayon task in f64 (whatever `precision`).
 ///
 /// Results come back in the order of `params`. `progress` is called with the number of
 /// instances finished so far, from whichever thread finished them. The groups are compiled for
@@ -167,13 +183,7 @@ pub fn run_linear(
     precision: Precision,
     progress: &(dyn Fn(usize) + Sync),
 ) -> Vec<RunResult> {
-    run_lanes_at(
-        &LinearModel,
-        SimdLevel::detect(),
-        params,
-        precision,
-        progress,
-    )
+    run_linear_at(SimdLevel::detect(), params, precision, progress)
 }
 
 /// [`run_linear`] at a given SIMD level (one of [`SimdLevel::available`]).
@@ -183,7 +193,25 @@ pub fn run_linear_at(
     precision: Precision,
     progress: &(dyn Fn(usize) + Sync),
 ) -> Vec<RunResult> {
-    run_lanes_at(&LinearModel, level, params, precision, progress)
+    super::run_by_kind(params, progress, |kind, part, progress| match kind {
+        StepperKind::TwoMass => run_lanes_at(&LinearModel, level, part, precision, progress),
+        StepperKind::Chain => run_lanes_at(&ChainModel, level, part, precision, progress),
+        StepperKind::Coupled => run_coupled(part, progress),
+    })
+}
+
+/// Runs every instance of `params` on the dynamic rail (`catenary.model = "dynamic"`), one
+/// instance per rayon task, in f64; results in the order of `params`.
+pub fn run_coupled(params: &[Params], progress: &(dyn Fn(usize) + Sync)) -> Vec<RunResult> {
+    let done = AtomicUsize::new(0);
+    params
+        .par_iter()
+        .map(|p| {
+            let (r, _) = run_single(p, false);
+            progress(done.fetch_add(1, Ordering::Relaxed) + 1);
+            r
+        })
+        .collect()
 }
 
 /// Runs every instance of `params` with `model` in lane groups of `level` over rayon threads.
@@ -357,10 +385,20 @@ fn run_scalar<S: Stepper<f64>>(
     }
 }
 
-/// Runs one instance of the linear model in f64, returning its result and, when `record`,
-/// every step's sample.
+/// Runs one instance of its linear model ([`StepperKind`]) in f64, returning its result and,
+/// when `record`, every step's sample. `params` must have passed [`crate::model::build()`].
 pub fn run_single(params: &Params, record: bool) -> (RunResult, Vec<Sample>) {
-    run_scalar(&mut LinearStepper::<f64>::new(&[params]), params, record)
+    match StepperKind::of(params) {
+        StepperKind::TwoMass => run_scalar(&mut LinearStepper::<f64>::new(&[params]), params, record),
+        StepperKind::Chain => match ChainCoefficients::of(params) {
+            Ok(mut c) => run_scalar(&mut c, params, record),
+            Err(_) => (RunResult::diverged_at_start(params), Vec::new()),
+        },
+        StepperKind::Coupled => match CoupledStepper::of(params) {
+            Ok(mut c) => run_scalar(&mut c, params, record),
+            Err(_) => (RunResult::diverged_at_start(params), Vec::new()),
+        },
+    }
 }
 
 /// Runs one instance of the nonlinear model, returning its result and, when `record`, every
