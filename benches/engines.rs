@@ -149,5 +149,74 @@ fn cpu_nonlinear(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, cpu_linear, gpu_linear, cpu_nonlinear);
+/// The metro rigid-catenary case of `sweeps/metro-rigid-ocs.toml` on the dynamic rail: a 3-mass
+/// chain on a 30-span rail with 100 modes, f64, one instance per rayon task.
+fn dynamic_rail_batch(n: usize, spans: u32) -> Vec<Params> {
+    let mut b = ParamsBuilder::defaults();
+    for a in [
+        "pantograph.model=\"chain\"",
+        "pantograph.masses=[10.31, 6.15, 15.30]",
+        "pantograph.stiffnesses=[53415.8, 6754.2, 40687.0]",
+        "pantograph.dampings=[29.6, 0.2, 1.14]",
+        "pantograph.static_force=110.0",
+        "catenary.model=\"dynamic\"",
+        "catenary.span=8.0",
+        "catenary.ei=2.69e5",
+        "catenary.mass_per_m=7.25",
+        "catenary.k_support=6.0e4",
+        "catenary.m_support=7.0",
+        "catenary.joint_mass=2.84",
+        "catenary.joint_spacing=12.0",
+        "catenary.rayleigh_alpha=0.0125",
+        "catenary.rayleigh_beta=1e-4",
+        "catenary.gravity=9.81",
+        "catenary.contact_stiffness=82300.0",
+        "catenary.modes=100",
+        "catenary.elements_per_span=8",
+        "simulation.skip=0",
+        "track.tolerance=0",
+    ] {
+        b.set_assignment(a, "bench").unwrap();
+    }
+    b.set_assignment(&format!("catenary.spans={spans}"), "bench")
+        .unwrap();
+    b.set_assignment("simulation.speed_kmh=120", "bench").unwrap();
+    let base = pantosweep::model::validated(&b).expect("dynamic rail bench batch");
+    (0..n)
+        .map(|i| {
+            let mut p = base.clone();
+            p.simulation.speed_kmh = 120.0 + 40.0 * i as f64 / n.max(2) as f64;
+            p
+        })
+        .collect()
+}
+
+fn cpu_dynamic_rail(c: &mut Criterion) {
+    // Short lines (2 spans: 16 m, ~0.45 s at 120–160 km/h) on the 30-span rail's reduction
+    // would change the rail; keep 30 spans and few instances instead.
+    let mut group = c.benchmark_group("cpu_dynamic_rail_f64_30spans_100modes");
+    for n in if short_mode() { vec![2] } else { vec![16, 64] } {
+        let params = dynamic_rail_batch(n, 30);
+        let steps: u64 = params
+            .iter()
+            .map(|p| pantosweep::engine::timing::Timing::of(p).steps + 1)
+            .sum();
+        group.throughput(Throughput::Elements(steps));
+        group.sample_size(10);
+        group.warm_up_time(Duration::from_millis(300));
+        group.measurement_time(Duration::from_secs(4));
+        group.bench_with_input(BenchmarkId::from_parameter(n), &params, |b, params| {
+            b.iter(|| {
+                black_box(pantosweep::engine::cpu::run_linear(
+                    black_box(params),
+                    Precision::F64,
+                    &|_| {},
+                ))
+            })
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, cpu_linear, gpu_linear, cpu_nonlinear, cpu_dynamic_rail);
 criterion_main!(benches);

@@ -263,6 +263,7 @@ fn every_new_key_rejects_its_bad_values_by_name() {
         (with(&["pantograph.friction_frame=0.5"]), "pantograph.friction_frame"),
         (with(&["simulation.speed_kmh=0"]), "simulation.speed_kmh"),
         (with(&["simulation.skip_spans=4", "simulation.end_skip_spans=3"]), "simulation.end_skip_spans"),
+        (with(&["simulation.skip_spans=3", "simulation.end_skip_spans=3"]), "simulation.end_skip_spans"),
         (
             vec!["pantograph.model=\"chain\"", "pantograph.masses=[3.0]", "pantograph.stiffnesses=[1.0, 2.0]", "pantograph.dampings=[1.0]"],
             "pantograph.stiffnesses",
@@ -293,4 +294,26 @@ fn every_new_key_rejects_its_bad_values_by_name() {
         let (_, message) = fault(&[bad]);
         assert!(message.contains(key), "{bad}: {message}");
     }
+}
+
+#[test]
+fn the_nonlinear_model_refuses_a_chain_or_the_dynamic_rail_in_a_sweep() {
+    let dir = std::env::temp_dir().join(format!("pantosweep-line-models-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("nonlinear-chain.toml");
+    std::fs::write(
+        &file,
+        "models = [\"linear\", \"nonlinear\"]\n\n[set]\n\"pantograph.model\" = \"chain\"\n\
+         \"pantograph.masses\" = [3.0, 8.5]\n\"pantograph.stiffnesses\" = [1.5e5, 2000.0]\n\
+         \"pantograph.dampings\" = [30.0, 40.0]\n",
+    )
+    .unwrap();
+    let err = pantosweep::sweep::plan::SweepPlan::from_file(&file)
+        .err()
+        .expect("a chain with the nonlinear model must be refused")
+        .to_string();
+    std::fs::remove_dir_all(&dir).ok();
+    println!("{err}");
+    assert!(err.contains("nonlinear-chain.toml:1"), "{err}");
+    assert!(err.contains("pantograph.model"), "{err}");
 }

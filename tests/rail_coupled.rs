@@ -276,27 +276,3 @@ fn coupled_response_converges_in_modes() {
     assert!(last < 0.02 * sigma(&reference));
 }
 
-#[test]
-fn step_rate_on_a_thirty_span_rail_with_100_modes() {
-    let spec = metro(30, 8, 100);
-    let t0 = std::time::Instant::now();
-    let c = coefficients(&spec, &metro_chain(), 1e-4);
-    let build = t0.elapsed();
-    let (mut s, _) = c.initial(spec.span, 0.0);
-    let steps = 200_000;
-    let t1 = std::time::Instant::now();
-    let mut acc = 0.0;
-    for k in 1..=steps {
-        let t = k as f64 * 1e-4;
-        acc += c.step(&mut s, spec.span + 30.0 * t, 0.0).contact_force;
-    }
-    let dt = t1.elapsed().as_secs_f64();
-    println!(
-        "30 spans, {} dofs, 100 modes: reduction {:.2} s; {:.3e} steps/s single instance (mean F_c {:.2} N)",
-        spec.free_dofs(),
-        build.as_secs_f64(),
-        steps as f64 / dt,
-        acc / steps as f64
-    );
-    assert!(acc.is_finite());
-}

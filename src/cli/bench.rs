@@ -175,8 +175,11 @@ pub fn bench(args: BenchArgs) -> Result<()> {
     let cpu_s = process_cpu_s().zip(cpu0).map(|(b, a)| b - a);
 
     let sim = &params[0].simulation;
-    let steps = sim.steps();
-    let instance_steps = params.len() as u64 * (steps + 1);
+    // Each instance's steps as the engine runs them (on a line of `catenary.spans` the run is
+    // the line, so its length depends on the speed).
+    let steps_of = |p: &Params| pantosweep::engine::timing::Timing::of(p).steps;
+    let steps = steps_of(&params[0]);
+    let instance_steps: u64 = params.iter().map(|p| steps_of(p) + 1).sum();
     let report = BenchReport {
         engine: engine.name().to_string(),
         adapter: engine.adapter(),
@@ -197,7 +200,7 @@ pub fn bench(args: BenchArgs) -> Result<()> {
         duration_s: sim.duration,
         skip_s: sim.skip,
         steps,
-        first_counted_step: sim.first_counted_step(),
+        first_counted_step: pantosweep::engine::timing::Timing::of(&params[0]).first_counted,
         instance_steps,
         wall_s,
         cpu_s,

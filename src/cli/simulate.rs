@@ -1,6 +1,6 @@
 //! `simulate`, `modes` and `table`: single runs of the default or a user's collector.
 
-use super::{EngineArg, ParamArgs, PrecisionArg};
+use super::{EngineArg, InputError, ParamArgs, PrecisionArg};
 use anyhow::Result;
 use clap::Args;
 use pantosweep::engine::cpu;
@@ -70,6 +70,7 @@ fn modes_hz(p: &Params) -> Vec<f64> {
 
 /// The nonlinear model of `p` (its frame calibrated to F_s).
 fn nonlinear_model(p: &Params) -> Result<NonlinearModel> {
+    pantosweep::model::build::check_nonlinear(p).map_err(|e| InputError(e.to_string()))?;
     NonlinearModel::new(p).map_err(|e| anyhow::anyhow!("the nonlinear frame ([frame]): {e}"))
 }
 

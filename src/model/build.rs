@@ -248,6 +248,28 @@ fn check_extensions(p: &Params) -> Result<(), ModelError> {
     Ok(())
 }
 
+/// Whether the nonlinear multibody frame can run `p`: it is the paper's collector on the
+/// stiffness rail, so a chain collector or the dynamic rail is an error naming the key.
+pub fn check_nonlinear(p: &Params) -> Result<(), ModelError> {
+    if p.pantograph.model != CollectorModel::TwoMass {
+        return Err(ModelError::invalid(
+            "pantograph.model",
+            "\"chain\"",
+            "the nonlinear model is the multibody frame carrying the head: it needs \
+             pantograph.model = \"two_mass\" (run the chain with models = [\"linear\"])",
+        ));
+    }
+    if p.catenary.model != RailModel::Stiffness {
+        return Err(ModelError::invalid(
+            "catenary.model",
+            "\"dynamic\"",
+            "the nonlinear model runs on the stiffness rail K(x) only (run the dynamic rail \
+             with models = [\"linear\"])",
+        ));
+    }
+    Ok(())
+}
+
 fn check_dynamic_rail(p: &Params) -> Result<(), ModelError> {
     let needs = "catenary.model = \"dynamic\" needs it (ei, mass_per_m, k_support, spans, \
                  contact_stiffness and modes have no default)";
@@ -287,6 +309,18 @@ fn check_dynamic_rail(p: &Params) -> Result<(), ModelError> {
         other => ModelError::invalid("catenary.ei", spec.ei, other.to_string()),
     };
     spec.validate().map_err(rail_fault)?;
+    let s = &p.simulation;
+    if s.skip_spans as u64 + s.end_skip_spans as u64 >= spec.spans as u64 {
+        return Err(ModelError::invalid(
+            "simulation.end_skip_spans",
+            s.end_skip_spans,
+            format!(
+                "skip_spans = {} and end_skip_spans = {} leave no span of the {}-span line to \
+                 define the static height over",
+                s.skip_spans, s.end_skip_spans, spec.spans
+            ),
+        ));
+    }
     shared_rail(&spec).map_err(rail_fault)?;
     Ok(())
 }

@@ -127,7 +127,9 @@ pub struct CatenaryParams {
     /// Extension: the rail model, `"stiffness"` (K(x), default) or `"dynamic"` (the keys below).
     #[serde(default)]
     pub model: RailModel,
-    /// Extension, dynamic: N, spans of the line (the rail runs over [0, N·L]).
+    /// Extension: N, spans of the line (the rail runs over [0, N·L], and the run lasts until the
+    /// collector reaches its end). Required by the dynamic rail; optional on the stiffness rail,
+    /// where it replaces `simulation.duration`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub spans: Option<u32>,
     /// Extension, dynamic: k_c, penalty stiffness between head and rail, N/m.
@@ -267,7 +269,8 @@ pub struct SimulationParams {
     #[serde(default = "default_spectrum_max_hz")]
     pub spectrum_max_hz: f64,
     /// Extension: cut-off of the causal Butterworth low-pass applied to F_c before its mean, σ,
-    /// max and min, Hz; 0 = off (default). Loss of contact is counted on the unfiltered force.
+    /// max, min and spectrum, Hz; 0 = off (default). Loss of contact is counted on the
+    /// unfiltered force.
     #[serde(default)]
     pub lowpass_hz: f64,
     /// Extension: the low-pass's order (1 to 10), default 6.
@@ -276,7 +279,7 @@ pub struct SimulationParams {
     /// Extension: spans of L left out at the start of the statistics window (besides `skip`).
     #[serde(default)]
     pub skip_spans: u32,
-    /// Extension: spans left out at the end of the line (the dynamic rail's `spans`).
+    /// Extension: spans left out at the end of the line (needs `catenary.spans`).
     #[serde(default)]
     pub end_skip_spans: u32,
 }

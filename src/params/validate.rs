@@ -42,6 +42,9 @@ pub(super) fn validate(p: &Params) -> Result<(), (&'static str, String)> {
         }
     }
     positive("catenary.span", c.span)?;
+    if c.spans == Some(0) {
+        return Err(("catenary.spans", "the line has at least 1 span".into()));
+    }
     if c.profile == StiffnessLaw::Fem && c.rail().is_none() {
         return Err((
             "catenary.profile",

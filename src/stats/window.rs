@@ -5,15 +5,18 @@
 //! line and the start-up time is over:
 //!
 //! ```text
-//! skip_spans · L ≤ V n Δt ≤ (N − end_skip_spans) · L,   n Δt ≥ skip,   n ≤ round(duration / Δt)
+//! skip_spans · L ≤ V n Δt ≤ (N − end_skip_spans) · L,   n Δt ≥ skip,   n ≤ n_end
 //! ```
 //!
 //! so the counted steps are n_first ..= n_last. A step that lands on a boundary is counted: the
 //! comparisons are made in step units with a tolerance of 1e-9 step (relative, at least 1e-9),
 //! far below one step and far above the rounding of V n Δt, so V·n·Δt = skip_spans·L in exact
 //! arithmetic counts whatever the floating-point rounding, and the step one Δt before does not.
-//! The time skip is today's `SimulationParams::first_counted_step`. On the stiffness rail (a
-//! periodic rail without ends) `spans` is `None` and only the start of the window in spans applies.
+//! The time skip is today's `SimulationParams::first_counted_step`. n_end is the run's last
+//! step: floor(N L / (V Δt)) on a line of N = `catenary.spans` spans (the collector at its end),
+//! round(duration / Δt) without one. Without `catenary.spans` (a periodic stiffness rail without
+//! ends) only the start of the window in spans applies. The engines stop at n_last: nothing
+//! after the window changes a statistic.
 
 /// The inputs of the window, SI units.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -24,7 +27,7 @@ pub struct WindowSpec {
     pub dt: f64,
     /// L, m: the span (bracket spacing).
     pub span: f64,
-    /// N: spans of the line (`catenary.spans`), or `None` for the stiffness rail.
+    /// N: spans of the line (`catenary.spans`), or `None` for a rail without ends.
     pub spans: Option<u32>,
     /// Spans left out at the start of the line.
     pub skip_spans: u32,
@@ -32,20 +35,19 @@ pub struct WindowSpec {
     pub end_skip_spans: u32,
     /// The start-up time left out, s (`simulation.skip`, ≥ 0).
     pub skip: f64,
-    /// The last step simulated, round(duration / Δt).
+    /// n_end, the run's last step (see the module doc).
     pub steps: u64,
 }
 
 impl WindowSpec {
-    /// The window of `p`. On the dynamic rail (`catenary.model = "dynamic"`) the line has
-    /// `catenary.spans` spans and the run lasts until the contact point reaches its end,
-    /// floor(N L / (V Δt)) steps (`simulation.duration` is not used); on the stiffness rail it
-    /// lasts round(duration / Δt) steps.
+    /// The window of `p`. Where the line has a length, `catenary.spans` spans (required by the
+    /// dynamic rail, optional on the stiffness rail, which then runs the same line), the run
+    /// lasts until the contact point reaches its end, floor(N L / (V Δt)) steps, and
+    /// `simulation.duration` is not used; otherwise it lasts round(duration / Δt) steps.
     pub fn of(p: &crate::params::Params) -> Self {
         let s = &p.simulation;
         let c = &p.catenary;
-        let dynamic = c.model == crate::params::RailModel::Dynamic;
-        let spans = if dynamic { c.spans } else { None };
+        let spans = c.spans;
         let steps = match spans {
             Some(n) if s.speed_mps() > 0.0 => {
                 let q = n as f64 * c.span / (s.speed_mps() * s.dt);
@@ -212,8 +214,8 @@ fn check_inputs(w: &WindowSpec) -> Result<(), WindowError> {
         return Err(WindowError::Invalid {
             key: "simulation.end_skip_spans",
             value: w.end_skip_spans.to_string(),
-            reason: "a rail without ends (catenary.model = \"stiffness\") has no last span to \
-                     leave out; give catenary.spans (the dynamic rail)"
+            reason: "a line without ends has no last span to leave out: give catenary.spans \
+                     (the line's length in spans)"
                 .into(),
         });
     }

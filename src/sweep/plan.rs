@@ -319,6 +319,16 @@ impl Planner<'_> {
                     .join(", "),
                 source: Box::new(source),
             })?;
+            if models.contains(&Model::Nonlinear) {
+                crate::model::build::check_nonlinear(&params).map_err(|e| {
+                    self.invalid(
+                        spec.models.as_ref().and_then(|m| self.line(m)),
+                        "models",
+                        "\"nonlinear\"",
+                        format!("instance {id}: {e}"),
+                    )
+                })?;
+            }
             instances.push(Instance {
                 id: id as u64,
                 values: values
