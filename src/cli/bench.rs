@@ -227,16 +227,21 @@ pub fn bench(args: BenchArgs) -> Result<()> {
             .or(report.simd)
             .map(|a| format!(" ({a})"))
             .unwrap_or_default();
+        let (shortest, longest) = params.iter().fold((u64::MAX, 0), |(lo, hi), p| {
+            let n = steps_of(p) + 1;
+            (lo.min(n), hi.max(n))
+        });
+        let runs = if shortest == longest {
+            format!("× {longest} steps (dt {} s, {} s)", sim.dt, (longest - 1) as f64 * sim.dt)
+        } else {
+            format!(
+                "× {shortest}–{longest} steps (dt {} s; each runs its line), {instance_steps} instance-steps",
+                sim.dt
+            )
+        };
         println!(
-            "engine {}{adapter}, {}, {}, {} instances × {} steps (dt {} s, {} s), {} threads",
-            report.engine,
-            report.model,
-            report.precision,
-            report.instances,
-            steps + 1,
-            sim.dt,
-            sim.duration,
-            report.threads
+            "engine {}{adapter}, {}, {}, {} instances {runs}, {} threads",
+            report.engine, report.model, report.precision, report.instances, report.threads
         );
         match cpu_s {
             Some(cpu) => {
