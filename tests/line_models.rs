@@ -72,57 +72,66 @@ const PHYSICAL_RAIL: [&str; 5] = [
     "catenary.m_support=1.5",
 ];
 
+/// The metro rail of sweeps/metro-rigid-ocs.toml (8 m spans: its point stiffness varies by
+/// 2.2× between bracket and mid-span) and its 3-mass collector, gravity 0.
+const METRO: [&str; 15] = [
+    "pantograph.model=\"chain\"",
+    "pantograph.masses=[10.31, 6.15, 15.30]",
+    "pantograph.stiffnesses=[53415.8, 6754.2, 40687.0]",
+    "pantograph.dampings=[29.6, 0.2, 1.14]",
+    "pantograph.static_force=110.0",
+    "catenary.span=8.0",
+    "catenary.spans=7",
+    "catenary.ei=2.69e5",
+    "catenary.mass_per_m=7.25",
+    "catenary.k_support=6.0e4",
+    "catenary.m_support=7.0",
+    "catenary.profile=\"fem\"",
+    "track.tolerance=0",
+    "simulation.skip=0",
+    "simulation.dt=1e-3",
+];
+
 #[test]
 fn at_walking_pace_the_dynamic_rail_is_the_fem_stiffness_rail() {
-    // 1 km/h over 7 spans, gravity 0, statistics over the 3 middle spans; the stiffness rail
-    // with the FE profile of the same rail, over the same stretch. k_c = 1e7 N/m is 80× the
-    // rail's point stiffness (1.2e5 N/m). Rayleigh α = 5/s (ζ ≈ 2 % at the rail's 17 Hz bounce
-    // on its brackets) lets the start-up transient die before the window: an undamped rail
-    // rings at that mode through the whole run (σ 0.03 N instead of 0.01 N). At k_c = 1e9 N/m
-    // and Δt = 2e-4 s the head–rail contact mode (≈ 2.9 kHz, beyond Nyquist) rings undamped in
-    // the average-acceleration scheme and σ grows to 0.1–0.2 N (README, "Dynamic rail").
-    let common = [
-        &PHYSICAL_RAIL[..],
-        &[
-            "simulation.speed_kmh=1",
-            "simulation.dt=2e-4",
-            "simulation.skip=0",
-            "simulation.skip_spans=2",
-        ],
-    ]
-    .concat();
+    // 1 km/h over 7 spans, statistics over the 3 middle spans, on both rail models. Quasi-
+    // statically F_c(x) = Δ / (c(x) + 1/k_c + Σ 1/k_i) on the dynamic rail and Δ' / (1/K(x) +
+    // Σ 1/k_i) on the stiffness rail: the same shape (c = 1/K, k_c = 1e7 N/m ≫ K ≈ 3–7e4 N/m),
+    // scaled by where each model puts F_s (at the mean static height; at K0), so the statistics
+    // agree relative to the mean. The stiffness rail's K(x) is the FE profile's 8-harmonic
+    // series, which rounds the cusp at the bracket: max/F_m differs by 0.9 %. Rayleigh α = 2/s
+    // lets the rail's start-up transient die before the window.
+    let common = [&METRO[..], &["simulation.speed_kmh=1", "simulation.skip_spans=2", "simulation.end_skip_spans=2"]].concat();
     let dynamic = params(
         &[
             &common[..],
             &[
                 "catenary.model=\"dynamic\"",
-                "catenary.spans=7",
                 "catenary.contact_stiffness=1e7",
                 "catenary.modes=60",
                 "catenary.elements_per_span=8",
-                "catenary.rayleigh_alpha=5",
-                "simulation.end_skip_spans=2",
+                "catenary.rayleigh_alpha=2",
             ],
         ]
         .concat(),
     );
-    // The stiffness run ends where the dynamic window does: 5 spans of 0.85 m at 1 km/h.
-    let end = format!("simulation.duration={}", 5.0 * 0.85 / (1.0 / 3.6));
-    let stiffness = params(&[&common[..], &["catenary.profile=\"fem\"", &end]].concat());
+    let stiffness = params(&common);
     let (d, _) = run_single(&dynamic, false);
     let (s, _) = run_single(&stiffness, false);
-    let f_s = dynamic.pantograph.static_force;
     println!("dynamic  : {:?}", d.stats);
     println!("stiffness: {:?}", s.stats);
-    assert!(rel(d.stats.samples as f64, s.stats.samples as f64) < 1e-4);
-    for (name, a, b) in [
-        ("mean", d.stats.mean_n, s.stats.mean_n),
-        ("σ", d.stats.std_n, s.stats.std_n),
-        ("max", d.stats.max_n, s.stats.max_n),
-        ("min", d.stats.min_n, s.stats.min_n),
+    assert_eq!(d.stats.samples, s.stats.samples);
+    assert!(d.stats.std_n > 0.02 * d.stats.mean_n, "the force must vary along the span");
+    let (dm, sm) = (d.stats.mean_n, s.stats.mean_n);
+    for (name, a, b, tol) in [
+        ("σ/F_m", d.stats.std_n / dm, s.stats.std_n / sm, 0.005),
+        ("max/F_m", d.stats.max_n / dm, s.stats.max_n / sm, 0.012),
+        ("min/F_m", d.stats.min_n / dm, s.stats.min_n / sm, 0.005),
     ] {
-        assert!((a - b).abs() <= 1e-3 * f_s, "{name}: dynamic {a} N vs stiffness {b} N");
+        println!("{name}: dynamic {a:.6}, stiffness {b:.6}, relative difference {:.2e}", rel(a, b));
+        assert!(rel(a, b) <= tol, "{name}: dynamic {a} vs stiffness {b}");
     }
+    assert!(rel(dm, sm) <= 0.03, "F_m: {dm} vs {sm}");
 }
 
 #[test]
@@ -230,6 +239,8 @@ fn every_new_key_rejects_its_bad_values_by_name() {
             "catenary.contact_stiffness=1e6",
             "catenary.modes=10",
             "simulation.skip=0",
+            "simulation.skip_spans=1",
+            "simulation.end_skip_spans=1",
         ],
     ]
     .concat();
@@ -262,6 +273,8 @@ fn every_new_key_rejects_its_bad_values_by_name() {
         (with(&["catenary.gravity=-9.81"]), "catenary.gravity"),
         (with(&["pantograph.friction_frame=0.5"]), "pantograph.friction_frame"),
         (with(&["simulation.speed_kmh=0"]), "simulation.speed_kmh"),
+        (with(&["simulation.skip_spans=0"]), "simulation.skip_spans"),
+        (with(&["simulation.end_skip_spans=0"]), "simulation.end_skip_spans"),
         (with(&["simulation.skip_spans=4", "simulation.end_skip_spans=3"]), "simulation.end_skip_spans"),
         (with(&["simulation.skip_spans=3", "simulation.end_skip_spans=3"]), "simulation.end_skip_spans"),
         (

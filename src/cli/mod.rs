@@ -5,6 +5,7 @@
 mod bench;
 mod catenary;
 mod gpu;
+mod hunt;
 mod plan;
 mod simulate;
 mod sweep;
@@ -51,6 +52,8 @@ pub enum Command {
     Merge(sweep::MergeArgs),
     /// Summarise a sweep's results: Table 1 by speed, resonances, failing designs; --plot for PNGs.
     Report(sweep::ReportArgs),
+    /// Each design's critical speed (largest σ, or another objective), found adaptively.
+    Hunt(hunt::HuntArgs),
 }
 
 impl Command {
@@ -63,6 +66,7 @@ impl Command {
             Command::Plan(a) => plan::plan(a),
             Command::Merge(a) => sweep::merge(a),
             Command::Report(a) => sweep::report(a),
+            Command::Hunt(a) => hunt::hunt(a),
             Command::Catenary(a) => catenary::catenary(a),
             Command::Adapters => gpu::adapters(),
             Command::Bench(a) => bench::bench(a),

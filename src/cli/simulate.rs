@@ -62,10 +62,7 @@ impl ModelKind {
 }
 
 fn modes_hz(p: &Params) -> Vec<f64> {
-    let catenary = Catenary::new(&p.catenary);
-    LinearPantograph::new(&p.pantograph)
-        .modes_hz(catenary.k0)
-        .to_vec()
+    pantosweep::sweep::run::modes_hz(p)
 }
 
 /// The nonlinear model of `p` (its frame calibrated to F_s).

@@ -56,7 +56,7 @@ pub struct ReportArgs {
 }
 
 /// Input faults become exit status 2, the machine's exit status 1.
-fn lift(e: impl Into<SweepError>) -> anyhow::Error {
+pub(super) fn lift(e: impl Into<SweepError>) -> anyhow::Error {
     e.into().into()
 }
 

@@ -310,6 +310,19 @@ fn check_dynamic_rail(p: &Params) -> Result<(), ModelError> {
     };
     spec.validate().map_err(rail_fault)?;
     let s = &p.simulation;
+    for (key, value) in [
+        ("simulation.skip_spans", s.skip_spans),
+        ("simulation.end_skip_spans", s.end_skip_spans),
+    ] {
+        if value == 0 {
+            return Err(ModelError::invalid(
+                key,
+                value,
+                "the dynamic rail ends on brackets that have no neighbour beyond them: leave at \
+                 least its first and last span out of the statistics (1 or more)",
+            ));
+        }
+    }
     if s.skip_spans as u64 + s.end_skip_spans as u64 >= spec.spans as u64 {
         return Err(ModelError::invalid(
             "simulation.end_skip_spans",

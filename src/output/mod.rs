@@ -6,6 +6,7 @@
 //! Output knows nothing of sweep plans: what the store must know of a run comes to it as plain
 //! data ([`store::StoreSpec`]).
 
+pub mod hunt;
 pub mod parquet;
 pub mod plot;
 pub mod report;

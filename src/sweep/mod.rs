@@ -7,6 +7,7 @@
 //! file is found by [`plan::SweepPlan::from_file`] before any simulation starts, and each names
 //! the file, the line or key, and the value.
 
+pub mod hunt;
 pub mod plan;
 pub mod run;
 pub mod shard;

@@ -10,6 +10,8 @@ use super::shard::Shard;
 use super::SweepError;
 use crate::engine::LinearEngine;
 use crate::model::catenary::Catenary;
+use crate::model::chain::ChainSpec;
+use crate::params::{CollectorModel, RailModel};
 use crate::model::pantograph::LinearPantograph;
 use crate::output::parquet::{meta, ResultRow};
 use crate::output::store::{Layout, Store, StoreSpec};
@@ -130,12 +132,22 @@ pub fn plan_metadata(plan: &SweepPlan, engine: &LinearEngine) -> BTreeMap<String
     ])
 }
 
-/// Modal frequencies of the linear system in contact with K0, Hz.
+/// Modal frequencies of the collector in contact, Hz: the 2-DOF's or the chain's
+/// ([`ChainSpec::modes_hz`]) against K0; on the dynamic rail, the chain's against K0 (the FE
+/// rail's mean point stiffness) in series with the contact stiffness k_c (the rail's own modes
+/// are not in the list).
 pub fn modes_hz(p: &Params) -> Vec<f64> {
-    let catenary = Catenary::new(&p.catenary);
-    LinearPantograph::new(&p.pantograph)
-        .modes_hz(catenary.k0)
-        .to_vec()
+    let k0 = Catenary::new(&p.catenary).k0;
+    match (p.catenary.model, p.pantograph.model) {
+        (RailModel::Stiffness, CollectorModel::TwoMass) => {
+            LinearPantograph::new(&p.pantograph).modes_hz(k0).to_vec()
+        }
+        (RailModel::Stiffness, CollectorModel::Chain) => ChainSpec::of(&p.pantograph).modes_hz(k0),
+        (RailModel::Dynamic, _) => {
+            let kc = p.catenary.contact_stiffness.unwrap_or(f64::INFINITY);
+            ChainSpec::of(&p.pantograph).modes_hz(1.0 / (1.0 / k0 + 1.0 / kc))
+        }
+    }
 }
 
 /// Runs `instances` with every model of the plan: rows sorted by instance, then model.
@@ -189,6 +201,22 @@ pub fn run(
     opts: &RunOptions,
 ) -> Result<RunOutcome, SweepError> {
     let models = plan.models.len();
+    if plan.precision == crate::engine::Precision::F32 {
+        if let Some(i) = plan.instances.iter().find(|i| {
+            crate::engine::StepperKind::of(&i.params) == crate::engine::StepperKind::Coupled
+        }) {
+            return Err(SweepError::Invalid {
+                file: plan.source.clone(),
+                line: None,
+                key: "precision".into(),
+                value: "\"f32\"".into(),
+                reason: format!(
+                    "instance {} runs on the dynamic rail, whose step is f64 only: use f64",
+                    i.id
+                ),
+            });
+        }
+    }
     let mine = opts.shard.select(plan);
     let rows = mine.len() as u64 * models as u64;
     let chunks: Vec<&[&Instance]> = mine.chunks(plan.chunk_size).collect();

@@ -1,0 +1,77 @@
+//! The hunt file (`pantosweep hunt`): one row per design, the result table's columns at the
+//! design's critical speed ([`super::parquet::ResultTable`]: its swept values, statistics,
+//! peaks and modes, `speed_kmh` the critical speed) and four more:
+//!
+//! - `objective`: what was hunted (`std`, `lower-extreme`, `loss`);
+//! - `critical_speed_kmh`: the speed found, km/h;
+//! - `excitation`: the excitation frequency that meets a coupled mode there;
+//! - `runs`: the runs the search spent on this design.
+//!
+//! The metadata is the sweep's (`run`'s provenance keys) plus `pantosweep.hunt`, the search's
+//! range, tolerance and objective as JSON. Written atomically.
+
+use super::parquet::{ResultRow, ResultTable};
+use super::{write_atomically, OutputError};
+use polars::prelude::*;
+use std::path::Path;
+
+/// The metadata key of the search's settings.
+pub const HUNT_META: &str = "pantosweep.hunt";
+
+/// One design's row: its result row at the critical speed and the hunt's own columns.
+#[derive(Debug, Clone, PartialEq)]
+pub struct HuntRecord {
+    pub row: ResultRow,
+    pub objective: String,
+    pub critical_speed_kmh: f64,
+    pub excitation: String,
+    pub runs: u64,
+}
+
+/// Writes `records` with `table`'s axes and metadata (its rows are ignored) to `path`.
+pub fn write(path: &Path, table: &ResultTable, records: &[HuntRecord]) -> Result<(), OutputError> {
+    let out_err = |message: String| OutputError::Write {
+        path: path.to_path_buf(),
+        message,
+    };
+    let rows = ResultTable {
+        axes: table.axes.clone(),
+        rows: records.iter().map(|r| r.row.clone()).collect(),
+        metadata: table.metadata.clone(),
+    };
+    let mut df = rows.to_dataframe().map_err(|e| out_err(e.to_string()))?;
+    let extra = [
+        Column::new(
+            "objective".into(),
+            records.iter().map(|r| r.objective.as_str()).collect::<Vec<_>>(),
+        ),
+        Column::new(
+            "critical_speed_kmh".into(),
+            records.iter().map(|r| r.critical_speed_kmh).collect::<Vec<_>>(),
+        ),
+        Column::new(
+            "excitation".into(),
+            records.iter().map(|r| r.excitation.as_str()).collect::<Vec<_>>(),
+        ),
+        Column::new(
+            "runs".into(),
+            records.iter().map(|r| r.runs).collect::<Vec<_>>(),
+        ),
+    ];
+    for c in extra {
+        df.with_column(c).map_err(|e| out_err(e.to_string()))?;
+    }
+    let kv: Vec<(String, String)> = table
+        .metadata
+        .iter()
+        .map(|(k, v)| (k.clone(), v.clone()))
+        .collect();
+    write_atomically(path, |file| {
+        ParquetWriter::new(file)
+            .with_key_value_metadata(Some(KeyValueMetadata::from_static(kv)))
+            .finish(&mut df)
+            .map(|_| ())
+            .map_err(std::io::Error::other)
+    })
+    .map_err(|e| out_err(e.to_string()))
+}
