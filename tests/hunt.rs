@@ -1,0 +1,184 @@
+//! `pantosweep hunt` (src/sweep/hunt.rs) against the fixed grid it replaces: the same critical
+//! speeds on the default collector at three tolerances, in a tenth of the runs; its file read
+//! back with polars; bad ranges and objectives exit 2.
+
+mod common;
+
+use pantosweep::engine::cpu::run_linear;
+use pantosweep::engine::{LinearEngine, Precision};
+use pantosweep::sweep::hunt::{hunt, HuntSpec, Objective};
+use pantosweep::sweep::plan::SweepPlan;
+use polars::prelude::*;
+use std::path::PathBuf;
+use std::process::Command;
+
+/// A folder of this test's own, removed at the end.
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("pantosweep-hunt-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// The designs: the default collector at three finger-plate tolerances, 8 s runs.
+const SWEEP: &str = r#"
+models = ["linear"]
+duration = 8.0
+skip = 1.0
+
+[[axis]]
+key = "track.tolerance"
+values = [0.002, 0.003, 0.005]
+"#;
+
+#[test]
+fn hunt_finds_the_fine_grids_critical_speed_in_a_tenth_of_its_runs() {
+    let dir = scratch("grid");
+    let file = dir.join("tolerances.toml");
+    std::fs::write(&file, SWEEP).unwrap();
+    let plan = SweepPlan::from_file(&file).unwrap();
+    let spec = HuntSpec {
+        min_kmh: 36.0,
+        max_kmh: 50.0,
+        tolerance_kmh: 0.01,
+        objective: Objective::MaxStd,
+    };
+    let found = hunt(&plan, &LinearEngine::Cpu, &spec, &|_| {}).unwrap();
+    // The grid it replaces: every 0.01 km/h over 36–50 km/h (1 401 speeds per design).
+    let grid: Vec<f64> = (0..=1400).map(|i| 36.0 + 0.01 * i as f64).collect();
+    for (design, row) in plan.instances.iter().zip(&found) {
+        let params: Vec<_> = grid
+            .iter()
+            .map(|&v| {
+                let mut p = design.params.clone();
+                p.simulation.speed_kmh = v;
+                p
+            })
+            .collect();
+        let out = run_linear(&params, Precision::F64, &|_| {});
+        let (best, sigma) = grid
+            .iter()
+            .zip(&out)
+            .map(|(v, r)| (*v, r.stats.std_n))
+            .max_by(|a, b| a.1.total_cmp(&b.1))
+            .unwrap();
+        println!(
+            "tolerance {:?}: hunt {:.3} km/h (σ {:.4} N, {} runs, {}); grid {best:.2} km/h (σ {sigma:.4} N, {} runs)",
+            design.values,
+            row.found.speed_kmh,
+            row.result.stats.std_n,
+            row.found.runs,
+            row.excitation,
+            grid.len()
+        );
+        assert!(
+            (row.found.speed_kmh - best).abs() <= 0.02,
+            "{:?}: hunt {} vs grid {best}",
+            design.values,
+            row.found.speed_kmh
+        );
+        assert!(row.result.stats.std_n >= sigma - 1e-9, "the hunt's σ is the grid's best or above");
+        assert!(row.found.runs * 10 <= grid.len() as u64, "{} runs", row.found.runs);
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+fn pantosweep(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_pantosweep"))
+        .args(args)
+        .output()
+        .expect("the binary runs")
+}
+
+#[test]
+fn the_hunt_file_has_one_row_per_design_and_bad_options_exit_2() {
+    let dir = scratch("cli");
+    let file = dir.join("tolerances.toml");
+    std::fs::write(&file, SWEEP.replace("duration = 8.0", "duration = 3.0")).unwrap();
+    let out = dir.join("hunt.parquet");
+    let (file_s, out_s) = (file.to_str().unwrap(), out.to_str().unwrap());
+    let run = pantosweep(&[
+        "hunt", file_s, "--speed", "36..50", "--tolerance", "0.05", "--engine", "cpu", "--out", out_s,
+    ]);
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    let df = ParquetReader::new(std::fs::File::open(&out).unwrap())
+        .finish()
+        .unwrap();
+    println!("{df}");
+    assert_eq!(df.height(), 3);
+    for column in ["track.tolerance", "critical_speed_kmh", "std_n", "runs", "excitation", "objective"] {
+        assert!(df.column(column).is_ok(), "column {column}");
+    }
+    let speeds = df.column("critical_speed_kmh").unwrap().f64().unwrap().clone();
+    assert!(speeds.into_iter().all(|v| v.is_some_and(|v| (36.0..=50.0).contains(&v))));
+    // The file is not overwritten.
+    let again = pantosweep(&["hunt", file_s, "--speed", "36..50", "--out", out_s]);
+    assert_eq!(again.status.code(), Some(2));
+
+    for (args, word) in [
+        (vec!["--speed", "50..36"], "--speed"),
+        (vec!["--speed", "fast"], "--speed"),
+        (vec!["--speed", "36..50", "--tolerance", "0"], "--tolerance"),
+        (vec!["--speed", "36..50", "--objective", "sigma"], "--objective"),
+    ] {
+        let other = dir.join("other.parquet");
+        let mut full = vec!["hunt", file_s, "--out", other.to_str().unwrap()];
+        full.extend(args.iter().copied());
+        let bad = pantosweep(&full);
+        let err = String::from_utf8_lossy(&bad.stderr);
+        assert_eq!(bad.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(word), "{args:?}: {err}");
+        assert!(!other.exists());
+    }
+    // A sweep of the speed itself is refused.
+    let speed_sweep = dir.join("speeds.toml");
+    std::fs::write(
+        &speed_sweep,
+        "models = [\"linear\"]\n[[axis]]\nkey = \"simulation.speed_kmh\"\nvalues = [30.0, 40.0]\n",
+    )
+    .unwrap();
+    let other = dir.join("other.parquet");
+    let bad = pantosweep(&[
+        "hunt",
+        speed_sweep.to_str().unwrap(),
+        "--speed",
+        "36..50",
+        "--out",
+        other.to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&bad.stderr);
+    assert_eq!(bad.status.code(), Some(2), "{err}");
+    assert!(err.contains("simulation.speed_kmh"), "{err}");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn the_gpu_engine_hunts_the_same_critical_speeds() {
+    // f32 on the GPU (every adapter has it): the search sees σ to ~1e-4 relative, so it may take
+    // another of two near-equal maxima; the critical speed must agree with the CPU's f32 hunt.
+    let Some(gpu) = common::gpu_or_skip() else {
+        return;
+    };
+    let dir = scratch("gpu");
+    let file = dir.join("tolerances.toml");
+    std::fs::write(&file, SWEEP.replace("duration = 8.0", "duration = 3.0")).unwrap();
+    let mut plan = SweepPlan::from_file(&file).unwrap();
+    plan.set_precision(Precision::F32);
+    let spec = HuntSpec {
+        min_kmh: 36.0,
+        max_kmh: 50.0,
+        tolerance_kmh: 0.01,
+        objective: Objective::MaxStd,
+    };
+    let on_cpu = hunt(&plan, &LinearEngine::Cpu, &spec, &|_| {}).unwrap();
+    let on_gpu = hunt(&plan, &LinearEngine::Gpu(Box::new(gpu)), &spec, &|_| {}).unwrap();
+    for (c, g) in on_cpu.iter().zip(&on_gpu) {
+        println!(
+            "CPU {:.3} km/h σ {:.5} N; GPU {:.3} km/h σ {:.5} N",
+            c.found.speed_kmh, c.result.stats.std_n, g.found.speed_kmh, g.result.stats.std_n
+        );
+        assert!((c.found.speed_kmh - g.found.speed_kmh).abs() <= 0.02);
+        assert!((c.result.stats.std_n - g.result.stats.std_n).abs() <= 1e-3 * c.result.stats.std_n);
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
