@@ -174,6 +174,8 @@ fn dynamic_rail_batch(n: usize, spans: u32) -> Vec<Params> {
         "catenary.modes=100",
         "catenary.elements_per_span=8",
         "simulation.skip=0",
+        "simulation.skip_spans=8",
+        "simulation.end_skip_spans=8",
         "track.tolerance=0",
     ] {
         b.set_assignment(a, "bench").unwrap();
