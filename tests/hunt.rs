@@ -111,6 +111,11 @@ fn the_hunt_file_has_one_row_per_design_and_bad_options_exit_2() {
     }
     let speeds = df.column("critical_speed_kmh").unwrap().f64().unwrap().clone();
     assert!(speeds.into_iter().all(|v| v.is_some_and(|v| (36.0..=50.0).contains(&v))));
+    // `report` knows a hunt file.
+    let report = pantosweep(&["report", out_s]);
+    let text = String::from_utf8_lossy(&report.stdout);
+    assert!(report.status.success());
+    assert!(text.contains("critical speed over 3 designs"), "{text}");
     // The file is not overwritten.
     let again = pantosweep(&["hunt", file_s, "--speed", "36..50", "--out", out_s]);
     assert_eq!(again.status.code(), Some(2));

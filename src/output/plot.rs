@@ -246,6 +246,18 @@ fn lines_of(
     out
 }
 
+/// What a heat map shows: the value of a row and the caption (its name and unit).
+struct Shown<'a> {
+    value: &'a dyn Fn(&super::summary::RunSummary) -> f64,
+    caption: &'a str,
+}
+
+/// σ, the default heat map.
+const STD: Shown<'static> = Shown {
+    value: &|s| s.std_n,
+    caption: "σ (N)",
+};
+
 fn heatmap(
     path: &Path,
     table: &ResultTable,
@@ -253,6 +265,7 @@ fn heatmap(
     ax: usize,
     ay: usize,
     text: bool,
+    shown: &Shown,
 ) -> Result<bool, OutputError> {
     let distinct = |j: usize| -> Vec<f64> {
         let set: BTreeSet<u64> = table
@@ -282,8 +295,9 @@ fn heatmap(
         let i = xv.partition_point(|&x| x < r.values[ax].as_f64());
         let k = yv.partition_point(|&y| y < r.values[ay].as_f64());
         let cell = &mut grid[k * xv.len() + i];
-        if cell.is_nan() || r.summary.std_n > *cell {
-            *cell = r.summary.std_n;
+        let v = (shown.value)(&r.summary);
+        if cell.is_nan() || v > *cell {
+            *cell = v;
         }
     }
     let filled = grid.iter().filter(|v| v.is_finite()).count();
@@ -317,7 +331,7 @@ fn heatmap(
         } else {
             ""
         };
-        builder.caption(format!("σ (N), {model}{over}"), ("sans-serif", 22));
+        builder.caption(format!("{}, {model}{over}", shown.caption), ("sans-serif", 22));
     }
     let (nx, ny) = (xv.len(), yv.len());
     let mut chart = builder
@@ -405,6 +419,33 @@ fn heatmap(
     Ok(true)
 }
 
+/// A hunt file's figure: `critical_speed_heatmap.png`, the critical speed over its first two
+/// axes (the largest over any further axes).
+fn plot_hunt(
+    table: &ResultTable,
+    dir: &Path,
+    mut out: PlotOutcome,
+) -> Result<PlotOutcome, OutputError> {
+    if table.axes.len() < 2 {
+        out.skipped.push("critical-speed map: needs two swept axes".into());
+        return Ok(out);
+    }
+    let p = dir.join("critical_speed_heatmap.png");
+    let shown = Shown {
+        value: &|s| s.speed_kmh,
+        caption: "critical speed (km/h)",
+    };
+    if heatmap(&p, table, "linear", 0, 1, out.font.is_some(), &shown)? {
+        out.files.push(p);
+    } else {
+        out.skipped.push(format!(
+            "critical-speed map: {} × {} is not a filled grid",
+            table.axes[0], table.axes[1]
+        ));
+    }
+    Ok(out)
+}
+
 /// Draws the figures of `table` into `dir` (created if needed).
 pub fn plot(table: &ResultTable, dir: &Path) -> Result<PlotOutcome, OutputError> {
     std::fs::create_dir_all(dir).map_err(|e| err(dir, e))?;
@@ -415,6 +456,9 @@ pub fn plot(table: &ResultTable, dir: &Path) -> Result<PlotOutcome, OutputError>
         font,
         skipped: Vec::new(),
     };
+    if super::report::is_hunt(table) {
+        return plot_hunt(table, dir, out);
+    }
     let speeds: BTreeSet<u64> = table
         .rows
         .iter()
@@ -452,7 +496,7 @@ pub fn plot(table: &ResultTable, dir: &Path) -> Result<PlotOutcome, OutputError>
         };
         for m in models(table) {
             let p = dir.join(format!("std_heatmap_{m}.png"));
-            if heatmap(&p, table, &m, ax, ay, text)? {
+            if heatmap(&p, table, &m, ax, ay, text, &STD)? {
                 out.files.push(p);
             } else {
                 out.skipped.push(format!(

@@ -165,15 +165,81 @@ fn median(mut v: Vec<f64>) -> f64 {
     }
 }
 
-/// The whole report.
+/// The whole report; a hunt file ([`super::hunt`]) gets [`hunt_summary`] instead of the
+/// by-speed tables.
 pub fn render(table: &ResultTable, source: &str) -> String {
     let mut s = String::new();
     header(&mut s, table, source);
+    if is_hunt(table) {
+        hunt_summary(&mut s, table);
+        return s;
+    }
     summary_tables(&mut s, table);
     resonance(&mut s, table);
     checks(&mut s, table);
     s
 }
+
+/// Whether `table` was read from a hunt file (its metadata has the search's settings).
+pub fn is_hunt(table: &ResultTable) -> bool {
+    !table.meta(super::hunt::HUNT_META).is_empty()
+}
+
+/// A hunt file's report: the search's settings, the spread of the critical speeds, and one line
+/// per design (thinned to [`MAX_HUNT_LINES`]: evenly spaced, with the lowest and highest).
+fn hunt_summary(s: &mut String, table: &ResultTable) {
+    let _ = writeln!(s, "Hunt: {}", table.meta(super::hunt::HUNT_META));
+    let speeds: Vec<f64> = table.rows.iter().map(|r| r.summary.speed_kmh).collect();
+    if speeds.is_empty() {
+        let _ = writeln!(s, "no designs");
+        return;
+    }
+    let lo = speeds.iter().cloned().fold(f64::INFINITY, f64::min);
+    let hi = speeds.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+    let _ = writeln!(
+        s,
+        "critical speed over {} designs: min {lo:.3}, median {:.3}, max {hi:.3} km/h\n",
+        speeds.len(),
+        median(speeds.clone())
+    );
+    let names: Vec<&str> = table.axes.iter().map(String::as_str).collect();
+    let _ = writeln!(s, "{}  {}", names.join("  "), "V* km/h    σ N   mean N    min N  loss %");
+    let mut order: Vec<usize> = (0..table.rows.len()).collect();
+    order.sort_by(|&a, &b| speeds[a].total_cmp(&speeds[b]));
+    let keep: Vec<usize> = if order.len() <= MAX_HUNT_LINES {
+        order.clone()
+    } else {
+        (0..MAX_HUNT_LINES)
+            .map(|k| order[k * (order.len() - 1) / (MAX_HUNT_LINES - 1)])
+            .collect()
+    };
+    for i in keep.iter().copied() {
+        let r = &table.rows[i];
+        let values: Vec<String> = r.values.iter().map(|v| v.to_string()).collect();
+        let m = &r.summary;
+        let _ = writeln!(
+            s,
+            "{}  {:8.3} {:7.3} {:8.3} {:8.3} {:7.3}",
+            values.join("  "),
+            m.speed_kmh,
+            m.std_n,
+            m.mean_n,
+            m.min_n,
+            m.contact_loss_pct
+        );
+    }
+    if keep.len() < table.rows.len() {
+        let _ = writeln!(
+            s,
+            "       ({} of {} designs shown, by critical speed; all are in the Parquet)",
+            keep.len(),
+            table.rows.len()
+        );
+    }
+}
+
+/// Designs listed by a hunt report.
+pub const MAX_HUNT_LINES: usize = 25;
 
 fn header(s: &mut String, table: &ResultTable, source: &str) {
     let hash = table.meta(meta::PLAN_HASH);
