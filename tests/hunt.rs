@@ -187,3 +187,78 @@ fn the_gpu_engine_hunts_the_same_critical_speeds() {
     }
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// The critical speeds and σ of a hunt file, in row order.
+fn speeds_and_sigmas(path: &std::path::Path) -> Vec<(f64, f64)> {
+    let df = ParquetReader::new(std::fs::File::open(path).unwrap())
+        .finish()
+        .unwrap();
+    let v = df.column("critical_speed_kmh").unwrap().f64().unwrap().clone();
+    let s = df.column("std_n").unwrap().f64().unwrap().clone();
+    v.into_iter().zip(&s).map(|(a, b)| (a.unwrap(), b.unwrap())).collect()
+}
+
+#[test]
+fn a_killed_hunt_resumes_from_its_complete_batches() {
+    let dir = scratch("resume");
+    let file = dir.join("tolerances.toml");
+    // Long enough runs that the hunt is still on batch 2 or 3 when batch 1's part appears.
+    std::fs::write(&file, SWEEP.replace("duration = 8.0", "duration = 40.0")).unwrap();
+    let file_s = file.to_str().unwrap();
+    let whole = dir.join("whole.parquet");
+    let args = |out: &std::path::Path| -> Vec<String> {
+        [
+            "hunt", file_s, "--speed", "36..50", "--tolerance", "0.05", "--engine", "cpu",
+            "--batch", "1", "--out", out.to_str().unwrap(),
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .collect()
+    };
+    let run = Command::new(env!("CARGO_BIN_EXE_pantosweep")).args(args(&whole)).output().unwrap();
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+
+    let out = dir.join("killed.parquet");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_pantosweep"))
+        .args(args(&out))
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let parts = std::path::PathBuf::from(format!("{}.parts", out.display()));
+    let first_part = || {
+        std::fs::read_dir(&parts).ok().and_then(|mut d| d.next()).and_then(|e| {
+            let p = e.ok()?.path().join("part-00000.parquet");
+            p.exists().then_some(p)
+        })
+    };
+    let started = std::time::Instant::now();
+    let part = loop {
+        if let Some(p) = first_part() {
+            break p;
+        }
+        assert!(started.elapsed().as_secs() < 120, "no part file appeared");
+        assert!(child.try_wait().unwrap().is_none(), "the hunt ended before it could be killed");
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    };
+    child.kill().unwrap();
+    child.wait().unwrap();
+    assert!(!out.exists(), "a killed hunt leaves no result file");
+    assert!(part.exists());
+
+    // Without --resume the leftover parts are an error, not silently redone or mixed in.
+    let refused = pantosweep(&args(&out).iter().map(String::as_str).collect::<Vec<_>>());
+    assert_eq!(refused.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&refused.stderr).contains("--resume"));
+
+    let mut resume = args(&out);
+    resume.push("--resume".into());
+    let resumed = pantosweep(&resume.iter().map(String::as_str).collect::<Vec<_>>());
+    let err = String::from_utf8_lossy(&resumed.stderr);
+    assert!(resumed.status.success(), "{err}");
+    println!("{err}");
+    assert!(err.contains("batches resumed"), "{err}");
+    assert!(!err.contains("0 of 3 batches resumed"), "batch 1 must be kept: {err}");
+    assert_eq!(speeds_and_sigmas(&out), speeds_and_sigmas(&whole));
+    assert!(!parts.exists(), "the parts are removed after the merge");
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -5,7 +5,7 @@ use super::{EngineArg, InputError, PrecisionArg};
 use anyhow::Result;
 use clap::Args;
 use pantosweep::engine::LinearEngine;
-use pantosweep::output::hunt::{self, HuntRecord, HUNT_META};
+use pantosweep::output::hunt::{self, HuntRecord, HUNT_KEY_META, HUNT_META};
 use pantosweep::output::parquet::{ResultRow, ResultTable};
 use pantosweep::output::summary::RunSummary;
 use pantosweep::sweep::hunt::{HuntSpec, Objective};
@@ -37,6 +37,14 @@ pub struct HuntArgs {
     /// Working precision (default: the sweep file's `precision`, else f64).
     #[arg(long, value_enum)]
     precision: Option<PrecisionArg>,
+    /// Designs hunted together in one batch; each finished batch is kept as a part file
+    /// (`OUT.parts/hunt=<key>/part-<k>.parquet`) until the whole hunt is merged into OUT.
+    #[arg(long, value_name = "N", default_value_t = 1024)]
+    batch: usize,
+    /// Keep the complete part files of this hunt (same plan, range, tolerance, objective,
+    /// batch and precision) and hunt only the rest.
+    #[arg(long)]
+    resume: bool,
 }
 
 fn range(text: &str) -> Result<(f64, f64), InputError> {
@@ -94,58 +102,110 @@ pub fn hunt(args: HuntArgs) -> Result<()> {
         args.tolerance,
         objective.name()
     );
-    let rows = pantosweep::sweep::hunt::hunt(&plan, &engine, &spec, &|_| {})
-        .map_err(super::sweep::lift)?;
-    let mut metadata = plan_metadata(&plan, &engine);
-    metadata.insert(
-        HUNT_META.to_string(),
-        serde_json::json!({
-            "speed_kmh": [min_kmh, max_kmh],
-            "tolerance_kmh": args.tolerance,
-            "objective": objective.name(),
-        })
-        .to_string(),
-    );
-    let records: Vec<HuntRecord> = rows
-        .iter()
-        .map(|h| {
-            let inst = &plan.instances[h.design];
-            let mut p = inst.params.clone();
-            p.simulation.speed_kmh = h.found.speed_kmh;
-            HuntRecord {
-                row: ResultRow {
-                    instance_id: inst.id,
-                    values: inst.values.clone(),
-                    summary: RunSummary::new("linear", h.found.speed_kmh, &h.result, &modes_hz(&p)),
-                },
-                objective: objective.name().to_string(),
-                critical_speed_kmh: h.found.speed_kmh,
-                excitation: h.excitation.clone(),
-                runs: h.found.runs,
-            }
-        })
-        .collect();
-    let table = ResultTable {
-        axes: plan.axes.clone(),
-        rows: Vec::new(),
-        metadata,
-    };
-    if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir)?;
+    if args.batch == 0 {
+        return Err(InputError("--batch 0: give at least 1 design per batch".into()).into());
     }
-    hunt::write(&out, &table, &records).map_err(super::sweep::lift)?;
-    let runs: u64 = records.iter().map(|r| r.runs).sum();
-    eprintln!(
-        "pantosweep: wrote {} designs to {} in {:.1} s ({runs} runs)",
-        records.len(),
-        out.display(),
-        started.elapsed().as_secs_f64()
-    );
-    for r in &records {
-        println!(
-            "design {:>5}  V* = {:8.3} km/h  σ = {:7.3} N  F_m = {:7.3} N  runs {:3}  {}",
-            r.row.instance_id, r.critical_speed_kmh, r.row.summary.std_n, r.row.summary.mean_n, r.runs, r.excitation
+    let mut metadata = plan_metadata(&plan, &engine);
+    let settings = serde_json::json!({
+        "speed_kmh": [min_kmh, max_kmh],
+        "tolerance_kmh": args.tolerance,
+        "objective": objective.name(),
+    })
+    .to_string();
+    metadata.insert(HUNT_META.to_string(), settings.clone());
+    // One key per hunt: the plan, the search and the batching (a part holds one batch).
+    let key = {
+        use sha2::{Digest, Sha256};
+        let text = format!(
+            "{}|{settings}|batch={}|precision={}",
+            plan.hash(),
+            args.batch,
+            plan.precision.name()
+        );
+        let digest = Sha256::digest(text.as_bytes());
+        digest.iter().take(4).map(|b| format!("{b:02x}")).collect::<String>()
+    };
+    let parts_root = PathBuf::from(format!("{}.parts", out.display()));
+    let parts_dir = parts_root.join(format!("hunt={key}"));
+    if parts_dir.exists() && !args.resume {
+        return Err(InputError(format!(
+            "{}: parts of an earlier run of this hunt: give --resume to keep them, or remove the folder",
+            parts_dir.display()
+        ))
+        .into());
+    }
+    std::fs::create_dir_all(&parts_dir)?;
+    let n = plan.instances.len();
+    let batches: Vec<std::ops::Range<usize>> = (0..n)
+        .step_by(args.batch)
+        .map(|a| a..(a + args.batch).min(n))
+        .collect();
+    let (mut runs, mut resumed) = (0u64, 0usize);
+    let mut parts = Vec::with_capacity(batches.len());
+    for (k, designs) in batches.iter().enumerate() {
+        let part = parts_dir.join(format!("part-{k:05}.parquet"));
+        parts.push(part.clone());
+        if args.resume && hunt::part_is_complete(&part, &key) {
+            resumed += 1;
+            continue;
+        }
+        let rows = pantosweep::sweep::hunt::hunt_designs(
+            &plan,
+            designs.clone(),
+            &engine,
+            &spec,
+            &|_| {},
+        )
+        .map_err(super::sweep::lift)?;
+        let records: Vec<HuntRecord> = rows
+            .iter()
+            .map(|h| {
+                let inst = &plan.instances[h.design];
+                let mut p = inst.params.clone();
+                p.simulation.speed_kmh = h.found.speed_kmh;
+                HuntRecord {
+                    row: ResultRow {
+                        instance_id: inst.id,
+                        values: inst.values.clone(),
+                        summary: RunSummary::new(
+                            "linear",
+                            h.found.speed_kmh,
+                            &h.result,
+                            &modes_hz(&p),
+                        ),
+                    },
+                    objective: objective.name().to_string(),
+                    critical_speed_kmh: h.found.speed_kmh,
+                    excitation: h.excitation.clone(),
+                    runs: h.found.runs,
+                }
+            })
+            .collect();
+        runs += records.iter().map(|r| r.runs).sum::<u64>();
+        let mut part_meta = metadata.clone();
+        part_meta.insert(HUNT_KEY_META.to_string(), key.clone());
+        let table = ResultTable {
+            axes: plan.axes.clone(),
+            rows: Vec::new(),
+            metadata: part_meta,
+        };
+        hunt::write(&part, &table, &records).map_err(super::sweep::lift)?;
+        eprintln!(
+            "pantosweep: batch {}/{} ({} designs) done, {runs} runs so far",
+            k + 1,
+            batches.len(),
+            records.len()
         );
     }
+    hunt::merge_parts(&parts, &out, &metadata).map_err(super::sweep::lift)?;
+    std::fs::remove_dir_all(&parts_dir)?;
+    let _ = std::fs::remove_dir(&parts_root); // only when no other hunt's parts are there
+    eprintln!(
+        "pantosweep: wrote {n} designs to {} in {:.1} s ({runs} runs; {resumed} of {} batches resumed)",
+        out.display(),
+        started.elapsed().as_secs_f64(),
+        batches.len()
+    );
+    eprintln!("pantosweep: pantosweep report {} lists them by critical speed", out.display());
     Ok(())
 }

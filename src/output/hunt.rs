@@ -75,3 +75,57 @@ pub fn write(path: &Path, table: &ResultTable, records: &[HuntRecord]) -> Result
     })
     .map_err(|e| out_err(e.to_string()))
 }
+
+/// The metadata key that ties a part file to one hunt (plan, search settings and batching).
+pub const HUNT_KEY_META: &str = "pantosweep.hunt_key";
+
+/// Whether the part file `path` belongs to the hunt of key `key` and is complete (a part is
+/// written atomically, so one that exists and has the key is whole).
+pub fn part_is_complete(path: &Path, key: &str) -> bool {
+    super::parquet::read_metadata(path)
+        .map(|m| m.get(HUNT_KEY_META).map(String::as_str) == Some(key))
+        .unwrap_or(false)
+}
+
+/// Joins the part files `parts` (in order) into `out`, atomically, with `metadata`.
+pub fn merge_parts(
+    parts: &[std::path::PathBuf],
+    out: &Path,
+    metadata: &std::collections::BTreeMap<String, String>,
+) -> Result<(), OutputError> {
+    let out_err = |message: String| OutputError::Write {
+        path: out.to_path_buf(),
+        message,
+    };
+    let mut joined: Option<DataFrame> = None;
+    for part in parts {
+        let file = std::fs::File::open(part).map_err(|source| OutputError::Io {
+            path: part.clone(),
+            source,
+        })?;
+        let df = ParquetReader::new(file)
+            .finish()
+            .map_err(|e| out_err(format!("{}: {e}", part.display())))?;
+        joined = Some(match joined {
+            None => df,
+            Some(mut acc) => {
+                acc.vstack_mut(&df).map_err(|e| out_err(e.to_string()))?;
+                acc
+            }
+        });
+    }
+    let mut df = joined.ok_or_else(|| out_err("no part files to join".into()))?;
+    let kv: Vec<(String, String)> = metadata
+        .iter()
+        .filter(|(k, _)| k.as_str() != HUNT_KEY_META)
+        .map(|(k, v)| (k.clone(), v.clone()))
+        .collect();
+    write_atomically(out, |file| {
+        ParquetWriter::new(file)
+            .with_key_value_metadata(Some(KeyValueMetadata::from_static(kv)))
+            .finish(&mut df)
+            .map(|_| ())
+            .map_err(std::io::Error::other)
+    })
+    .map_err(|e| out_err(e.to_string()))
+}

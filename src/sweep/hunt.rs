@@ -244,14 +244,27 @@ pub struct HuntRow {
 }
 
 /// Hunts every instance of `plan` (its designs: the plan must not sweep
-/// `simulation.speed_kmh`) on `engine`, in batches of every design at once. `progress` gets
-/// the runs done so far.
+/// `simulation.speed_kmh`) on `engine`, every design advancing together. `progress` gets the
+/// runs done so far.
 pub fn hunt(
     plan: &SweepPlan,
     engine: &LinearEngine,
     spec: &HuntSpec,
     progress: &(dyn Fn(u64) + Sync),
 ) -> Result<Vec<HuntRow>, SweepError> {
+    hunt_designs(plan, 0..plan.instances.len(), engine, spec, progress)
+}
+
+/// [`hunt`] for the designs (plan instances) `designs` only; [`HuntRow::design`] is the
+/// instance's index in the plan.
+pub fn hunt_designs(
+    plan: &SweepPlan,
+    designs: std::ops::Range<usize>,
+    engine: &LinearEngine,
+    spec: &HuntSpec,
+    progress: &(dyn Fn(u64) + Sync),
+) -> Result<Vec<HuntRow>, SweepError> {
+    let first = designs.start;
     if plan.axes.iter().any(|a| a == "simulation.speed_kmh") {
         return Err(SweepError::Invalid {
             file: plan.source.clone(),
@@ -262,7 +275,7 @@ pub fn hunt(
                 .into(),
         });
     }
-    let designs: Vec<&Params> = plan.instances.iter().map(|i| &i.params).collect();
+    let designs: Vec<&Params> = plan.instances[designs].iter().map(|i| &i.params).collect();
     let seeds: Vec<Vec<f64>> = designs.iter().map(|p| mode_seeds(p)).collect();
     let mut runs = 0u64;
     let mut failure: Option<SweepError> = None;
@@ -312,7 +325,7 @@ pub fn hunt(
                 .map(|(_, r)| r.clone())
                 .expect("the critical speed was run");
             HuntRow {
-                design: d,
+                design: first + d,
                 excitation: matching_excitation(designs[d], f.speed_kmh),
                 found: f,
                 result,
