@@ -28,7 +28,7 @@ pub struct HuntArgs {
     /// (largest share of the window without contact).
     #[arg(long, default_value = "std")]
     objective: String,
-    /// The hunt file (default: `results/<sweep name>-hunt.parquet`).
+    /// The hunt file (default: `results/<sweep name>-hunt-<objective>.parquet`).
     #[arg(long, value_name = "PATH")]
     out: Option<PathBuf>,
     /// Engine (default: the sweep file's `engine`, else auto).
@@ -42,7 +42,7 @@ pub struct HuntArgs {
     #[arg(long, value_name = "N", default_value_t = 1024)]
     batch: usize,
     /// Keep the complete part files of this hunt (same plan, range, tolerance, objective,
-    /// batch and precision) and hunt only the rest.
+    /// batch, precision, engine and build) and hunt only the rest.
     #[arg(long)]
     resume: bool,
 }
@@ -81,15 +81,23 @@ pub fn hunt(args: HuntArgs) -> Result<()> {
             .file_stem()
             .map(|s| s.to_string_lossy().into_owned())
             .unwrap_or_else(|| "sweep".into());
-        PathBuf::from("results").join(format!("{stem}-hunt.parquet"))
+        PathBuf::from("results").join(format!("{stem}-hunt-{}.parquet", objective.name()))
     });
-    if out.exists() {
-        return Err(InputError(format!(
-            "{}: exists; remove it first (a hunt file is written whole)",
-            out.display()
-        ))
-        .into());
+    let exists = |out: &PathBuf| -> Result<()> {
+        if out.exists() {
+            return Err(InputError(format!(
+                "{}: exists; remove it first (a hunt file is written whole)",
+                out.display()
+            ))
+            .into());
+        }
+        Ok(())
+    };
+    exists(&out)?;
+    if args.batch == 0 {
+        return Err(InputError("--batch 0: give at least 1 design per batch".into()).into());
     }
+    pantosweep::sweep::hunt::check_plan(&plan).map_err(super::sweep::lift)?;
     let engine = LinearEngine::select(args.engine.map_or(plan.engine, Into::into))?;
     let started = Instant::now();
     eprintln!(
@@ -102,9 +110,6 @@ pub fn hunt(args: HuntArgs) -> Result<()> {
         args.tolerance,
         objective.name()
     );
-    if args.batch == 0 {
-        return Err(InputError("--batch 0: give at least 1 design per batch".into()).into());
-    }
     let mut metadata = plan_metadata(&plan, &engine);
     let settings = serde_json::json!({
         "speed_kmh": [min_kmh, max_kmh],
@@ -117,10 +122,14 @@ pub fn hunt(args: HuntArgs) -> Result<()> {
     let key = {
         use sha2::{Digest, Sha256};
         let text = format!(
-            "{}|{settings}|batch={}|precision={}",
+            "{}|{settings}|batch={}|precision={}|engine={}|adapter={}|version={}|git={}",
             plan.hash(),
             args.batch,
-            plan.precision.name()
+            plan.precision.name(),
+            engine.name(),
+            engine.adapter().unwrap_or_default(),
+            env!("CARGO_PKG_VERSION"),
+            pantosweep::sweep::run::git_revision()
         );
         let digest = Sha256::digest(text.as_bytes());
         digest.iter().take(4).map(|b| format!("{b:02x}")).collect::<String>()
@@ -197,6 +206,7 @@ pub fn hunt(args: HuntArgs) -> Result<()> {
             records.len()
         );
     }
+    exists(&out)?; // again: another process may have written it meanwhile
     hunt::merge_parts(&parts, &out, &metadata).map_err(super::sweep::lift)?;
     std::fs::remove_dir_all(&parts_dir)?;
     let _ = std::fs::remove_dir(&parts_root); // only when no other hunt's parts are there

@@ -5,9 +5,11 @@
 //! bisection or golden-section search locks onto the wrong one. The search here cannot be
 //! trapped by one local maximum:
 //!
-//! 1. **Seeds.** A coarse grid of [`COARSE_POINTS`] speeds over the range, and the speeds the
-//!    modes predict: V = f_i L, V = f_i L / 2 (2V/L = f_i) and V = f_i L_b for each coupled mode
-//!    f_i of the design in contact with K0 (`sweep::run::modes_hz`).
+//! 1. **Seeds.** A coarse grid over the range (at least [`COARSE_POINTS`] speeds, at most
+//!    [`COARSE_STEP_KMH`] apart), and the speeds the modes predict: V = f_i L (V/L = f_i),
+//!    V = f_i L / 2 (2V/L = f_i), V = 2 f_i L (V/L = 2 f_i, the parametric band of the
+//!    periodic stiffness) and V = f_i L_b (the finger plates) for each coupled mode f_i of the
+//!    design in contact with K0 (`sweep::run::modes_hz`).
 //! 2. **Rounds.** Among everything evaluated for a design, take the [`REFINE_TOP`] best local
 //!    maxima of the objective (a point no worse than both neighbours in speed); bracket each by
 //!    its neighbours and evaluate [`REFINE_POINTS`] evenly spaced speeds inside every bracket
@@ -25,8 +27,11 @@ use super::SweepError;
 use crate::engine::{LinearEngine, RunResult};
 use crate::params::Params;
 
-/// Coarse grid points over the speed range.
+/// The fewest coarse grid points over the speed range.
 pub const COARSE_POINTS: usize = 29;
+/// The widest spacing of the coarse grid, km/h: σ(V)'s local maxima (a finger plate entering
+/// the window) are about 0.8 km/h apart on the default collector near 40 km/h.
+pub const COARSE_STEP_KMH: f64 = 0.5;
 /// Local maxima refined per design and round.
 pub const REFINE_TOP: usize = 3;
 /// New speeds per refined bracket and round.
@@ -127,8 +132,9 @@ pub fn search(
     let (lo, hi, tol) = (spec.min_kmh, spec.max_kmh, spec.tolerance_kmh);
     // Per design: evaluated (speed, score), kept sorted by speed.
     let mut seen: Vec<Vec<(f64, f64)>> = vec![Vec::new(); designs];
-    let coarse: Vec<f64> = (0..COARSE_POINTS)
-        .map(|i| lo + (hi - lo) * i as f64 / (COARSE_POINTS - 1) as f64)
+    let points = COARSE_POINTS.max(((hi - lo) / COARSE_STEP_KMH).ceil() as usize + 1);
+    let coarse: Vec<f64> = (0..points)
+        .map(|i| lo + (hi - lo) * i as f64 / (points - 1) as f64)
         .collect();
     let mut batch: Vec<(usize, f64)> = Vec::new();
     for d in 0..designs {
@@ -199,37 +205,73 @@ fn top_brackets(points: &[(f64, f64)], lo: f64, hi: f64) -> Vec<(f64, f64)> {
 }
 
 /// The speeds (km/h) where an excitation frequency of `p` meets one of its coupled modes:
-/// V/L, 2V/L and V/L_b on each mode f_i.
+/// V/L = f_i, 2V/L = f_i, V/L = 2 f_i and V/L_b = f_i.
 pub fn mode_seeds(p: &Params) -> Vec<f64> {
     let (l, lb) = (p.catenary.span, p.track.beam_length);
     super::run::modes_hz(p)
         .into_iter()
-        .flat_map(|f| [f * l, 0.5 * f * l, f * lb])
+        .flat_map(|f| [f * l, 0.5 * f * l, 2.0 * f * l, f * lb])
         .map(|v_mps| v_mps * 3.6)
         .collect()
 }
 
-/// The excitation that matches speed `speed_kmh` for `p`: of V/L, 2V/L and V/L_b, the one
-/// closest (relatively) to a coupled mode, as text, e.g. `V/L = 13.07 Hz ≈ mode 1 (13.53 Hz)`.
+/// The excitation that matches speed `speed_kmh` for `p`: of V/L = f_i, 2V/L = f_i,
+/// V/L = 2 f_i and V/L_b = f_i, the nearest (relatively) to a coupled mode, as text with its
+/// mismatch, e.g. `V/L = 13.07 Hz ≈ mode 1 (13.53 Hz, -3.4 %)`. Always the nearest: read the
+/// mismatch before calling it the cause.
 pub fn matching_excitation(p: &Params, speed_kmh: f64) -> String {
     let v = speed_kmh / 3.6;
     let excitations = [
-        ("V/L", v / p.catenary.span),
-        ("2V/L", 2.0 * v / p.catenary.span),
-        ("V/L_b", v / p.track.beam_length),
+        ("V/L", v / p.catenary.span, 1.0),
+        ("2V/L", 2.0 * v / p.catenary.span, 1.0),
+        ("V/L = 2 f_i: V/L", v / p.catenary.span, 2.0),
+        ("V/L_b", v / p.track.beam_length, 1.0),
     ];
     let modes = super::run::modes_hz(p);
     let mut best: Option<(f64, String)> = None;
-    for (name, f) in excitations {
+    for (name, f, times) in excitations {
         for (i, m) in modes.iter().enumerate() {
-            let mismatch = (f - m).abs() / m;
+            let target = times * m;
+            let mismatch = (f - target).abs() / target;
             if best.as_ref().is_none_or(|(b, _)| mismatch < *b) {
-                let text = format!("{name} = {f:.2} Hz ≈ mode {} ({m:.2} Hz)", i + 1);
+                let text = format!(
+                    "{name} = {f:.2} Hz ≈ {}mode {} ({m:.2} Hz, {:+.1} %)",
+                    if times == 1.0 { "" } else { "2 × " },
+                    i + 1,
+                    100.0 * (f - target) / target
+                );
                 best = Some((mismatch, text));
             }
         }
     }
     best.map(|(_, t)| t).unwrap_or_else(|| "none".into())
+}
+
+/// Whether `plan` can be hunted: it must not sweep the speed (the hunt searches it) and it runs
+/// the linear model only (the hunt batches it on the chosen engine).
+pub fn check_plan(plan: &SweepPlan) -> Result<(), SweepError> {
+    let invalid = |key: &str, value: &str, reason: &str| SweepError::Invalid {
+        file: plan.source.clone(),
+        line: None,
+        key: key.into(),
+        value: value.into(),
+        reason: reason.into(),
+    };
+    if plan.axes.iter().any(|a| a == "simulation.speed_kmh") {
+        return Err(invalid(
+            "axis",
+            "simulation.speed_kmh",
+            "hunt searches the speed itself: remove the speed axis (give --speed MIN..MAX)",
+        ));
+    }
+    if plan.models.iter().any(|m| *m != super::plan::Model::Linear) {
+        return Err(invalid(
+            "models",
+            "\"nonlinear\"",
+            "hunt runs the linear model (batched on the engine): give models = [\"linear\"]",
+        ));
+    }
+    Ok(())
 }
 
 /// One design's hunt, with the run at its critical speed.
@@ -264,17 +306,8 @@ pub fn hunt_designs(
     spec: &HuntSpec,
     progress: &(dyn Fn(u64) + Sync),
 ) -> Result<Vec<HuntRow>, SweepError> {
+    check_plan(plan)?;
     let first = designs.start;
-    if plan.axes.iter().any(|a| a == "simulation.speed_kmh") {
-        return Err(SweepError::Invalid {
-            file: plan.source.clone(),
-            line: None,
-            key: "axis".into(),
-            value: "simulation.speed_kmh".into(),
-            reason: "hunt searches the speed itself: remove the speed axis (give --speed MIN..MAX)"
-                .into(),
-        });
-    }
     let designs: Vec<&Params> = plan.instances[designs].iter().map(|i| &i.params).collect();
     let seeds: Vec<Vec<f64>> = designs.iter().map(|p| mode_seeds(p)).collect();
     let mut runs = 0u64;
