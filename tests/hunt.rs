@@ -116,6 +116,11 @@ fn the_hunt_file_has_one_row_per_design_and_bad_options_exit_2() {
     let text = String::from_utf8_lossy(&report.stdout);
     assert!(report.status.success());
     assert!(text.contains("critical speed over 3 designs"), "{text}");
+    let plots = dir.join("plots");
+    let drawn = pantosweep(&["report", out_s, "--plot", plots.to_str().unwrap()]);
+    assert!(drawn.status.success(), "{}", String::from_utf8_lossy(&drawn.stderr));
+    let png = plots.join("critical_speed.png");
+    assert!(std::fs::read(&png).unwrap().starts_with(b"\x89PNG"), "{}", png.display());
     // The file is not overwritten.
     let again = pantosweep(&["hunt", file_s, "--speed", "36..50", "--out", out_s]);
     assert_eq!(again.status.code(), Some(2));

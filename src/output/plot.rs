@@ -127,7 +127,7 @@ fn padded(lo: f64, hi: f64) -> std::ops::Range<f64> {
 fn line_plot(
     path: &Path,
     title: &str,
-    y_desc: &str,
+    (x_desc, y_desc): (&str, &str),
     lines: &[Line],
     text: bool,
 ) -> Result<(), OutputError> {
@@ -155,7 +155,7 @@ fn line_plot(
     {
         let mut mesh = chart.configure_mesh();
         if text {
-            mesh.x_desc("speed V, km/h")
+            mesh.x_desc(x_desc)
                 .y_desc(y_desc)
                 .label_style(("sans-serif", 16));
         } else {
@@ -426,8 +426,37 @@ fn plot_hunt(
     dir: &Path,
     mut out: PlotOutcome,
 ) -> Result<PlotOutcome, OutputError> {
+    let numeric = |j: usize| {
+        table
+            .rows
+            .iter()
+            .all(|r| !matches!(r.values[j], crate::record::SweptValue::Str(_)))
+    };
+    if table.axes.len() == 1 && numeric(0) {
+        let p = dir.join("critical_speed.png");
+        let mut points: Vec<(f64, f64)> = table
+            .rows
+            .iter()
+            .map(|r| (r.values[0].as_f64(), r.summary.speed_kmh))
+            .collect();
+        points.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let line = Line {
+            label: "critical speed".into(),
+            points,
+        };
+        line_plot(
+            &p,
+            &format!("Critical speed against {}", table.axes[0]),
+            (table.axes[0].as_str(), "critical speed V*, km/h"),
+            &[line],
+            out.font.is_some(),
+        )?;
+        out.files.push(p);
+        return Ok(out);
+    }
     if table.axes.len() < 2 {
-        out.skipped.push("critical-speed map: needs two swept axes".into());
+        out.skipped
+            .push("critical speed: needs one numeric swept axis, or two".into());
         return Ok(out);
     }
     let p = dir.join("critical_speed_heatmap.png");
@@ -469,7 +498,7 @@ pub fn plot(table: &ResultTable, dir: &Path) -> Result<PlotOutcome, OutputError>
         line_plot(
             &p,
             "Contact force σ against speed",
-            "σ, N",
+            ("speed V, km/h", "σ, N"),
             &lines_of(table, |s| s.std_n),
             text,
         )?;
@@ -478,7 +507,7 @@ pub fn plot(table: &ResultTable, dir: &Path) -> Result<PlotOutcome, OutputError>
         line_plot(
             &p,
             "Mean contact force F_m against speed",
-            "F_m, N",
+            ("speed V, km/h", "F_m, N"),
             &lines_of(table, |s| s.mean_n),
             text,
         )?;
