@@ -16,6 +16,10 @@ fn main() -> ExitCode {
             .build_global();
     }
     let cli = cli::Cli::parse();
+    if let Err(why) = pantosweep::engine::cpu::SimdLevel::asked() {
+        eprintln!("pantosweep: error: {why}");
+        return ExitCode::from(2);
+    }
     match cli.command.run() {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {

@@ -64,3 +64,9 @@ pub struct Sample {
     /// Contact force F_c, N.
     pub contact_force: f64,
 }
+
+/// The first 8 characters of a plan hash as written in a folder or message (`plan=<hash8>`).
+/// Safe on any text: a hash read from a foreign file's metadata need not be ASCII.
+pub fn hash8(hash: &str) -> &str {
+    hash.char_indices().nth(8).map_or(hash, |(i, _)| &hash[..i])
+}

@@ -73,7 +73,11 @@ fn nonlinear_model(p: &Params) -> Result<NonlinearModel> {
 
 /// The modes of the nonlinear model's linearisation (MODEL.md Eq. 6) in contact with K0, Hz.
 fn nonlinear_modes_hz(p: &Params) -> Result<Vec<f64>> {
-    Ok(modes_hz(&nonlinear_model(p)?.linearized_params(p)))
+    nonlinear_model(p)?;
+    Ok(pantosweep::sweep::run::model_modes_hz(
+        pantosweep::sweep::plan::Model::Nonlinear,
+        p,
+    ))
 }
 
 pub fn simulate(args: SimulateArgs) -> Result<()> {

@@ -145,7 +145,7 @@ pub fn merge(args: MergeArgs) -> Result<()> {
     eprintln!(
         "pantosweep: merged {} parts of plan {} ({} rows) into {}",
         m.parts,
-        &m.plan_hash[..m.plan_hash.len().min(8)],
+        pantosweep::record::hash8(&m.plan_hash),
         m.rows,
         args.out.display()
     );

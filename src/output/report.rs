@@ -249,7 +249,7 @@ fn header(s: &mut String, table: &ResultTable, source: &str) {
     let _ = writeln!(
         s,
         "{source}: plan {} — {} rows ({} instances × {})",
-        &hash[..hash.len().min(8)],
+        crate::record::hash8(hash),
         table.rows.len(),
         instances.len(),
         models.join(", ")

@@ -67,7 +67,7 @@ impl Layout {
     /// the first 8).
     pub fn plan_dir(&self, plan_hash: &str) -> PathBuf {
         self.parts_root
-            .join(format!("plan={}", &plan_hash[..plan_hash.len().min(8)]))
+            .join(format!("plan={}", crate::record::hash8(plan_hash)))
     }
 
     /// `PARTS/plan=<hash8>/shard=I-of-N`.
@@ -229,8 +229,8 @@ impl Store {
                 path: m.clone(),
                 reason: format!(
                     "holds plan {} , not this plan {}: choose another --out or remove it",
-                    &theirs[..theirs.len().min(8)],
-                    &self.spec.plan_hash[..self.spec.plan_hash.len().min(8)]
+                    crate::record::hash8(&theirs),
+                    crate::record::hash8(&self.spec.plan_hash)
                 ),
             });
         }
@@ -448,7 +448,7 @@ pub fn concat(dir: &Path, tables: Vec<(PathBuf, ResultTable)>) -> Result<ResultT
             .map(|(h, files)| {
                 format!(
                     "plan {} ({} files, e.g. {})",
-                    &h[..h.len().min(8)],
+                    crate::record::hash8(h),
                     files.len(),
                     files[0].display()
                 )

@@ -150,6 +150,18 @@ pub fn modes_hz(p: &Params) -> Vec<f64> {
     }
 }
 
+/// The coupled modes of `model` on `p`, Hz: [`modes_hz`] for the linear model; for the
+/// nonlinear model, those of its frame linearised at its working angle (MODEL.md Eq. 6), which
+/// follow `frame.*` (empty when the frame cannot be built: that run is diverged).
+pub fn model_modes_hz(model: Model, p: &Params) -> Vec<f64> {
+    match model {
+        Model::Linear => modes_hz(p),
+        Model::Nonlinear => crate::integrate::nonlinear::NonlinearModel::new(p)
+            .map(|m| modes_hz(&m.linearized_params(p)))
+            .unwrap_or_default(),
+    }
+}
+
 /// Runs `instances` with every model of the plan: rows sorted by instance, then model.
 /// `progress` receives the number of rows finished in this call.
 pub fn run_instances(
@@ -175,7 +187,6 @@ pub fn run_instances(
     }
     let mut rows = Vec::with_capacity(instances.len() * plan.models.len());
     for (k, inst) in instances.iter().enumerate() {
-        let modes = modes_hz(&inst.params);
         for (m, model) in plan.models.iter().enumerate() {
             rows.push(ResultRow {
                 instance_id: inst.id,
@@ -184,7 +195,7 @@ pub fn run_instances(
                     model.name(),
                     inst.params.simulation.speed_kmh,
                     &per_model[m][k],
-                    &modes,
+                    &model_modes_hz(*model, &inst.params),
                 ),
             });
         }

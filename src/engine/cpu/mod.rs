@@ -72,12 +72,26 @@ impl SimdLevel {
                 best = SimdLevel::Avx2;
             }
         }
-        let asked = match std::env::var("PANTOSWEEP_CPU_SIMD").as_deref() {
-            Ok("portable") => SimdLevel::Portable,
-            Ok("avx2") => SimdLevel::Avx2,
-            _ => SimdLevel::Avx512,
+        best.min(Self::asked().ok().flatten().unwrap_or(SimdLevel::Avx512))
+    }
+
+    /// The level `PANTOSWEEP_CPU_SIMD` asks for: `None` when unset; an error naming the variable
+    /// and the known values for any other value (the command line checks it before it runs).
+    pub fn asked() -> Result<Option<Self>, String> {
+        let Some(value) = std::env::var_os("PANTOSWEEP_CPU_SIMD") else {
+            return Ok(None);
         };
-        best.min(asked)
+        let value = value.to_string_lossy();
+        [SimdLevel::Portable, SimdLevel::Avx2, SimdLevel::Avx512]
+            .into_iter()
+            .find(|l| l.name() == value)
+            .map(Some)
+            .ok_or_else(|| {
+                format!(
+                    "PANTOSWEEP_CPU_SIMD = {value:?}: known levels are portable, avx2, avx512 \
+                     (it lowers the CPU engine's SIMD level; unset it for the best one)"
+                )
+            })
     }
 
     /// Every level this processor can run, lowest first.

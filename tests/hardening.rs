@@ -1,0 +1,88 @@
+//! Issue 14's items that are fixed so far, each with the test that failed before the fix.
+
+use pantosweep::output::parquet::{meta, read_file};
+use pantosweep::sweep::plan::SweepPlan;
+use pantosweep::sweep::run::{modes_hz, run_instances};
+use std::path::PathBuf;
+use std::process::Command;
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("pantosweep-hardening-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn pantosweep(args: &[&str], env: &[(&str, &str)]) -> std::process::Output {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_pantosweep"));
+    c.args(args);
+    for (k, v) in env {
+        c.env(k, v);
+    }
+    c.output().expect("the binary runs")
+}
+
+#[test]
+fn nonlinear_rows_carry_the_modes_of_their_own_frame() {
+    // A heavier upper frame: the nonlinear model's linearisation changes, the linear model's
+    // pantograph.* keys do not. Before the fix both rows carried the linear model's modes.
+    let dir = scratch("modes");
+    let file = dir.join("frame.toml");
+    std::fs::write(
+        &file,
+        "models = [\"linear\", \"nonlinear\"]\nduration = 0.2\nskip = 0.05\n\n[set]\n\"frame.mass_upper\" = 9.0\n",
+    )
+    .unwrap();
+    let plan = SweepPlan::from_file(&file).unwrap();
+    let inst: Vec<_> = plan.instances.iter().collect();
+    let rows = run_instances(&plan, &pantosweep::engine::LinearEngine::Cpu, &inst, &|_| {}).unwrap();
+    let (linear, nonlinear) = (&rows[0].summary, &rows[1].summary);
+    assert_eq!((linear.model.as_str(), nonlinear.model.as_str()), ("linear", "nonlinear"));
+    let p = &plan.instances[0].params;
+    let frame = pantosweep::integrate::nonlinear::NonlinearModel::new(p).unwrap();
+    let want = modes_hz(&frame.linearized_params(p));
+    println!("linear {:?} Hz, nonlinear {:?} Hz", linear.modes_hz, nonlinear.modes_hz);
+    assert_eq!(linear.modes_hz, modes_hz(p));
+    assert_eq!(nonlinear.modes_hz, want);
+    assert!((nonlinear.modes_hz[0] - linear.modes_hz[0]).abs() > 0.01 * linear.modes_hz[0]);
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn an_unknown_simd_level_is_an_error_naming_the_variable() {
+    let out = pantosweep(&["simulate", "--set", "simulation.duration=0.1", "--set", "simulation.skip=0"], &[("PANTOSWEEP_CPU_SIMD", "avx9")]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("PANTOSWEEP_CPU_SIMD") && err.contains("avx9"), "{err}");
+    let ok = pantosweep(&["simulate", "--set", "simulation.duration=0.1", "--set", "simulation.skip=0"], &[("PANTOSWEEP_CPU_SIMD", "portable")]);
+    assert!(ok.status.success());
+}
+
+#[test]
+fn a_non_ascii_plan_hash_in_a_file_does_not_panic_report_or_merge() {
+    // "€" is 3 bytes: byte 8 falls inside a character, where slicing [..8] panicked.
+    let dir = scratch("hash");
+    let sweep = dir.join("tiny.toml");
+    std::fs::write(
+        &sweep,
+        "models = [\"linear\"]\nduration = 0.2\nskip = 0.05\n\n[[axis]]\nkey = \"simulation.speed_kmh\"\nvalues = [30.0, 40.0]\n",
+    )
+    .unwrap();
+    let good = dir.join("good.parquet");
+    let run = pantosweep(&["run", sweep.to_str().unwrap(), "--engine", "cpu", "--out", good.to_str().unwrap()], &[]);
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    let mut table = read_file(&good).unwrap();
+    table.metadata.insert(meta::PLAN_HASH.to_string(), "€€€€€€€€€€".into());
+    let parts = dir.join("parts");
+    std::fs::create_dir_all(&parts).unwrap();
+    let odd = parts.join("odd.parquet");
+    table.write(&odd).unwrap();
+    let report = pantosweep(&["report", odd.to_str().unwrap()], &[]);
+    assert!(report.status.success(), "{}", String::from_utf8_lossy(&report.stderr));
+    assert!(String::from_utf8_lossy(&report.stdout).contains("plan €€€€€€€€ "));
+    let merged = dir.join("merged.parquet");
+    let merge = pantosweep(&["merge", parts.to_str().unwrap(), "--out", merged.to_str().unwrap()], &[]);
+    let code = merge.status.code();
+    assert!(code == Some(0) || code == Some(2), "merge must not panic: {code:?} {}", String::from_utf8_lossy(&merge.stderr));
+    std::fs::remove_dir_all(&dir).ok();
+}
