@@ -86,3 +86,52 @@ fn a_non_ascii_plan_hash_in_a_file_does_not_panic_report_or_merge() {
     assert!(code == Some(0) || code == Some(2), "merge must not panic: {code:?} {}", String::from_utf8_lossy(&merge.stderr));
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn resume_and_merge_refuse_parts_of_another_build_unless_allowed() {
+    let dir = scratch("builds");
+    let sweep = dir.join("tiny.toml");
+    std::fs::write(
+        &sweep,
+        "models = [\"linear\"]\nduration = 0.2\nskip = 0.05\n\n[[axis]]\nkey = \"simulation.speed_kmh\"\nvalues = [30.0, 35.0, 40.0, 45.0]\n",
+    )
+    .unwrap();
+    let out = dir.join("r.parquet");
+    let (sweep_s, out_s) = (sweep.to_str().unwrap(), out.to_str().unwrap());
+    let run = |extra: &[&str]| {
+        let mut a = vec!["run", sweep_s, "--engine", "cpu", "--out", out_s];
+        a.extend_from_slice(extra);
+        pantosweep(&a, &[])
+    };
+    assert!(run(&["--shard", "0/2"]).status.success());
+    // Make shard 0's part look written by another build.
+    let plan_dir = std::fs::read_dir(dir.join("r.parts")).unwrap().next().unwrap().unwrap().path();
+    let shard0 = plan_dir.join("shard=0-of-2");
+    let part = std::fs::read_dir(&shard0).unwrap().next().unwrap().unwrap().path();
+    let mut t = read_file(&part).unwrap();
+    t.metadata.insert(meta::GIT_REVISION.to_string(), "0000deadbeef".into());
+    t.write(&part).unwrap();
+
+    let refused = run(&["--shard", "0/2", "--resume"]);
+    let err = String::from_utf8_lossy(&refused.stderr);
+    assert_eq!(refused.status.code(), Some(2), "{err}");
+    assert!(err.contains("0000deadbeef") && err.contains("--allow-mixed-builds"), "{err}");
+    assert!(run(&["--shard", "0/2", "--resume", "--allow-mixed-builds"]).status.success());
+    assert!(run(&["--shard", "1/2"]).status.success());
+
+    let merged = dir.join("merged.parquet");
+    let merge = |extra: &[&str]| {
+        let mut a = vec!["merge", plan_dir.to_str().unwrap(), "--out", merged.to_str().unwrap()];
+        a.extend_from_slice(extra);
+        pantosweep(&a, &[])
+    };
+    let refused = merge(&[]);
+    assert_eq!(refused.status.code(), Some(2), "{}", String::from_utf8_lossy(&refused.stderr));
+    assert!(!merged.exists());
+    let ok = merge(&["--allow-mixed-builds"]);
+    assert!(ok.status.success(), "{}", String::from_utf8_lossy(&ok.stderr));
+    let revisions = read_file(&merged).unwrap().meta(meta::GIT_REVISION).to_string();
+    println!("merged file's builds: {revisions}");
+    assert!(revisions.contains("0000deadbeef") && revisions.contains(','), "{revisions}");
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -53,6 +53,7 @@ fn spec(hash: &str, index: u64, count: u64, instances: u64) -> StoreSpec {
             .map(|c| chunk_size.min(mine - c * chunk_size))
             .collect(),
         axes: vec!["simulation.speed_kmh".into()],
+        allow_mixed_builds: false,
         metadata: BTreeMap::from([
             (meta::MODELS.to_string(), r#"["linear"]"#.to_string()),
             (meta::INSTANCES.to_string(), instances.to_string()),

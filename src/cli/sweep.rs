@@ -35,6 +35,10 @@ pub struct RunArgs {
     /// Keep the complete part files of this plan and run the rest.
     #[arg(long)]
     resume: bool,
+    /// With --resume, keep parts that another build (version or git revision) wrote; the
+    /// merged file then records every build. Without it such parts are refused.
+    #[arg(long)]
+    allow_mixed_builds: bool,
 }
 
 #[derive(Args)]
@@ -44,6 +48,10 @@ pub struct MergeArgs {
     /// The merged result file.
     #[arg(long, value_name = "FILE")]
     out: PathBuf,
+    /// Join parts that different builds (version or git revision) wrote; the merged file
+    /// records every build. Without it such parts are refused.
+    #[arg(long)]
+    allow_mixed_builds: bool,
 }
 
 #[derive(Args)]
@@ -98,6 +106,7 @@ pub fn run(args: RunArgs) -> Result<()> {
         out: out.clone(),
         shard,
         resume: args.resume,
+        allow_mixed_builds: args.allow_mixed_builds,
         progress: std::io::stderr().is_terminal(),
     };
     let outcome = run::run(&plan, &engine, &opts).map_err(lift)?;
@@ -141,7 +150,7 @@ pub fn run(args: RunArgs) -> Result<()> {
 }
 
 pub fn merge(args: MergeArgs) -> Result<()> {
-    let m = store::merge(&args.dir, &args.out).map_err(lift)?;
+    let m = store::merge_builds(&args.dir, &args.out, args.allow_mixed_builds).map_err(lift)?;
     eprintln!(
         "pantosweep: merged {} parts of plan {} ({} rows) into {}",
         m.parts,

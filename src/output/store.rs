@@ -118,6 +118,9 @@ pub struct StoreSpec {
     /// [`meta::AXES`], [`meta::SHARD`], [`meta::CHUNK_SIZE`] from the fields above and, per
     /// part, [`meta::CHUNK`].
     pub metadata: BTreeMap<String, String>,
+    /// Keep parts written by another build (crate version or git revision) on `--resume`;
+    /// without it they are refused.
+    pub allow_mixed_builds: bool,
 }
 
 /// What a run stored.
@@ -255,6 +258,9 @@ impl Store {
                 });
             }
         }
+        if !self.spec.allow_mixed_builds {
+            check_same_build(path, &md, &self.spec.metadata)?;
+        }
         let rows = self.spec.chunk_rows[chunk];
         let n = parquet::read_num_rows(path)?;
         if n != rows {
@@ -340,7 +346,7 @@ impl Store {
                     .unwrap_or_default();
                 remove_stale_temporaries(parent, &format!(".{name}.tmp-"));
             }
-            merge(&shard_dir, &m)?;
+            merge_builds(&shard_dir, &m, self.spec.allow_mixed_builds)?;
             for f in part_files(&shard_dir)? {
                 let _ = std::fs::remove_file(f);
             }
@@ -433,6 +439,32 @@ pub fn read_results(path: &Path) -> Result<ResultTable, OutputError> {
     concat(path, tables)
 }
 
+/// The build that wrote a file, as its metadata says: (crate version, git revision).
+fn build_of(md: &BTreeMap<String, String>) -> (String, String) {
+    let get = |k: &str| md.get(k).cloned().unwrap_or_else(|| "(missing)".into());
+    (get(meta::VERSION), get(meta::GIT_REVISION))
+}
+
+/// Refuses `path` (metadata `theirs`) when another build wrote it than `ours` says.
+fn check_same_build(
+    path: &Path,
+    theirs: &BTreeMap<String, String>,
+    ours: &BTreeMap<String, String>,
+) -> Result<(), OutputError> {
+    let (their, our) = (build_of(theirs), build_of(ours));
+    if their != our {
+        return Err(OutputError::Results {
+            path: path.to_path_buf(),
+            reason: format!(
+                "was written by pantosweep {} (git {}), this is {} (git {}): pass \
+                 --allow-mixed-builds to keep it (every build is then recorded), or remove it",
+                their.0, their.1, our.0, our.1
+            ),
+        });
+    }
+    Ok(())
+}
+
 /// Joins tables of one plan; refuses mixed plan hashes.
 pub fn concat(dir: &Path, tables: Vec<(PathBuf, ResultTable)>) -> Result<ResultTable, OutputError> {
     let mut hashes: BTreeMap<String, Vec<PathBuf>> = BTreeMap::new();
@@ -465,10 +497,14 @@ pub fn concat(dir: &Path, tables: Vec<(PathBuf, ResultTable)>) -> Result<ResultT
     }
     let mut engines = BTreeSet::new();
     let mut adapters = BTreeSet::new();
+    let mut versions = BTreeSet::new();
+    let mut revisions = BTreeSet::new();
     let mut out: Option<ResultTable> = None;
     for (p, t) in tables {
         engines.insert(t.meta(meta::ENGINE).to_string());
         adapters.insert(t.meta(meta::ADAPTER).to_string());
+        versions.insert(t.meta(meta::VERSION).to_string());
+        revisions.insert(t.meta(meta::GIT_REVISION).to_string());
         match &mut out {
             None => out = Some(t),
             Some(o) => {
@@ -491,6 +527,15 @@ pub fn concat(dir: &Path, tables: Vec<(PathBuf, ResultTable)>) -> Result<ResultT
         meta::ADAPTER.into(),
         adapters.into_iter().collect::<Vec<_>>().join(","),
     );
+    // Every build that wrote a part (one unless mixed builds were allowed).
+    out.metadata.insert(
+        meta::VERSION.into(),
+        versions.into_iter().collect::<Vec<_>>().join(","),
+    );
+    out.metadata.insert(
+        meta::GIT_REVISION.into(),
+        revisions.into_iter().collect::<Vec<_>>().join(","),
+    );
     Ok(out)
 }
 
@@ -506,6 +551,16 @@ pub struct MergeOutcome {
 /// by instance id then model, written atomically. Every row of the plan must be present
 /// exactly once.
 pub fn merge(dir: &Path, out: &Path) -> Result<MergeOutcome, OutputError> {
+    merge_builds(dir, out, false)
+}
+
+/// [`merge`], keeping parts of different builds when `allow_mixed_builds` (otherwise refused,
+/// naming a part and both builds); the merged file records every build.
+pub fn merge_builds(
+    dir: &Path,
+    out: &Path,
+    allow_mixed_builds: bool,
+) -> Result<MergeOutcome, OutputError> {
     if !dir.is_dir() {
         return Err(OutputError::Results {
             path: dir.to_path_buf(),
@@ -531,6 +586,14 @@ pub fn merge(dir: &Path, out: &Path) -> Result<MergeOutcome, OutputError> {
             layouts.insert(n.to_string());
         }
         tables.push((f.clone(), t));
+    }
+    if !allow_mixed_builds {
+        if let Some((first, t0)) = tables.first() {
+            let _ = first;
+            for (f, t) in &tables[1..] {
+                check_same_build(f, &t.metadata, &t0.metadata)?;
+            }
+        }
     }
     let parts = tables.len();
     let mut table = concat(dir, tables)?;

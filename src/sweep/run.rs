@@ -28,6 +28,8 @@ pub struct RunOptions {
     pub shard: Shard,
     /// Keep complete parts of this plan and run the rest.
     pub resume: bool,
+    /// With `resume`, keep parts written by another build too (recording every build).
+    pub allow_mixed_builds: bool,
     /// Draw a progress bar on stderr.
     pub progress: bool,
 }
@@ -239,6 +241,7 @@ pub fn run(
         chunk_rows: (0..chunks.len()).map(chunk_rows).collect(),
         axes: plan.axes.clone(),
         metadata: plan_metadata(plan, engine),
+        allow_mixed_builds: opts.allow_mixed_builds,
     };
     let mut store = Store::open(&Layout::for_out(&opts.out), spec, opts.resume)?;
 
