@@ -135,3 +135,18 @@ fn resume_and_merge_refuse_parts_of_another_build_unless_allowed() {
     assert!(revisions.contains("0000deadbeef") && revisions.contains(','), "{revisions}");
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn temporary_names_carry_host_pid_and_a_random_tag() {
+    // PID-only names (`.NAME.tmp-PID`) collided across the nodes of a shared file system.
+    use pantosweep::output::{temporary_path, Writer};
+    let tmp = temporary_path(std::path::Path::new("/x/part-00001.parquet"));
+    let name = tmp.file_name().unwrap().to_string_lossy().into_owned();
+    let me = Writer::this_process();
+    assert_eq!(Writer::of_temporary(&name), Some(me.clone()), "{name}");
+    assert!(name.starts_with(".part-00001.parquet.tmp-"), "{name}");
+    assert!(!me.is_gone());
+    // Another process that used this PID before (another tag) is gone; another host may live.
+    assert!(Writer { tag: me.tag ^ 1, ..me.clone() }.is_gone());
+    assert!(!Writer { host: "othernode".into(), ..me }.is_gone());
+}

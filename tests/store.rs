@@ -151,12 +151,27 @@ fn a_part_is_written_without_touching_another_writers_temporary() {
     let dir = tempfile::tempdir().unwrap();
     let layout = Layout::for_out(&dir.path().join("ds"));
     let shard_dir = layout.shard_dir(HASH_A, ShardId { index: 1, count: 2 });
-    // A killed run left a temporary; opening the store removes it.
+    // A killed run of this host left a temporary (its PID runs no more), and an older build
+    // one hours ago: opening the store removes both. A live writer's on another node stays.
     std::fs::create_dir_all(&shard_dir).unwrap();
-    let stale = shard_dir.join(".part-00000.parquet.tmp-4000000");
+    let host = pantosweep::output::Writer::this_process().host;
+    let stale = shard_dir.join(format!(".part-00000.parquet.tmp-{host}-4000000-0"));
     std::fs::write(&stale, b"half a part").unwrap();
+    let aged = shard_dir.join(".part-00002.parquet.tmp-12345");
+    std::fs::write(&aged, b"old").unwrap();
+    std::fs::File::options()
+        .write(true)
+        .open(&aged)
+        .unwrap()
+        .set_modified(std::time::SystemTime::now() - std::time::Duration::from_secs(7 * 3600))
+        .unwrap();
+    let elsewhere = shard_dir.join(".part-00003.parquet.tmp-othernode-4000000-0");
+    std::fs::write(&elsewhere, b"theirs").unwrap();
     let mut store = Store::open(&layout, spec(HASH_A, 1, 2, 7), false).unwrap();
     assert!(!stale.exists(), "the stale temporary is still there");
+    assert!(!aged.exists(), "the aged temporary is still there");
+    assert!(elsewhere.exists(), "another node's live writer lost its temporary");
+    std::fs::remove_file(&elsewhere).unwrap();
 
     // Another process (another PID) is writing part 1 right now: its temporary stays.
     let theirs = shard_dir.join(format!(

@@ -65,11 +65,79 @@ pub fn write_atomically(
     result
 }
 
-/// The temporary name used while writing `path`: `.NAME.tmp-PID` in the same folder.
+/// The temporary name used while writing `path`, in the same folder:
+/// `.NAME.tmp-HOST-PID-TAG`, HOST this machine's name, PID this process's id and TAG a random
+/// number drawn once per process, so that writers on different nodes of a shared file system
+/// (or a PID reused after a reboot) never share a name. [`Writer::of_temporary`] reads it back.
 pub fn temporary_path(path: &Path) -> PathBuf {
     let name = path
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
         .unwrap_or_default();
-    path.with_file_name(format!(".{name}.tmp-{}", std::process::id()))
+    let me = Writer::this_process();
+    path.with_file_name(format!(".{name}.tmp-{}-{}-{:016x}", me.host, me.pid, me.tag))
+}
+
+/// Who writes a temporary file: the fields of its name.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Writer {
+    pub host: String,
+    pub pid: u32,
+    pub tag: u64,
+}
+
+impl Writer {
+    /// This process.
+    pub fn this_process() -> Writer {
+        use std::hash::{BuildHasher, Hasher};
+        use std::sync::OnceLock;
+        static TAG: OnceLock<u64> = OnceLock::new();
+        let tag = *TAG.get_or_init(|| {
+            let mut h = std::collections::hash_map::RandomState::new().build_hasher();
+            h.write_u32(std::process::id());
+            h.finish()
+        });
+        Writer {
+            host: host_name(),
+            pid: std::process::id(),
+            tag,
+        }
+    }
+
+    /// The writer of a temporary file named by [`temporary_path`], or `None` for any other name
+    /// (an older build's `.NAME.tmp-PID`, say).
+    pub fn of_temporary(file_name: &str) -> Option<Writer> {
+        let (_, rest) = file_name.rsplit_once(".tmp-")?;
+        let mut fields = rest.rsplitn(3, '-');
+        let tag = u64::from_str_radix(fields.next()?, 16).ok()?;
+        let pid = fields.next()?.parse().ok()?;
+        let host = fields.next()?.to_string();
+        Some(Writer { host, pid, tag })
+    }
+
+    /// Whether this writer is certainly gone: a process of this host that no longer runs (from
+    /// `/proc`, on Linux). A writer on another host, or where that cannot be told, may be alive.
+    pub fn is_gone(&self) -> bool {
+        let here = Writer::this_process();
+        if self.host != here.host {
+            return false;
+        }
+        if self.pid == here.pid {
+            return self.tag != here.tag;
+        }
+        let proc = Path::new("/proc");
+        proc.is_dir() && !proc.join(self.pid.to_string()).exists()
+    }
+}
+
+/// This machine's host name (Linux's `/proc/sys/kernel/hostname`, else `HOSTNAME`, else
+/// `localhost`), with `-` and `/` replaced so that it stays one field of a file name.
+fn host_name() -> String {
+    let name = std::fs::read_to_string("/proc/sys/kernel/hostname")
+        .ok()
+        .or_else(|| std::env::var("HOSTNAME").ok())
+        .map(|n| n.trim().to_string())
+        .filter(|n| !n.is_empty())
+        .unwrap_or_else(|| "localhost".into());
+    name.replace(['-', '/', '.'], "_")
 }

@@ -22,7 +22,7 @@
 //! Shard I's instances (id % N == I, in id order) are cut into chunks of the plan's
 //! `chunk_size` instances; chunk c is `part-c`, holding every model's row for its instances,
 //! sorted by instance id then model. A part is written to a hidden temporary name
-//! (`.part-00003.parquet.tmp-PID`) and renamed when complete, so a visible part is always a
+//! (`.part-00003.parquet.tmp-HOST-PID-TAG`) and renamed when complete, so a visible part is always a
 //! whole one. `--resume` keeps the parts that exist (after checking that their metadata names
 //! this plan, shard and chunk) and runs the others; without `--resume`, existing results are
 //! an error rather than overwritten. polars (`pl.scan_parquet("results/ds.parts/**/*.parquet",
@@ -363,16 +363,33 @@ fn is_temporary(name: &str) -> bool {
     name.starts_with('.') && name.contains(".tmp-")
 }
 
-/// Removes the temporary files a killed run left in `dir` (those of [`write_atomically`]).
+/// A temporary file older than this is stale whoever wrote it: no part takes this long to write.
+pub const STALE_TEMPORARY_AGE: std::time::Duration = std::time::Duration::from_secs(6 * 3600);
+
+/// Removes the temporary files a killed run left in `dir` (those of [`write_atomically`]):
+/// those whose writer is gone ([`super::Writer::is_gone`]: a process of this host that no
+/// longer runs) and those older than [`STALE_TEMPORARY_AGE`]. A live writer's temporary, here
+/// or on another node of a shared file system, is left alone.
 ///
 /// [`write_atomically`]: super::write_atomically
 fn remove_stale_temporaries(dir: &Path, prefix: &str) {
-    if let Ok(entries) = std::fs::read_dir(dir) {
-        for e in entries.flatten() {
-            let name = e.file_name().to_string_lossy().into_owned();
-            if is_temporary(&name) && name.starts_with(prefix) {
-                let _ = std::fs::remove_file(e.path());
-            }
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return;
+    };
+    for e in entries.flatten() {
+        let name = e.file_name().to_string_lossy().into_owned();
+        if !(is_temporary(&name) && name.starts_with(prefix)) {
+            continue;
+        }
+        let gone = super::Writer::of_temporary(&name).is_some_and(|w| w.is_gone());
+        let old = e
+            .metadata()
+            .and_then(|m| m.modified())
+            .ok()
+            .and_then(|t| t.elapsed().ok())
+            .is_some_and(|age| age > STALE_TEMPORARY_AGE);
+        if gone || old {
+            let _ = std::fs::remove_file(e.path());
         }
     }
 }
