@@ -150,3 +150,35 @@ fn temporary_names_carry_host_pid_and_a_random_tag() {
     assert!(Writer { tag: me.tag ^ 1, ..me.clone() }.is_gone());
     assert!(!Writer { host: "othernode".into(), ..me }.is_gone());
 }
+
+#[test]
+fn merge_checks_the_plans_instance_ids_not_only_the_row_count() {
+    // Shard 1 of 2 with instance 3's row relabelled 7: as many rows as the plan has, no
+    // duplicate, but instance 3 missing and 7 foreign. Before, the count check passed it.
+    let dir = scratch("ids");
+    let sweep = dir.join("tiny.toml");
+    std::fs::write(
+        &sweep,
+        "models = [\"linear\"]\nduration = 0.2\nskip = 0.05\n\n[[axis]]\nkey = \"simulation.speed_kmh\"\nvalues = [30.0, 35.0, 40.0, 45.0]\n",
+    )
+    .unwrap();
+    let out = dir.join("r.parquet");
+    for shard in ["0/2", "1/2"] {
+        let run = pantosweep(&["run", sweep.to_str().unwrap(), "--engine", "cpu", "--out", out.to_str().unwrap(), "--shard", shard], &[]);
+        assert!(run.status.success());
+    }
+    let plan_dir = std::fs::read_dir(dir.join("r.parts")).unwrap().next().unwrap().unwrap().path();
+    let shard1 = plan_dir.join("shard=1-of-2");
+    let part = std::fs::read_dir(&shard1).unwrap().next().unwrap().unwrap().path();
+    let mut t = read_file(&part).unwrap();
+    let row = t.rows.iter_mut().find(|r| r.instance_id == 3).unwrap();
+    row.instance_id = 7;
+    t.write(&part).unwrap();
+    let merged = dir.join("merged.parquet");
+    let merge = pantosweep(&["merge", plan_dir.to_str().unwrap(), "--out", merged.to_str().unwrap()], &[]);
+    let err = String::from_utf8_lossy(&merge.stderr);
+    assert_eq!(merge.status.code(), Some(2), "{err}");
+    assert!(err.contains("instance 7"), "{err}");
+    assert!(!merged.exists());
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -662,6 +662,24 @@ fn check_complete(
             ),
         });
     }
+    // No duplicates (above), every row one of the plan's (instance id, model) pairs, and as
+    // many rows as pairs: the rows are exactly the plan's, as a set.
+    if let Some(r) = table
+        .rows
+        .iter()
+        .find(|r| r.instance_id >= instances || !models.contains(&r.summary.model))
+    {
+        return Err(OutputError::Results {
+            path: dir.to_path_buf(),
+            reason: format!(
+                "holds a row of instance {} ({}), which the plan (instances 0 to {}, models {:?}) does not have",
+                r.instance_id,
+                r.summary.model,
+                instances.saturating_sub(1),
+                models
+            ),
+        });
+    }
     let expected = instances as usize * models.len();
     if table.rows.len() != expected {
         let have: BTreeSet<u64> = table.rows.iter().map(|r| r.instance_id).collect();
