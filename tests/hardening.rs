@@ -182,3 +182,26 @@ fn merge_checks_the_plans_instance_ids_not_only_the_row_count() {
     assert!(!merged.exists());
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn a_statistics_window_with_no_step_is_refused_when_the_plan_is_built() {
+    // skip ≥ duration, and a window in spans that opens after the run ends: both name the key
+    // (exit 2, no output), instead of mean = F_s, σ = 0, max = −∞ passing the EN 50367 checks.
+    // Both were already refused when issue 14 was filed (model::build checks the window since
+    // issue 11): this test keeps them so.
+    let dir = scratch("window");
+    for (body, key) in [
+        ("duration = 1.0\nskip = 1.0\n", "simulation.skip"),
+        ("duration = 1.0\nskip = 0.0\n\n[set]\n\"simulation.skip_spans\" = 100\n", "simulation.duration"),
+    ] {
+        let sweep = dir.join("w.toml");
+        std::fs::write(&sweep, format!("models = [\"linear\"]\n{body}")).unwrap();
+        let out = dir.join("w.parquet");
+        let run = pantosweep(&["run", sweep.to_str().unwrap(), "--engine", "cpu", "--out", out.to_str().unwrap()], &[]);
+        let err = String::from_utf8_lossy(&run.stderr);
+        assert_eq!(run.status.code(), Some(2), "{err}");
+        assert!(err.contains(key), "{key}: {err}");
+        assert!(!out.exists());
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
