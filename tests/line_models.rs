@@ -321,10 +321,10 @@ fn the_nonlinear_model_refuses_a_chain_or_the_dynamic_rail_in_a_sweep() {
          \"pantograph.dampings\" = [30.0, 40.0]\n",
     )
     .unwrap();
-    let err = pantosweep::sweep::plan::SweepPlan::from_file(&file)
-        .err()
-        .expect("a chain with the nonlinear model must be refused")
-        .to_string();
+    let err = match pantosweep::sweep::plan::SweepPlan::from_file(&file) {
+        Ok(_) => panic!("a chain with the nonlinear model must be refused"),
+        Err(e) => e.to_string(),
+    };
     std::fs::remove_dir_all(&dir).ok();
     println!("{err}");
     assert!(err.contains("nonlinear-chain.toml:1"), "{err}");

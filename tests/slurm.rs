@@ -399,7 +399,7 @@ fn requeued_task_resumes(cluster: &Cluster, work: &Path) {
                 .collect()
         })
         .unwrap_or_default();
-    assert_eq!(merges, [sub.merge.clone()], "one merge job");
+    assert_eq!(merges, std::slice::from_ref(&sub.merge), "one merge job");
     let same = assert_same(&sub.merged, &reference);
     println!(
         "  requeued at {:.1} s with {} of {SHARD_PARTS_REQUEUE} parts done (kept); submit → merged file: {:.1} s; {same}",

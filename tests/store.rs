@@ -181,7 +181,7 @@ fn a_part_is_written_without_touching_another_writers_temporary() {
     std::fs::write(&theirs, b"their bytes").unwrap();
     store.write_part(1, chunk(1, 2, 7, 1)).unwrap();
     assert_eq!(std::fs::read(&theirs).unwrap(), b"their bytes");
-    assert_eq!(hidden_files(&shard_dir), [theirs.clone()]);
+    assert_eq!(hidden_files(&shard_dir), std::slice::from_ref(&theirs));
     let part = read_file(&store.part_path(1)).unwrap();
     // Shard 1 of 2 of 7 instances owns 1, 3, 5: chunk 1 is instance 5 alone.
     assert_eq!(

@@ -231,8 +231,8 @@ impl Store {
             return Err(OutputError::Results {
                 path: m.clone(),
                 reason: format!(
-                    "holds plan {} , not this plan {}: choose another --out or remove it",
-                    crate::record::hash8(&theirs),
+                    "holds plan {}, not this plan {}: choose another --out or remove it",
+                    crate::record::hash8(theirs),
                     crate::record::hash8(&self.spec.plan_hash)
                 ),
             });

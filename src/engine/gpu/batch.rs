@@ -368,7 +368,7 @@ mod tests {
             let stride = series_stride(d);
             // The most a chunk can complete starts from d − 1 counted steps.
             assert!(
-                stride as u64 >= (d as u64 - 1 + CHUNK_STEPS as u64) / d as u64,
+                stride as u64 >= (CHUNK_STEPS as u64).div_ceil(d as u64),
                 "d = {d}"
             );
         }
