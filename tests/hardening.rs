@@ -205,3 +205,44 @@ fn a_statistics_window_with_no_step_is_refused_when_the_plan_is_built() {
     }
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn the_time_series_is_streamed_in_row_groups_and_equals_the_run() {
+    // Before, `--timeseries` collected (steps + 1) samples in memory and wrote them at the end
+    // (one row group here); now it streams 65 536-sample row groups as the run goes.
+    use polars::prelude::*;
+    let dir = scratch("series");
+    let parquet = dir.join("s.parquet");
+    let csv = dir.join("s.csv");
+    let common = ["simulate", "--set", "simulation.duration=15", "--timeseries"];
+    for path in [&parquet, &csv] {
+        let mut args = common.to_vec();
+        args.push(path.to_str().unwrap());
+        let run = pantosweep(&args, &[]);
+        assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    }
+    let mut reader = ParquetReader::new(std::fs::File::open(&parquet).unwrap());
+    let groups = reader.get_metadata().unwrap().row_groups.len();
+    let df = reader.finish().unwrap();
+    println!("{} samples in {groups} row groups", df.height());
+    assert_eq!(df.height(), 150_001);
+    assert_eq!(groups, 150_001usize.div_ceil(pantosweep::output::timeseries::ROWS_PER_GROUP));
+    // The same samples as the in-memory recorder, bit for bit, and as the CSV.
+    let mut b = pantosweep::params::ParamsBuilder::defaults();
+    b.set_assignment("simulation.duration=15", "test").unwrap();
+    let p = pantosweep::model::validated(&b).unwrap();
+    let (_, samples) = pantosweep::engine::cpu::run_single(&p, true);
+    let force = df.column("contact_force_n").unwrap().f64().unwrap().clone();
+    assert_eq!(samples.len(), force.len());
+    assert!(samples.iter().zip(force.into_iter()).all(|(s, f)| Some(s.contact_force) == f));
+    let text = std::fs::read_to_string(&csv).unwrap();
+    assert_eq!(text.lines().count(), 150_002);
+    // A series that cannot be written leaves nothing and names the path.
+    let bad = dir.join("missing-folder").join("s.parquet");
+    let mut args = common.to_vec();
+    args.push(bad.to_str().unwrap());
+    let run = pantosweep(&args, &[]);
+    assert!(!run.status.success());
+    assert!(String::from_utf8_lossy(&run.stderr).contains("missing-folder"));
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -82,20 +82,30 @@ fn nonlinear_modes_hz(p: &Params) -> Result<Vec<f64>> {
 
 pub fn simulate(args: SimulateArgs) -> Result<()> {
     let params = args.params.build_at_speed(args.speed_kmh)?;
-    let record = args.timeseries.is_some();
-    let (result, samples, modes) = match args.model {
-        ModelKind::Linear => {
-            let (r, s) = cpu::run_single(&params, record);
-            (r, s, modes_hz(&params))
-        }
-        ModelKind::Nonlinear => {
-            let modes = nonlinear_modes_hz(&params)?;
-            let (r, s) = cpu::run_single_nonlinear(&params, record);
-            (r, s, modes)
+    // The time series is streamed to its file as the run goes (memory stays bounded).
+    let mut series = match &args.timeseries {
+        Some(path) => Some(
+            pantosweep::output::timeseries::SeriesWriter::create(path)
+                .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?,
+        ),
+        None => None,
+    };
+    let mut push = |s: pantosweep::record::Sample| {
+        if let Some(w) = series.as_mut() {
+            w.push(s)
         }
     };
-    if let Some(path) = &args.timeseries {
-        pantosweep::output::timeseries::write(path, &samples)
+    let sink: Option<&mut dyn FnMut(pantosweep::record::Sample)> =
+        if args.timeseries.is_some() { Some(&mut push) } else { None };
+    let (result, modes) = match args.model {
+        ModelKind::Linear => (cpu::run_single_into(&params, sink), modes_hz(&params)),
+        ModelKind::Nonlinear => {
+            let modes = nonlinear_modes_hz(&params)?;
+            (cpu::run_single_nonlinear_into(&params, sink), modes)
+        }
+    };
+    if let (Some(path), Some(w)) = (&args.timeseries, series) {
+        w.finish()
             .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
     }
     let summary = RunSummary::new(

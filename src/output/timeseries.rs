@@ -1,54 +1,143 @@
-//! Time series of one run: t (s), z_H (m), z_F (m), F_c (N), as Parquet or CSV.
+//! Time series of one run: t (s), z_H (m), z_F (m), F_c (N), as Parquet or CSV, streamed.
+//!
+//! [`SeriesWriter`] takes the samples as the run makes them (`engine::cpu::run_single_into`):
+//! CSV line by line, Parquet in row groups of [`ROWS_PER_GROUP`] samples, so memory stays
+//! bounded however long the run. It writes to a temporary file beside the target and renames
+//! it into place in [`SeriesWriter::finish`]; a run that fails leaves nothing visible.
 
-use super::write_atomically;
+use super::temporary_path;
 use crate::record::Sample;
 use polars::prelude::*;
-use std::io::Write;
-use std::path::Path;
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
 
-/// Writes `samples` to `path`: Parquet for `.parquet`, CSV for `.csv`.
-pub fn write(path: &Path, samples: &[Sample]) -> Result<(), String> {
-    let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("");
-    match ext {
-        "parquet" => {
-            let mut df = DataFrame::new_infer_height(vec![
-                Column::new(
-                    "t_s".into(),
-                    samples.iter().map(|s| s.t).collect::<Vec<_>>(),
-                ),
-                Column::new(
-                    "z_head_m".into(),
-                    samples.iter().map(|s| s.z_head).collect::<Vec<_>>(),
-                ),
-                Column::new(
-                    "z_frame_m".into(),
-                    samples.iter().map(|s| s.z_frame).collect::<Vec<_>>(),
-                ),
-                Column::new(
-                    "contact_force_n".into(),
-                    samples.iter().map(|s| s.contact_force).collect::<Vec<_>>(),
-                ),
-            ])
-            .map_err(|e| e.to_string())?;
-            write_atomically(path, |f| {
-                ParquetWriter::new(f)
-                    .finish(&mut df)
-                    .map(|_| ())
-                    .map_err(std::io::Error::other)
-            })
-            .map_err(|e| e.to_string())
+/// Samples per Parquet row group (and the most held in memory).
+pub const ROWS_PER_GROUP: usize = 65_536;
+
+enum Sink {
+    Csv(BufWriter<File>),
+    Parquet {
+        writer: polars::io::parquet::write::BatchedWriter<File>,
+        buffer: Vec<Sample>,
+    },
+}
+
+/// A time series being written (see the module doc).
+pub struct SeriesWriter {
+    path: PathBuf,
+    tmp: PathBuf,
+    sink: Option<Sink>,
+    /// The first write error: later samples are dropped, [`SeriesWriter::finish`] reports it.
+    fault: Option<String>,
+}
+
+fn frame(samples: &[Sample]) -> PolarsResult<DataFrame> {
+    DataFrame::new_infer_height(vec![
+        Column::new("t_s".into(), samples.iter().map(|s| s.t).collect::<Vec<_>>()),
+        Column::new("z_head_m".into(), samples.iter().map(|s| s.z_head).collect::<Vec<_>>()),
+        Column::new("z_frame_m".into(), samples.iter().map(|s| s.z_frame).collect::<Vec<_>>()),
+        Column::new(
+            "contact_force_n".into(),
+            samples.iter().map(|s| s.contact_force).collect::<Vec<_>>(),
+        ),
+    ])
+}
+
+impl SeriesWriter {
+    /// Starts the series `path`: Parquet for `.parquet`, CSV for `.csv`.
+    pub fn create(path: &Path) -> Result<SeriesWriter, String> {
+        let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("");
+        if !matches!(ext, "parquet" | "csv") {
+            return Err(format!(
+                "unknown time-series format `.{ext}`: use .parquet or .csv"
+            ));
         }
-        "csv" => write_atomically(path, |f| {
-            let mut w = std::io::BufWriter::new(f);
-            writeln!(w, "t_s,z_head_m,z_frame_m,contact_force_n")?;
-            for s in samples {
-                writeln!(w, "{},{},{},{}", s.t, s.z_head, s.z_frame, s.contact_force)?;
+        let tmp = temporary_path(path);
+        let file = File::create(&tmp).map_err(|e| e.to_string())?;
+        let sink = if ext == "csv" {
+            let mut w = BufWriter::new(file);
+            writeln!(w, "t_s,z_head_m,z_frame_m,contact_force_n").map_err(|e| e.to_string())?;
+            Sink::Csv(w)
+        } else {
+            let schema = frame(&[]).map_err(|e| e.to_string())?.schema().as_ref().clone();
+            let writer = ParquetWriter::new(file)
+                .batched(&schema)
+                .map_err(|e| e.to_string())?;
+            Sink::Parquet {
+                writer,
+                buffer: Vec::with_capacity(ROWS_PER_GROUP),
             }
-            w.flush()
+        };
+        Ok(SeriesWriter {
+            path: path.to_path_buf(),
+            tmp,
+            sink: Some(sink),
+            fault: None,
         })
-        .map_err(|e| e.to_string()),
-        other => Err(format!(
-            "unknown time-series format `.{other}`: use .parquet or .csv"
-        )),
     }
+
+    /// Adds one sample.
+    pub fn push(&mut self, s: Sample) {
+        if self.fault.is_some() {
+            return;
+        }
+        let result = match self.sink.as_mut() {
+            Some(Sink::Csv(w)) => writeln!(w, "{},{},{},{}", s.t, s.z_head, s.z_frame, s.contact_force)
+                .map_err(|e| e.to_string()),
+            Some(Sink::Parquet { writer, buffer }) => {
+                buffer.push(s);
+                if buffer.len() == ROWS_PER_GROUP {
+                    let r = frame(buffer).and_then(|df| writer.write_batch(&df));
+                    buffer.clear();
+                    r.map_err(|e| e.to_string())
+                } else {
+                    Ok(())
+                }
+            }
+            None => Ok(()),
+        };
+        if let Err(e) = result {
+            self.fault = Some(e);
+        }
+    }
+
+    /// Writes what is left and puts the file in place; the first write error, if any, instead.
+    pub fn finish(mut self) -> Result<(), String> {
+        if let Some(e) = self.fault.take() {
+            return Err(e);
+        }
+        let file = match self.sink.take() {
+            Some(Sink::Csv(w)) => w.into_inner().map_err(|e| e.to_string())?,
+            Some(Sink::Parquet { mut writer, buffer }) => {
+                if !buffer.is_empty() {
+                    let df = frame(&buffer).map_err(|e| e.to_string())?;
+                    writer.write_batch(&df).map_err(|e| e.to_string())?;
+                }
+                writer.finish().map_err(|e| e.to_string())?;
+                File::open(&self.tmp).map_err(|e| e.to_string())?
+            }
+            None => return Err("the series was already finished".into()),
+        };
+        file.sync_all().map_err(|e| e.to_string())?;
+        std::fs::rename(&self.tmp, &self.path).map_err(|e| e.to_string())
+    }
+}
+
+impl Drop for SeriesWriter {
+    /// A series that was not finished leaves no file behind.
+    fn drop(&mut self) {
+        if self.sink.is_some() || self.fault.is_some() {
+            let _ = std::fs::remove_file(&self.tmp);
+        }
+    }
+}
+
+/// Writes `samples` to `path` at once (a [`SeriesWriter`] fed from a slice).
+pub fn write(path: &Path, samples: &[Sample]) -> Result<(), String> {
+    let mut w = SeriesWriter::create(path)?;
+    for s in samples {
+        w.push(*s);
+    }
+    w.finish()
 }

@@ -359,16 +359,16 @@ pub fn run_linear_avx512_variant(
 /// One sample of a time series (defined in [`crate::record`], which `output` reads too).
 pub use crate::record::Sample;
 
-/// Records every step of a single f64 instance.
-struct Recorder {
+/// Hands every step of a single f64 instance to a sink, as it is computed.
+struct Recorder<'a> {
     dt: f64,
-    samples: Vec<Sample>,
+    sink: &'a mut dyn FnMut(Sample),
 }
 
-impl<S: Stepper<f64>> Observer<f64, S> for Recorder {
+impl<S: Stepper<f64>> Observer<f64, S> for Recorder<'_> {
     fn observe(&mut self, n: u64, stepper: &S, s: &S::State, out: &StepOutput<f64>) {
         let z = stepper.positions(s);
-        self.samples.push(Sample {
+        (self.sink)(Sample {
             t: n as f64 * self.dt,
             z_head: z.z_head,
             z_frame: z.z_frame,
@@ -377,53 +377,82 @@ impl<S: Stepper<f64>> Observer<f64, S> for Recorder {
     }
 }
 
-/// Runs one f64 instance of `stepper`, returning its result and, when `record`, every step's
-/// sample.
+/// Runs one f64 instance of `stepper`, handing every step's sample to `sink` when there is one.
 fn run_scalar<S: Stepper<f64>>(
     stepper: &mut S,
     p: &Params,
-    record: bool,
-) -> (RunResult, Vec<Sample>) {
+    sink: Option<&mut dyn FnMut(Sample)>,
+) -> RunResult {
     let timing = Timing::of(p);
     let clock = [LaneClock::of(p)];
-    if record {
-        let mut rec = Recorder {
-            dt: p.simulation.dt,
-            samples: Vec::with_capacity(timing.steps as usize + 1),
-        };
-        let r = run_group::<f64, _, _>(stepper, &clock, timing, &mut rec);
-        (r.into_iter().next().expect("one lane"), rec.samples)
-    } else {
-        let r = run_group::<f64, _, _>(stepper, &clock, timing, &mut NoObserver);
-        (r.into_iter().next().expect("one lane"), Vec::new())
+    let r = match sink {
+        Some(sink) => {
+            let mut rec = Recorder {
+                dt: p.simulation.dt,
+                sink,
+            };
+            run_group::<f64, _, _>(stepper, &clock, timing, &mut rec)
+        }
+        None => run_group::<f64, _, _>(stepper, &clock, timing, &mut NoObserver),
+    };
+    r.into_iter().next().expect("one lane")
+}
+
+/// Collects the samples [`run_single_into`] or [`run_single_nonlinear_into`] hand out, when
+/// `record`.
+fn collected(
+    record: bool,
+    run: impl FnOnce(Option<&mut dyn FnMut(Sample)>) -> RunResult,
+) -> (RunResult, Vec<Sample>) {
+    if !record {
+        return (run(None), Vec::new());
     }
+    let mut samples = Vec::new();
+    let r = run(Some(&mut |s| samples.push(s)));
+    (r, samples)
 }
 
 /// Runs one instance of its linear model ([`StepperKind`]) in f64, returning its result and,
-/// when `record`, every step's sample. `params` must have passed [`crate::model::build()`].
+/// when `record`, every step's sample (in memory: [`run_single_into`] streams them instead).
 pub fn run_single(params: &Params, record: bool) -> (RunResult, Vec<Sample>) {
-    match StepperKind::of(params) {
-        StepperKind::TwoMass => run_scalar(&mut LinearStepper::<f64>::new(&[params]), params, record),
-        StepperKind::Chain => match ChainCoefficients::of(params) {
-            Ok(mut c) => run_scalar(&mut c, params, record),
-            Err(_) => (RunResult::diverged_at_start(params), Vec::new()),
-        },
-        StepperKind::Coupled => match CoupledStepper::of(params) {
-            Ok(mut c) => run_scalar(&mut c, params, record),
-            Err(_) => (RunResult::diverged_at_start(params), Vec::new()),
-        },
-    }
+    collected(record, |sink| run_single_into(params, sink))
 }
 
 /// Runs one instance of the nonlinear model, returning its result and, when `record`, every
 /// step's sample (z_F there is z_F,s + z_G(α) − z_G(α0)).
+pub fn run_single_nonlinear(params: &Params, record: bool) -> (RunResult, Vec<Sample>) {
+    collected(record, |sink| run_single_nonlinear_into(params, sink))
+}
+
+/// Runs one instance of its linear model ([`StepperKind`]) in f64, handing every step's sample
+/// to `sink` as it is computed, when there is one. `params` must have passed
+/// [`crate::model::build()`].
+pub fn run_single_into(params: &Params, sink: Option<&mut dyn FnMut(Sample)>) -> RunResult {
+    match StepperKind::of(params) {
+        StepperKind::TwoMass => run_scalar(&mut LinearStepper::<f64>::new(&[params]), params, sink),
+        StepperKind::Chain => match ChainCoefficients::of(params) {
+            Ok(mut c) => run_scalar(&mut c, params, sink),
+            Err(_) => RunResult::diverged_at_start(params),
+        },
+        StepperKind::Coupled => match CoupledStepper::of(params) {
+            Ok(mut c) => run_scalar(&mut c, params, sink),
+            Err(_) => RunResult::diverged_at_start(params),
+        },
+    }
+}
+
+/// Runs one instance of the nonlinear model, handing every step's sample to `sink` when there
+/// is one.
 ///
 /// A model that cannot be built (a frame that does not close at its working angle) is a
 /// diverged run, as is a linkage that leaves the range where it closes mid-run.
-pub fn run_single_nonlinear(params: &Params, record: bool) -> (RunResult, Vec<Sample>) {
+pub fn run_single_nonlinear_into(
+    params: &Params,
+    sink: Option<&mut dyn FnMut(Sample)>,
+) -> RunResult {
     match NonlinearModel::new(params) {
-        Ok(mut model) => run_scalar(&mut model, params, record),
-        Err(_) => (RunResult::diverged_at_start(params), Vec::new()),
+        Ok(mut model) => run_scalar(&mut model, params, sink),
+        Err(_) => RunResult::diverged_at_start(params),
     }
 }
 
