@@ -224,7 +224,7 @@ fn an_unsharded_parquet_run_merges_at_finish_and_resume_then_has_nothing_to_do()
     );
     let e = err_text(Store::open(&layout, spec(HASH_B, 0, 1, 3), true).unwrap_err());
     assert!(
-        e.contains("holds plan abcdef01 , not this plan abcdef01"),
+        e.contains("holds plan abcdef01, not this plan abcdef01"),
         "{e}"
     );
     let again = Store::open(&layout, spec(HASH_A, 0, 1, 3), true).unwrap();
