@@ -330,3 +330,34 @@ fn the_nonlinear_model_refuses_a_chain_or_the_dynamic_rail_in_a_sweep() {
     assert!(err.contains("nonlinear-chain.toml:1"), "{err}");
     assert!(err.contains("pantograph.model"), "{err}");
 }
+
+#[test]
+fn the_two_mass_collector_on_the_dynamic_rail_loads_its_frame_with_its_excitation_mass() {
+    // With full base excitation the 2-DOF's frame takes −M_exc ζ (frame_excitation_mass), on
+    // the dynamic rail as on the stiffness rail; before, the 2-mass chain took −M_F ζ.
+    let dynamic = |m_exc: &str| {
+        params(
+            &[
+                &PHYSICAL_RAIL[..],
+                &[
+                    "catenary.model=\"dynamic\"",
+                    "catenary.spans=40",
+                    "catenary.contact_stiffness=1e6",
+                    "catenary.modes=20",
+                    "simulation.skip=0",
+                    "simulation.skip_spans=1",
+                    "simulation.end_skip_spans=1",
+                    "simulation.speed_kmh=40",
+                    "simulation.full_base_excitation=true",
+                    "track.tolerance=0.01",
+                    m_exc,
+                ],
+            ]
+            .concat(),
+        )
+    };
+    let m_f = run_single(&dynamic("pantograph.frame_excitation_mass=8.5001"), false).0;
+    let m_exc = run_single(&dynamic("pantograph.frame_excitation_mass=10.607"), false).0;
+    println!("σ with M_exc = M_F: {:.4} N; with 10.607 kg: {:.4} N", m_f.stats.std_n, m_exc.stats.std_n);
+    assert!(rel(m_exc.stats.std_n, m_f.stats.std_n) > 0.05, "M_exc must act");
+}

@@ -174,7 +174,11 @@ fn base_excitation_loads_the_head_or_every_mass() {
     };
     let x = 2.37 * spec.span;
     let zeta0 = 3.0;
-    for mode in [BaseExcitation::Head, BaseExcitation::AllMasses] {
+    for mode in [
+        BaseExcitation::Head,
+        BaseExcitation::AllMasses,
+        BaseExcitation::Loads([10.31, 2.0, 30.0, 0.0]),
+    ] {
         let chain = ChainSpec {
             dampings: vec![400.0, 300.0, 500.0],
             ..metro_chain()
@@ -196,6 +200,7 @@ fn base_excitation_loads_the_head_or_every_mass() {
         let load: f64 = match mode {
             BaseExcitation::Head => chain.masses[0] * flex(0),
             BaseExcitation::AllMasses => (0..3).map(|i| chain.masses[i] * flex(i)).sum(),
+            BaseExcitation::Loads(l) => (0..3).map(|i| l[i] * flex(i)).sum(),
         };
         let rail = c.rail();
         let g0 = c.head_static() - rail.static_sag(x) + chain.static_force * flex(0);

@@ -313,10 +313,16 @@ impl CoupledStepper {
         );
         let chain = ChainSpec::of(&p.pantograph);
         let z0 = head_static_height(&rail, chain.static_force, kc, window)?;
-        let base = if s.full_base_excitation {
-            BaseExcitation::AllMasses
-        } else {
-            BaseExcitation::Head
+        let base = match (s.full_base_excitation, p.pantograph.model) {
+            (false, _) => BaseExcitation::Head,
+            // The 2-DOF collector's frame takes −M_exc ζ, as in its own step.
+            (true, crate::params::CollectorModel::TwoMass) => {
+                let mut loads = [0.0; MAX_CHAIN];
+                loads[0] = p.pantograph.m_head;
+                loads[1] = p.pantograph.frame_excitation_mass;
+                BaseExcitation::Loads(loads)
+            }
+            (true, crate::params::CollectorModel::Chain) => BaseExcitation::AllMasses,
         };
         let last_offset = chain.static_offset(chain.len().max(1) - 1);
         Ok(CoupledStepper {

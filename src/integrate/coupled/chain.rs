@@ -4,13 +4,16 @@ use super::CoupledError;
 use crate::model::chain::{ChainSpec, MAX_MASSES as MAX_CHAIN};
 
 /// Where the bogie's lateral acceleration ζ loads the chain.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub enum BaseExcitation {
     /// −m_1 ζ on the head only (paper mode, Eq. 1).
     #[default]
     Head,
     /// −m_i ζ on every mass (`full_base_excitation`).
     AllMasses,
+    /// −l_i ζ on mass i (kg, head first; entries beyond the chain unused): `full_base_excitation`
+    /// with the 2-DOF collector's masses, [M_H, M_exc] (`pantograph.frame_excitation_mass`).
+    Loads([f64; MAX_CHAIN]),
 }
 
 /// Newmark coefficients of a chain: the effective stiffness K̂ = K + 2C/Δt + 4M/Δt² as LDLᵀ
@@ -59,6 +62,7 @@ impl ChainNewmark {
         match base {
             BaseExcitation::Head => ch.base[0] = spec.masses[0],
             BaseExcitation::AllMasses => ch.base[..n].copy_from_slice(&spec.masses),
+            BaseExcitation::Loads(loads) => ch.base[..n].copy_from_slice(&loads[..n]),
         }
         let k = &spec.stiffnesses;
         // Effective tridiagonal: diagonal dd, off-diagonal −eff(i) between i and i + 1 (eff(n−1)
