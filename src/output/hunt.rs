@@ -10,8 +10,8 @@
 //! The metadata is the sweep's (`run`'s provenance keys) plus `pantosweep.hunt`, the search's
 //! range, tolerance and objective as JSON. Written atomically.
 
-use super::parquet::{ResultRow, ResultTable};
-use super::{write_atomically, OutputError};
+use super::parquet::{write_frame, ResultRow, ResultTable};
+use super::OutputError;
 use polars::prelude::*;
 use std::path::Path;
 
@@ -61,19 +61,7 @@ pub fn write(path: &Path, table: &ResultTable, records: &[HuntRecord]) -> Result
     for c in extra {
         df.with_column(c).map_err(|e| out_err(e.to_string()))?;
     }
-    let kv: Vec<(String, String)> = table
-        .metadata
-        .iter()
-        .map(|(k, v)| (k.clone(), v.clone()))
-        .collect();
-    write_atomically(path, |file| {
-        ParquetWriter::new(file)
-            .with_key_value_metadata(Some(KeyValueMetadata::from_static(kv)))
-            .finish(&mut df)
-            .map(|_| ())
-            .map_err(std::io::Error::other)
-    })
-    .map_err(|e| out_err(e.to_string()))
+    write_frame(path, &mut df, &table.metadata)
 }
 
 /// The metadata key that ties a part file to one hunt (plan, search settings and batching).
@@ -115,17 +103,7 @@ pub fn merge_parts(
         });
     }
     let mut df = joined.ok_or_else(|| out_err("no part files to join".into()))?;
-    let kv: Vec<(String, String)> = metadata
-        .iter()
-        .filter(|(k, _)| k.as_str() != HUNT_KEY_META)
-        .map(|(k, v)| (k.clone(), v.clone()))
-        .collect();
-    write_atomically(out, |file| {
-        ParquetWriter::new(file)
-            .with_key_value_metadata(Some(KeyValueMetadata::from_static(kv)))
-            .finish(&mut df)
-            .map(|_| ())
-            .map_err(std::io::Error::other)
-    })
-    .map_err(|e| out_err(e.to_string()))
+    let mut metadata = metadata.clone();
+    metadata.remove(HUNT_KEY_META);
+    write_frame(out, &mut df, &metadata)
 }

@@ -193,25 +193,39 @@ impl ResultTable {
 
     /// Writes the table with its metadata to `path`, atomically.
     pub fn write(&self, path: &Path) -> Result<(), OutputError> {
-        let out_err = |message: String| OutputError::Write {
-            path: path.to_path_buf(),
-            message,
-        };
-        let mut df = self.to_dataframe().map_err(|e| out_err(e.to_string()))?;
-        let kv: Vec<(String, String)> = self
-            .metadata
-            .iter()
-            .map(|(k, v)| (k.clone(), v.clone()))
-            .collect();
-        write_atomically(path, |file| {
-            ParquetWriter::new(file)
-                .with_key_value_metadata(Some(KeyValueMetadata::from_static(kv)))
-                .finish(&mut df)
-                .map(|_| ())
-                .map_err(std::io::Error::other)
-        })
-        .map_err(|e| out_err(e.to_string()))
+        let mut df = self
+            .to_dataframe()
+            .map_err(|e| write_error(path, e.to_string()))?;
+        write_frame(path, &mut df, &self.metadata)
     }
+}
+
+fn write_error(path: &Path, message: String) -> OutputError {
+    OutputError::Write {
+        path: path.to_path_buf(),
+        message,
+    }
+}
+
+/// Writes `df` with the file metadata `metadata` to `path`, atomically (every Parquet file of
+/// results goes through here).
+pub fn write_frame(
+    path: &Path,
+    df: &mut DataFrame,
+    metadata: &BTreeMap<String, String>,
+) -> Result<(), OutputError> {
+    let kv: Vec<(String, String)> = metadata
+        .iter()
+        .map(|(k, v)| (k.clone(), v.clone()))
+        .collect();
+    write_atomically(path, |file| {
+        ParquetWriter::new(file)
+            .with_key_value_metadata(Some(KeyValueMetadata::from_static(kv)))
+            .finish(df)
+            .map(|_| ())
+            .map_err(std::io::Error::other)
+    })
+    .map_err(|e| write_error(path, e.to_string()))
 }
 
 /// The file metadata of a Parquet file, without reading its data.
