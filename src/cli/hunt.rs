@@ -76,12 +76,7 @@ pub fn hunt(args: HuntArgs) -> Result<()> {
         plan.set_precision(p.into());
     }
     let out = args.out.unwrap_or_else(|| {
-        let stem = args
-            .sweep
-            .file_stem()
-            .map(|s| s.to_string_lossy().into_owned())
-            .unwrap_or_else(|| "sweep".into());
-        PathBuf::from("results").join(format!("{stem}-hunt-{}.parquet", objective.name()))
+        super::default_out(&args.sweep, &format!("-hunt-{}", objective.name()))
     });
     let exists = |out: &PathBuf| -> Result<()> {
         if out.exists() {

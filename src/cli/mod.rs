@@ -18,6 +18,15 @@ use pantosweep::model;
 use pantosweep::params::{Params, ParamsBuilder};
 use std::path::PathBuf;
 
+/// The default result file of sweep file `sweep`: `results/<its stem><suffix>.parquet`.
+pub(crate) fn default_out(sweep: &std::path::Path, suffix: &str) -> PathBuf {
+    let stem = sweep
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "sweep".into());
+    PathBuf::from("results").join(format!("{stem}{suffix}.parquet"))
+}
+
 #[derive(Parser)]
 #[command(
     name = "pantosweep",

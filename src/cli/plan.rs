@@ -24,14 +24,9 @@ pub struct PlanArgs {
 /// the folder.
 pub fn plan(args: PlanArgs) -> Result<()> {
     let plan = SweepPlan::from_file(&args.sweep)?;
-    let out = args.out.unwrap_or_else(|| {
-        let stem = args
-            .sweep
-            .file_stem()
-            .map(|s| s.to_string_lossy().into_owned())
-            .unwrap_or_else(|| "sweep".into());
-        PathBuf::from("results").join(format!("{stem}.parquet"))
-    });
+    let out = args
+        .out
+        .unwrap_or_else(|| super::default_out(&args.sweep, ""));
     let dir = Layout::for_out(&out).plan_dir(plan.hash());
     if args.dir {
         println!("{}", dir.display());

@@ -75,17 +75,9 @@ pub fn run(args: RunArgs) -> Result<()> {
         plan.set_precision(p.into());
     }
     let shard = Shard::resolve(args.shard.as_deref()).map_err(lift)?;
-    let out = match args.out {
-        Some(o) => o,
-        None => {
-            let stem = args
-                .sweep
-                .file_stem()
-                .map(|s| s.to_string_lossy().into_owned())
-                .unwrap_or_else(|| "sweep".into());
-            PathBuf::from("results").join(format!("{stem}.parquet"))
-        }
-    };
+    let out = args
+        .out
+        .unwrap_or_else(|| super::default_out(&args.sweep, ""));
     let choice = args.engine.map_or(plan.engine, Into::into);
     let engine = LinearEngine::select(choice)?;
     // `LinearEngine::select` says itself when `auto` falls back to the CPU engine.
