@@ -126,38 +126,57 @@ impl StepperKind {
     }
 }
 
-/// Runs `params` kind by kind: `run(kind, part, progress)` gets the instances of one kind (in
-/// input order) and a progress callback that counts on from the kinds before; results in the
-/// order of `params`. A batch of one kind is passed through without copying.
+/// Runs `params` kind by kind ([`run_partitioned`] by [`StepperKind`]).
 pub(crate) fn run_by_kind(
     params: &[crate::params::Params],
     progress: &(dyn Fn(usize) + Sync),
     run: impl Fn(StepperKind, &[crate::params::Params], &(dyn Fn(usize) + Sync)) -> Vec<RunResult>,
 ) -> Vec<RunResult> {
-    let kinds: Vec<StepperKind> = params.iter().map(StepperKind::of).collect();
-    if let Some(&first) = kinds.first() {
-        if kinds.iter().all(|k| *k == first) {
+    let kinds = [StepperKind::TwoMass, StepperKind::Chain, StepperKind::Coupled];
+    let out = run_partitioned(params, progress, &kinds, StepperKind::of, |k, part, p| {
+        Ok::<_, std::convert::Infallible>(run(k, part, p))
+    });
+    match out {
+        Ok(r) => r,
+        Err(never) => match never {},
+    }
+}
+
+/// Runs `params` part by part: `run(key, part, progress)` gets the instances whose
+/// `key(instance)` is `key`, for each of `keys` in turn (in input order; every instance's key
+/// must be one of `keys`), with a progress callback that counts on from the parts before;
+/// results in the order of `params`. A batch of one key is passed through without copying.
+pub(crate) fn run_partitioned<K: Copy + PartialEq, E>(
+    params: &[crate::params::Params],
+    progress: &(dyn Fn(usize) + Sync),
+    keys: &[K],
+    key: impl Fn(&crate::params::Params) -> K,
+    mut run: impl FnMut(K, &[crate::params::Params], &(dyn Fn(usize) + Sync)) -> Result<Vec<RunResult>, E>,
+) -> Result<Vec<RunResult>, E> {
+    let of: Vec<K> = params.iter().map(key).collect();
+    if let Some(&first) = of.first() {
+        if of.iter().all(|k| *k == first) {
             return run(first, params, progress);
         }
     }
     let mut slots: Vec<Option<RunResult>> = vec![None; params.len()];
     let mut done = 0;
-    for kind in [StepperKind::TwoMass, StepperKind::Chain, StepperKind::Coupled] {
-        let index: Vec<usize> = (0..params.len()).filter(|&i| kinds[i] == kind).collect();
+    for &k in keys {
+        let index: Vec<usize> = (0..params.len()).filter(|&i| of[i] == k).collect();
         if index.is_empty() {
             continue;
         }
         let part: Vec<crate::params::Params> = index.iter().map(|&i| params[i].clone()).collect();
-        let out = run(kind, &part, &|n| progress(done + n));
+        let out = run(k, &part, &|n| progress(done + n))?;
         done += index.len();
         for (i, r) in index.into_iter().zip(out) {
             slots[i] = Some(r);
         }
     }
-    slots
+    Ok(slots
         .into_iter()
-        .map(|r| r.expect("every instance ran"))
-        .collect()
+        .map(|r| r.expect("every instance's key is one of the keys"))
+        .collect())
 }
 
 /// Steps between host-side merges: statistics blocks, f32 phase re-anchoring, GPU dispatches.
@@ -294,28 +313,19 @@ impl LinearEngine {
                 let on_gpu = |p: &crate::params::Params| {
                     StepperKind::of(p) == StepperKind::TwoMass && p.simulation.lowpass_hz == 0.0
                 };
-                if params.iter().all(on_gpu) {
-                    return g.run_linear(params, precision, progress);
-                }
-                static SAID: std::sync::Once = std::sync::Once::new();
-                SAID.call_once(|| {
-                    eprintln!(
-                        "pantosweep: the chain collector, the dynamic rail and the low-pass run on \
-                         the CPU engine (the GPU kernel is the 2-DOF model's)"
-                    )
-                });
-                let (gpu, cpu): (Vec<usize>, Vec<usize>) =
-                    (0..params.len()).partition(|&i| on_gpu(&params[i]));
-                let pick = |idx: &[usize]| -> Vec<crate::params::Params> {
-                    idx.iter().map(|&i| params[i].clone()).collect()
-                };
-                let gpu_out = g.run_linear(&pick(&gpu), precision, progress)?;
-                let cpu_out = cpu::run_linear(&pick(&cpu), precision, &|n| progress(gpu.len() + n));
-                let mut slots: Vec<Option<RunResult>> = vec![None; params.len()];
-                for (i, r) in gpu.into_iter().chain(cpu).zip(gpu_out.into_iter().chain(cpu_out)) {
-                    slots[i] = Some(r);
-                }
-                Ok(slots.into_iter().map(|r| r.expect("every instance ran")).collect())
+                run_partitioned(params, progress, &[true, false], on_gpu, |gpu, part, progress| {
+                    if gpu {
+                        return g.run_linear(part, precision, progress);
+                    }
+                    static SAID: std::sync::Once = std::sync::Once::new();
+                    SAID.call_once(|| {
+                        eprintln!(
+                            "pantosweep: the chain collector, the dynamic rail and the low-pass run \
+                             on the CPU engine (the GPU kernel is the 2-DOF model's)"
+                        )
+                    });
+                    Ok(cpu::run_linear(part, precision, progress))
+                })
             }
         }
     }
