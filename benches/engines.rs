@@ -182,7 +182,8 @@ fn dynamic_rail_batch(n: usize, spans: u32) -> Vec<Params> {
     }
     b.set_assignment(&format!("catenary.spans={spans}"), "bench")
         .unwrap();
-    b.set_assignment("simulation.speed_kmh=120", "bench").unwrap();
+    b.set_assignment("simulation.speed_kmh=120", "bench")
+        .unwrap();
     let base = pantosweep::model::validated(&b).expect("dynamic rail bench batch");
     (0..n)
         .map(|i| {
@@ -220,5 +221,11 @@ fn cpu_dynamic_rail(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, cpu_linear, gpu_linear, cpu_nonlinear, cpu_dynamic_rail);
+criterion_group!(
+    benches,
+    cpu_linear,
+    gpu_linear,
+    cpu_nonlinear,
+    cpu_dynamic_rail
+);
 criterion_main!(benches);

@@ -12,9 +12,9 @@ use pantosweep::model::build::stability_limit as two_dof_stability_limit;
 use pantosweep::model::catenary::{penalty_contact, profile_variation, Catenary};
 use pantosweep::model::chain::{ChainSpec, MAX_MASSES};
 use pantosweep::model::pantograph::LinearPantograph;
-use pantosweep::real::{Lanes, Real, Scalar};
 use pantosweep::model::track::Bogie;
 use pantosweep::params::{Params, ParamsBuilder};
+use pantosweep::real::{Lanes, Real, Scalar};
 
 fn params(assignments: &[&str]) -> Params {
     let mut b = ParamsBuilder::defaults();

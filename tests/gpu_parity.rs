@@ -422,13 +422,20 @@ fn a_mixed_batch_runs_the_2dof_on_the_gpu_and_the_rest_on_the_cpu_in_input_order
             p
         })
         .collect();
-    let got = engine.run_linear(&ps, Precision::F64, &|_| {}).expect("mixed run");
+    let got = engine
+        .run_linear(&ps, Precision::F64, &|_| {})
+        .expect("mixed run");
     let reference = cpu::run_linear(&ps, Precision::F64, &|_| {});
     for (i, (g, r)) in got.iter().zip(&reference).enumerate() {
         if i % 3 == 0 {
             // On the GPU: within the f64 parity bound.
             let rel = (g.stats.std_n - r.stats.std_n).abs() / r.stats.std_n.max(1e-12);
-            assert!(rel <= 1e-10, "instance {i}: σ {} vs {}", g.stats.std_n, r.stats.std_n);
+            assert!(
+                rel <= 1e-10,
+                "instance {i}: σ {} vs {}",
+                g.stats.std_n,
+                r.stats.std_n
+            );
         } else {
             // On the CPU engine: the CPU result itself.
             assert_eq!(g, r, "instance {i}");

@@ -7,7 +7,10 @@ use std::path::PathBuf;
 use std::process::Command;
 
 fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("pantosweep-hardening-{name}-{}", std::process::id()));
+    let dir = std::env::temp_dir().join(format!(
+        "pantosweep-hardening-{name}-{}",
+        std::process::id()
+    ));
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
     dir
@@ -35,13 +38,25 @@ fn nonlinear_rows_carry_the_modes_of_their_own_frame() {
     .unwrap();
     let plan = SweepPlan::from_file(&file).unwrap();
     let inst: Vec<_> = plan.instances.iter().collect();
-    let rows = run_instances(&plan, &pantosweep::engine::LinearEngine::Cpu, &inst, &|_| {}).unwrap();
+    let rows = run_instances(
+        &plan,
+        &pantosweep::engine::LinearEngine::Cpu,
+        &inst,
+        &|_| {},
+    )
+    .unwrap();
     let (linear, nonlinear) = (&rows[0].summary, &rows[1].summary);
-    assert_eq!((linear.model.as_str(), nonlinear.model.as_str()), ("linear", "nonlinear"));
+    assert_eq!(
+        (linear.model.as_str(), nonlinear.model.as_str()),
+        ("linear", "nonlinear")
+    );
     let p = &plan.instances[0].params;
     let frame = pantosweep::integrate::nonlinear::NonlinearModel::new(p).unwrap();
     let want = modes_hz(&frame.linearized_params(p));
-    println!("linear {:?} Hz, nonlinear {:?} Hz", linear.modes_hz, nonlinear.modes_hz);
+    println!(
+        "linear {:?} Hz, nonlinear {:?} Hz",
+        linear.modes_hz, nonlinear.modes_hz
+    );
     assert_eq!(linear.modes_hz, modes_hz(p));
     assert_eq!(nonlinear.modes_hz, want);
     assert!((nonlinear.modes_hz[0] - linear.modes_hz[0]).abs() > 0.01 * linear.modes_hz[0]);
@@ -50,11 +65,32 @@ fn nonlinear_rows_carry_the_modes_of_their_own_frame() {
 
 #[test]
 fn an_unknown_simd_level_is_an_error_naming_the_variable() {
-    let out = pantosweep(&["simulate", "--set", "simulation.duration=0.1", "--set", "simulation.skip=0"], &[("PANTOSWEEP_CPU_SIMD", "avx9")]);
+    let out = pantosweep(
+        &[
+            "simulate",
+            "--set",
+            "simulation.duration=0.1",
+            "--set",
+            "simulation.skip=0",
+        ],
+        &[("PANTOSWEEP_CPU_SIMD", "avx9")],
+    );
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{err}");
-    assert!(err.contains("PANTOSWEEP_CPU_SIMD") && err.contains("avx9"), "{err}");
-    let ok = pantosweep(&["simulate", "--set", "simulation.duration=0.1", "--set", "simulation.skip=0"], &[("PANTOSWEEP_CPU_SIMD", "portable")]);
+    assert!(
+        err.contains("PANTOSWEEP_CPU_SIMD") && err.contains("avx9"),
+        "{err}"
+    );
+    let ok = pantosweep(
+        &[
+            "simulate",
+            "--set",
+            "simulation.duration=0.1",
+            "--set",
+            "simulation.skip=0",
+        ],
+        &[("PANTOSWEEP_CPU_SIMD", "portable")],
+    );
     assert!(ok.status.success());
 }
 
@@ -69,21 +105,53 @@ fn a_non_ascii_plan_hash_in_a_file_does_not_panic_report_or_merge() {
     )
     .unwrap();
     let good = dir.join("good.parquet");
-    let run = pantosweep(&["run", sweep.to_str().unwrap(), "--engine", "cpu", "--out", good.to_str().unwrap()], &[]);
-    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    let run = pantosweep(
+        &[
+            "run",
+            sweep.to_str().unwrap(),
+            "--engine",
+            "cpu",
+            "--out",
+            good.to_str().unwrap(),
+        ],
+        &[],
+    );
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
     let mut table = read_file(&good).unwrap();
-    table.metadata.insert(meta::PLAN_HASH.to_string(), "€€€€€€€€€€".into());
+    table
+        .metadata
+        .insert(meta::PLAN_HASH.to_string(), "€€€€€€€€€€".into());
     let parts = dir.join("parts");
     std::fs::create_dir_all(&parts).unwrap();
     let odd = parts.join("odd.parquet");
     table.write(&odd).unwrap();
     let report = pantosweep(&["report", odd.to_str().unwrap()], &[]);
-    assert!(report.status.success(), "{}", String::from_utf8_lossy(&report.stderr));
+    assert!(
+        report.status.success(),
+        "{}",
+        String::from_utf8_lossy(&report.stderr)
+    );
     assert!(String::from_utf8_lossy(&report.stdout).contains("plan €€€€€€€€ "));
     let merged = dir.join("merged.parquet");
-    let merge = pantosweep(&["merge", parts.to_str().unwrap(), "--out", merged.to_str().unwrap()], &[]);
+    let merge = pantosweep(
+        &[
+            "merge",
+            parts.to_str().unwrap(),
+            "--out",
+            merged.to_str().unwrap(),
+        ],
+        &[],
+    );
     let code = merge.status.code();
-    assert!(code == Some(0) || code == Some(2), "merge must not panic: {code:?} {}", String::from_utf8_lossy(&merge.stderr));
+    assert!(
+        code == Some(0) || code == Some(2),
+        "merge must not panic: {code:?} {}",
+        String::from_utf8_lossy(&merge.stderr)
+    );
     std::fs::remove_dir_all(&dir).ok();
 }
 
@@ -105,34 +173,70 @@ fn resume_and_merge_refuse_parts_of_another_build_unless_allowed() {
     };
     assert!(run(&["--shard", "0/2"]).status.success());
     // Make shard 0's part look written by another build.
-    let plan_dir = std::fs::read_dir(dir.join("r.parts")).unwrap().next().unwrap().unwrap().path();
+    let plan_dir = std::fs::read_dir(dir.join("r.parts"))
+        .unwrap()
+        .next()
+        .unwrap()
+        .unwrap()
+        .path();
     let shard0 = plan_dir.join("shard=0-of-2");
-    let part = std::fs::read_dir(&shard0).unwrap().next().unwrap().unwrap().path();
+    let part = std::fs::read_dir(&shard0)
+        .unwrap()
+        .next()
+        .unwrap()
+        .unwrap()
+        .path();
     let mut t = read_file(&part).unwrap();
-    t.metadata.insert(meta::GIT_REVISION.to_string(), "0000deadbeef".into());
+    t.metadata
+        .insert(meta::GIT_REVISION.to_string(), "0000deadbeef".into());
     t.write(&part).unwrap();
 
     let refused = run(&["--shard", "0/2", "--resume"]);
     let err = String::from_utf8_lossy(&refused.stderr);
     assert_eq!(refused.status.code(), Some(2), "{err}");
-    assert!(err.contains("0000deadbeef") && err.contains("--allow-mixed-builds"), "{err}");
-    assert!(run(&["--shard", "0/2", "--resume", "--allow-mixed-builds"]).status.success());
+    assert!(
+        err.contains("0000deadbeef") && err.contains("--allow-mixed-builds"),
+        "{err}"
+    );
+    assert!(run(&["--shard", "0/2", "--resume", "--allow-mixed-builds"])
+        .status
+        .success());
     assert!(run(&["--shard", "1/2"]).status.success());
 
     let merged = dir.join("merged.parquet");
     let merge = |extra: &[&str]| {
-        let mut a = vec!["merge", plan_dir.to_str().unwrap(), "--out", merged.to_str().unwrap()];
+        let mut a = vec![
+            "merge",
+            plan_dir.to_str().unwrap(),
+            "--out",
+            merged.to_str().unwrap(),
+        ];
         a.extend_from_slice(extra);
         pantosweep(&a, &[])
     };
     let refused = merge(&[]);
-    assert_eq!(refused.status.code(), Some(2), "{}", String::from_utf8_lossy(&refused.stderr));
+    assert_eq!(
+        refused.status.code(),
+        Some(2),
+        "{}",
+        String::from_utf8_lossy(&refused.stderr)
+    );
     assert!(!merged.exists());
     let ok = merge(&["--allow-mixed-builds"]);
-    assert!(ok.status.success(), "{}", String::from_utf8_lossy(&ok.stderr));
-    let revisions = read_file(&merged).unwrap().meta(meta::GIT_REVISION).to_string();
+    assert!(
+        ok.status.success(),
+        "{}",
+        String::from_utf8_lossy(&ok.stderr)
+    );
+    let revisions = read_file(&merged)
+        .unwrap()
+        .meta(meta::GIT_REVISION)
+        .to_string();
     println!("merged file's builds: {revisions}");
-    assert!(revisions.contains("0000deadbeef") && revisions.contains(','), "{revisions}");
+    assert!(
+        revisions.contains("0000deadbeef") && revisions.contains(','),
+        "{revisions}"
+    );
     std::fs::remove_dir_all(&dir).ok();
 }
 
@@ -147,8 +251,16 @@ fn temporary_names_carry_host_pid_and_a_random_tag() {
     assert!(name.starts_with(".part-00001.parquet.tmp-"), "{name}");
     assert!(!me.is_gone());
     // Another process that used this PID before (another tag) is gone; another host may live.
-    assert!(Writer { tag: me.tag ^ 1, ..me.clone() }.is_gone());
-    assert!(!Writer { host: "othernode".into(), ..me }.is_gone());
+    assert!(Writer {
+        tag: me.tag ^ 1,
+        ..me.clone()
+    }
+    .is_gone());
+    assert!(!Writer {
+        host: "othernode".into(),
+        ..me
+    }
+    .is_gone());
 }
 
 #[test]
@@ -164,18 +276,48 @@ fn merge_checks_the_plans_instance_ids_not_only_the_row_count() {
     .unwrap();
     let out = dir.join("r.parquet");
     for shard in ["0/2", "1/2"] {
-        let run = pantosweep(&["run", sweep.to_str().unwrap(), "--engine", "cpu", "--out", out.to_str().unwrap(), "--shard", shard], &[]);
+        let run = pantosweep(
+            &[
+                "run",
+                sweep.to_str().unwrap(),
+                "--engine",
+                "cpu",
+                "--out",
+                out.to_str().unwrap(),
+                "--shard",
+                shard,
+            ],
+            &[],
+        );
         assert!(run.status.success());
     }
-    let plan_dir = std::fs::read_dir(dir.join("r.parts")).unwrap().next().unwrap().unwrap().path();
+    let plan_dir = std::fs::read_dir(dir.join("r.parts"))
+        .unwrap()
+        .next()
+        .unwrap()
+        .unwrap()
+        .path();
     let shard1 = plan_dir.join("shard=1-of-2");
-    let part = std::fs::read_dir(&shard1).unwrap().next().unwrap().unwrap().path();
+    let part = std::fs::read_dir(&shard1)
+        .unwrap()
+        .next()
+        .unwrap()
+        .unwrap()
+        .path();
     let mut t = read_file(&part).unwrap();
     let row = t.rows.iter_mut().find(|r| r.instance_id == 3).unwrap();
     row.instance_id = 7;
     t.write(&part).unwrap();
     let merged = dir.join("merged.parquet");
-    let merge = pantosweep(&["merge", plan_dir.to_str().unwrap(), "--out", merged.to_str().unwrap()], &[]);
+    let merge = pantosweep(
+        &[
+            "merge",
+            plan_dir.to_str().unwrap(),
+            "--out",
+            merged.to_str().unwrap(),
+        ],
+        &[],
+    );
     let err = String::from_utf8_lossy(&merge.stderr);
     assert_eq!(merge.status.code(), Some(2), "{err}");
     assert!(err.contains("instance 7"), "{err}");
@@ -192,12 +334,25 @@ fn a_statistics_window_with_no_step_is_refused_when_the_plan_is_built() {
     let dir = scratch("window");
     for (body, key) in [
         ("duration = 1.0\nskip = 1.0\n", "simulation.skip"),
-        ("duration = 1.0\nskip = 0.0\n\n[set]\n\"simulation.skip_spans\" = 100\n", "simulation.duration"),
+        (
+            "duration = 1.0\nskip = 0.0\n\n[set]\n\"simulation.skip_spans\" = 100\n",
+            "simulation.duration",
+        ),
     ] {
         let sweep = dir.join("w.toml");
         std::fs::write(&sweep, format!("models = [\"linear\"]\n{body}")).unwrap();
         let out = dir.join("w.parquet");
-        let run = pantosweep(&["run", sweep.to_str().unwrap(), "--engine", "cpu", "--out", out.to_str().unwrap()], &[]);
+        let run = pantosweep(
+            &[
+                "run",
+                sweep.to_str().unwrap(),
+                "--engine",
+                "cpu",
+                "--out",
+                out.to_str().unwrap(),
+            ],
+            &[],
+        );
         let err = String::from_utf8_lossy(&run.stderr);
         assert_eq!(run.status.code(), Some(2), "{err}");
         assert!(err.contains(key), "{key}: {err}");
@@ -214,19 +369,31 @@ fn the_time_series_is_streamed_in_row_groups_and_equals_the_run() {
     let dir = scratch("series");
     let parquet = dir.join("s.parquet");
     let csv = dir.join("s.csv");
-    let common = ["simulate", "--set", "simulation.duration=15", "--timeseries"];
+    let common = [
+        "simulate",
+        "--set",
+        "simulation.duration=15",
+        "--timeseries",
+    ];
     for path in [&parquet, &csv] {
         let mut args = common.to_vec();
         args.push(path.to_str().unwrap());
         let run = pantosweep(&args, &[]);
-        assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+        assert!(
+            run.status.success(),
+            "{}",
+            String::from_utf8_lossy(&run.stderr)
+        );
     }
     let mut reader = ParquetReader::new(std::fs::File::open(&parquet).unwrap());
     let groups = reader.get_metadata().unwrap().row_groups.len();
     let df = reader.finish().unwrap();
     println!("{} samples in {groups} row groups", df.height());
     assert_eq!(df.height(), 150_001);
-    assert_eq!(groups, 150_001usize.div_ceil(pantosweep::output::timeseries::ROWS_PER_GROUP));
+    assert_eq!(
+        groups,
+        150_001usize.div_ceil(pantosweep::output::timeseries::ROWS_PER_GROUP)
+    );
     // The same samples as the in-memory recorder, bit for bit, and as the CSV.
     let mut b = pantosweep::params::ParamsBuilder::defaults();
     b.set_assignment("simulation.duration=15", "test").unwrap();
@@ -234,7 +401,10 @@ fn the_time_series_is_streamed_in_row_groups_and_equals_the_run() {
     let (_, samples) = pantosweep::engine::cpu::run_single(&p, true);
     let force = df.column("contact_force_n").unwrap().f64().unwrap().clone();
     assert_eq!(samples.len(), force.len());
-    assert!(samples.iter().zip(force.into_iter()).all(|(s, f)| Some(s.contact_force) == f));
+    assert!(samples
+        .iter()
+        .zip(force.into_iter())
+        .all(|(s, f)| Some(s.contact_force) == f));
     let text = std::fs::read_to_string(&csv).unwrap();
     assert_eq!(text.lines().count(), 150_002);
     // A series that cannot be written leaves nothing and names the path.

@@ -77,8 +77,15 @@ fn hunt_finds_the_fine_grids_critical_speed_in_a_tenth_of_its_runs() {
             design.values,
             row.found.speed_kmh
         );
-        assert!(row.result.stats.std_n >= sigma - 1e-9, "the hunt's σ is the grid's best or above");
-        assert!(row.found.runs * 10 <= grid.len() as u64, "{} runs", row.found.runs);
+        assert!(
+            row.result.stats.std_n >= sigma - 1e-9,
+            "the hunt's σ is the grid's best or above"
+        );
+        assert!(
+            row.found.runs * 10 <= grid.len() as u64,
+            "{} runs",
+            row.found.runs
+        );
     }
     std::fs::remove_dir_all(&dir).ok();
 }
@@ -98,19 +105,46 @@ fn the_hunt_file_has_one_row_per_design_and_bad_options_exit_2() {
     let out = dir.join("hunt.parquet");
     let (file_s, out_s) = (file.to_str().unwrap(), out.to_str().unwrap());
     let run = pantosweep(&[
-        "hunt", file_s, "--speed", "36..50", "--tolerance", "0.05", "--engine", "cpu", "--out", out_s,
+        "hunt",
+        file_s,
+        "--speed",
+        "36..50",
+        "--tolerance",
+        "0.05",
+        "--engine",
+        "cpu",
+        "--out",
+        out_s,
     ]);
-    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
     let df = ParquetReader::new(std::fs::File::open(&out).unwrap())
         .finish()
         .unwrap();
     println!("{df}");
     assert_eq!(df.height(), 3);
-    for column in ["track.tolerance", "critical_speed_kmh", "std_n", "runs", "excitation", "objective"] {
+    for column in [
+        "track.tolerance",
+        "critical_speed_kmh",
+        "std_n",
+        "runs",
+        "excitation",
+        "objective",
+    ] {
         assert!(df.column(column).is_ok(), "column {column}");
     }
-    let speeds = df.column("critical_speed_kmh").unwrap().f64().unwrap().clone();
-    assert!(speeds.into_iter().all(|v| v.is_some_and(|v| (36.0..=50.0).contains(&v))));
+    let speeds = df
+        .column("critical_speed_kmh")
+        .unwrap()
+        .f64()
+        .unwrap()
+        .clone();
+    assert!(speeds
+        .into_iter()
+        .all(|v| v.is_some_and(|v| (36.0..=50.0).contains(&v))));
     // `report` knows a hunt file.
     let report = pantosweep(&["report", out_s]);
     let text = String::from_utf8_lossy(&report.stdout);
@@ -118,9 +152,17 @@ fn the_hunt_file_has_one_row_per_design_and_bad_options_exit_2() {
     assert!(text.contains("critical speed over 3 designs"), "{text}");
     let plots = dir.join("plots");
     let drawn = pantosweep(&["report", out_s, "--plot", plots.to_str().unwrap()]);
-    assert!(drawn.status.success(), "{}", String::from_utf8_lossy(&drawn.stderr));
+    assert!(
+        drawn.status.success(),
+        "{}",
+        String::from_utf8_lossy(&drawn.stderr)
+    );
     let png = plots.join("critical_speed.png");
-    assert!(std::fs::read(&png).unwrap().starts_with(b"\x89PNG"), "{}", png.display());
+    assert!(
+        std::fs::read(&png).unwrap().starts_with(b"\x89PNG"),
+        "{}",
+        png.display()
+    );
     // The file is not overwritten.
     let again = pantosweep(&["hunt", file_s, "--speed", "36..50", "--out", out_s]);
     assert_eq!(again.status.code(), Some(2));
@@ -129,7 +171,10 @@ fn the_hunt_file_has_one_row_per_design_and_bad_options_exit_2() {
         (vec!["--speed", "50..36"], "--speed"),
         (vec!["--speed", "fast"], "--speed"),
         (vec!["--speed", "36..50", "--tolerance", "0"], "--tolerance"),
-        (vec!["--speed", "36..50", "--objective", "sigma"], "--objective"),
+        (
+            vec!["--speed", "36..50", "--objective", "sigma"],
+            "--objective",
+        ),
     ] {
         let other = dir.join("other.parquet");
         let mut full = vec!["hunt", file_s, "--out", other.to_str().unwrap()];
@@ -198,9 +243,17 @@ fn speeds_and_sigmas(path: &std::path::Path) -> Vec<(f64, f64)> {
     let df = ParquetReader::new(std::fs::File::open(path).unwrap())
         .finish()
         .unwrap();
-    let v = df.column("critical_speed_kmh").unwrap().f64().unwrap().clone();
+    let v = df
+        .column("critical_speed_kmh")
+        .unwrap()
+        .f64()
+        .unwrap()
+        .clone();
     let s = df.column("std_n").unwrap().f64().unwrap().clone();
-    v.into_iter().zip(&s).map(|(a, b)| (a.unwrap(), b.unwrap())).collect()
+    v.into_iter()
+        .zip(&s)
+        .map(|(a, b)| (a.unwrap(), b.unwrap()))
+        .collect()
 }
 
 #[test]
@@ -213,15 +266,32 @@ fn a_killed_hunt_resumes_from_its_complete_batches() {
     let whole = dir.join("whole.parquet");
     let args = |out: &std::path::Path| -> Vec<String> {
         [
-            "hunt", file_s, "--speed", "36..50", "--tolerance", "0.05", "--engine", "cpu",
-            "--batch", "1", "--out", out.to_str().unwrap(),
+            "hunt",
+            file_s,
+            "--speed",
+            "36..50",
+            "--tolerance",
+            "0.05",
+            "--engine",
+            "cpu",
+            "--batch",
+            "1",
+            "--out",
+            out.to_str().unwrap(),
         ]
         .iter()
         .map(|s| s.to_string())
         .collect()
     };
-    let run = Command::new(env!("CARGO_BIN_EXE_pantosweep")).args(args(&whole)).output().unwrap();
-    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    let run = Command::new(env!("CARGO_BIN_EXE_pantosweep"))
+        .args(args(&whole))
+        .output()
+        .unwrap();
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
 
     let out = dir.join("killed.parquet");
     let mut child = Command::new(env!("CARGO_BIN_EXE_pantosweep"))
@@ -231,10 +301,13 @@ fn a_killed_hunt_resumes_from_its_complete_batches() {
         .unwrap();
     let parts = std::path::PathBuf::from(format!("{}.parts", out.display()));
     let first_part = || {
-        std::fs::read_dir(&parts).ok().and_then(|mut d| d.next()).and_then(|e| {
-            let p = e.ok()?.path().join("part-00000.parquet");
-            p.exists().then_some(p)
-        })
+        std::fs::read_dir(&parts)
+            .ok()
+            .and_then(|mut d| d.next())
+            .and_then(|e| {
+                let p = e.ok()?.path().join("part-00000.parquet");
+                p.exists().then_some(p)
+            })
     };
     let started = std::time::Instant::now();
     let part = loop {
@@ -242,7 +315,10 @@ fn a_killed_hunt_resumes_from_its_complete_batches() {
             break p;
         }
         assert!(started.elapsed().as_secs() < 120, "no part file appeared");
-        assert!(child.try_wait().unwrap().is_none(), "the hunt ended before it could be killed");
+        assert!(
+            child.try_wait().unwrap().is_none(),
+            "the hunt ended before it could be killed"
+        );
         std::thread::sleep(std::time::Duration::from_millis(5));
     };
     child.kill().unwrap();
@@ -262,7 +338,10 @@ fn a_killed_hunt_resumes_from_its_complete_batches() {
     assert!(resumed.status.success(), "{err}");
     println!("{err}");
     assert!(err.contains("batches resumed"), "{err}");
-    assert!(!err.contains("0 of 3 batches resumed"), "batch 1 must be kept: {err}");
+    assert!(
+        !err.contains("0 of 3 batches resumed"),
+        "batch 1 must be kept: {err}"
+    );
     assert_eq!(speeds_and_sigmas(&out), speeds_and_sigmas(&whole));
     assert!(!parts.exists(), "the parts are removed after the merge");
     std::fs::remove_dir_all(&dir).ok();

@@ -40,8 +40,14 @@ fn value() -> impl Strategy<Value = toml::Value> {
             0.0..2e5f64,
         ]
         .prop_map(toml::Value::Float),
-        prop_oneof![Just(0i64), Just(-1), Just(i64::MAX), any::<i64>(), 0..100i64]
-            .prop_map(toml::Value::Integer),
+        prop_oneof![
+            Just(0i64),
+            Just(-1),
+            Just(i64::MAX),
+            any::<i64>(),
+            0..100i64
+        ]
+        .prop_map(toml::Value::Integer),
         any::<bool>().prop_map(toml::Value::Boolean),
         prop_oneof![
             Just(String::new()),
@@ -196,7 +202,11 @@ fn a_result_file() -> PathBuf {
             .arg(&out)
             .output()
             .unwrap();
-        assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+        assert!(
+            run.status.success(),
+            "{}",
+            String::from_utf8_lossy(&run.stderr)
+        );
     }
     out
 }

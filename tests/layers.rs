@@ -25,7 +25,15 @@ const LAYERS: &[(&str, &[&str])] = &[
     ("integrate", &["model", "stats", "params", "real", "error"]),
     (
         "engine",
-        &["integrate", "stats", "model", "params", "real", "record", "error"],
+        &[
+            "integrate",
+            "stats",
+            "model",
+            "params",
+            "real",
+            "record",
+            "error",
+        ],
     ),
     (
         "output",

@@ -39,7 +39,11 @@ fn a_two_mass_chain_in_the_engine_is_the_two_dof_model_without_friction() {
     let mut batch = Vec::new();
     for v in [20.0, 40.0, 80.0] {
         let speed = format!("simulation.speed_kmh={v}");
-        let common = ["pantograph.friction_frame=0", "simulation.duration=4", &speed];
+        let common = [
+            "pantograph.friction_frame=0",
+            "simulation.duration=4",
+            &speed,
+        ];
         batch.push(params(&common));
         batch.push(params(&[&common[..], &TWO_MASS_CHAIN[..]].concat()));
     }
@@ -101,7 +105,15 @@ fn at_walking_pace_the_dynamic_rail_is_the_fem_stiffness_rail() {
     // agree relative to the mean. The stiffness rail's K(x) is the FE profile's 8-harmonic
     // series, which rounds the cusp at the bracket: max/F_m differs by 0.9 %. Rayleigh α = 2/s
     // lets the rail's start-up transient die before the window.
-    let common = [&METRO[..], &["simulation.speed_kmh=1", "simulation.skip_spans=2", "simulation.end_skip_spans=2"]].concat();
+    let common = [
+        &METRO[..],
+        &[
+            "simulation.speed_kmh=1",
+            "simulation.skip_spans=2",
+            "simulation.end_skip_spans=2",
+        ],
+    ]
+    .concat();
     let dynamic = params(
         &[
             &common[..],
@@ -121,14 +133,20 @@ fn at_walking_pace_the_dynamic_rail_is_the_fem_stiffness_rail() {
     println!("dynamic  : {:?}", d.stats);
     println!("stiffness: {:?}", s.stats);
     assert_eq!(d.stats.samples, s.stats.samples);
-    assert!(d.stats.std_n > 0.02 * d.stats.mean_n, "the force must vary along the span");
+    assert!(
+        d.stats.std_n > 0.02 * d.stats.mean_n,
+        "the force must vary along the span"
+    );
     let (dm, sm) = (d.stats.mean_n, s.stats.mean_n);
     for (name, a, b, tol) in [
         ("σ/F_m", d.stats.std_n / dm, s.stats.std_n / sm, 0.005),
         ("max/F_m", d.stats.max_n / dm, s.stats.max_n / sm, 0.012),
         ("min/F_m", d.stats.min_n / dm, s.stats.min_n / sm, 0.005),
     ] {
-        println!("{name}: dynamic {a:.6}, stiffness {b:.6}, relative difference {:.2e}", rel(a, b));
+        println!(
+            "{name}: dynamic {a:.6}, stiffness {b:.6}, relative difference {:.2e}",
+            rel(a, b)
+        );
         assert!(rel(a, b) <= tol, "{name}: dynamic {a} vs stiffness {b}");
     }
     assert!(rel(dm, sm) <= 0.03, "F_m: {dm} vs {sm}");
@@ -170,7 +188,10 @@ fn the_low_pass_in_the_time_loop_is_the_filter_of_the_recorded_force() {
         "σ raw {:.4} N, filtered {:.4} N (offline {std:.4} N)",
         r_raw.stats.std_n, r_f.stats.std_n
     );
-    assert!(r_f.stats.std_n < 0.9 * r_raw.stats.std_n, "the filter must take content out");
+    assert!(
+        r_f.stats.std_n < 0.9 * r_raw.stats.std_n,
+        "the filter must take content out"
+    );
     for (name, a, b) in [
         ("mean", r_f.stats.mean_n, mean),
         ("σ", r_f.stats.std_n, std),
@@ -184,7 +205,11 @@ fn the_low_pass_in_the_time_loop_is_the_filter_of_the_recorded_force() {
 #[test]
 fn the_window_in_spans_counts_the_steps_of_the_line_between_its_ends() {
     // Stiffness rail: skip_spans moves the window's start to the first step with V n Δt ≥ k L.
-    let p = params(&["simulation.skip=0", "simulation.skip_spans=5", "simulation.duration=2"]);
+    let p = params(&[
+        "simulation.skip=0",
+        "simulation.skip_spans=5",
+        "simulation.duration=2",
+    ]);
     let dx = p.simulation.speed_mps() * p.simulation.dt;
     let first = (5.0 * p.catenary.span / dx - 1e-9).ceil() as u64;
     let (r, _) = run_single(&p, false);
@@ -257,40 +282,89 @@ fn every_new_key_rejects_its_bad_values_by_name() {
     };
     let cases: Vec<(Vec<&str>, &str)> = vec![
         (without("catenary.spans"), "catenary.spans"),
-        (without("catenary.contact_stiffness"), "catenary.contact_stiffness"),
+        (
+            without("catenary.contact_stiffness"),
+            "catenary.contact_stiffness",
+        ),
         (without("catenary.modes"), "catenary.modes"),
         (without("catenary.mass_per_m"), "catenary.mass_per_m"),
         (with(&["catenary.spans=0"]), "catenary.spans"),
         (with(&["catenary.modes=100000"]), "catenary.modes"),
         (with(&["catenary.modes=0"]), "catenary.modes"),
-        (with(&["catenary.contact_stiffness=0"]), "catenary.contact_stiffness"),
-        (with(&["catenary.elements_per_span=0"]), "catenary.elements_per_span"),
+        (
+            with(&["catenary.contact_stiffness=0"]),
+            "catenary.contact_stiffness",
+        ),
+        (
+            with(&["catenary.elements_per_span=0"]),
+            "catenary.elements_per_span",
+        ),
         (with(&["catenary.c_support=-1"]), "catenary.c_support"),
         (with(&["catenary.joint_mass=-1"]), "catenary.joint_mass"),
-        (with(&["catenary.joint_spacing=-1"]), "catenary.joint_spacing"),
-        (with(&["catenary.rayleigh_alpha=-1"]), "catenary.rayleigh_alpha"),
-        (with(&["catenary.rayleigh_beta=-1"]), "catenary.rayleigh_beta"),
+        (
+            with(&["catenary.joint_spacing=-1"]),
+            "catenary.joint_spacing",
+        ),
+        (
+            with(&["catenary.rayleigh_alpha=-1"]),
+            "catenary.rayleigh_alpha",
+        ),
+        (
+            with(&["catenary.rayleigh_beta=-1"]),
+            "catenary.rayleigh_beta",
+        ),
         (with(&["catenary.gravity=-9.81"]), "catenary.gravity"),
-        (with(&["pantograph.friction_frame=0.5"]), "pantograph.friction_frame"),
+        (
+            with(&["pantograph.friction_frame=0.5"]),
+            "pantograph.friction_frame",
+        ),
         (with(&["simulation.speed_kmh=0"]), "simulation.speed_kmh"),
         (with(&["simulation.skip_spans=0"]), "simulation.skip_spans"),
-        (with(&["simulation.end_skip_spans=0"]), "simulation.end_skip_spans"),
-        (with(&["simulation.skip_spans=4", "simulation.end_skip_spans=3"]), "simulation.end_skip_spans"),
-        (with(&["simulation.skip_spans=3", "simulation.end_skip_spans=3"]), "simulation.end_skip_spans"),
         (
-            vec!["pantograph.model=\"chain\"", "pantograph.masses=[3.0]", "pantograph.stiffnesses=[1.0, 2.0]", "pantograph.dampings=[1.0]"],
+            with(&["simulation.end_skip_spans=0"]),
+            "simulation.end_skip_spans",
+        ),
+        (
+            with(&["simulation.skip_spans=4", "simulation.end_skip_spans=3"]),
+            "simulation.end_skip_spans",
+        ),
+        (
+            with(&["simulation.skip_spans=3", "simulation.end_skip_spans=3"]),
+            "simulation.end_skip_spans",
+        ),
+        (
+            vec![
+                "pantograph.model=\"chain\"",
+                "pantograph.masses=[3.0]",
+                "pantograph.stiffnesses=[1.0, 2.0]",
+                "pantograph.dampings=[1.0]",
+            ],
             "pantograph.stiffnesses",
         ),
         (
-            vec!["pantograph.model=\"chain\"", "pantograph.masses=[3.0, -1.0]", "pantograph.stiffnesses=[1.0, 2.0]", "pantograph.dampings=[1.0, 1.0]"],
+            vec![
+                "pantograph.model=\"chain\"",
+                "pantograph.masses=[3.0, -1.0]",
+                "pantograph.stiffnesses=[1.0, 2.0]",
+                "pantograph.dampings=[1.0, 1.0]",
+            ],
             "pantograph.masses",
         ),
         (vec!["pantograph.model=\"chain\""], "pantograph.masses"),
-        (vec!["simulation.end_skip_spans=1"], "simulation.end_skip_spans"),
+        (
+            vec!["simulation.end_skip_spans=1"],
+            "simulation.end_skip_spans",
+        ),
         (vec!["simulation.lowpass_hz=-5"], "simulation.lowpass_hz"),
         (vec!["simulation.lowpass_hz=6000"], "simulation.lowpass_hz"),
-        (vec!["simulation.lowpass_hz=20", "simulation.lowpass_order=0"], "simulation.lowpass_order"),
-        (vec!["simulation.lowpass_hz=20", "simulation.lowpass_order=11"], "simulation.lowpass_order"),
+        (
+            vec!["simulation.lowpass_hz=20", "simulation.lowpass_order=0"],
+            "simulation.lowpass_order",
+        ),
+        (
+            vec!["simulation.lowpass_hz=20", "simulation.lowpass_order=11"],
+            "simulation.lowpass_order",
+        ),
         // The window would open after the run ends: the run's length is at fault.
         (vec!["simulation.skip_spans=100000"], "simulation.duration"),
     ];
@@ -358,6 +432,12 @@ fn the_two_mass_collector_on_the_dynamic_rail_loads_its_frame_with_its_excitatio
     };
     let m_f = run_single(&dynamic("pantograph.frame_excitation_mass=8.5001"), false).0;
     let m_exc = run_single(&dynamic("pantograph.frame_excitation_mass=10.607"), false).0;
-    println!("σ with M_exc = M_F: {:.4} N; with 10.607 kg: {:.4} N", m_f.stats.std_n, m_exc.stats.std_n);
-    assert!(rel(m_exc.stats.std_n, m_f.stats.std_n) > 0.05, "M_exc must act");
+    println!(
+        "σ with M_exc = M_F: {:.4} N; with 10.607 kg: {:.4} N",
+        m_f.stats.std_n, m_exc.stats.std_n
+    );
+    assert!(
+        rel(m_exc.stats.std_n, m_f.stats.std_n) > 0.05,
+        "M_exc must act"
+    );
 }

@@ -280,4 +280,3 @@ fn coupled_response_converges_in_modes() {
     println!("{all:5}  {:14.6}  {:19.6e}", sigma(&reference), 0.0);
     assert!(last < 0.02 * sigma(&reference));
 }
-

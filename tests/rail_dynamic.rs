@@ -435,9 +435,11 @@ fn bad_specs_name_the_field() {
         ..c.clone()
     });
     assert!(m.contains("`pantograph.static_force`"), "{m}");
-    let m = CoupledCoefficients::new(&c, BaseExcitation::Head, Arc::clone(&rail), 0.0, 1e-4, 0.0).unwrap_err();
+    let m = CoupledCoefficients::new(&c, BaseExcitation::Head, Arc::clone(&rail), 0.0, 1e-4, 0.0)
+        .unwrap_err();
     assert!(m.to_string().contains("`contact_stiffness`"), "{m}");
-    let m = CoupledCoefficients::new(&c, BaseExcitation::Head, Arc::clone(&rail), 8e4, 0.0, 0.0).unwrap_err();
+    let m = CoupledCoefficients::new(&c, BaseExcitation::Head, Arc::clone(&rail), 8e4, 0.0, 0.0)
+        .unwrap_err();
     assert!(m.to_string().contains("`dt`"), "{m}");
 }
 

@@ -170,7 +170,10 @@ fn a_part_is_written_without_touching_another_writers_temporary() {
     let mut store = Store::open(&layout, spec(HASH_A, 1, 2, 7), false).unwrap();
     assert!(!stale.exists(), "the stale temporary is still there");
     assert!(!aged.exists(), "the aged temporary is still there");
-    assert!(elsewhere.exists(), "another node's live writer lost its temporary");
+    assert!(
+        elsewhere.exists(),
+        "another node's live writer lost its temporary"
+    );
     std::fs::remove_file(&elsewhere).unwrap();
 
     // Another process (another PID) is writing part 1 right now: its temporary stays.

@@ -160,14 +160,10 @@ pub fn bench(args: BenchArgs) -> Result<()> {
     let results: Vec<RunResult> = if nonlinear {
         pantosweep::engine::cpu::run_nonlinear(&params, &|_| {})
     } else if args.autovectorised || args.hand_vectorised {
-        pantosweep::engine::cpu::run_linear_avx512_variant(
-            &params,
-            precision,
-            args.autovectorised,
-        )
-        .ok_or_else(|| {
-            InputError("bench --autovectorised/--hand-vectorised need AVX-512F".into())
-        })?
+        pantosweep::engine::cpu::run_linear_avx512_variant(&params, precision, args.autovectorised)
+            .ok_or_else(|| {
+                InputError("bench --autovectorised/--hand-vectorised need AVX-512F".into())
+            })?
     } else {
         engine.run_linear(&params, precision, &|_| {})?
     };
@@ -232,7 +228,11 @@ pub fn bench(args: BenchArgs) -> Result<()> {
             (lo.min(n), hi.max(n))
         });
         let runs = if shortest == longest {
-            format!("× {longest} steps (dt {} s, {} s)", sim.dt, (longest - 1) as f64 * sim.dt)
+            format!(
+                "× {longest} steps (dt {} s, {} s)",
+                sim.dt,
+                (longest - 1) as f64 * sim.dt
+            )
         } else {
             format!(
                 "× {shortest}–{longest} steps (dt {} s; each runs its line), {instance_steps} instance-steps",

@@ -48,7 +48,11 @@ pub struct HuntArgs {
 }
 
 fn range(text: &str) -> Result<(f64, f64), InputError> {
-    let bad = || InputError(format!("--speed {text}: give MIN..MAX in km/h, e.g. 36..50"));
+    let bad = || {
+        InputError(format!(
+            "--speed {text}: give MIN..MAX in km/h, e.g. 36..50"
+        ))
+    };
     let (a, b) = text.split_once("..").ok_or_else(bad)?;
     Ok((
         a.trim().parse().map_err(|_| bad())?,
@@ -75,9 +79,9 @@ pub fn hunt(args: HuntArgs) -> Result<()> {
     if let Some(p) = args.precision {
         plan.set_precision(p.into());
     }
-    let out = args.out.unwrap_or_else(|| {
-        super::default_out(&args.sweep, &format!("-hunt-{}", objective.name()))
-    });
+    let out = args
+        .out
+        .unwrap_or_else(|| super::default_out(&args.sweep, &format!("-hunt-{}", objective.name())));
     let exists = |out: &PathBuf| -> Result<()> {
         if out.exists() {
             return Err(InputError(format!(
@@ -127,7 +131,11 @@ pub fn hunt(args: HuntArgs) -> Result<()> {
             pantosweep::sweep::run::git_revision()
         );
         let digest = Sha256::digest(text.as_bytes());
-        digest.iter().take(4).map(|b| format!("{b:02x}")).collect::<String>()
+        digest
+            .iter()
+            .take(4)
+            .map(|b| format!("{b:02x}"))
+            .collect::<String>()
     };
     let parts_root = PathBuf::from(format!("{}.parts", out.display()));
     let parts_dir = parts_root.join(format!("hunt={key}"));
@@ -153,14 +161,9 @@ pub fn hunt(args: HuntArgs) -> Result<()> {
             resumed += 1;
             continue;
         }
-        let rows = pantosweep::sweep::hunt::hunt_designs(
-            &plan,
-            designs.clone(),
-            &engine,
-            &spec,
-            &|_| {},
-        )
-        .map_err(super::sweep::lift)?;
+        let rows =
+            pantosweep::sweep::hunt::hunt_designs(&plan, designs.clone(), &engine, &spec, &|_| {})
+                .map_err(super::sweep::lift)?;
         let records: Vec<HuntRecord> = rows
             .iter()
             .map(|h| {
@@ -211,6 +214,9 @@ pub fn hunt(args: HuntArgs) -> Result<()> {
         started.elapsed().as_secs_f64(),
         batches.len()
     );
-    eprintln!("pantosweep: pantosweep report {} lists them by critical speed", out.display());
+    eprintln!(
+        "pantosweep: pantosweep report {} lists them by critical speed",
+        out.display()
+    );
     Ok(())
 }

@@ -3,8 +3,8 @@
 
 use anyhow::Result;
 use clap::Args;
-use pantosweep::sweep::plan::SweepPlan;
 use pantosweep::output::store::Layout;
+use pantosweep::sweep::plan::SweepPlan;
 use std::path::PathBuf;
 
 #[derive(Args)]

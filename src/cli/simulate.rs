@@ -95,8 +95,11 @@ pub fn simulate(args: SimulateArgs) -> Result<()> {
             w.push(s)
         }
     };
-    let sink: Option<&mut dyn FnMut(pantosweep::record::Sample)> =
-        if args.timeseries.is_some() { Some(&mut push) } else { None };
+    let sink: Option<&mut dyn FnMut(pantosweep::record::Sample)> = if args.timeseries.is_some() {
+        Some(&mut push)
+    } else {
+        None
+    };
     let (result, modes) = match args.model {
         ModelKind::Linear => (cpu::run_single_into(&params, sink), modes_hz(&params)),
         ModelKind::Nonlinear => {

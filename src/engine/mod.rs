@@ -132,7 +132,11 @@ pub(crate) fn run_by_kind(
     progress: &(dyn Fn(usize) + Sync),
     run: impl Fn(StepperKind, &[crate::params::Params], &(dyn Fn(usize) + Sync)) -> Vec<RunResult>,
 ) -> Vec<RunResult> {
-    let kinds = [StepperKind::TwoMass, StepperKind::Chain, StepperKind::Coupled];
+    let kinds = [
+        StepperKind::TwoMass,
+        StepperKind::Chain,
+        StepperKind::Coupled,
+    ];
     let out = run_partitioned(params, progress, &kinds, StepperKind::of, |k, part, p| {
         Ok::<_, std::convert::Infallible>(run(k, part, p))
     });
@@ -151,7 +155,11 @@ pub(crate) fn run_partitioned<K: Copy + PartialEq, E>(
     progress: &(dyn Fn(usize) + Sync),
     keys: &[K],
     key: impl Fn(&crate::params::Params) -> K,
-    mut run: impl FnMut(K, &[crate::params::Params], &(dyn Fn(usize) + Sync)) -> Result<Vec<RunResult>, E>,
+    mut run: impl FnMut(
+        K,
+        &[crate::params::Params],
+        &(dyn Fn(usize) + Sync),
+    ) -> Result<Vec<RunResult>, E>,
 ) -> Result<Vec<RunResult>, E> {
     let of: Vec<K> = params.iter().map(key).collect();
     if let Some(&first) = of.first() {
@@ -313,19 +321,25 @@ impl LinearEngine {
                 let on_gpu = |p: &crate::params::Params| {
                     StepperKind::of(p) == StepperKind::TwoMass && p.simulation.lowpass_hz == 0.0
                 };
-                run_partitioned(params, progress, &[true, false], on_gpu, |gpu, part, progress| {
-                    if gpu {
-                        return g.run_linear(part, precision, progress);
-                    }
-                    static SAID: std::sync::Once = std::sync::Once::new();
-                    SAID.call_once(|| {
+                run_partitioned(
+                    params,
+                    progress,
+                    &[true, false],
+                    on_gpu,
+                    |gpu, part, progress| {
+                        if gpu {
+                            return g.run_linear(part, precision, progress);
+                        }
+                        static SAID: std::sync::Once = std::sync::Once::new();
+                        SAID.call_once(|| {
                         eprintln!(
                             "pantosweep: the chain collector, the dynamic rail and the low-pass run \
                              on the CPU engine (the GPU kernel is the 2-DOF model's)"
                         )
                     });
-                    Ok(cpu::run_linear(part, precision, progress))
-                })
+                        Ok(cpu::run_linear(part, precision, progress))
+                    },
+                )
             }
         }
     }

@@ -29,7 +29,11 @@ impl Timing {
             steps: window.last,
             first_counted: window.first,
             decimation: s.spectrum_decimation(),
-            lowpass_order: if s.lowpass_hz > 0.0 { s.lowpass_order } else { 0 },
+            lowpass_order: if s.lowpass_hz > 0.0 {
+                s.lowpass_order
+            } else {
+                0
+            },
         }
     }
 

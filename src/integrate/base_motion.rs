@@ -13,9 +13,9 @@
 //! ÿ_b = [K_b/M_b (Z_b − φ y_b) + C_b/M_b (Ż_b − φ ỹ̇_b)] / (1 + φ ½Δt C_b / M_b)
 //! ```
 
-use crate::real::Real;
 use crate::model::track::{Bogie, FingerPlates};
 use crate::params::TrackParams;
+use crate::real::Real;
 
 /// The per-instance constants of the base excitation, derived once on the host in f64.
 #[derive(Debug, Clone, Copy, PartialEq)]

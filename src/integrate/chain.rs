@@ -36,9 +36,9 @@ use super::base_motion::BaseMotion;
 use super::stepper::{Positions, StepOutput, Stepper, TrackPhase};
 use crate::model::catenary::{penalty_contact, profile_variation, Catenary, PROFILE_TERMS};
 use crate::model::chain::{ChainError, ChainSpec, MAX_MASSES};
-use crate::real::{LaneBundle, Lanes, Real, Scalar};
 use crate::model::track::Bogie;
 use crate::params::{Params, TrackParams};
+use crate::real::{LaneBundle, Lanes, Real, Scalar};
 
 /// How a chain is stepped: time step, speed, base excitation.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -223,7 +223,9 @@ impl ChainCoefficients<f64> {
     pub fn lane_group<V: LaneBundle>(params: &[&Params]) -> ChainCoefficients<V> {
         let parts: Vec<ChainCoefficients<f64>> = params
             .iter()
-            .map(|p| Self::of(p).unwrap_or_else(|e| panic!("a chain that model::build accepted: {e}")))
+            .map(|p| {
+                Self::of(p).unwrap_or_else(|e| panic!("a chain that model::build accepted: {e}"))
+            })
             .collect();
         ChainCoefficients::pack(&parts, |get, parts| {
             V::from_fn(|i| <V::Elem>::of(get(&parts[i])))

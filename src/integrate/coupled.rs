@@ -52,8 +52,8 @@ use std::sync::Arc;
 mod chain;
 mod modal;
 
-pub use chain::BaseExcitation;
 use crate::model::chain::{ChainError, ChainSpec, MAX_MASSES as MAX_CHAIN};
+pub use chain::BaseExcitation;
 pub use modal::{ModalNewmark, ModalState};
 
 use chain::ChainNewmark;

@@ -31,9 +31,9 @@
 use super::stepper::{ChunkSpan, Positions, StepOutput, Stepper, TrackPhase};
 use crate::model::catenary::{penalty_contact, profile_variation, Catenary, PROFILE_TERMS};
 use crate::model::pantograph::LinearPantograph;
-use crate::real::{pack, tanh, LaneBundle, Real, Reals, Scalar};
 use crate::model::track::{Bogie, FingerPlates};
 use crate::params::Params;
+use crate::real::{pack, tanh, LaneBundle, Real, Reals, Scalar};
 
 /// The per-instance constants of the step, derived once on the host in f64.
 ///

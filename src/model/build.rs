@@ -17,16 +17,16 @@
 
 use super::catenary::{rail_stiffness, Catenary, RailStiffness};
 use super::chain::{ChainError, ChainSpec};
-use super::rail_dynamic::{key_of, shared_rail, DynamicRailError, DynamicRailSpec};
-use crate::params::{CollectorModel, RailModel};
-use crate::stats::lowpass::{Butterworth, FilterError};
-use crate::stats::window::{span_window, WindowError, WindowSpec};
 use super::frame::{FrameError, FrameParams, DEFAULT_STATIC_FORCE};
 use super::pantograph::LinearPantograph;
+use super::rail_dynamic::{key_of, shared_rail, DynamicRailError, DynamicRailSpec};
 use super::rail_fem::{FemError, RailSpec};
 use super::track::Bogie;
 use crate::error::ParamError;
+use crate::params::{CollectorModel, RailModel};
 use crate::params::{Params, ParamsBuilder};
+use crate::stats::lowpass::{Butterworth, FilterError};
+use crate::stats::window::{span_window, WindowError, WindowSpec};
 use std::fmt;
 
 /// A parameter set with everything it implies computed and checked.

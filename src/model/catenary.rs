@@ -4,8 +4,8 @@
 //! F_c = K(x) · max(z_H − w, 0); in paper mode w = 0.
 
 use super::rail_fem::{stiffness_profile, FemError, FemOptions, RailSpec};
-use crate::real::{cos_cycles, Real};
 use crate::params::{CatenaryParams, StiffnessLaw};
+use crate::real::{cos_cycles, Real};
 
 /// The stiffness law of the rail along a span: Eq. 12's cosine with its Eq. 13 coefficients,
 /// or (`catenary.profile = "fem"`) the cosine series of the FE profile.

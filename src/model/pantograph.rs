@@ -28,7 +28,9 @@ pub struct Equilibrium {
 
 impl LinearPantograph {
     pub fn new(params: &PantographParams) -> Self {
-        LinearPantograph { params: params.clone() }
+        LinearPantograph {
+            params: params.clone(),
+        }
     }
 
     /// The static equilibrium against contact stiffness `k0` (N/m).

@@ -8,8 +8,8 @@
 //! Paper mode (Eq. 18): ζ = (K_b Z_b + C_b Ż_b) / M_b with Ż_b = V dZ_b/dx.
 //! Dynamic mode: M_b ÿ_b = K_b (Z_b − y_b) + C_b (Ż_b − ẏ_b), ζ = ÿ_b.
 
-use crate::real::{cos_cycles, sin_cycles, Real};
 use crate::params::{BogieParams, TrackParams};
+use crate::real::{cos_cycles, sin_cycles, Real};
 
 /// The bogie's equivalent lateral suspension (Eq. 16–17).
 #[derive(Debug, Clone, Copy, PartialEq)]

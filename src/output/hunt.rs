@@ -43,15 +43,24 @@ pub fn write(path: &Path, table: &ResultTable, records: &[HuntRecord]) -> Result
     let extra = [
         Column::new(
             "objective".into(),
-            records.iter().map(|r| r.objective.as_str()).collect::<Vec<_>>(),
+            records
+                .iter()
+                .map(|r| r.objective.as_str())
+                .collect::<Vec<_>>(),
         ),
         Column::new(
             "critical_speed_kmh".into(),
-            records.iter().map(|r| r.critical_speed_kmh).collect::<Vec<_>>(),
+            records
+                .iter()
+                .map(|r| r.critical_speed_kmh)
+                .collect::<Vec<_>>(),
         ),
         Column::new(
             "excitation".into(),
-            records.iter().map(|r| r.excitation.as_str()).collect::<Vec<_>>(),
+            records
+                .iter()
+                .map(|r| r.excitation.as_str())
+                .collect::<Vec<_>>(),
         ),
         Column::new(
             "runs".into(),

@@ -75,7 +75,10 @@ pub fn temporary_path(path: &Path) -> PathBuf {
         .map(|n| n.to_string_lossy().into_owned())
         .unwrap_or_default();
     let me = Writer::this_process();
-    path.with_file_name(format!(".{name}.tmp-{}-{}-{:016x}", me.host, me.pid, me.tag))
+    path.with_file_name(format!(
+        ".{name}.tmp-{}-{}-{:016x}",
+        me.host, me.pid, me.tag
+    ))
 }
 
 /// Who writes a temporary file: the fields of its name.

@@ -331,7 +331,10 @@ fn heatmap(
         } else {
             ""
         };
-        builder.caption(format!("{}, {model}{over}", shown.caption), ("sans-serif", 22));
+        builder.caption(
+            format!("{}, {model}{over}", shown.caption),
+            ("sans-serif", 22),
+        );
     }
     let (nx, ny) = (xv.len(), yv.len());
     let mut chart = builder

@@ -203,7 +203,11 @@ fn hunt_summary(s: &mut String, table: &ResultTable) {
         median(speeds.clone())
     );
     let names: Vec<&str> = table.axes.iter().map(String::as_str).collect();
-    let _ = writeln!(s, "{}  V* km/h    σ N   mean N    min N  loss %", names.join("  "));
+    let _ = writeln!(
+        s,
+        "{}  V* km/h    σ N   mean N    min N  loss %",
+        names.join("  ")
+    );
     let mut order: Vec<usize> = (0..table.rows.len()).collect();
     order.sort_by(|&a, &b| speeds[a].total_cmp(&speeds[b]));
     let keep: Vec<usize> = if order.len() <= MAX_HUNT_LINES {

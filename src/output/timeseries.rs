@@ -34,9 +34,18 @@ pub struct SeriesWriter {
 
 fn frame(samples: &[Sample]) -> PolarsResult<DataFrame> {
     DataFrame::new_infer_height(vec![
-        Column::new("t_s".into(), samples.iter().map(|s| s.t).collect::<Vec<_>>()),
-        Column::new("z_head_m".into(), samples.iter().map(|s| s.z_head).collect::<Vec<_>>()),
-        Column::new("z_frame_m".into(), samples.iter().map(|s| s.z_frame).collect::<Vec<_>>()),
+        Column::new(
+            "t_s".into(),
+            samples.iter().map(|s| s.t).collect::<Vec<_>>(),
+        ),
+        Column::new(
+            "z_head_m".into(),
+            samples.iter().map(|s| s.z_head).collect::<Vec<_>>(),
+        ),
+        Column::new(
+            "z_frame_m".into(),
+            samples.iter().map(|s| s.z_frame).collect::<Vec<_>>(),
+        ),
         Column::new(
             "contact_force_n".into(),
             samples.iter().map(|s| s.contact_force).collect::<Vec<_>>(),
@@ -60,7 +69,11 @@ impl SeriesWriter {
             writeln!(w, "t_s,z_head_m,z_frame_m,contact_force_n").map_err(|e| e.to_string())?;
             Sink::Csv(w)
         } else {
-            let schema = frame(&[]).map_err(|e| e.to_string())?.schema().as_ref().clone();
+            let schema = frame(&[])
+                .map_err(|e| e.to_string())?
+                .schema()
+                .as_ref()
+                .clone();
             let writer = ParquetWriter::new(file)
                 .batched(&schema)
                 .map_err(|e| e.to_string())?;
@@ -83,8 +96,10 @@ impl SeriesWriter {
             return;
         }
         let result = match self.sink.as_mut() {
-            Some(Sink::Csv(w)) => writeln!(w, "{},{},{},{}", s.t, s.z_head, s.z_frame, s.contact_force)
-                .map_err(|e| e.to_string()),
+            Some(Sink::Csv(w)) => {
+                writeln!(w, "{},{},{},{}", s.t, s.z_head, s.z_frame, s.contact_force)
+                    .map_err(|e| e.to_string())
+            }
             Some(Sink::Parquet { writer, buffer }) => {
                 buffer.push(s);
                 if buffer.len() == ROWS_PER_GROUP {

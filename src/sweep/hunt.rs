@@ -139,7 +139,13 @@ pub fn search(
     let mut batch: Vec<(usize, f64)> = Vec::new();
     for d in 0..designs {
         let mut start: Vec<f64> = coarse.clone();
-        start.extend(seeds.get(d).into_iter().flatten().filter(|v| (lo..=hi).contains(*v)));
+        start.extend(
+            seeds
+                .get(d)
+                .into_iter()
+                .flatten()
+                .filter(|v| (lo..=hi).contains(*v)),
+        );
         start.sort_by(f64::total_cmp);
         start.dedup_by(|a, b| (*a - *b).abs() < 0.5 * tol);
         batch.extend(start.into_iter().map(|v| (d, v)));
@@ -396,8 +402,14 @@ mod tests {
             .map(|i| 36.0 + i as f64 * 0.001)
             .max_by(|a, b| synthetic(*a).total_cmp(&synthetic(*b)))
             .unwrap();
-        println!("found {:.4} km/h in {} runs; grid {grid:.4}", found[0].speed_kmh, found[0].runs);
-        assert!((found[0].speed_kmh - grid).abs() <= 0.02, "{found:?} vs {grid}");
+        println!(
+            "found {:.4} km/h in {} runs; grid {grid:.4}",
+            found[0].speed_kmh, found[0].runs
+        );
+        assert!(
+            (found[0].speed_kmh - grid).abs() <= 0.02,
+            "{found:?} vs {grid}"
+        );
         assert!(found[0].runs <= 140);
     }
 
@@ -411,10 +423,34 @@ mod tests {
         };
         assert!(ok.validate().is_ok());
         for (bad, word) in [
-            (HuntSpec { max_kmh: 30.0, ..ok }, "--speed"),
-            (HuntSpec { min_kmh: -1.0, ..ok }, "--speed"),
-            (HuntSpec { tolerance_kmh: 0.0, ..ok }, "--tolerance"),
-            (HuntSpec { tolerance_kmh: 20.0, ..ok }, "--tolerance"),
+            (
+                HuntSpec {
+                    max_kmh: 30.0,
+                    ..ok
+                },
+                "--speed",
+            ),
+            (
+                HuntSpec {
+                    min_kmh: -1.0,
+                    ..ok
+                },
+                "--speed",
+            ),
+            (
+                HuntSpec {
+                    tolerance_kmh: 0.0,
+                    ..ok
+                },
+                "--tolerance",
+            ),
+            (
+                HuntSpec {
+                    tolerance_kmh: 20.0,
+                    ..ok
+                },
+                "--tolerance",
+            ),
         ] {
             let e = bad.validate().unwrap_err();
             assert!(e.contains(word), "{e}");

@@ -11,12 +11,12 @@ use super::SweepError;
 use crate::engine::LinearEngine;
 use crate::model::catenary::Catenary;
 use crate::model::chain::ChainSpec;
-use crate::params::{CollectorModel, RailModel};
 use crate::model::pantograph::LinearPantograph;
 use crate::output::parquet::{meta, ResultRow};
 use crate::output::store::{Layout, Store, StoreSpec};
 use crate::output::summary::RunSummary;
 use crate::params::Params;
+use crate::params::{CollectorModel, RailModel};
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 

@@ -24,15 +24,15 @@ mod x86;
 
 use super::time_loop::{run_group, NoObserver, Observer};
 use super::timing::{LaneClock, Timing};
-use super::{Precision, RunResult};
 use super::StepperKind;
+use super::{Precision, RunResult};
 use crate::integrate::chain::ChainCoefficients;
 use crate::integrate::coupled::CoupledStepper;
 use crate::integrate::explicit::LinearStepper;
 use crate::integrate::nonlinear::NonlinearModel;
 use crate::integrate::stepper::{StepOutput, Stepper};
-use crate::real::{LaneBundle, Lanes, Scalar};
 use crate::params::Params;
+use crate::real::{LaneBundle, Lanes, Scalar};
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicUsize, Ordering};
 

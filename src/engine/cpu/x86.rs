@@ -16,8 +16,8 @@
 use super::LaneModel;
 use crate::engine::timing::Timing;
 use crate::engine::RunResult;
-use crate::real::{LaneBundle, Real};
 use crate::params::Params;
+use crate::real::{LaneBundle, Real};
 use std::arch::x86_64::*;
 use std::ops::{Add, AddAssign, Div, Mul, Neg, Sub};
 

@@ -5,8 +5,8 @@
 use crate::engine::timing::{PhaseRates, Timing};
 use crate::engine::Precision;
 use crate::integrate::explicit::{LinearCoefficients, LinearState};
-use crate::real::{pack, Reals};
 use crate::params::Params;
+use crate::real::{pack, Reals};
 use crate::stats::Block;
 
 /// What the kernel needs of an instance's clock beside its model coefficients.
