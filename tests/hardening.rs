@@ -1,29 +1,11 @@
 //! Issue 14's items that are fixed so far, each with the test that failed before the fix.
 
+mod common;
+
+use common::{pantosweep, scratch};
 use pantosweep::output::parquet::{meta, read_file};
 use pantosweep::sweep::plan::SweepPlan;
 use pantosweep::sweep::run::{modes_hz, run_instances};
-use std::path::PathBuf;
-use std::process::Command;
-
-fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!(
-        "pantosweep-hardening-{name}-{}",
-        std::process::id()
-    ));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
-
-fn pantosweep(args: &[&str], env: &[(&str, &str)]) -> std::process::Output {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_pantosweep"));
-    c.args(args);
-    for (k, v) in env {
-        c.env(k, v);
-    }
-    c.output().expect("the binary runs")
-}
 
 #[test]
 fn nonlinear_rows_carry_the_modes_of_their_own_frame() {

@@ -4,21 +4,14 @@
 
 mod common;
 
+use common::{pantosweep, scratch};
+
 use pantosweep::engine::cpu::run_linear;
 use pantosweep::engine::{LinearEngine, Precision};
 use pantosweep::sweep::hunt::{hunt, HuntSpec, Objective};
 use pantosweep::sweep::plan::SweepPlan;
 use polars::prelude::*;
-use std::path::PathBuf;
 use std::process::Command;
-
-/// A folder of this test's own, removed at the end.
-fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("pantosweep-hunt-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
 
 /// The designs: the default collector at three finger-plate tolerances, 8 s runs.
 const SWEEP: &str = r#"
@@ -90,13 +83,6 @@ fn hunt_finds_the_fine_grids_critical_speed_in_a_tenth_of_its_runs() {
     std::fs::remove_dir_all(&dir).ok();
 }
 
-fn pantosweep(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_pantosweep"))
-        .args(args)
-        .output()
-        .expect("the binary runs")
-}
-
 #[test]
 fn the_hunt_file_has_one_row_per_design_and_bad_options_exit_2() {
     let dir = scratch("cli");
@@ -104,18 +90,21 @@ fn the_hunt_file_has_one_row_per_design_and_bad_options_exit_2() {
     std::fs::write(&file, SWEEP.replace("duration = 8.0", "duration = 3.0")).unwrap();
     let out = dir.join("hunt.parquet");
     let (file_s, out_s) = (file.to_str().unwrap(), out.to_str().unwrap());
-    let run = pantosweep(&[
-        "hunt",
-        file_s,
-        "--speed",
-        "36..50",
-        "--tolerance",
-        "0.05",
-        "--engine",
-        "cpu",
-        "--out",
-        out_s,
-    ]);
+    let run = pantosweep(
+        &[
+            "hunt",
+            file_s,
+            "--speed",
+            "36..50",
+            "--tolerance",
+            "0.05",
+            "--engine",
+            "cpu",
+            "--out",
+            out_s,
+        ],
+        &[],
+    );
     assert!(
         run.status.success(),
         "{}",
@@ -146,12 +135,12 @@ fn the_hunt_file_has_one_row_per_design_and_bad_options_exit_2() {
         .into_iter()
         .all(|v| v.is_some_and(|v| (36.0..=50.0).contains(&v))));
     // `report` knows a hunt file.
-    let report = pantosweep(&["report", out_s]);
+    let report = pantosweep(&["report", out_s], &[]);
     let text = String::from_utf8_lossy(&report.stdout);
     assert!(report.status.success());
     assert!(text.contains("critical speed over 3 designs"), "{text}");
     let plots = dir.join("plots");
-    let drawn = pantosweep(&["report", out_s, "--plot", plots.to_str().unwrap()]);
+    let drawn = pantosweep(&["report", out_s, "--plot", plots.to_str().unwrap()], &[]);
     assert!(
         drawn.status.success(),
         "{}",
@@ -164,7 +153,7 @@ fn the_hunt_file_has_one_row_per_design_and_bad_options_exit_2() {
         png.display()
     );
     // The file is not overwritten.
-    let again = pantosweep(&["hunt", file_s, "--speed", "36..50", "--out", out_s]);
+    let again = pantosweep(&["hunt", file_s, "--speed", "36..50", "--out", out_s], &[]);
     assert_eq!(again.status.code(), Some(2));
 
     for (args, word) in [
@@ -179,7 +168,7 @@ fn the_hunt_file_has_one_row_per_design_and_bad_options_exit_2() {
         let other = dir.join("other.parquet");
         let mut full = vec!["hunt", file_s, "--out", other.to_str().unwrap()];
         full.extend(args.iter().copied());
-        let bad = pantosweep(&full);
+        let bad = pantosweep(&full, &[]);
         let err = String::from_utf8_lossy(&bad.stderr);
         assert_eq!(bad.status.code(), Some(2), "{args:?}: {err}");
         assert!(err.contains(word), "{args:?}: {err}");
@@ -193,14 +182,17 @@ fn the_hunt_file_has_one_row_per_design_and_bad_options_exit_2() {
     )
     .unwrap();
     let other = dir.join("other.parquet");
-    let bad = pantosweep(&[
-        "hunt",
-        speed_sweep.to_str().unwrap(),
-        "--speed",
-        "36..50",
-        "--out",
-        other.to_str().unwrap(),
-    ]);
+    let bad = pantosweep(
+        &[
+            "hunt",
+            speed_sweep.to_str().unwrap(),
+            "--speed",
+            "36..50",
+            "--out",
+            other.to_str().unwrap(),
+        ],
+        &[],
+    );
     let err = String::from_utf8_lossy(&bad.stderr);
     assert_eq!(bad.status.code(), Some(2), "{err}");
     assert!(err.contains("simulation.speed_kmh"), "{err}");
@@ -327,13 +319,16 @@ fn a_killed_hunt_resumes_from_its_complete_batches() {
     assert!(part.exists());
 
     // Without --resume the leftover parts are an error, not silently redone or mixed in.
-    let refused = pantosweep(&args(&out).iter().map(String::as_str).collect::<Vec<_>>());
+    let refused = pantosweep(
+        &args(&out).iter().map(String::as_str).collect::<Vec<_>>(),
+        &[],
+    );
     assert_eq!(refused.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&refused.stderr).contains("--resume"));
 
     let mut resume = args(&out);
     resume.push("--resume".into());
-    let resumed = pantosweep(&resume.iter().map(String::as_str).collect::<Vec<_>>());
+    let resumed = pantosweep(&resume.iter().map(String::as_str).collect::<Vec<_>>(), &[]);
     let err = String::from_utf8_lossy(&resumed.stderr);
     assert!(resumed.status.success(), "{err}");
     println!("{err}");

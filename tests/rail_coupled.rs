@@ -1,40 +1,13 @@
 //! Tests of the coupled step of a collector chain on the modal dynamic rail (issue 11). Run with
 //! `--nocapture` for the tables.
 
+mod common;
+
+use common::{metro, metro_chain};
 use pantosweep::integrate::coupled::*;
 use pantosweep::model::chain::ChainSpec;
 use pantosweep::model::rail_dynamic::*;
 use std::f64::consts::PI;
-
-/// The metro rail of issue 11 on `spans` spans (gravity on, joints every 12 m).
-fn metro(spans: usize, elements_per_span: usize, modes: usize) -> DynamicRailSpec {
-    DynamicRailSpec {
-        spans,
-        span: 8.0,
-        ei: 2.69e5,
-        mass_per_m: 7.25,
-        k_support: 6e4,
-        m_support: 7.0,
-        c_support: 0.0,
-        joint_mass: 2.84,
-        joint_spacing: 12.0,
-        rayleigh_alpha: 0.0125,
-        rayleigh_beta: 1e-4,
-        gravity: 9.81,
-        elements_per_span,
-        modes,
-    }
-}
-
-/// The 3-mass collector of issue 11, uplift 110 N.
-fn metro_chain() -> ChainSpec {
-    ChainSpec {
-        masses: vec![10.31, 6.15, 15.30],
-        stiffnesses: vec![53_415.8, 6_754.2, 40_687.0],
-        dampings: vec![29.6, 0.2, 1.14],
-        static_force: 110.0,
-    }
-}
 
 const KC: f64 = 82_300.0;
 

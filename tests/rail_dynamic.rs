@@ -1,6 +1,9 @@
 //! Tests of the dynamic rail (modal reduction of the beam on brackets) and of the coupled
 //! collector-chain step on it (issue 11). Run with `--nocapture` for the tables.
 
+mod common;
+
+use common::{metro, metro_chain};
 use pantosweep::integrate::coupled::*;
 use pantosweep::model::chain::ChainSpec;
 use pantosweep::model::rail_dynamic::*;
@@ -10,27 +13,6 @@ use std::sync::Arc;
 
 fn rel(a: f64, b: f64) -> f64 {
     ((a - b) / b).abs()
-}
-
-/// The metro rail of issue 11 (L = 8 m, EI = 2.69e5 N·m², 7.25 kg/m, brackets 6e4 N/m and 7 kg,
-/// 2.84 kg joints every 12 m, Rayleigh 0.0125 / 1e-4, gravity on), on `spans` spans.
-fn metro(spans: usize, elements_per_span: usize, modes: usize) -> DynamicRailSpec {
-    DynamicRailSpec {
-        spans,
-        span: 8.0,
-        ei: 2.69e5,
-        mass_per_m: 7.25,
-        k_support: 6e4,
-        m_support: 7.0,
-        c_support: 0.0,
-        joint_mass: 2.84,
-        joint_spacing: 12.0,
-        rayleigh_alpha: 0.0125,
-        rayleigh_beta: 1e-4,
-        gravity: 9.81,
-        elements_per_span,
-        modes,
-    }
 }
 
 /// One span of length `l`, rigid brackets at both ends: a simply supported beam, undamped.
@@ -46,16 +28,6 @@ fn simply_supported(l: f64, elements: usize, modes: usize) -> DynamicRailSpec {
         rayleigh_beta: 0.0,
         gravity: 0.0,
         ..metro(1, elements, modes)
-    }
-}
-
-/// The 3-mass collector of issue 11, uplift 110 N.
-fn metro_chain() -> ChainSpec {
-    ChainSpec {
-        masses: vec![10.31, 6.15, 15.30],
-        stiffnesses: vec![53_415.8, 6_754.2, 40_687.0],
-        dampings: vec![29.6, 0.2, 1.14],
-        static_force: 110.0,
     }
 }
 

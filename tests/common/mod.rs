@@ -2,6 +2,8 @@
 #![allow(dead_code)]
 
 use pantosweep::engine::gpu::GpuEngine;
+use pantosweep::model::chain::ChainSpec;
+use pantosweep::model::rail_dynamic::DynamicRailSpec;
 
 /// Whether GPU tests must run (CI sets `PANTOSWEEP_REQUIRE_GPU=1`; `.ci/run` installs lavapipe).
 pub fn gpu_required() -> bool {
@@ -51,4 +53,53 @@ pub fn gpu_f64_or_skip() -> Option<GpuEngine> {
         ));
         None
     }
+}
+
+/// The metro rail of issue 11 on `spans` spans (gravity on, joints every 12 m).
+pub fn metro(spans: usize, elements_per_span: usize, modes: usize) -> DynamicRailSpec {
+    DynamicRailSpec {
+        spans,
+        span: 8.0,
+        ei: 2.69e5,
+        mass_per_m: 7.25,
+        k_support: 6e4,
+        m_support: 7.0,
+        c_support: 0.0,
+        joint_mass: 2.84,
+        joint_spacing: 12.0,
+        rayleigh_alpha: 0.0125,
+        rayleigh_beta: 1e-4,
+        gravity: 9.81,
+        elements_per_span,
+        modes,
+    }
+}
+
+/// The 3-mass collector of issue 11, uplift 110 N.
+pub fn metro_chain() -> ChainSpec {
+    ChainSpec {
+        masses: vec![10.31, 6.15, 15.30],
+        stiffnesses: vec![53_415.8, 6_754.2, 40_687.0],
+        dampings: vec![29.6, 0.2, 1.14],
+        static_force: 110.0,
+    }
+}
+
+/// A fresh scratch folder for one test, `pantosweep-test-<name>-<pid>` under the system's
+/// temporary folder (removed first if a killed run left it).
+pub fn scratch(name: &str) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("pantosweep-test-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// Runs the `pantosweep` binary with `args` and the extra environment `env`.
+pub fn pantosweep(args: &[&str], env: &[(&str, &str)]) -> std::process::Output {
+    let mut c = std::process::Command::new(env!("CARGO_BIN_EXE_pantosweep"));
+    c.args(args);
+    for (k, v) in env {
+        c.env(k, v);
+    }
+    c.output().expect("the binary runs")
 }
