@@ -39,6 +39,17 @@ pub enum SimError {
     Model(String),
     #[error("gpu: {0}")]
     Gpu(String),
+    /// The adapter cannot run what was asked of it (a precision it lacks): the user's choice,
+    /// exit status 2.
+    #[error("gpu: {0}")]
+    GpuUnsupported(String),
     #[error("{}: {message}", path.display())]
     Output { path: PathBuf, message: String },
+}
+
+impl SimError {
+    /// Whether the fault is in what the user asked for (exit status 2).
+    pub fn is_input(&self) -> bool {
+        matches!(self, SimError::Params(_) | SimError::GpuUnsupported(_))
+    }
 }

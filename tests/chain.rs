@@ -64,7 +64,11 @@ fn coefficients(spec: &ChainSpec, p: &Params) -> ChainCoefficients<f64> {
 }
 
 /// F_c at steps 0 ..= steps of a chain in `T`.
-fn chain_forces<T: Scalar>(spec: &ChainSpec, p: &Params, steps: u64) -> Vec<f64> {
+fn chain_forces<T: Scalar + pantosweep::real::LaneBundle>(
+    spec: &ChainSpec,
+    p: &Params,
+    steps: u64,
+) -> Vec<f64> {
     let c = coefficients(spec, p).cast::<T>();
     let (mut s, out) = chain::initial_state(&c, phase_as(p, 0));
     let mut f = vec![out.contact_force.to_f64()];
@@ -223,11 +227,11 @@ fn three_mass_free_vibration_is_at_the_eigenfrequencies() {
     spec.dampings = vec![0.0; 3];
     let p = quiet(&["simulation.duration=2", "simulation.dt=2e-5"]);
     let c = coefficients(&spec, &p);
-    let modes = spec.modes(c.k0);
+    let modes = spec.modes(c.k.k0);
     let steps = p.simulation.steps();
     for (k, (omega, shape)) in modes.iter().enumerate() {
         // Amplitude: the head moves by 30 % of its static penetration (contact is kept).
-        let scale = 0.3 * c.z_head_static / shape[0].abs();
+        let scale = 0.3 * c.k.z_head_static / shape[0].abs();
         let mut s = ChainState::<f64>::default();
         for (u, phi) in s.u.iter_mut().zip(shape) {
             *u = scale * phi;
@@ -380,7 +384,11 @@ fn lanes_of_mixed_lengths_equal_the_single_chains_bit_for_bit() {
     check_lanes::<f32>(&specs, &parts, &p);
 }
 
-fn check_lanes<T: Scalar>(specs: &[ChainSpec; 4], parts: &[ChainCoefficients<f64>; 4], p: &Params) {
+fn check_lanes<T: Scalar + pantosweep::real::LaneBundle>(
+    specs: &[ChainSpec; 4],
+    parts: &[ChainCoefficients<f64>; 4],
+    p: &Params,
+) {
     let c = ChainCoefficients::lanes::<T, 4>(parts);
     assert_eq!(c.len, MAX_MASSES);
     let at = |n: u64| {
@@ -455,7 +463,7 @@ fn the_stability_limit_is_sharp() {
         p.simulation.dt = factor * limit;
         let c = coefficients(&spec, &p);
         let mut s = ChainState::<f64>::default();
-        let amplitude = 1e-6 * c.z_head_static / top[0].abs();
+        let amplitude = 1e-6 * c.k.z_head_static / top[0].abs();
         for (u, phi) in s.u.iter_mut().zip(&top) {
             *u = amplitude * phi;
         }

@@ -10,6 +10,7 @@
 mod common;
 
 use pantosweep::engine::cpu;
+use pantosweep::engine::gpu::Kernel;
 use pantosweep::engine::{Precision, RunResult, RunStatus};
 use pantosweep::params::{Params, ParamsBuilder};
 
@@ -205,12 +206,14 @@ fn batches_split_at_any_size_give_identical_results() {
     };
     let whole = gpu.run_linear(&ps, precision, &|_| {}).expect("gpu run");
     let timing = pantosweep::engine::timing::Timing::of(&ps[0]);
+    let kernel = Kernel::Linear;
+    let state = kernel.state_reals(&ps);
     assert!(
-        gpu.batch_limit(timing, precision) >= ps.len(),
+        gpu.batch_limit(kernel, state, timing, precision) >= ps.len(),
         "one batch holds the whole sweep"
     );
     let gpu = gpu.with_max_batch(7);
-    assert_eq!(gpu.batch_limit(timing, precision), 7);
+    assert_eq!(gpu.batch_limit(kernel, state, timing, precision), 7);
     let last = std::sync::atomic::AtomicUsize::new(0);
     let split = gpu
         .run_linear(&ps, precision, &|n| {
@@ -395,50 +398,4 @@ fn full_base_excitation_with_an_excitation_mass_matches_the_cpu() {
         &lanes,
         F32_VS_F32,
     );
-}
-
-#[test]
-fn a_mixed_batch_runs_the_2dof_on_the_gpu_and_the_rest_on_the_cpu_in_input_order() {
-    // The chain collector and the low-pass have no WGSL kernel: the GPU engine hands them to
-    // the CPU engine and puts every result back in its instance's place.
-    let Some(gpu) = common::gpu_f64_or_skip() else {
-        return;
-    };
-    let engine = pantosweep::engine::LinearEngine::Gpu(Box::new(gpu));
-    let ps: Vec<Params> = instances(12)
-        .into_iter()
-        .enumerate()
-        .map(|(i, mut p)| {
-            match i % 3 {
-                0 => {}
-                1 => {
-                    p.pantograph.model = pantosweep::params::CollectorModel::Chain;
-                    p.pantograph.masses = vec![p.pantograph.m_head, p.pantograph.m_frame];
-                    p.pantograph.stiffnesses = vec![p.pantograph.k_head, p.pantograph.k_frame];
-                    p.pantograph.dampings = vec![p.pantograph.c_head, p.pantograph.c_frame];
-                }
-                _ => p.simulation.lowpass_hz = 20.0,
-            }
-            p
-        })
-        .collect();
-    let got = engine
-        .run_linear(&ps, Precision::F64, &|_| {})
-        .expect("mixed run");
-    let reference = cpu::run_linear(&ps, Precision::F64, &|_| {});
-    for (i, (g, r)) in got.iter().zip(&reference).enumerate() {
-        if i % 3 == 0 {
-            // On the GPU: within the f64 parity bound.
-            let rel = (g.stats.std_n - r.stats.std_n).abs() / r.stats.std_n.max(1e-12);
-            assert!(
-                rel <= 1e-10,
-                "instance {i}: σ {} vs {}",
-                g.stats.std_n,
-                r.stats.std_n
-            );
-        } else {
-            // On the CPU engine: the CPU result itself.
-            assert_eq!(g, r, "instance {i}");
-        }
-    }
 }

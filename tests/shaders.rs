@@ -1,8 +1,9 @@
-//! Every `shaders/*.wgsl` parses and validates with naga in both precisions (f32, and f64 with the
-//! FLOAT64 capability), on any machine, without a device; and the host's buffer layouts in
-//! `src/engine/gpu.rs` name the shader's struct fields in the shader's order.
+//! Every model kernel (`shaders/common.wgsl` + its `shaders/*.wgsl`) parses and validates with
+//! naga in both precisions (f32, and f64 with the FLOAT64 capability), on any machine, without a
+//! device; and the host's `#[repr(C)]` structs that are uploaded as they are have the shader
+//! structs' members, names and offsets.
 
-use pantosweep::engine::gpu::{self, shader_source};
+use pantosweep::engine::gpu::{shader_source, Kernel};
 use pantosweep::engine::Precision;
 use wgpu::naga;
 use wgpu::naga::valid::{Capabilities, ValidationFlags, Validator};
@@ -45,13 +46,34 @@ fn validated(name: &str, source: &str, precision: Precision) -> naga::Module {
 }
 
 #[test]
-fn every_shader_parses_and_validates_in_both_precisions() {
+fn every_shader_is_a_kernel_and_validates_in_both_precisions() {
     let files = shader_files();
-    assert!(!files.is_empty(), "no shaders/*.wgsl");
-    for path in files {
-        let source = std::fs::read_to_string(&path).expect("readable shader");
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    for path in &files {
+        let name = path
+            .strip_prefix(dir)
+            .expect("under the crate")
+            .to_path_buf();
+        let known = name == std::path::Path::new("shaders/common.wgsl")
+            || Kernel::ALL
+                .iter()
+                .any(|k| std::path::Path::new(k.file()) == name);
+        assert!(
+            known,
+            "{} is neither common.wgsl nor a Kernel's file",
+            name.display()
+        );
+    }
+    for kernel in Kernel::ALL {
+        let on_disk = std::fs::read_to_string(dir.join(kernel.file())).expect("readable shader");
+        assert_eq!(
+            on_disk,
+            kernel.source(),
+            "{} is the file compiled in",
+            kernel.file()
+        );
         for precision in [Precision::F32, Precision::F64] {
-            validated(&path.display().to_string(), &source, precision);
+            validated(kernel.file(), kernel.source(), precision);
         }
     }
 }
@@ -59,7 +81,7 @@ fn every_shader_parses_and_validates_in_both_precisions() {
 #[test]
 fn f64_needs_the_float64_capability() {
     // The precision really is substituted: without FLOAT64 the f64 variant must be rejected.
-    let text = shader_source(gpu::LINEAR_WGSL, Precision::F64);
+    let text = shader_source(Kernel::Linear.source(), Precision::F64);
     let module = naga::front::wgsl::parse_str(&text).expect("parses");
     assert!(
         Validator::new(ValidationFlags::all(), Capabilities::default())
@@ -162,41 +184,59 @@ fn host_leaves<S: bytemuck::Pod + std::fmt::Debug, T: bytemuck::Pod + From<u16>>
     out
 }
 
+/// Host struct `S` (at f32 and f64) against shader struct `name` of `kernel`'s module.
+fn check_struct<S32, S64>(kernel: Kernel, name: &str)
+where
+    S32: bytemuck::Pod + std::fmt::Debug,
+    S64: bytemuck::Pod + std::fmt::Debug,
+{
+    for precision in [Precision::F32, Precision::F64] {
+        let module = validated(kernel.file(), kernel.source(), precision);
+        let (real, host) = match precision {
+            Precision::F32 => (naga::Scalar::F32, host_leaves::<S32, f32>()),
+            Precision::F64 => (naga::Scalar::F64, host_leaves::<S64, f64>()),
+        };
+        assert_eq!(
+            leaves(&module, name, real),
+            host,
+            "{name} of {} ({}): the shader's members (name, offset, length) differ from the host's",
+            kernel.file(),
+            precision.name()
+        );
+    }
+}
+
 #[test]
 fn host_layouts_match_the_shader_structs() {
-    use pantosweep::engine::gpu::layout::{LinearCarry, LinearInstance};
+    use pantosweep::engine::gpu::layout::{Carry, Clock};
+    use pantosweep::integrate::chain::{ChainConstants, ChainState};
+    use pantosweep::integrate::coupled::CoupledConstants;
+    use pantosweep::integrate::explicit::{LinearCoefficients, LinearState};
     use pantosweep::stats::Block;
+    // What every kernel shares (shaders/common.wgsl), checked in each module.
+    for kernel in Kernel::ALL {
+        check_struct::<Clock<f32>, Clock<f64>>(kernel, "Clock");
+        check_struct::<Carry<f32>, Carry<f64>>(kernel, "Carry");
+        check_struct::<Block<f32>, Block<f64>>(kernel, "Block");
+    }
+    check_struct::<LinearCoefficients<f32>, LinearCoefficients<f64>>(
+        Kernel::Linear,
+        "LinearCoefficients",
+    );
+    check_struct::<LinearState<f32>, LinearState<f64>>(Kernel::Linear, "LinearState");
+    check_struct::<ChainConstants<f32>, ChainConstants<f64>>(Kernel::Chain, "ChainConstants");
+    check_struct::<ChainState<f32>, ChainState<f64>>(Kernel::Chain, "ChainState");
+    check_struct::<CoupledConstants<f32>, CoupledConstants<f64>>(
+        Kernel::Coupled,
+        "CoupledConstants",
+    );
     for precision in [Precision::F32, Precision::F64] {
-        let module = validated("shaders/linear.wgsl", gpu::LINEAR_WGSL, precision);
-        let (real, host): (naga::Scalar, [Vec<(String, u32, u32)>; 3]) = match precision {
-            Precision::F32 => (
-                naga::Scalar::F32,
-                [
-                    host_leaves::<LinearInstance<f32>, f32>(),
-                    host_leaves::<LinearCarry<f32>, f32>(),
-                    host_leaves::<Block<f32>, f32>(),
-                ],
-            ),
-            Precision::F64 => (
-                naga::Scalar::F64,
-                [
-                    host_leaves::<LinearInstance<f64>, f64>(),
-                    host_leaves::<LinearCarry<f64>, f64>(),
-                    host_leaves::<Block<f64>, f64>(),
-                ],
-            ),
+        let module = validated("linear", Kernel::Linear.source(), precision);
+        let real = match precision {
+            Precision::F32 => naga::Scalar::F32,
+            Precision::F64 => naga::Scalar::F64,
         };
-        for (name, host) in ["Instance", "State", "Block"].into_iter().zip(host) {
-            let shader = leaves(&module, name, real);
-            assert_eq!(
-                shader,
-                host,
-                "{name} ({}): the shader's members (name, offset, length) differ from the host's",
-                precision.name()
-            );
-        }
-        let phase = leaves(&module, "TrackPhase", real);
-        assert_eq!(phase.len(), 2);
+        assert_eq!(leaves(&module, "TrackPhase", real).len(), 2);
         let chunk = module
             .types
             .iter()
@@ -207,9 +247,12 @@ fn host_layouts_match_the_shader_structs() {
         };
         assert_eq!(
             members.len(),
-            8,
-            "Chunk is eight u32 (gpu/layout.rs ChunkUniform)"
+            12,
+            "Chunk is twelve u32 (gpu/layout.rs ChunkUniform)"
         );
-        assert_eq!(*span as usize, 32);
+        assert_eq!(
+            *span as usize,
+            std::mem::size_of::<pantosweep::engine::gpu::layout::ChunkUniform>()
+        );
     }
 }

@@ -142,18 +142,15 @@ fn batch(args: &BenchArgs) -> Result<Vec<Params>> {
 
 pub fn bench(args: BenchArgs) -> Result<()> {
     let nonlinear = args.model == BenchModel::Nonlinear;
-    let (choice, precision) = (
-        EngineChoice::from(args.engine),
-        Precision::from(args.precision),
-    );
-    if nonlinear && (choice == EngineChoice::Gpu || precision != Precision::F64) {
+    let (choice, asked) = (EngineChoice::from(args.engine), args.precision.requested());
+    if nonlinear && (choice == EngineChoice::Gpu || asked == Some(Precision::F32)) {
         return Err(InputError("bench --model nonlinear: the nonlinear engine is the CPU's, in f64 (use --engine cpu|auto --precision f64)".into()).into());
     }
     let params = batch(&args)?;
-    let engine = if nonlinear {
-        LinearEngine::Cpu
+    let (engine, precision) = if nonlinear {
+        (LinearEngine::Cpu, Precision::F64)
     } else {
-        LinearEngine::select_for(choice, Some(precision))?
+        super::engine_for(choice, asked)?
     };
     let cpu0 = process_cpu_s();
     let start = Instant::now();

@@ -4,7 +4,6 @@
 use super::{EngineArg, InputError, PrecisionArg};
 use anyhow::Result;
 use clap::Args;
-use pantosweep::engine::LinearEngine;
 use pantosweep::output::hunt::{self, HuntRecord, HUNT_KEY_META, HUNT_META};
 use pantosweep::output::parquet::{ResultRow, ResultTable};
 use pantosweep::output::summary::RunSummary;
@@ -76,9 +75,10 @@ pub fn hunt(args: HuntArgs) -> Result<()> {
     };
     spec.validate().map_err(InputError)?;
     let mut plan = SweepPlan::from_file(&args.sweep).map_err(super::sweep::lift)?;
-    if let Some(p) = args.precision {
-        plan.set_precision(p.into());
-    }
+    let asked = match args.precision {
+        Some(p) => p.requested(),
+        None => Some(plan.precision),
+    };
     let out = args
         .out
         .unwrap_or_else(|| super::default_out(&args.sweep, &format!("-hunt-{}", objective.name())));
@@ -97,7 +97,9 @@ pub fn hunt(args: HuntArgs) -> Result<()> {
         return Err(InputError("--batch 0: give at least 1 design per batch".into()).into());
     }
     pantosweep::sweep::hunt::check_plan(&plan).map_err(super::sweep::lift)?;
-    let engine = LinearEngine::select(args.engine.map_or(plan.engine, Into::into))?;
+    let (engine, precision) =
+        super::engine_for(args.engine.map_or(plan.engine, Into::into), asked)?;
+    plan.set_precision(precision);
     let started = Instant::now();
     eprintln!(
         "pantosweep: hunt over {} designs of plan {} ({}), {}..{} km/h to ±{} km/h, objective {}",

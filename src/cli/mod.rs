@@ -12,7 +12,7 @@ mod sweep;
 
 use anyhow::Result;
 use clap::{Args, Parser, Subcommand};
-use pantosweep::engine::{EngineChoice, Precision};
+use pantosweep::engine::{EngineChoice, LinearEngine, Precision};
 use pantosweep::error::ParamError;
 use pantosweep::model;
 use pantosweep::params::{Params, ParamsBuilder};
@@ -139,20 +139,42 @@ impl From<EngineArg> for EngineChoice {
     }
 }
 
-/// `--precision`: the command line's spelling of [`Precision`].
+/// `--precision`: the command line's spelling of [`Precision`], or `auto`.
 #[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum PrecisionArg {
     F32,
     F64,
+    /// f64 where the engine runs it, else f32 (a GPU adapter without `SHADER_F64`).
+    Auto,
 }
 
-impl From<PrecisionArg> for Precision {
-    fn from(p: PrecisionArg) -> Self {
-        match p {
-            PrecisionArg::F32 => Precision::F32,
-            PrecisionArg::F64 => Precision::F64,
+impl PrecisionArg {
+    /// The precision asked for; `None` for `auto`.
+    pub fn requested(self) -> Option<Precision> {
+        match self {
+            PrecisionArg::F32 => Some(Precision::F32),
+            PrecisionArg::F64 => Some(Precision::F64),
+            PrecisionArg::Auto => None,
         }
     }
+}
+
+/// The engine `choice` asks for and the precision it runs, for `asked` (`None`: auto).
+///
+/// - f64 asked with `--engine auto` on an adapter without `SHADER_F64`: the CPU engine, saying
+///   why on stderr ([`LinearEngine::select_for`]);
+/// - f64 asked with `--engine gpu` there: an error naming the adapter and the feature (exit 2);
+/// - auto: f64, except f32 on a GPU adapter without `SHADER_F64`.
+pub fn engine_for(
+    choice: EngineChoice,
+    asked: Option<Precision>,
+) -> Result<(LinearEngine, Precision), pantosweep::error::SimError> {
+    let engine = LinearEngine::select_for(choice, asked)?;
+    let precision = asked.unwrap_or(match &engine {
+        LinearEngine::Gpu(g) if !g.supports_f64() => Precision::F32,
+        _ => Precision::F64,
+    });
+    Ok((engine, precision))
 }
 
 /// Bad input from the user that is not a parameter error: exit status 2.
@@ -164,6 +186,8 @@ pub struct InputError(pub String);
 pub fn is_input_error(e: &anyhow::Error) -> bool {
     e.is::<ParamError>()
         || e.is::<InputError>()
+        || e.downcast_ref::<pantosweep::error::SimError>()
+            .is_some_and(|e| e.is_input())
         || e.downcast_ref::<pantosweep::sweep::SweepError>()
             .is_some_and(|e| e.is_input())
         || e.downcast_ref::<pantosweep::output::OutputError>()
@@ -193,8 +217,13 @@ mod tests {
                 .expect("visible")
                 .get_name()
                 .to_string();
-            assert_eq!(name, Precision::from(*p).name());
-            assert_eq!(name.parse::<Precision>(), Ok(Precision::from(*p)));
+            match p.requested() {
+                Some(precision) => {
+                    assert_eq!(name, precision.name());
+                    assert_eq!(name.parse::<Precision>(), Ok(precision));
+                }
+                None => assert_eq!(name, "auto"),
+            }
         }
         assert_eq!(EngineArg::value_variants().len(), 3);
         assert!("GPU".parse::<EngineChoice>().is_err());

@@ -4,7 +4,7 @@ use super::{EngineArg, InputError, ParamArgs, PrecisionArg};
 use anyhow::Result;
 use clap::Args;
 use pantosweep::engine::cpu;
-use pantosweep::engine::{LinearEngine, Precision};
+
 use pantosweep::integrate::nonlinear::NonlinearModel;
 use pantosweep::model;
 use pantosweep::model::catenary::Catenary;
@@ -138,8 +138,7 @@ pub fn table(args: TableArgs) -> Result<()> {
         .iter()
         .map(|&v| args.params.build_at_speed(Some(v)))
         .collect::<Result<_, _>>()?;
-    let precision = Precision::from(args.precision);
-    let engine = LinearEngine::select_for(args.engine.into(), Some(precision))?;
+    let (engine, precision) = super::engine_for(args.engine.into(), args.precision.requested())?;
     let results = engine.run_linear(&runs, precision, &|_| {})?;
     // The nonlinear model on the CPU (each speed one rayon task), beside the linear one.
     let nonlinear = cpu::run_nonlinear(&runs, &|_| {});

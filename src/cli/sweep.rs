@@ -3,7 +3,6 @@
 use super::{EngineArg, InputError, PrecisionArg};
 use anyhow::Result;
 use clap::Args;
-use pantosweep::engine::LinearEngine;
 use pantosweep::output::store::{self, Layout};
 use pantosweep::output::{plot, report};
 use pantosweep::sweep::plan::SweepPlan;
@@ -71,16 +70,18 @@ pub(super) fn lift(e: impl Into<SweepError>) -> anyhow::Error {
 pub fn run(args: RunArgs) -> Result<()> {
     // Everything that can be wrong with the input is checked before anything is written.
     let mut plan = SweepPlan::from_file(&args.sweep).map_err(lift)?;
-    if let Some(p) = args.precision {
-        plan.set_precision(p.into());
-    }
+    let asked = match args.precision {
+        Some(p) => p.requested(),
+        None => Some(plan.precision),
+    };
     let shard = Shard::resolve(args.shard.as_deref()).map_err(lift)?;
     let out = args
         .out
         .unwrap_or_else(|| super::default_out(&args.sweep, ""));
     let choice = args.engine.map_or(plan.engine, Into::into);
-    let engine = LinearEngine::select(choice)?;
-    // `LinearEngine::select` says itself when `auto` falls back to the CPU engine.
+    // `select_for` says itself when `auto` falls back to the CPU engine.
+    let (engine, precision) = super::engine_for(choice, asked)?;
+    plan.set_precision(precision);
     let started = Instant::now();
     eprintln!(
         "pantosweep: plan {} ({}): {} instances × {} = {} rows; shard {}; engine {}{}, precision {}",

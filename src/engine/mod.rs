@@ -2,7 +2,7 @@
 //! step functions of [`crate::integrate`].
 //!
 //! - [`cpu`]: instances in lockstep SIMD lanes, lane groups spread over threads with rayon;
-//! - [`gpu`]: the same step in WGSL compute shaders (`shaders/linear.wgsl`).
+//! - [`gpu`]: the same steps in WGSL compute shaders (`shaders/*.wgsl`).
 
 pub mod cpu;
 pub mod gpu;
@@ -109,9 +109,10 @@ impl RunResult {
 pub enum StepperKind {
     /// The 2-DOF collector on the stiffness rail (`integrate::explicit`): CPU lanes and GPU.
     TwoMass,
-    /// The chain collector on the stiffness rail (`integrate::chain`): CPU lanes.
+    /// The chain collector on the stiffness rail (`integrate::chain`): CPU lanes and GPU.
     Chain,
-    /// Any collector on the dynamic rail (`integrate::coupled`): CPU, f64, one per task.
+    /// Any collector on the dynamic rail (`integrate::coupled`): CPU in f64, one instance per
+    /// task; GPU in f32 or f64.
     Coupled,
 }
 
@@ -315,32 +316,7 @@ impl LinearEngine {
     ) -> Result<Vec<RunResult>, crate::error::SimError> {
         match self {
             LinearEngine::Cpu => Ok(cpu::run_linear(params, precision, progress)),
-            LinearEngine::Gpu(g) => {
-                // The WGSL kernel is the 2-DOF model's, without the low-pass; the rest run on
-                // the CPU engine (saying so once).
-                let on_gpu = |p: &crate::params::Params| {
-                    StepperKind::of(p) == StepperKind::TwoMass && p.simulation.lowpass_hz == 0.0
-                };
-                run_partitioned(
-                    params,
-                    progress,
-                    &[true, false],
-                    on_gpu,
-                    |gpu, part, progress| {
-                        if gpu {
-                            return g.run_linear(part, precision, progress);
-                        }
-                        static SAID: std::sync::Once = std::sync::Once::new();
-                        SAID.call_once(|| {
-                        eprintln!(
-                            "pantosweep: the chain collector, the dynamic rail and the low-pass run \
-                             on the CPU engine (the GPU kernel is the 2-DOF model's)"
-                        )
-                    });
-                        Ok(cpu::run_linear(part, precision, progress))
-                    },
-                )
-            }
+            LinearEngine::Gpu(g) => g.run_linear(params, precision, progress),
         }
     }
 }

@@ -18,7 +18,8 @@ use crate::params::TrackParams;
 use crate::real::Real;
 
 /// The per-instance constants of the base excitation, derived once on the host in f64.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[repr(C)]
 pub struct BaseMotion<T> {
     /// V, m/s.
     pub speed: T,
@@ -33,6 +34,9 @@ pub struct BaseMotion<T> {
     pub bogie_inv_a: T,
 }
 
+// SAFETY: `#[repr(C)]`, and every field is a `T` or made of `T` (`FingerPlates<T>`).
+unsafe impl<T: Copy> crate::real::Reals<T> for BaseMotion<T> {}
+
 impl BaseMotion<f64> {
     /// The constants for `track`'s plates and `bogie`, at time step `dt` (s) and speed `speed`
     /// (m/s).
@@ -45,25 +49,6 @@ impl BaseMotion<f64> {
             bogie_c_over_m: bogie.damping / bogie.mass,
             bogie_feedback: feedback,
             bogie_inv_a: 1.0 / (1.0 + feedback * 0.5 * dt * bogie.damping / bogie.mass),
-        }
-    }
-}
-
-impl<U> BaseMotion<U> {
-    /// Packs f64 constants into `U`: `pick` receives a field accessor and returns that field of
-    /// every instance packed (a scalar cast, or lockstep lanes).
-    pub fn pack(pick: impl Fn(&dyn Fn(&BaseMotion<f64>) -> f64) -> U) -> Self {
-        BaseMotion {
-            speed: pick(&|b| b.speed),
-            plates: FingerPlates {
-                beam_length: pick(&|b| b.plates.beam_length),
-                inv_plate_length: pick(&|b| b.plates.inv_plate_length),
-                half_tolerance: pick(&|b| b.plates.half_tolerance),
-            },
-            bogie_k_over_m: pick(&|b| b.bogie_k_over_m),
-            bogie_c_over_m: pick(&|b| b.bogie_c_over_m),
-            bogie_feedback: pick(&|b| b.bogie_feedback),
-            bogie_inv_a: pick(&|b| b.bogie_inv_a),
         }
     }
 }

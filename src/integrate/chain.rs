@@ -38,7 +38,7 @@ use crate::model::catenary::{penalty_contact, profile_variation, Catenary, PROFI
 use crate::model::chain::{ChainError, ChainSpec, MAX_MASSES};
 use crate::model::track::Bogie;
 use crate::params::{Params, TrackParams};
-use crate::real::{LaneBundle, Lanes, Real, Scalar};
+use crate::real::{pack, LaneBundle, Lanes, Real, Reals, Scalar};
 
 /// How a chain is stepped: time step, speed, base excitation.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -66,12 +66,17 @@ pub fn stability_limit(spec: &ChainSpec, catenary: &Catenary, bogie: &Bogie) -> 
 }
 
 /// The per-instance constants of the chain step, derived once on the host in f64.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct ChainCoefficients<T> {
+///
+/// One layout for every engine: a `#[repr(C)]` struct of reals ([`Reals`]), packed into lanes
+/// for the CPU ([`crate::real::pack`]) and uploaded as is, at f32 or f64, to the GPU, whose
+/// `shaders/chain.wgsl` declares the same struct (`tests/shaders.rs` checks the offsets).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[repr(C)]
+pub struct ChainConstants<T> {
     /// Δt, s.
     pub dt: T,
-    /// n: masses that take part (for lanes, the group's longest chain).
-    pub len: usize,
+    /// n, the masses that take part, as a real.
+    pub len: T,
     /// k_i, N/m: k_i joins mass i to mass i + 1, the last one to the base (0 beyond the chain).
     pub stiffness: [T; MAX_MASSES],
     /// c_i, N·s/m, paired with `stiffness`.
@@ -94,15 +99,31 @@ pub struct ChainCoefficients<T> {
     pub lambda: T,
     /// [a_0, a_2, …, a_8] of the FE stiffness profile (zeros for Eq. 12's cosine).
     pub profile: [T; PROFILE_TERMS],
-    /// Terms of `profile` evaluated: 0 (cosine) or [`PROFILE_TERMS`]; for lanes, the most any
-    /// lane needs.
-    pub profile_terms: usize,
+    /// Terms of `profile` evaluated: 0 (cosine) or [`PROFILE_TERMS`], as a real.
+    pub profile_terms: T,
     /// z_1,s = F_s / K0, m (the head's penetration at equilibrium).
     pub z_head_static: T,
     /// z_n,s, m: the lowest mass's static position (for time series).
     pub z_last_static: T,
     /// The finger plates and the bogie.
     pub base: BaseMotion<T>,
+}
+
+// SAFETY: `#[repr(C)]`, and every field is a `T` or made of `T` (arrays, `BaseMotion<T>`).
+unsafe impl<T: Copy> Reals<T> for ChainConstants<T> {}
+unsafe impl<T: bytemuck::Zeroable> bytemuck::Zeroable for ChainConstants<T> {}
+unsafe impl<T: bytemuck::Pod> bytemuck::Pod for ChainConstants<T> {}
+
+/// The chain step's constants with the loop bounds the CPU lanes share.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ChainCoefficients<T> {
+    /// The per-lane constants.
+    pub k: ChainConstants<T>,
+    /// n: masses that take part (for lanes, the group's longest chain).
+    pub len: usize,
+    /// Terms of the FE profile evaluated: for lanes, the most any lane needs (the others' zero
+    /// coefficients leave their result bit for bit unchanged).
+    pub profile_terms: usize,
 }
 
 impl ChainCoefficients<f64> {
@@ -119,9 +140,9 @@ impl ChainCoefficients<f64> {
         let n = spec.len();
         let dt = setup.dt;
         let chi = if setup.full_base_excitation { 1.0 } else { 0.0 };
-        let mut c = ChainCoefficients {
+        let mut c = ChainConstants {
             dt,
-            len: n,
+            len: n as f64,
             stiffness: [0.0; MAX_MASSES],
             damping: [0.0; MAX_MASSES],
             load: [0.0; MAX_MASSES],
@@ -132,7 +153,7 @@ impl ChainCoefficients<f64> {
             k0: catenary.k0,
             lambda: catenary.lambda,
             profile: catenary.profile,
-            profile_terms: catenary.profile_terms,
+            profile_terms: catenary.profile_terms as f64,
             z_head_static: spec.static_force / catenary.k0,
             z_last_static: spec.static_force / catenary.k0 + spec.static_offset(n - 1),
             base: BaseMotion::new(track, bogie, dt, setup.speed),
@@ -163,44 +184,13 @@ impl ChainCoefficients<f64> {
                 c.upper[i] = off(i) / pivot;
             }
         }
-        Ok(c)
+        Ok(ChainCoefficients {
+            k: c,
+            len: n,
+            profile_terms: catenary.profile_terms,
+        })
     }
-}
 
-impl<U> ChainCoefficients<U> {
-    /// Packs the f64 constants of one or more instances into `U`: `pick` receives a field
-    /// accessor and returns that field of every part packed (a scalar cast, or lockstep lanes).
-    /// The group runs at its longest chain (see the module doc).
-    pub fn pack(
-        parts: &[ChainCoefficients<f64>],
-        pick: impl Fn(&dyn Fn(&ChainCoefficients<f64>) -> f64, &[ChainCoefficients<f64>]) -> U,
-    ) -> Self {
-        let f = |get: &dyn Fn(&ChainCoefficients<f64>) -> f64| pick(get, parts);
-        let array = |get: &dyn Fn(&ChainCoefficients<f64>, usize) -> f64| {
-            std::array::from_fn(|i| f(&|c| get(c, i)))
-        };
-        ChainCoefficients {
-            dt: f(&|c| c.dt),
-            len: parts.iter().map(|c| c.len).max().unwrap_or(0),
-            stiffness: array(&|c, i| c.stiffness[i]),
-            damping: array(&|c, i| c.damping[i]),
-            load: array(&|c, i| c.load[i]),
-            lower: array(&|c, i| c.lower[i]),
-            upper: array(&|c, i| c.upper[i]),
-            inv_pivot: array(&|c, i| c.inv_pivot[i]),
-            static_force: f(&|c| c.static_force),
-            k0: f(&|c| c.k0),
-            lambda: f(&|c| c.lambda),
-            profile: std::array::from_fn(|m| f(&|c| c.profile[m])),
-            profile_terms: parts.iter().map(|c| c.profile_terms).max().unwrap_or(0),
-            z_head_static: f(&|c| c.z_head_static),
-            z_last_static: f(&|c| c.z_last_static),
-            base: BaseMotion::pack(|get| f(&|c| get(&c.base))),
-        }
-    }
-}
-
-impl ChainCoefficients<f64> {
     /// The constants of parameter set `p` (its chain, [`ChainSpec::of`], on its stiffness rail).
     /// Fails if the chain is invalid.
     pub fn of(p: &Params) -> Result<Self, ChainError> {
@@ -227,30 +217,39 @@ impl ChainCoefficients<f64> {
                 Self::of(p).unwrap_or_else(|e| panic!("a chain that model::build accepted: {e}"))
             })
             .collect();
-        ChainCoefficients::pack(&parts, |get, parts| {
-            V::from_fn(|i| <V::Elem>::of(get(&parts[i])))
-        })
+        ChainCoefficients::pack(&parts)
     }
 
     /// The same constants rounded to the scalar `T`.
-    pub fn cast<T: Scalar>(&self) -> ChainCoefficients<T> {
-        ChainCoefficients::pack(std::slice::from_ref(self), |get, parts| {
-            T::of(get(&parts[0]))
-        })
+    pub fn cast<T: Scalar + LaneBundle>(&self) -> ChainCoefficients<T> {
+        ChainCoefficients::pack(std::slice::from_ref(self))
     }
 
     /// The constants of `W` instances (of any chain lengths) as lockstep lanes of `T`.
     pub fn lanes<T: Scalar, const W: usize>(
         parts: &[ChainCoefficients<f64>; W],
     ) -> ChainCoefficients<Lanes<T, W>> {
-        ChainCoefficients::pack(parts, |get, parts| {
-            Lanes(std::array::from_fn(|i| T::of(get(&parts[i]))))
-        })
+        ChainCoefficients::pack(parts)
     }
 }
 
-/// The state of one instance: deviations from the static equilibrium and the bogie.
+impl<V: LaneBundle> ChainCoefficients<V> {
+    /// One part per lane of `V`, packed; the group runs at its longest chain (see the module
+    /// doc).
+    pub fn pack(parts: &[ChainCoefficients<f64>]) -> Self {
+        let constants: Vec<ChainConstants<f64>> = parts.iter().map(|c| c.k).collect();
+        ChainCoefficients {
+            k: pack(&constants),
+            len: parts.iter().map(|c| c.len).max().unwrap_or(0),
+            profile_terms: parts.iter().map(|c| c.profile_terms).max().unwrap_or(0),
+        }
+    }
+}
+
+/// The state of one instance: deviations from the static equilibrium and the bogie
+/// (`#[repr(C)]`: the GPU keeps it as is between chunks, `shaders/chain.wgsl` `ChainState`).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[repr(C)]
 pub struct ChainState<T> {
     /// u_i = z_i − z_i,s, m, head first (entries beyond the chain stay 0).
     pub u: [T; MAX_MASSES],
@@ -264,6 +263,11 @@ pub struct ChainState<T> {
     /// ÿ_b = ζ, m/s² (in paper mode too: ζ of the last step).
     pub a_bogie: T,
 }
+
+// SAFETY: `#[repr(C)]`, and every field is a `T` or an array of `T`.
+unsafe impl<T: Copy> Reals<T> for ChainState<T> {}
+unsafe impl<T: bytemuck::Zeroable> bytemuck::Zeroable for ChainState<T> {}
+unsafe impl<T: bytemuck::Pod> bytemuck::Pod for ChainState<T> {}
 
 /// The state at n = 0: the static equilibrium (deviations and velocities zero) with its
 /// accelerations at track position `at`.
@@ -287,7 +291,7 @@ pub fn step<T: Real>(
     at: TrackPhase<T>,
 ) -> StepOutput<T> {
     let n = c.len.min(MAX_MASSES);
-    let dt = c.dt;
+    let dt = c.k.dt;
     let half_dt = T::of(0.5) * dt;
     let half_dt2 = half_dt * dt;
     // 1. positions; 2. predicted velocities.
@@ -318,10 +322,16 @@ pub fn accelerations<T: Real>(
     at: TrackPhase<T>,
 ) -> StepOutput<T> {
     let n = c.len.min(MAX_MASSES);
-    let zeta = c.base.acceleration(at.beam_cycles, s.y_bogie, s.v_bogie);
+    let zeta = c.k.base.acceleration(at.beam_cycles, s.y_bogie, s.v_bogie);
     s.a_bogie = zeta;
-    let variation = profile_variation(c.lambda, &c.profile, c.profile_terms, at.span_cycles); // (K − K0)/K0
-    let contact = penalty_contact(c.k0, variation, c.z_head_static, c.static_force, s.u[0]);
+    let variation = profile_variation(c.k.lambda, &c.k.profile, c.profile_terms, at.span_cycles); // (K − K0)/K0
+    let contact = penalty_contact(
+        c.k.k0,
+        variation,
+        c.k.z_head_static,
+        c.k.static_force,
+        s.u[0],
+    );
     // Residuals r = F − C ũ − K u (deviation form; the static parts cancel exactly). Spring i
     // pulls mass i towards mass i + 1 (the base, u = 0, beyond the chain) with f_i and pushes
     // mass i + 1 back with −f_i.
@@ -333,21 +343,21 @@ pub fn accelerations<T: Real>(
         } else {
             (T::ZERO, T::ZERO)
         };
-        let f = c.stiffness[i] * (u_next - s.u[i]) + c.damping[i] * (v_next - s.v[i]);
+        let f = c.k.stiffness[i] * (u_next - s.u[i]) + c.k.damping[i] * (v_next - s.v[i]);
         let contact_load = if i == 0 { contact.excess } else { T::ZERO }; // F_s − F_c
-        r[i] = f - below + contact_load - c.load[i] * zeta;
+        r[i] = f - below + contact_load - c.k.load[i] * zeta;
         below = f;
     }
     // (M + ½Δt C) a = r by the Thomas sweeps.
     let mut forward = [T::ZERO; MAX_MASSES];
     let mut prev = T::ZERO;
     for i in 0..n {
-        prev = (r[i] - c.lower[i] * prev) * c.inv_pivot[i];
+        prev = (r[i] - c.k.lower[i] * prev) * c.k.inv_pivot[i];
         forward[i] = prev;
     }
     let mut next = T::ZERO;
     for i in (0..n).rev() {
-        next = forward[i] - c.upper[i] * next;
+        next = forward[i] - c.k.upper[i] * next;
         s.a[i] = next;
     }
     StepOutput {
@@ -376,8 +386,8 @@ impl<T: Real> Stepper<T> for ChainCoefficients<T> {
     fn positions(&self, s: &ChainState<T>) -> Positions<T> {
         let last = self.len.clamp(1, MAX_MASSES) - 1;
         Positions {
-            z_head: self.z_head_static + s.u[0],
-            z_frame: self.z_last_static + s.u[last],
+            z_head: self.k.z_head_static + s.u[0],
+            z_frame: self.k.z_last_static + s.u[last],
         }
     }
 }

@@ -47,13 +47,14 @@ use super::stepper::{self as stepping, Positions, Stepper, TrackPhase};
 use crate::model::rail_dynamic::{shared_rail, DynamicRail, DynamicRailSpec};
 use crate::model::track::Bogie;
 use crate::params::Params;
+use crate::real::Reals;
 use std::sync::Arc;
 
 mod chain;
 mod modal;
 
 use crate::model::chain::{ChainError, ChainSpec, MAX_MASSES as MAX_CHAIN};
-pub use chain::BaseExcitation;
+pub use chain::{BaseExcitation, NewmarkChainConstants};
 pub use modal::{ModalNewmark, ModalState};
 
 use chain::ChainNewmark;
@@ -343,6 +344,76 @@ fn output(out: StepOutput) -> stepping::StepOutput<f64> {
     stepping::StepOutput {
         contact_force: out.contact_force,
         in_contact: out.in_contact,
+    }
+}
+
+/// Where an instance's rail sits in a GPU batch's shared rail buffer, and the mesh's scalars
+/// ([`crate::model::rail_dynamic::RailTables`]). Offsets count reals from the buffer's start:
+/// `coefficients` holds (A_j, B_j, C_j, ω_j) per mode ([`ModalNewmark::coefficients`]),
+/// `table` the mode table ([`DynamicRail::mode_table`]), `sag` the nodal sag, `joint_start` and
+/// `joints` the joints inside elements.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[repr(C)]
+pub struct RailRef<T> {
+    /// Retained modes and elements, as reals.
+    pub modes: T,
+    pub elements: T,
+    /// h, m; 1/h, 1/m.
+    pub h: T,
+    pub inv_h: T,
+    /// h³ / (3 EI), m/N.
+    pub bubble_scale: T,
+    /// The uniform-load and joint sag bubble scales, m.
+    pub sag_bubble: T,
+    pub joint_sag_scale: T,
+    /// Offsets in the rail buffer, reals.
+    pub coefficients: T,
+    pub table: T,
+    pub sag: T,
+    pub joint_start: T,
+    pub joints: T,
+}
+
+/// The per-instance constants of the coupled step as the GPU uploads them (`#[repr(C)]`, reals;
+/// `shaders/coupled.wgsl` declares the same struct, `tests/shaders.rs` checks the offsets).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[repr(C)]
+pub struct CoupledConstants<T> {
+    pub chain: NewmarkChainConstants<T>,
+    /// Chain masses, as a real.
+    pub chain_len: T,
+    /// k_c, N/m.
+    pub contact_stiffness: T,
+    /// z_H0, m.
+    pub head_static: T,
+    /// Δt, s.
+    pub dt: T,
+    /// L_b, m.
+    pub beam_length: T,
+    /// The finger plates and the bogie.
+    pub base: BaseMotion<T>,
+    pub rail: RailRef<T>,
+}
+
+// SAFETY (both): `#[repr(C)]`, and every field is a `T` or a struct made of `T` alone.
+unsafe impl<T: Copy> Reals<T> for RailRef<T> {}
+unsafe impl<T: Copy> Reals<T> for CoupledConstants<T> {}
+unsafe impl<T: bytemuck::Zeroable> bytemuck::Zeroable for CoupledConstants<T> {}
+unsafe impl<T: bytemuck::Pod> bytemuck::Pod for CoupledConstants<T> {}
+
+impl CoupledStepper {
+    /// This instance's constants for a GPU batch whose rail buffer holds its rail at `rail`.
+    pub fn constants(&self, rail: RailRef<f64>) -> CoupledConstants<f64> {
+        CoupledConstants {
+            chain: self.c.chain.k,
+            chain_len: self.c.chain.len() as f64,
+            contact_stiffness: self.c.contact_stiffness,
+            head_static: self.c.head_static,
+            dt: self.c.dt(),
+            beam_length: self.beam_length,
+            base: self.base,
+            rail,
+        }
     }
 }
 

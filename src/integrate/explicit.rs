@@ -169,6 +169,11 @@ pub struct LinearState<T> {
     pub a_bogie: T,
 }
 
+// SAFETY: `#[repr(C)]`, and every field is a `T`.
+unsafe impl<T: Copy> Reals<T> for LinearState<T> {}
+unsafe impl<T: bytemuck::Zeroable> bytemuck::Zeroable for LinearState<T> {}
+unsafe impl<T: bytemuck::Pod> bytemuck::Pod for LinearState<T> {}
+
 /// The linear model as a [`Stepper`]: the packed coefficients of one instance or one lane
 /// group, and what the group's lanes share.
 #[derive(Debug, Clone)]

@@ -467,6 +467,47 @@ impl DynamicRail {
     }
 }
 
+/// The rail's geometry as an engine evaluates it at the collector, flattened for a kernel
+/// (`shaders/coupled.wgsl` reads these as they are): the mesh's scalars, the static sag's nodal
+/// values and the joints inside elements. Units as in [`DynamicRail`].
+#[derive(Debug, Clone, Copy)]
+pub struct RailTables<'a> {
+    /// Number of elements.
+    pub elements: usize,
+    /// Element length h, m, and 1/h, 1/m.
+    pub h: f64,
+    pub inv_h: f64,
+    /// h³ / (3 EI), m/N: the point bubble is `ξ³(1−ξ)³` times this.
+    pub bubble_scale: f64,
+    /// The uniform-load sag bubble is `ξ²(1−ξ)²` times this, m.
+    pub sag_bubble: f64,
+    /// Scale of a joint's point-load sag bubble, m.
+    pub joint_sag_scale: f64,
+    /// Static sag per node (w [m], θ [rad]), node-major.
+    pub sag: &'a [f64],
+    /// The joints strictly inside element e are `joints[joint_start[e]..joint_start[e + 1]]`.
+    pub joint_start: &'a [usize],
+    /// Their local coordinates ξ ∈ (0, 1).
+    pub joints: &'a [f64],
+}
+
+impl DynamicRail {
+    /// The flattened geometry a kernel needs ([`RailTables`]).
+    pub fn tables(&self) -> RailTables<'_> {
+        RailTables {
+            elements: self.mesh.n_el,
+            h: self.mesh.h,
+            inv_h: self.mesh.inv_h,
+            bubble_scale: self.mesh.bubble_scale,
+            sag_bubble: self.mesh.sag_bubble,
+            joint_sag_scale: self.mesh.joint_sag_scale,
+            sag: &self.sag,
+            joint_start: &self.mesh.inside_start,
+            joints: &self.mesh.inside,
+        }
+    }
+}
+
 /// The reduced rail of `spec`, built once per distinct spec (keyed by the bits of every field)
 /// and shared: a sweep's instances on one rail share one reduction.
 pub fn shared_rail(spec: &DynamicRailSpec) -> Result<Arc<DynamicRail>, DynamicRailError> {

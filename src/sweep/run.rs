@@ -214,7 +214,8 @@ pub fn run(
     opts: &RunOptions,
 ) -> Result<RunOutcome, SweepError> {
     let models = plan.models.len();
-    if plan.precision == crate::engine::Precision::F32 {
+    // The CPU's coupled step is f64 only; the GPU kernel runs either precision.
+    if plan.precision == crate::engine::Precision::F32 && matches!(engine, LinearEngine::Cpu) {
         if let Some(i) = plan.instances.iter().find(|i| {
             crate::engine::StepperKind::of(&i.params) == crate::engine::StepperKind::Coupled
         }) {
@@ -224,7 +225,7 @@ pub fn run(
                 key: "precision".into(),
                 value: "\"f32\"".into(),
                 reason: format!(
-                    "instance {} runs on the dynamic rail, whose step is f64 only: use f64",
+                    "instance {} runs on the dynamic rail, whose CPU step is f64 only: use f64 or --engine gpu",
                     i.id
                 ),
             });

@@ -1,8 +1,13 @@
 //! One batch on the device: buffers sized for it, its chunks encoded in rounds of slots, the
-//! blocks and series read back and merged in f64 as the CPU's time loop merges them.
+//! blocks and series read back and merged in f64 as the CPU's time loop merges them. The same
+//! for every model: only the `instances`, `states` and `rail` buffers' contents differ
+//! ([`ModelData`]).
 
-use super::layout::{self, real_bytes, ChunkUniform, BLOCK_REALS, CARRY_REALS, INSTANCE_REALS};
-use super::{GpuEngine, MAX_SLOTS, ROUND_READBACK_BUDGET, WORKGROUP_SIZE};
+use super::layout::{
+    self, buffer_bytes, real_bytes, ChunkUniform, Clock, BLOCK_REALS, CARRY_REALS, CLOCK_REALS,
+};
+use super::model::{Kernel, ModelData};
+use super::{GpuEngine, MAX_SLOTS, ROUND_READBACK_BUDGET};
 use crate::engine::timing::{LaneClock, PhaseRates, Timing};
 use crate::engine::{Precision, RunResult, CHUNK_STEPS};
 use crate::error::SimError;
@@ -15,9 +20,12 @@ const PHASE_REALS: u64 = 2;
 
 /// Buffers sized for the largest batch so far, with their bind group.
 pub(super) struct Buffers {
-    instances: wgpu::Buffer,
+    clocks: wgpu::Buffer,
     phases: wgpu::Buffer,
+    carries: wgpu::Buffer,
+    instances: wgpu::Buffer,
     states: wgpu::Buffer,
+    rail: wgpu::Buffer,
     blocks: wgpu::Buffer,
     series: wgpu::Buffer,
     chunks: wgpu::Buffer,
@@ -29,9 +37,12 @@ pub(super) struct Buffers {
 /// Byte sizes of the engine's buffers.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 struct BufferSizes {
-    instances: u64,
+    clocks: u64,
     phases: u64,
+    carries: u64,
+    instances: u64,
     states: u64,
+    rail: u64,
     blocks: u64,
     series: u64,
     chunks: u64,
@@ -40,9 +51,12 @@ struct BufferSizes {
 
 impl BufferSizes {
     fn covers(&self, need: &BufferSizes) -> bool {
-        self.instances >= need.instances
+        self.clocks >= need.clocks
             && self.phases >= need.phases
+            && self.carries >= need.carries
+            && self.instances >= need.instances
             && self.states >= need.states
+            && self.rail >= need.rail
             && self.blocks >= need.blocks
             && self.series >= need.series
             && self.chunks >= need.chunks
@@ -50,9 +64,12 @@ impl BufferSizes {
     }
     fn max(&self, o: &BufferSizes) -> BufferSizes {
         BufferSizes {
-            instances: self.instances.max(o.instances),
+            clocks: self.clocks.max(o.clocks),
             phases: self.phases.max(o.phases),
+            carries: self.carries.max(o.carries),
+            instances: self.instances.max(o.instances),
             states: self.states.max(o.states),
+            rail: self.rail.max(o.rail),
             blocks: self.blocks.max(o.blocks),
             series: self.series.max(o.series),
             chunks: self.chunks.max(o.chunks),
@@ -72,6 +89,10 @@ struct BatchPlan {
     series_stride: usize,
     /// Chunks encoded per submission.
     slots: usize,
+    /// Bytes of the model's instances, its states and its rail tables.
+    instance_bytes: u64,
+    state_bytes: u64,
+    rail_bytes: u64,
 }
 
 impl BatchPlan {
@@ -84,9 +105,12 @@ impl BatchPlan {
         let blocks = r * n * BLOCK_REALS * self.real;
         let series = r * n * s * self.real;
         BufferSizes {
-            instances: n * INSTANCE_REALS * self.real,
+            clocks: n * CLOCK_REALS * self.real,
             phases: r * n * PHASE_REALS * self.real,
-            states: n * CARRY_REALS * self.real,
+            carries: n * CARRY_REALS * self.real,
+            instances: self.instance_bytes,
+            states: self.state_bytes,
+            rail: self.rail_bytes,
             blocks,
             series,
             chunks: r * chunk_align,
@@ -122,9 +146,12 @@ impl GpuEngine {
             })
         };
         use wgpu::BufferUsages as U;
-        let instances = buffer("instances", size.instances, U::STORAGE | U::COPY_DST);
+        let clocks = buffer("clocks", size.clocks, U::STORAGE | U::COPY_DST);
         let phases = buffer("phases", size.phases, U::STORAGE | U::COPY_DST);
+        let carries = buffer("carries", size.carries, U::STORAGE | U::COPY_DST);
+        let instances = buffer("instances", size.instances, U::STORAGE | U::COPY_DST);
         let states = buffer("states", size.states, U::STORAGE | U::COPY_DST);
+        let rail = buffer("rail", size.rail, U::STORAGE | U::COPY_DST);
         let blocks = buffer("blocks", size.blocks, U::STORAGE | U::COPY_SRC);
         let series = buffer("series", size.series, U::STORAGE | U::COPY_SRC);
         let chunks = buffer("chunks", size.chunks, U::UNIFORM | U::COPY_DST);
@@ -136,7 +163,7 @@ impl GpuEngine {
             }
         }
         let bind_group = self.device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("linear"),
+            label: Some("pantosweep"),
             layout: &self.layout,
             entries: &[
                 wgpu::BindGroupEntry {
@@ -147,17 +174,23 @@ impl GpuEngine {
                         size: wgpu::BufferSize::new(std::mem::size_of::<ChunkUniform>() as u64),
                     }),
                 },
-                whole(1, &instances),
+                whole(1, &clocks),
                 whole(2, &phases),
-                whole(3, &states),
+                whole(3, &carries),
                 whole(4, &blocks),
                 whole(5, &series),
+                whole(6, &instances),
+                whole(7, &states),
+                whole(8, &rail),
             ],
         });
         Buffers {
-            instances,
+            clocks,
             phases,
+            carries,
+            instances,
             states,
+            rail,
             blocks,
             series,
             chunks,
@@ -167,9 +200,11 @@ impl GpuEngine {
         }
     }
 
-    /// Runs one batch of instances that share `timing`, all chunks, and finishes their results.
+    /// Runs one batch of `kernel`'s instances that share `timing`, all chunks, and finishes
+    /// their results.
     pub(super) fn run_batch(
         &self,
+        kernel: Kernel,
         params: &[&Params],
         timing: Timing,
         precision: Precision,
@@ -177,41 +212,63 @@ impl GpuEngine {
         let n = params.len();
         let real = real_bytes(precision);
         let stride = series_stride(timing.decimation);
-        let chunk_count = timing.steps / CHUNK_STEPS as u64 + 1;
+        let model = ModelData::new(kernel, params, precision)?;
+        let chunk_count = timing.steps / self.dispatch_steps(kernel, model.state_reals) + 1;
         let per_slot = n as u64 * (BLOCK_REALS as usize + stride) as u64 * real;
         let binding = self.binding_limit();
         let slots = (ROUND_READBACK_BUDGET.min(binding) / per_slot.max(1))
             .clamp(1, MAX_SLOTS as u64)
             .min(chunk_count) as usize;
+        let state_bytes = n as u64 * model.state_reals * real;
+        if model.rail.len() as u64 > binding {
+            return Err(SimError::Gpu(format!(
+                "adapter {}: the rail tables of one batch take {} bytes, more than one storage \
+                 binding holds ({binding} bytes): use fewer modes or elements",
+                self.info.name,
+                model.rail.len()
+            )));
+        }
         let plan = BatchPlan {
             real,
             instances: n,
             series_stride: stride,
             slots,
+            instance_bytes: model.instances.len() as u64,
+            state_bytes,
+            rail_bytes: model.rail.len() as u64,
         };
-        let chunk_align = (self.limits.min_uniform_buffer_offset_alignment as u64)
-            .max(std::mem::size_of::<ChunkUniform>() as u64);
+        let chunk_align = (std::mem::size_of::<ChunkUniform>() as u64)
+            .next_multiple_of(self.limits.min_uniform_buffer_offset_alignment.max(1) as u64);
         let sizes = plan.sizes(chunk_align);
 
         let rates: Vec<PhaseRates> = params.iter().map(|p| PhaseRates::of(p)).collect();
         let clocks: Vec<LaneClock> = params.iter().map(|p| LaneClock::of(p)).collect();
+        let kernel_clocks: Vec<Clock<f64>> = params
+            .iter()
+            .map(|p| Clock::new(p, timing, precision))
+            .collect();
 
         let mut guard = self.buffers.lock().unwrap_or_else(|p| p.into_inner());
         let buffers = self.ensure_buffers(&mut guard, sizes);
-        let pipeline = match precision {
-            Precision::F32 => &self.pipeline_f32,
-            Precision::F64 => self
-                .pipeline_f64
-                .as_ref()
-                .expect("checked by check_precision"),
-        };
-        self.queue.write_buffer(
-            &buffers.instances,
-            0,
-            &layout::instance_bytes(params, timing, precision),
-        );
+        let pipeline = self.pipeline(kernel, precision)?;
         self.queue
-            .write_buffer(&buffers.states, 0, &vec![0u8; sizes.states as usize]);
+            .write_buffer(&buffers.instances, 0, &model.instances);
+        self.queue
+            .write_buffer(&buffers.clocks, 0, &buffer_bytes(&kernel_clocks, precision));
+        if !model.rail.is_empty() {
+            self.queue.write_buffer(&buffers.rail, 0, &model.rail);
+        }
+        {
+            // Every model starts from a zero state and carry (its equilibrium, set at step 0).
+            let mut encoder = self
+                .device
+                .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                    label: Some("clear"),
+                });
+            encoder.clear_buffer(&buffers.states, 0, Some(sizes.states.next_multiple_of(4)));
+            encoder.clear_buffer(&buffers.carries, 0, Some(sizes.carries.next_multiple_of(4)));
+            self.queue.submit(Some(encoder.finish()));
+        }
 
         let mut acc: Vec<StatsAccumulator> = clocks
             .iter()
@@ -223,56 +280,66 @@ impl GpuEngine {
             .collect();
         let mut diverged = vec![false; n];
         let mut decimated_count = 0u32;
-        let workgroups = (n as u32).div_ceil(WORKGROUP_SIZE);
+        let workgroups = (n as u32).div_ceil(self.workgroup_size);
 
-        let mut chunk_start = 0u64;
-        while chunk_start <= timing.steps {
-            // One round: up to `slots` chunks in one submission.
+        // Steps per dispatch: a chunk, or less on a software adapter (see `dispatch_steps`).
+        let span = self.dispatch_steps(kernel, model.state_reals);
+        let mut step = 0u64;
+        while step <= timing.steps {
+            // One round: up to `slots` dispatches in one submission.
             let mut round: Vec<(ChunkUniform, u64)> = Vec::with_capacity(slots); // (uniform, samples)
             let mut phase_reals = Vec::with_capacity(slots * n * PHASE_REALS as usize);
             let mut chunk_bytes = vec![0u8; (slots as u64 * chunk_align) as usize];
-            while round.len() < slots && chunk_start <= timing.steps {
+            while round.len() < slots && step <= timing.steps {
+                // The chunk (as the CPU's) that holds `step`, and this dispatch's part of it.
+                let chunk_start = step / CHUNK_STEPS as u64 * CHUNK_STEPS as u64;
                 let chunk_end = (chunk_start + CHUNK_STEPS as u64 - 1).min(timing.steps);
-                let samples = if chunk_end >= timing.first_counted {
-                    chunk_end + 1 - chunk_start.max(timing.first_counted)
+                let end = (step + span - 1).min(chunk_end);
+                let samples = if end >= timing.first_counted {
+                    end + 1 - step.max(timing.first_counted)
                 } else {
                     0
                 };
                 let uniform = ChunkUniform {
-                    first_step: chunk_start as u32,
-                    steps: (chunk_end - chunk_start + 1) as u32,
+                    first_step: step as u32,
+                    steps: (end - step + 1) as u32,
                     first_counted: timing.first_counted.min(u32::MAX as u64) as u32,
                     decimation: timing.decimation,
                     decimated_count,
                     slot: round.len() as u32,
                     instances: n as u32,
                     series_stride: stride as u32,
+                    anchor_offset: (step - chunk_start) as u32,
+                    pad: [0; 3],
                 };
                 let at = round.len() * chunk_align as usize;
                 chunk_bytes[at..at + std::mem::size_of::<ChunkUniform>()]
                     .copy_from_slice(bytemuck::bytes_of(&uniform));
                 for r in &rates {
-                    let (span, beam) = r.at(chunk_start);
-                    phase_reals.push(span);
-                    phase_reals.push(beam);
+                    let (span_cycles, beam_cycles) = r.at(chunk_start);
+                    phase_reals.push(span_cycles);
+                    phase_reals.push(beam_cycles);
                 }
                 decimated_count =
                     ((decimated_count as u64 + samples) % timing.decimation as u64) as u32;
                 round.push((uniform, samples));
-                chunk_start = chunk_end + 1;
+                step = end + 1;
             }
             self.queue.write_buffer(&buffers.chunks, 0, &chunk_bytes);
-            self.queue
-                .write_buffer(&buffers.phases, 0, &phase_bytes(&phase_reals, precision));
+            self.queue.write_buffer(
+                &buffers.phases,
+                0,
+                &layout::reals_to_bytes(&phase_reals, precision),
+            );
 
             let mut encoder = self
                 .device
                 .create_command_encoder(&wgpu::CommandEncoderDescriptor {
-                    label: Some("linear"),
+                    label: Some(kernel.file()),
                 });
             {
                 let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
-                    label: Some("linear chunks"),
+                    label: Some("chunks"),
                     timestamp_writes: None,
                 });
                 pass.set_pipeline(pipeline);
@@ -341,21 +408,27 @@ impl GpuEngine {
     }
 }
 
+impl GpuEngine {
+    /// Steps per dispatch: a whole chunk, except on a software adapter, where llvmpipe ends
+    /// every loop of an invocation once all its loops have made 65 535 iterations; there a
+    /// dispatch is as many steps as keep the kernel's loops below that
+    /// ([`Kernel::loop_iterations_per_step`]). The phases stay anchored per chunk as on the
+    /// CPU; only the statistics blocks are merged more often.
+    fn dispatch_steps(&self, kernel: Kernel, state_reals: u64) -> u64 {
+        const SOFTWARE_LOOP_BUDGET: u64 = 60_000;
+        if self.is_software() {
+            (SOFTWARE_LOOP_BUDGET / kernel.loop_iterations_per_step(state_reals))
+                .clamp(1, CHUNK_STEPS as u64)
+        } else {
+            CHUNK_STEPS as u64
+        }
+    }
+}
+
 /// Spectrum samples a chunk can complete: at most ⌊(decimation − 1 + CHUNK_STEPS) / decimation⌋.
 pub(super) fn series_stride(decimation: u32) -> usize {
     let d = decimation.max(1) as usize;
     (CHUNK_STEPS as usize).div_ceil(d)
-}
-
-/// The chunk anchors (f64 phases) as the shader's reals.
-fn phase_bytes(values: &[f64], precision: Precision) -> Vec<u8> {
-    match precision {
-        Precision::F64 => bytemuck::cast_slice(values).to_vec(),
-        Precision::F32 => {
-            let v: Vec<f32> = values.iter().map(|&x| x as f32).collect();
-            bytemuck::cast_slice(&v).to_vec()
-        }
-    }
 }
 
 #[cfg(test)]

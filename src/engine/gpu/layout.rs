@@ -1,15 +1,34 @@
-//! The GPU buffers' element types: `#[repr(C)]` structs of reals ([`Reals`]), written once and
-//! uploaded as they are at f32 or f64 (`bytemuck::Pod`). `shaders/linear.wgsl` declares the same
-//! structs; `tests/shaders.rs` checks every member's name and offset against these.
+//! The GPU buffers' element types that every model shares (`shaders/common.wgsl`):
+//! `#[repr(C)]` structs of reals ([`Reals`]), written once and uploaded as they are at f32 or
+//! f64. The models' own coefficient structs live with their steps (`LinearCoefficients`,
+//! `ChainConstants`, `CoupledConstants`). `tests/shaders.rs` checks every member's name and
+//! offset against the shaders' structs.
 
 use crate::engine::timing::{PhaseRates, Timing};
 use crate::engine::Precision;
-use crate::integrate::explicit::{LinearCoefficients, LinearState};
 use crate::params::Params;
-use crate::real::{pack, Reals};
+use crate::real::{reals_of, Reals};
+use crate::stats::lowpass::{Butterworth, SectionState, MAX_SECTIONS};
 use crate::stats::Block;
 
-/// What the kernel needs of an instance's clock beside its model coefficients.
+/// The low-pass of one instance as the kernel runs it (`shaders/common.wgsl` `Lowpass`): the
+/// sections' coefficients of [`ButterworthState`], identity sections beyond `sections`.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[repr(C)]
+pub struct Lowpass<T> {
+    pub b0: [T; MAX_SECTIONS],
+    pub b1: [T; MAX_SECTIONS],
+    pub b2: [T; MAX_SECTIONS],
+    pub a1: [T; MAX_SECTIONS],
+    pub a2: [T; MAX_SECTIONS],
+    /// Sections in use, 0 when the force is not filtered.
+    pub sections: T,
+    /// Subtracted from F_c before filtering and added after, N: F_s in f32 (whose rounding is
+    /// then that of the vibration, `stats::lowpass` "Precision"), 0 in f64 (as the CPU).
+    pub offset: T,
+}
+
+/// What the time loop needs of an instance beside its model (`shaders/common.wgsl` `Clock`).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 #[repr(C)]
 pub struct Clock<T> {
@@ -19,65 +38,104 @@ pub struct Clock<T> {
     pub d_beam: T,
     /// 1 / [`Timing::decimation`].
     pub inv_decimation: T,
+    /// F_s, N.
+    pub static_force: T,
+    pub lowpass: Lowpass<T>,
 }
 
-/// One element of the `instances` buffer: the shader's `Instance`.
+/// What a chunk hands to the next beside the model's state (`shaders/common.wgsl` `Carry`).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 #[repr(C)]
-pub struct LinearInstance<T> {
-    pub c: LinearCoefficients<T>,
-    pub clock: Clock<T>,
-}
-
-/// One element of the `states` buffer: the shader's `State`, what a chunk hands to the next.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-#[repr(C)]
-pub struct LinearCarry<T> {
-    pub s: LinearState<T>,
+pub struct Carry<T> {
     /// 1 in contact at the previous step, else 0.
     pub prev_contact: T,
     /// Σ (F_c − F_s) of the unfinished spectrum sample, N.
     pub decimated_sum: T,
+    /// The low-pass registers.
+    pub s1: [T; MAX_SECTIONS],
+    pub s2: [T; MAX_SECTIONS],
 }
 
-// SAFETY (all three): `#[repr(C)]`, and every field is a `T` or a struct made of `T` alone.
+// SAFETY (all three): `#[repr(C)]`, and every field is a `T` or made of `T` alone.
+unsafe impl<T: Copy> Reals<T> for Lowpass<T> {}
 unsafe impl<T: Copy> Reals<T> for Clock<T> {}
-unsafe impl<T: Copy> Reals<T> for LinearInstance<T> {}
-unsafe impl<T: Copy> Reals<T> for LinearCarry<T> {}
-unsafe impl<T: bytemuck::Zeroable> bytemuck::Zeroable for LinearInstance<T> {}
-unsafe impl<T: bytemuck::Pod> bytemuck::Pod for LinearInstance<T> {}
-unsafe impl<T: bytemuck::Zeroable> bytemuck::Zeroable for LinearCarry<T> {}
-unsafe impl<T: bytemuck::Pod> bytemuck::Pod for LinearCarry<T> {}
+unsafe impl<T: Copy> Reals<T> for Carry<T> {}
+unsafe impl<T: bytemuck::Zeroable> bytemuck::Zeroable for Clock<T> {}
+unsafe impl<T: bytemuck::Pod> bytemuck::Pod for Clock<T> {}
+unsafe impl<T: bytemuck::Zeroable> bytemuck::Zeroable for Carry<T> {}
+unsafe impl<T: bytemuck::Pod> bytemuck::Pod for Carry<T> {}
 
-impl LinearInstance<f64> {
-    /// The instance of `p` in a batch of `timing`, in f64.
-    pub fn new(p: &Params, timing: Timing) -> Self {
+impl Clock<f64> {
+    /// The clock of `p` in a batch of `timing` run in `precision`: its phase rates and, when
+    /// `timing` filters, its Butterworth cascade with each section's numerator formed again in
+    /// `precision` (unit DC gain in the kernel's own rounding, as [`ButterworthState`] does).
+    pub fn new(p: &Params, timing: Timing, precision: Precision) -> Self {
         let rates = PhaseRates::of(p);
-        LinearInstance {
-            c: LinearCoefficients::new(p),
-            clock: Clock {
-                d_span: rates.span,
-                d_beam: rates.beam,
-                inv_decimation: 1.0 / timing.decimation as f64,
-            },
+        let mut lowpass = Lowpass {
+            b0: [1.0; MAX_SECTIONS],
+            ..Lowpass::default()
+        };
+        if timing.lowpass_order > 0 {
+            let design = Butterworth::new(
+                timing.lowpass_order as usize,
+                p.simulation.lowpass_hz,
+                1.0 / p.simulation.dt,
+            )
+            .unwrap_or_else(|e| panic!("the low-pass of a built model: {e}"));
+            let sections: Vec<SectionState<f64>> = match precision {
+                Precision::F64 => design.state::<f64>().sections.to_vec(),
+                Precision::F32 => design
+                    .state::<f32>()
+                    .sections
+                    .iter()
+                    .map(|s| SectionState {
+                        b0: s.b0 as f64,
+                        b1: s.b1 as f64,
+                        b2: s.b2 as f64,
+                        a1: s.a1 as f64,
+                        a2: s.a2 as f64,
+                        s1: 0.0,
+                        s2: 0.0,
+                    })
+                    .collect(),
+            };
+            for (j, s) in sections.iter().enumerate() {
+                lowpass.b0[j] = s.b0;
+                lowpass.b1[j] = s.b1;
+                lowpass.b2[j] = s.b2;
+                lowpass.a1[j] = s.a1;
+                lowpass.a2[j] = s.a2;
+            }
+            lowpass.sections = design.sections().len() as f64;
+            lowpass.offset = match precision {
+                Precision::F64 => 0.0,
+                Precision::F32 => p.pantograph.static_force,
+            };
+        }
+        Clock {
+            d_span: rates.span,
+            d_beam: rates.beam,
+            inv_decimation: 1.0 / timing.decimation as f64,
+            static_force: p.pantograph.static_force,
+            lowpass,
         }
     }
 }
 
-/// The `instances` buffer of `params`, rounded to `precision` (as `Real::of` does on the CPU).
-pub fn instance_bytes(params: &[&Params], timing: Timing, precision: Precision) -> Vec<u8> {
-    let wide: Vec<LinearInstance<f64>> = params
-        .iter()
-        .map(|p| LinearInstance::new(p, timing))
-        .collect();
+/// `values` (f64 structs of reals) as the bytes of a buffer in `precision`, each real rounded
+/// as `Real::of` rounds on the CPU.
+pub fn buffer_bytes<S: Reals<f64>>(values: &[S], precision: Precision) -> Vec<u8> {
+    let reals: Vec<f64> = values.iter().flat_map(|v| reals_of(v).to_vec()).collect();
+    reals_to_bytes(&reals, precision)
+}
+
+/// Reals as the bytes of a buffer in `precision`.
+pub fn reals_to_bytes(values: &[f64], precision: Precision) -> Vec<u8> {
     match precision {
-        Precision::F64 => bytemuck::cast_slice(&wide).to_vec(),
+        Precision::F64 => bytemuck::cast_slice(values).to_vec(),
         Precision::F32 => {
-            let narrow: Vec<LinearInstance<f32>> = wide
-                .iter()
-                .map(|w| pack::<_, _, f32>(std::slice::from_ref(w)))
-                .collect();
-            bytemuck::cast_slice(&narrow).to_vec()
+            let v: Vec<f32> = values.iter().map(|&x| x as f32).collect();
+            bytemuck::cast_slice(&v).to_vec()
         }
     }
 }
@@ -95,9 +153,9 @@ pub fn reals_per<S>(precision: Precision) -> u64 {
     std::mem::size_of::<S>() as u64 / real_bytes(precision)
 }
 
-/// Reals in one `LinearInstance`, `LinearCarry` and `Block`.
-pub const INSTANCE_REALS: u64 = (std::mem::size_of::<LinearInstance<f64>>() / 8) as u64;
-pub const CARRY_REALS: u64 = (std::mem::size_of::<LinearCarry<f64>>() / 8) as u64;
+/// Reals in one [`Clock`], [`Carry`] and [`Block`].
+pub const CLOCK_REALS: u64 = (std::mem::size_of::<Clock<f64>>() / 8) as u64;
+pub const CARRY_REALS: u64 = (std::mem::size_of::<Carry<f64>>() / 8) as u64;
 pub const BLOCK_REALS: u64 = (std::mem::size_of::<Block<f64>>() / 8) as u64;
 
 /// The shader's reals (a read-back range) in f64.
@@ -116,7 +174,10 @@ pub fn blocks_from_reals(reals: &[f64]) -> &[Block<f64>] {
     bytemuck::cast_slice(reals)
 }
 
-/// The shader's `Chunk` uniform (8 × u32).
+/// The shader's `Chunk` uniform (12 × u32): one dispatch's steps, `first_step` … `first_step +
+/// steps − 1`, inside the chunk whose phases are anchored `anchor_offset` steps before
+/// `first_step` (a dispatch is a whole chunk, except on software adapters, which split it:
+/// [`crate::engine::gpu::GpuEngine`]).
 #[repr(C)]
 #[derive(Debug, Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
 pub struct ChunkUniform {
@@ -128,6 +189,8 @@ pub struct ChunkUniform {
     pub slot: u32,
     pub instances: u32,
     pub series_stride: u32,
+    pub anchor_offset: u32,
+    pub pad: [u32; 3],
 }
 
 #[cfg(test)]
@@ -135,17 +198,23 @@ mod tests {
     use super::*;
 
     #[test]
-    fn the_f32_instance_is_the_f64_one_rounded_field_by_field() {
+    fn f32_buffers_are_the_f64_values_rounded_field_by_field() {
         let p = Params::default();
         let timing = Timing::of(&p);
-        let wide = LinearInstance::new(&p, timing);
-        let narrow: Vec<f32> =
-            bytemuck::cast_slice(&instance_bytes(&[&p], timing, Precision::F32)).to_vec();
-        let reals = crate::real::reals_of(&wide);
+        let wide = [Clock::new(&p, timing, Precision::F64)];
+        let narrow: Vec<f32> = bytemuck::cast_slice(&buffer_bytes(&wide, Precision::F32)).to_vec();
+        let reals = crate::real::reals_of(&wide[0]);
         assert_eq!(narrow.len(), reals.len());
         for (n, w) in narrow.iter().zip(reals) {
             assert_eq!(*n, *w as f32);
         }
-        assert_eq!(narrow[0], p.simulation.dt as f32, "dt is the first field");
+    }
+
+    #[test]
+    fn an_unfiltered_clock_has_identity_sections() {
+        let p = Params::default();
+        let c = Clock::new(&p, Timing::of(&p), Precision::F64);
+        assert_eq!(c.lowpass.sections, 0.0);
+        assert_eq!(c.lowpass.b0, [1.0; MAX_SECTIONS]);
     }
 }

@@ -1,51 +1,69 @@
-//! The GPU engine: the linear instances of a sweep in a WGSL compute shader, one invocation per
-//! instance (`shaders/linear.wgsl`, the twin of [`crate::integrate::explicit`]).
+//! The GPU engine: every model of a sweep in WGSL compute shaders, one invocation per
+//! instance. Each model's kernel is `shaders/common.wgsl` (the chunk loop, the statistics, the
+//! low-pass: the twin of [`crate::engine::time_loop`]) followed by its own file
+//! (`shaders/linear.wgsl`, `chain.wgsl`, `coupled.wgsl`: the twins of
+//! [`crate::integrate::explicit`], [`crate::integrate::chain`], [`crate::integrate::coupled`]);
+//! [`model`] says what each uploads.
 //!
-//! A [`GpuEngine`] is built once (instance, adapter, device, queue, the f32 pipeline and, when
-//! the adapter has `SHADER_F64`, the f64 one) and reused for every batch; its buffers are kept and
-//! grown when a batch needs more. One batch is a set of instances that share a [`Timing`]; its
-//! time loop runs in chunks of [`CHUNK_STEPS`] steps exactly as the CPU engine's does:
+//! A [`GpuEngine`] is built once (instance, adapter, device, queue, a pipeline per model in f32
+//! and, when the adapter has `SHADER_F64`, in f64) and reused for every batch; its buffers are
+//! kept and grown when a batch needs more. One batch is a set of instances of one model that
+//! share a [`Timing`]; its time loop runs in chunks of [`CHUNK_STEPS`](crate::engine::CHUNK_STEPS)
+//! steps exactly as the CPU engine's does:
 //!
-//! - the state stays in a storage buffer between chunks (and in registers inside one);
-//! - the track phases of each chunk are anchored on the host in f64 ([`PhaseRates::at`]) and
+//! - the state stays in a storage buffer between chunks (in registers inside one, except the
+//!   dynamic rail's modal coordinates, kept as a structure of arrays across instances);
+//! - the track phases of each chunk are anchored on the host in f64 ([`PhaseRates::at`](crate::engine::timing::PhaseRates::at)) and
 //!   advanced in the kernel by k · (rate per step), in the working precision, as on the CPU;
 //! - each chunk's statistics sums (working precision) come back per instance and are merged in
-//!   f64 with [`StatsAccumulator::merge`], and the contact force averaged over blocks of
-//!   [`Timing::decimation`] steps (blocks start at `first_counted`, as on the CPU) is appended
-//!   to each instance's series; the spectral peaks are [`report_peaks`] of that series.
+//!   f64 with [`StatsAccumulator::merge`](crate::stats::StatsAccumulator::merge), and the
+//!   contact force averaged over blocks of [`Timing::decimation`] steps is appended to each
+//!   instance's series; the spectral peaks are those of that series, as on the CPU.
 //!
 //! Several chunks ("slots") are encoded into one submission, each dispatch reading its chunk
 //! from a uniform buffer at a dynamic offset, so the host waits once per round, not per chunk.
 //!
-//! Memory is bounded: a batch holds at most [`GpuEngine::batch_limit`] instances (the adapter's
-//! `max_storage_buffer_binding_size`, `max_buffer_size`, `max_compute_workgroups_per_dimension`
-//! and [`GpuEngine::with_max_batch`]), and only that batch's series are kept on the host.
+//! Sizing comes from the adapter: a batch holds at most [`GpuEngine::batch_limit`] instances
+//! (`max_storage_buffer_binding_size`, `max_buffer_size`, `max_compute_workgroups_per_dimension`
+//! and [`GpuEngine::with_max_batch`]), the workgroup is [`WORKGROUP_SIZE`] invocations or the
+//! adapter's `max_compute_invocations_per_workgroup` if smaller, and only one batch's series are
+//! held on the host at a time.
 //!
 //! Adapter selection follows wgpu's conventions: `WGPU_BACKEND` limits the backends,
 //! `WGPU_ADAPTER_NAME` picks the first adapter whose name contains it (case-insensitive),
 //! `WGPU_POWER_PREF=low` prefers an integrated GPU; otherwise hardware GPUs come before
 //! software ones (llvmpipe / lavapipe), native backends before GL, `SHADER_F64` before none.
+//! `PANTOSWEEP_GPU_NO_F64=1` makes the engine ignore the adapter's `SHADER_F64`, to try the
+//! precision fallback on any machine.
 
 mod adapter;
 mod batch;
 pub mod layout;
+pub mod model;
 
 pub use adapter::{list_adapters, AdapterSummary};
 
 use super::timing::Timing;
 use super::{Precision, RunResult};
+use crate::engine::StepperKind;
 use crate::error::SimError;
 use crate::params::Params;
 use adapter::{choose_adapter, has_compute, new_instance};
 use batch::{series_stride, Buffers};
-use layout::{ChunkUniform, BLOCK_REALS, CARRY_REALS, INSTANCE_REALS};
+use layout::{ChunkUniform, BLOCK_REALS, CARRY_REALS, CLOCK_REALS};
+pub use model::{Kernel, COMMON_WGSL};
+use std::collections::HashMap;
 use std::sync::{Arc, Mutex};
 
-/// The shader source, before its precision is chosen.
-pub const LINEAR_WGSL: &str = include_str!("../../../shaders/linear.wgsl");
-
-/// Invocations per workgroup (`@workgroup_size` in `shaders/linear.wgsl`).
+/// Invocations per workgroup asked for (`override WORKGROUP_SIZE` in `shaders/common.wgsl`);
+/// the adapter's limits may lower it.
 pub const WORKGROUP_SIZE: u32 = 64;
+
+/// Storage buffers one kernel binds (`shaders/common.wgsl` and a model's bindings 6–8).
+const STORAGE_BINDINGS: u32 = 8;
+
+/// The environment variable that makes the engine ignore `SHADER_F64`.
+pub const NO_F64_ENV: &str = "PANTOSWEEP_GPU_NO_F64";
 
 /// Most chunks encoded into one submission.
 const MAX_SLOTS: usize = 16;
@@ -53,26 +71,36 @@ const MAX_SLOTS: usize = 16;
 /// Bytes of chunk outputs (blocks + series) one round may read back, at most.
 const ROUND_READBACK_BUDGET: u64 = 64 << 20;
 
-/// `shaders/linear.wgsl` in `precision`: the source with `alias real = f32;` (or `f64`)
-/// prepended. Any `shaders/*.wgsl` written against `real` takes its precision this way.
+/// A model's kernel in `precision`: `alias real = f32;` (or `f64`), `shaders/common.wgsl`, then
+/// the model's `source`. Every `shaders/*.wgsl` is written against `real` and takes its
+/// precision this way.
 pub fn shader_source(source: &str, precision: Precision) -> String {
-    format!("alias real = {};\n{source}", precision.name())
+    format!(
+        "alias real = {};\n{COMMON_WGSL}\n{source}",
+        precision.name()
+    )
 }
 
-/// The GPU engine for the linear model: one device and its pipelines, reused for every batch.
+/// The GPU engine: one device and a pipeline per model and precision, reused for every batch.
 pub struct GpuEngine {
     info: wgpu::AdapterInfo,
     device: wgpu::Device,
     queue: wgpu::Queue,
     limits: wgpu::Limits,
     layout: wgpu::BindGroupLayout,
-    pipeline_f32: wgpu::ComputePipeline,
-    pipeline_f64: Option<wgpu::ComputePipeline>,
+    pipelines: HashMap<(Kernel, Precision), wgpu::ComputePipeline>,
+    /// Whether the f64 pipelines exist (the adapter has `SHADER_F64`, not disabled).
+    f64_supported: bool,
+    /// Invocations per workgroup (`WORKGROUP_SIZE` within the adapter's limits).
+    workgroup_size: u32,
     buffers: Mutex<Option<Buffers>>,
     /// The first uncaptured device error, reported by the next call.
     error: Arc<Mutex<Option<String>>>,
     /// Instances per batch at most (before the adapter's limits).
     max_batch: usize,
+    /// The largest storage binding used, bytes, when lowered below the adapter's
+    /// ([`GpuEngine::with_binding_limit`]).
+    binding_cap: Option<u64>,
 }
 
 impl std::fmt::Debug for GpuEngine {
@@ -80,7 +108,7 @@ impl std::fmt::Debug for GpuEngine {
         f.debug_struct("GpuEngine")
             .field("adapter", &self.info.name)
             .field("backend", &self.info.backend)
-            .field("shader_f64", &self.pipeline_f64.is_some())
+            .field("shader_f64", &self.f64_supported)
             .field("max_batch", &self.max_batch)
             .finish()
     }
@@ -104,13 +132,24 @@ impl GpuEngine {
                 info.name
             )));
         }
-        let f64_offered = adapter.features().contains(wgpu::Features::SHADER_F64);
+        let f64_disabled = std::env::var_os(NO_F64_ENV).is_some_and(|v| v == "1");
+        let f64_offered = adapter.features().contains(wgpu::Features::SHADER_F64) && !f64_disabled;
         let required_features = if f64_offered {
             wgpu::Features::SHADER_F64
         } else {
             wgpu::Features::empty()
         };
         let limits = adapter.limits();
+        if limits.max_storage_buffers_per_shader_stage < STORAGE_BINDINGS {
+            return Err(SimError::Gpu(format!(
+                "adapter {} binds {} storage buffers per shader stage; the kernels need {}",
+                info.name, limits.max_storage_buffers_per_shader_stage, STORAGE_BINDINGS
+            )));
+        }
+        let workgroup_size = WORKGROUP_SIZE
+            .min(limits.max_compute_invocations_per_workgroup)
+            .min(limits.max_compute_workgroup_size_x)
+            .max(1);
         let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
             label: Some("pantosweep"),
             required_features,
@@ -147,7 +186,7 @@ impl GpuEngine {
             count: None,
         };
         let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some("linear"),
+            label: Some("pantosweep"),
             entries: &[
                 wgpu::BindGroupLayoutEntry {
                     binding: 0,
@@ -161,58 +200,71 @@ impl GpuEngine {
                     },
                     count: None,
                 },
-                storage(1, true),
-                storage(2, true),
-                storage(3, false),
-                storage(4, false),
-                storage(5, false),
+                storage(1, true),  // clocks
+                storage(2, true),  // phases
+                storage(3, false), // carries
+                storage(4, false), // blocks
+                storage(5, false), // series
+                storage(6, true),  // instances
+                storage(7, false), // states
+                storage(8, true),  // rail
             ],
         });
         let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-            label: Some("linear"),
+            label: Some("pantosweep"),
             bind_group_layouts: &[Some(&layout)],
             immediate_size: 0,
         });
-        let pipeline = |precision: Precision| -> Result<wgpu::ComputePipeline, SimError> {
+        let constants = [("WORKGROUP_SIZE", workgroup_size as f64)];
+        let pipeline = |kernel: Kernel, precision: Precision| {
             let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
             let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
-                label: Some("shaders/linear.wgsl"),
-                source: wgpu::ShaderSource::Wgsl(shader_source(LINEAR_WGSL, precision).into()),
+                label: Some(kernel.file()),
+                source: wgpu::ShaderSource::Wgsl(shader_source(kernel.source(), precision).into()),
             });
             let pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-                label: Some("linear"),
+                label: Some(kernel.file()),
                 layout: Some(&pipeline_layout),
                 module: &module,
                 entry_point: Some("main"),
-                compilation_options: Default::default(),
+                compilation_options: wgpu::PipelineCompilationOptions {
+                    constants: &constants,
+                    ..Default::default()
+                },
                 cache: None,
             });
             match pollster::block_on(scope.pop()) {
                 None => Ok(pipeline),
                 Some(e) => Err(SimError::Gpu(format!(
-                    "adapter {}: shaders/linear.wgsl ({}) does not compile: {e}",
+                    "adapter {}: {} ({}) does not compile: {e}",
                     info.name,
+                    kernel.file(),
                     precision.name()
                 ))),
             }
         };
-        let pipeline_f32 = pipeline(Precision::F32)?;
-        let pipeline_f64 = if f64_offered {
-            Some(pipeline(Precision::F64)?)
-        } else {
-            None
-        };
+        let mut pipelines = HashMap::new();
+        for kernel in Kernel::ALL {
+            for precision in [Precision::F32, Precision::F64] {
+                if precision == Precision::F64 && !f64_offered {
+                    continue;
+                }
+                pipelines.insert((kernel, precision), pipeline(kernel, precision)?);
+            }
+        }
         Ok(GpuEngine {
             info,
             device,
             queue,
             limits,
             layout,
-            pipeline_f32,
-            pipeline_f64,
+            pipelines,
+            f64_supported: f64_offered,
+            workgroup_size,
             buffers: Mutex::new(None),
             error,
             max_batch: usize::MAX,
+            binding_cap: None,
         })
     }
 
@@ -238,20 +290,51 @@ impl GpuEngine {
         self.info.device_type == wgpu::DeviceType::Cpu
     }
 
-    /// Whether `--precision f64` can run on this adapter.
-    pub fn supports_f64(&self) -> bool {
-        self.pipeline_f64.is_some()
+    /// The same engine using storage bindings of at most `bytes` (≥ 1 KiB), as if the adapter's
+    /// limit were lower: batches shrink to fit, results do not change (`tests/gpu_parity.rs`).
+    pub fn with_binding_limit(mut self, bytes: u64) -> Self {
+        self.binding_cap = Some(bytes.max(1024));
+        self
     }
 
-    /// Checks that `precision` can run here.
+    /// Invocations per workgroup.
+    pub fn workgroup_size(&self) -> u32 {
+        self.workgroup_size
+    }
+
+    /// Whether `--precision f64` can run on this adapter.
+    pub fn supports_f64(&self) -> bool {
+        self.f64_supported
+    }
+
+    /// Checks that `precision` can run here: f64 without `SHADER_F64` is an error naming the
+    /// adapter and the feature (exit status 2).
     pub fn check_precision(&self, precision: Precision) -> Result<(), SimError> {
         if precision == Precision::F64 && !self.supports_f64() {
-            return Err(SimError::Gpu(format!(
-                "adapter {} has no SHADER_F64: use --precision f32",
-                self.info.name
+            let why = if std::env::var_os(NO_F64_ENV).is_some() {
+                format!(" ({NO_F64_ENV} is set)")
+            } else {
+                String::new()
+            };
+            return Err(SimError::GpuUnsupported(format!(
+                "adapter {} ({:?}) lacks the SHADER_F64 feature{why}, so --precision f64 cannot \
+                 run on it: use --precision f32 or auto, or --engine cpu",
+                self.info.name, self.info.backend
             )));
         }
         Ok(())
+    }
+
+    /// The pipeline of `kernel` in `precision`.
+    fn pipeline(
+        &self,
+        kernel: Kernel,
+        precision: Precision,
+    ) -> Result<&wgpu::ComputePipeline, SimError> {
+        self.check_precision(precision)?;
+        self.pipelines
+            .get(&(kernel, precision))
+            .ok_or_else(|| SimError::Gpu(format!("no pipeline for {}", kernel.file())))
     }
 
     /// The largest storage buffer one binding may see, bytes.
@@ -259,23 +342,39 @@ impl GpuEngine {
         // `as u64`: the limit is u32 in some wgpu versions, u64 in others.
         #[allow(clippy::unnecessary_cast)]
         let binding = self.limits.max_storage_buffer_binding_size as u64;
-        binding.min(self.limits.max_buffer_size)
+        let adapter = binding.min(self.limits.max_buffer_size);
+        self.binding_cap.map_or(adapter, |cap| cap.min(adapter))
     }
 
-    /// The most instances one batch of `timing` holds in `precision`.
-    pub fn batch_limit(&self, timing: Timing, precision: Precision) -> usize {
+    /// The most instances one batch of `kernel` with `state_reals` reals of state per instance
+    /// holds at `timing` in `precision`.
+    pub fn batch_limit(
+        &self,
+        kernel: Kernel,
+        state_reals: u64,
+        timing: Timing,
+        precision: Precision,
+    ) -> usize {
         let real = layout::real_bytes(precision);
         let binding = self.binding_limit();
         let stride = series_stride(timing.decimation) as u64;
-        let per_instance = [INSTANCE_REALS, CARRY_REALS, BLOCK_REALS, 2, stride]
-            .into_iter()
-            .max()
-            .unwrap_or(1)
+        let per_instance = [
+            kernel.instance_reals(),
+            state_reals,
+            CLOCK_REALS,
+            CARRY_REALS,
+            BLOCK_REALS,
+            2,
+            stride,
+        ]
+        .into_iter()
+        .max()
+        .unwrap_or(1)
             * real;
         let by_memory = (binding / per_instance).max(1);
         let by_readback = (ROUND_READBACK_BUDGET / ((BLOCK_REALS + stride) * real)).max(1);
         let by_dispatch =
-            self.limits.max_compute_workgroups_per_dimension as u64 * WORKGROUP_SIZE as u64;
+            self.limits.max_compute_workgroups_per_dimension as u64 * self.workgroup_size as u64;
         [by_memory, by_readback, by_dispatch, self.max_batch as u64]
             .into_iter()
             .min()
@@ -283,10 +382,12 @@ impl GpuEngine {
             .min(u32::MAX as u64) as usize
     }
 
-    /// Runs every instance of `params` with the linear model; results in the order of `params`.
+    /// Runs every instance of `params` with its model ([`StepperKind`]); results in the order
+    /// of `params`.
     ///
-    /// Instances are grouped by [`Timing`] (as on the CPU) and each group runs in batches of at
-    /// most [`GpuEngine::batch_limit`]; `progress` gets the number of instances finished.
+    /// Instances are grouped by model and [`Timing`] (as on the CPU) and each group runs in
+    /// batches of at most [`GpuEngine::batch_limit`]; `progress` gets the number of instances
+    /// finished.
     pub fn run_linear(
         &self,
         params: &[Params],
@@ -294,28 +395,25 @@ impl GpuEngine {
         progress: &(dyn Fn(usize) + Sync),
     ) -> Result<Vec<RunResult>, SimError> {
         self.check_precision(precision)?;
+        let key = |p: &Params| (Kernel::of(StepperKind::of(p)), Timing::of(p));
+        let keys: Vec<(Kernel, Timing)> = params.iter().map(key).collect();
         let mut order: Vec<usize> = (0..params.len()).collect();
-        order.sort_by_key(|&i| Timing::of(&params[i]));
+        order.sort_by_key(|&i| keys[i]);
         let mut slots: Vec<Option<RunResult>> = vec![None; params.len()];
         let mut done = 0usize;
-        let mut start = 0usize;
-        while start < order.len() {
-            let timing = Timing::of(&params[order[start]]);
-            let mut end = start + 1;
-            while end < order.len() && Timing::of(&params[order[end]]) == timing {
-                end += 1;
-            }
-            let limit = self.batch_limit(timing, precision);
-            for batch in order[start..end].chunks(limit) {
+        for group in order.chunk_by(|&a, &b| keys[a] == keys[b]) {
+            let (kernel, timing) = keys[group[0]];
+            let state_reals = kernel.state_reals(group.iter().map(|&i| &params[i]));
+            let limit = self.batch_limit(kernel, state_reals, timing, precision);
+            for batch in group.chunks(limit) {
                 let batch_params: Vec<&Params> = batch.iter().map(|&i| &params[i]).collect();
-                let results = self.run_batch(&batch_params, timing, precision)?;
+                let results = self.run_batch(kernel, &batch_params, timing, precision)?;
                 for (&i, r) in batch.iter().zip(results) {
                     slots[i] = Some(r);
                 }
                 done += batch.len();
                 progress(done);
             }
-            start = end;
         }
         Ok(slots
             .into_iter()

@@ -2,6 +2,7 @@
 
 use super::CoupledError;
 use crate::model::chain::{ChainSpec, MAX_MASSES as MAX_CHAIN};
+use crate::real::Reals;
 
 /// Where the bogie's lateral acceleration ζ loads the chain.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -18,23 +19,42 @@ pub enum BaseExcitation {
 
 /// Newmark coefficients of a chain: the effective stiffness K̂ = K + 2C/Δt + 4M/Δt² as LDLᵀ
 /// (`lower`, `inv_d`), and `gc = K̂⁻¹ e_1`.
+///
+/// A `#[repr(C)]` struct of reals ([`Reals`]): the GPU uploads it as is inside
+/// [`super::CoupledConstants`] (`shaders/coupled.wgsl`, checked by `tests/shaders.rs`).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[repr(C)]
+pub struct NewmarkChainConstants<T> {
+    /// m_i, kg (0 beyond the chain).
+    pub m: [T; MAX_CHAIN],
+    /// c_i, N·s/m.
+    pub c: [T; MAX_CHAIN],
+    /// The base-excitation load per unit ζ, kg.
+    pub base: [T; MAX_CHAIN],
+    /// The LDLᵀ factors of K̂: sub-diagonal multipliers and inverse pivots.
+    pub lower: [T; MAX_CHAIN],
+    pub inv_d: [T; MAX_CHAIN],
+    /// K̂⁻¹ e_1, m/N.
+    pub gc: [T; MAX_CHAIN],
+    /// Static head-to-mass compliances Σ_{l ≥ i} 1/k_l, m/N.
+    pub statics: [T; MAX_CHAIN],
+    /// F_s, N.
+    pub f_s: T,
+    /// 4/Δt², 1/s²; 4/Δt, 1/s; 2/Δt, 1/s; Δt/2, s.
+    pub a0: T,
+    pub a1: T,
+    pub two_dt: T,
+    pub half_dt: T,
+}
+
+// SAFETY: `#[repr(C)]`, and every field is a `T` or an array of `T`.
+unsafe impl<T: Copy> Reals<T> for NewmarkChainConstants<T> {}
+
+/// A chain under Newmark's average acceleration: its length and constants.
 #[derive(Debug, Clone)]
 pub(super) struct ChainNewmark {
     n: usize,
-    m: [f64; MAX_CHAIN],
-    c: [f64; MAX_CHAIN],
-    /// The base-excitation load per unit ζ, kg.
-    base: [f64; MAX_CHAIN],
-    lower: [f64; MAX_CHAIN],
-    inv_d: [f64; MAX_CHAIN],
-    gc: [f64; MAX_CHAIN],
-    /// Static head-to-mass compliances Σ_{l ≥ i} 1/k_l, m/N.
-    statics: [f64; MAX_CHAIN],
-    f_s: f64,
-    a0: f64,
-    a1: f64,
-    two_dt: f64,
-    half_dt: f64,
+    pub k: NewmarkChainConstants<f64>,
 }
 
 impl ChainNewmark {
@@ -44,49 +64,45 @@ impl ChainNewmark {
         let (a0, a1, two_dt) = (4.0 / (dt * dt), 4.0 / dt, 2.0 / dt);
         let mut ch = ChainNewmark {
             n,
-            m: [0.0; MAX_CHAIN],
-            c: [0.0; MAX_CHAIN],
-            base: [0.0; MAX_CHAIN],
-            lower: [0.0; MAX_CHAIN],
-            inv_d: [0.0; MAX_CHAIN],
-            gc: [0.0; MAX_CHAIN],
-            statics: [0.0; MAX_CHAIN],
-            f_s: spec.static_force,
-            a0,
-            a1,
-            two_dt,
-            half_dt: dt / 2.0,
+            k: NewmarkChainConstants {
+                f_s: spec.static_force,
+                a0,
+                a1,
+                two_dt,
+                half_dt: dt / 2.0,
+                ..NewmarkChainConstants::default()
+            },
         };
-        ch.m[..n].copy_from_slice(&spec.masses);
-        ch.c[..n].copy_from_slice(&spec.dampings);
+        ch.k.m[..n].copy_from_slice(&spec.masses);
+        ch.k.c[..n].copy_from_slice(&spec.dampings);
         match base {
-            BaseExcitation::Head => ch.base[0] = spec.masses[0],
-            BaseExcitation::AllMasses => ch.base[..n].copy_from_slice(&spec.masses),
-            BaseExcitation::Loads(loads) => ch.base[..n].copy_from_slice(&loads[..n]),
+            BaseExcitation::Head => ch.k.base[0] = spec.masses[0],
+            BaseExcitation::AllMasses => ch.k.base[..n].copy_from_slice(&spec.masses),
+            BaseExcitation::Loads(loads) => ch.k.base[..n].copy_from_slice(&loads[..n]),
         }
-        let k = &spec.stiffnesses;
+        let stiffness = &spec.stiffnesses;
         // Effective tridiagonal: diagonal dd, off-diagonal −eff(i) between i and i + 1 (eff(n−1)
         // goes to the vehicle).
-        let eff = |i: usize| k[i] + two_dt * spec.dampings[i];
+        let eff = |i: usize| stiffness[i] + two_dt * spec.dampings[i];
         let mut dd = [0.0; MAX_CHAIN];
         for (i, d) in dd.iter_mut().enumerate().take(n) {
             *d = eff(i) + a0 * spec.masses[i] + if i > 0 { eff(i - 1) } else { 0.0 };
         }
         let mut d = dd[0];
         for i in 0..n - 1 {
-            ch.inv_d[i] = 1.0 / d;
-            ch.lower[i] = -eff(i) / d;
-            d = dd[i + 1] + ch.lower[i] * eff(i);
+            ch.k.inv_d[i] = 1.0 / d;
+            ch.k.lower[i] = -eff(i) / d;
+            d = dd[i + 1] + ch.k.lower[i] * eff(i);
         }
-        ch.inv_d[n - 1] = 1.0 / d;
+        ch.k.inv_d[n - 1] = 1.0 / d;
         let (mut e1, mut gc) = ([0.0; MAX_CHAIN], [0.0; MAX_CHAIN]);
         e1[0] = 1.0;
         ch.solve(&mut e1, &mut gc);
-        ch.gc = gc;
+        ch.k.gc = gc;
         let mut acc = 0.0;
         for i in (0..n).rev() {
-            acc += 1.0 / k[i];
-            ch.statics[i] = acc;
+            acc += 1.0 / stiffness[i];
+            ch.k.statics[i] = acc;
         }
         Ok(ch)
     }
@@ -98,12 +114,12 @@ impl ChainNewmark {
 
     /// F_s, N.
     pub fn static_force(&self) -> f64 {
-        self.f_s
+        self.k.f_s
     }
 
     /// Σ 1/k_i, m/N: the head's static deflection per unit head force.
     pub fn static_head_compliance(&self) -> f64 {
-        self.statics[0]
+        self.k.statics[0]
     }
 
     /// Solves K̂ y = r (r is consumed as the work array).
@@ -111,11 +127,11 @@ impl ChainNewmark {
     fn solve(&self, r: &mut [f64; MAX_CHAIN], y: &mut [f64; MAX_CHAIN]) {
         let n = self.n;
         for i in 1..n {
-            r[i] -= self.lower[i - 1] * r[i - 1];
+            r[i] -= self.k.lower[i - 1] * r[i - 1];
         }
-        y[n - 1] = r[n - 1] * self.inv_d[n - 1];
+        y[n - 1] = r[n - 1] * self.k.inv_d[n - 1];
         for i in (0..n - 1).rev() {
-            y[i] = r[i] * self.inv_d[i] - self.lower[i] * y[i + 1];
+            y[i] = r[i] * self.k.inv_d[i] - self.k.lower[i] * y[i + 1];
         }
     }
 
@@ -134,20 +150,21 @@ impl ChainNewmark {
         let mut r = [0.0; MAX_CHAIN];
         let mut w = [0.0; MAX_CHAIN];
         for i in 0..n {
-            w[i] = self.two_dt * u[i] + v[i];
-            r[i] = self.m[i] * (self.a0 * u[i] + self.a1 * v[i] + a[i]) - self.base[i] * zeta;
+            w[i] = self.k.two_dt * u[i] + v[i];
+            r[i] =
+                self.k.m[i] * (self.k.a0 * u[i] + self.k.a1 * v[i] + a[i]) - self.k.base[i] * zeta;
         }
         // r += C w, C tridiagonal: c_i between i and i + 1, c_n to ground.
         for i in 0..n {
-            r[i] += self.c[i] * w[i];
+            r[i] += self.k.c[i] * w[i];
             if i + 1 < n {
-                r[i] -= self.c[i] * w[i + 1];
-                r[i + 1] += self.c[i] * (w[i + 1] - w[i]);
+                r[i] -= self.k.c[i] * w[i + 1];
+                r[i + 1] += self.k.c[i] * (w[i + 1] - w[i]);
             }
         }
-        r[0] += self.f_s;
+        r[0] += self.k.f_s;
         self.solve(&mut r, y);
-        self.gc[0]
+        self.k.gc[0]
     }
 
     /// Advances (u, v, a) to t_{n+1} from the free solution `y` and the contact force `force`.
@@ -161,9 +178,9 @@ impl ChainNewmark {
         force: f64,
     ) {
         for i in 0..self.n {
-            let u_new = y[i] - force * self.gc[i];
-            let a_new = self.a0 * (u_new - u[i]) - self.a1 * v[i] - a[i];
-            v[i] += self.half_dt * (a[i] + a_new);
+            let u_new = y[i] - force * self.k.gc[i];
+            let a_new = self.k.a0 * (u_new - u[i]) - self.k.a1 * v[i] - a[i];
+            v[i] += self.k.half_dt * (a[i] + a_new);
             u[i] = u_new;
             a[i] = a_new;
         }
@@ -174,9 +191,11 @@ impl ChainNewmark {
     pub fn static_state(&self, force: f64, zeta: f64) -> (Vec<f64>, Vec<f64>) {
         let n = self.n;
         let u = (0..n)
-            .map(|i| (self.f_s - force) * self.statics[i])
+            .map(|i| (self.k.f_s - force) * self.k.statics[i])
             .collect();
-        let a = (0..n).map(|i| -self.base[i] * zeta / self.m[i]).collect();
+        let a = (0..n)
+            .map(|i| -self.k.base[i] * zeta / self.k.m[i])
+            .collect();
         (u, a)
     }
 }

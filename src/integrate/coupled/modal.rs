@@ -84,6 +84,12 @@ impl ModalNewmark {
         self.dt
     }
 
+    /// The step's per-mode coefficients (A_j, B_j, C_j) of the type doc, dimensionless, s and
+    /// s² (C_j = 1/d_j).
+    pub fn coefficients(&self) -> (&[f64], &[f64], &[f64]) {
+        (&self.coef_a, &self.coef_b, &self.coef_c)
+    }
+
     /// The predictor of a step loaded on element `e` with shape functions `n`: returns
     /// `Σ_j φ_j y_j` [m] (the rail's deflection at the load without the new load; y the free
     /// solution) and `Σ_j φ_j² C_j` [m/N] (its compliance to the new load).

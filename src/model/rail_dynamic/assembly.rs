@@ -16,7 +16,7 @@ pub(super) struct Mesh {
     pub n_el: usize,
     /// Element length h, m, and its inverse, 1/m.
     pub h: f64,
-    inv_h: f64,
+    pub inv_h: f64,
     /// N·L, m.
     pub length: f64,
     /// Rigid brackets (`k_support = ∞`): their `w` dofs are eliminated.
@@ -25,14 +25,14 @@ pub(super) struct Mesh {
     pub joints: Vec<(usize, f64)>,
     /// Joints strictly inside elements, CSR by element: those of element e are
     /// `inside[inside_start[e]..inside_start[e + 1]]`, each its ξ.
-    inside_start: Vec<usize>,
-    inside: Vec<f64>,
+    pub inside_start: Vec<usize>,
+    pub inside: Vec<f64>,
     /// h³ / (3 EI), m/N: the point bubble is `ξ³(1−ξ)³` times this.
     pub bubble_scale: f64,
     /// −g ρA h⁴ / (24 EI), m: the uniform-load sag bubble is `ξ²(1−ξ)²` times this.
     pub sag_bubble: f64,
     /// −g m_joint h³ / (6 EI), m: scale of a joint's point-load sag bubble.
-    joint_sag_scale: f64,
+    pub joint_sag_scale: f64,
 }
 
 impl Mesh {

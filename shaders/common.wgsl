@@ -1,0 +1,353 @@
+// What every model kernel shares: the chunk loop (the twin of `src/engine/time_loop.rs`), the
+// statistics block, the low-pass, the track excitation, the stiffness rail's contact and the
+// branch-free polynomials of `src/real.rs`.
+//
+// The host builds each kernel as `alias real = f32|f64;` + this file + the model's file
+// (`src/engine/gpu/mod.rs::shader_source`), so this file declares no `real` and no entry point
+// of its own model: it calls the five functions every model file defines,
+//
+//   model_load(i)              reads instance i's state into the model's private variables;
+//   model_initial(i, at)       the state at step 0 (static equilibrium) and its evaluation;
+//   model_step(i, at)          advances the state from step n − 1 to n at track position `at`;
+//   model_store(i) -> real     writes the state back and returns its excursion (m), which the
+//                              host checks for divergence (finite and ≤ 1 m) as the CPU does;
+//
+// and the model declares its own bindings 6 (`instances`, read), 7 (`states`, read_write) and,
+// where it has one, 8 (`rail`, read: tables shared by every instance on a rail).
+//
+// Precision: f64 needs the device feature SHADER_F64 (naga takes f64 without an `enable`
+// directive). GLSL.std.450 has no f64 cos/exp, so the transcendental functions are the CPU's
+// branch-free polynomials, in both precisions. Keep every expression in the order of its CPU
+// twin so that the roundings agree (`tests/gpu_parity.rs`).
+//
+// Units: SI (m, s, kg, N). Track positions are phases in cycles (x / L, x / L_b).
+
+const TAU = 6.283185307179586; // 2π (std::f64::consts::TAU)
+
+// Low-pass sections at most (src/stats/lowpass.rs MAX_SECTIONS).
+const MAX_SECTIONS = 5;
+
+// The Butterworth cascade of one instance (gpu/layout.rs `Lowpass`): section j is
+// y = b0 x + s1; s1 = b1 x − a1 y + s2; s2 = b2 x − a2 y (transposed direct form II).
+struct Lowpass {
+    b0: array<real, 5>,
+    b1: array<real, 5>,
+    b2: array<real, 5>,
+    a1: array<real, 5>,
+    a2: array<real, 5>,
+    sections: real,   // sections in use; 0: no filter
+    offset: real,     // subtracted before and added after filtering: F_s in f32, 0 in f64, N
+}
+
+// The time loop's per-instance constants (gpu/layout.rs `Clock`).
+struct Clock {
+    d_span: real,         // PhaseRates.span: V Δt / L, cycles per step
+    d_beam: real,         // PhaseRates.beam: V Δt / L_b, cycles per step
+    inv_decimation: real, // 1 / Timing.decimation
+    static_force: real,   // F_s, N: the reference of the statistics sums
+    lowpass: Lowpass,
+}
+
+// What a chunk hands to the next besides the model's state (gpu/layout.rs `Carry`).
+struct Carry {
+    prev_contact: real,  // 1 in contact at the previous step, else 0
+    decimated_sum: real, // Σ (F_c − F_s) of the unfinished spectrum block, N
+    s1: array<real, 5>,  // the low-pass registers
+    s2: array<real, 5>,
+}
+
+// `TrackPhase`: the chunk's anchor (host, f64 → real) or one step's position.
+struct TrackPhase {
+    span_cycles: real, // x / L reduced to [0, 1) at the anchor
+    beam_cycles: real, // x / L_b
+}
+
+// One chunk's partial sums (src/stats/mod.rs `Block`, merged on the host in f64).
+struct Block {
+    sum_dev: real,      // Σ (F_c − F_s), N
+    sum_dev2: real,     // Σ (F_c − F_s)², N²
+    max_n: real,        // max F_c, N
+    min_n: real,        // min F_c, N
+    loss_samples: real, // steps with F_c = 0
+    loss_events: real,  // contact → no-contact transitions
+    excursion: real,    // the state's excursion at the chunk's end, m
+}
+
+// The dispatch's steps (bound at a dynamic offset; gpu/layout.rs ChunkUniform): a whole chunk, or
+// on a software adapter part of one (llvmpipe ends every loop after 65 535 iterations of all
+// loops of an invocation, so the host bounds the steps per dispatch there).
+struct Chunk {
+    first_step: u32,      // n of the chunk's first step (chunk_start)
+    steps: u32,           // steps in the chunk (chunk_end − chunk_start + 1)
+    first_counted: u32,   // Timing.first_counted
+    decimation: u32,      // Timing.decimation
+    decimated_count: u32, // counted steps already in the open spectrum block at chunk start
+    slot: u32,            // this chunk's slot in `phases`, `blocks` and `series`
+    instances: u32,       // instances in the batch
+    series_stride: u32,   // spectrum samples reserved per instance per chunk
+    anchor_offset: u32,   // steps from the chunk's phase anchor to first_step
+    pad0: u32,
+    pad1: u32,
+    pad2: u32,
+}
+
+// What a model's step returns (src/integrate/stepper.rs `StepOutput`).
+struct StepOutput {
+    contact_force: real, // F_c, N
+    in_contact: bool,
+}
+
+@group(0) @binding(0) var<uniform> chunk: Chunk;
+@group(0) @binding(1) var<storage, read> clocks: array<Clock>;            // [instance]
+@group(0) @binding(2) var<storage, read> phases: array<TrackPhase>;       // [slot][instance]
+@group(0) @binding(3) var<storage, read_write> carries: array<Carry>;     // [instance]
+@group(0) @binding(4) var<storage, read_write> blocks: array<Block>;      // [slot][instance]
+@group(0) @binding(5) var<storage, read_write> series: array<real>;       // [slot][instance][sample]
+
+// Invocations per workgroup, set by the host from the adapter's limits.
+override WORKGROUP_SIZE: u32 = 64;
+
+// ---- src/real.rs ---------------------------------------------------------------------------
+
+// cos(2π p), p in cycles (real.rs `cos_cycles`): reduce to [0, ¼] by symmetry, Taylor to y¹⁶.
+// `round` is WGSL's ties-to-even, as the CPU's `Real::round`.
+fn cos_cycles(p: real) -> real {
+    let r = p - round(p);                      // [−½, ½]
+    let a0 = abs(r);                           // [0, ½]
+    let flip = a0 > real(0.25);
+    let a = select(a0, real(0.5) - a0, flip);  // [0, ¼]
+    let y = real(TAU) * a;
+    let y2 = y * y;
+    var c = real(1.0 / 20922789888000.0);      // 1/16!
+    c = fma(c, y2, real(-1.0 / 87178291200.0));   // −1/14!
+    c = fma(c, y2, real(1.0 / 479001600.0));      // 1/12!
+    c = fma(c, y2, real(-1.0 / 3628800.0));       // −1/10!
+    c = fma(c, y2, real(1.0 / 40320.0));          // 1/8!
+    c = fma(c, y2, real(-1.0 / 720.0));           // −1/6!
+    c = fma(c, y2, real(1.0 / 24.0));             // 1/4!
+    c = fma(c, y2, real(-0.5));                   // −1/2!
+    c = fma(c, y2, real(1.0));
+    return select(c, -c, flip);
+}
+
+// sin(2π p) = cos(2π (p − ¼)) (real.rs `sin_cycles`).
+fn sin_cycles(p: real) -> real {
+    return cos_cycles(p - real(0.25));
+}
+
+// tanh(x) (real.rs `tanh`): (1 − e)/(1 + e), e = exp(−2|x|) = (exp(−2|x|/64))⁶⁴, |x| ≤ 20.
+fn tanh_poly(x: real) -> real {
+    let ax = min(abs(x), real(20.0));
+    let y = ax * real(-2.0 / 64.0);
+    var e = real(1.0 / 479001600.0);           // 1/12!
+    e = fma(e, y, real(1.0 / 39916800.0));
+    e = fma(e, y, real(1.0 / 3628800.0));
+    e = fma(e, y, real(1.0 / 362880.0));
+    e = fma(e, y, real(1.0 / 40320.0));
+    e = fma(e, y, real(1.0 / 5040.0));
+    e = fma(e, y, real(1.0 / 720.0));
+    e = fma(e, y, real(1.0 / 120.0));
+    e = fma(e, y, real(1.0 / 24.0));
+    e = fma(e, y, real(1.0 / 6.0));
+    e = fma(e, y, real(0.5));
+    e = fma(e, y, real(1.0));
+    e = fma(e, y, real(1.0));
+    e = e * e; // six squarings: e^64
+    e = e * e;
+    e = e * e;
+    e = e * e;
+    e = e * e;
+    e = e * e;
+    let t = (real(1.0) - e) / (real(1.0) + e);
+    return select(t, -t, x < real(0.0));
+}
+
+// ---- src/model/track.rs: FingerPlates::bump; src/integrate/base_motion.rs ------------------
+
+struct FingerPlates {
+    beam_length: real,           // L_b, m
+    inv_plate_length: real,      // 1 / l_p, 1/m
+    half_tolerance: real,        // e / 2, m
+}
+
+struct Bump {
+    z: real,     // Z_b, m
+    slope: real, // dZ_b/dx
+}
+
+// The raised-cosine bump at the joints x_j = j L_b, j ≥ 1, branch-free as on the CPU.
+fn bump(p: FingerPlates, beam_cycles: real) -> Bump {
+    let joint = round(beam_cycles);
+    let from_joint = (beam_cycles - joint) * p.beam_length;   // m, signed
+    let q = from_joint * p.inv_plate_length + real(0.5);      // cycles of the bump
+    let on_plate = (abs(from_joint) * p.inv_plate_length < real(0.5)) && (joint > real(0.5));
+    let z = p.half_tolerance * (real(1.0) - cos_cycles(q));
+    let slope = p.half_tolerance * real(TAU) * p.inv_plate_length * sin_cycles(q);
+    return Bump(select(real(0.0), z, on_plate), select(real(0.0), slope, on_plate));
+}
+
+// `BaseMotion` (src/integrate/base_motion.rs): the finger plates and the bogie.
+struct BaseMotion {
+    speed: real,           // V, m/s
+    plates: FingerPlates,
+    bogie_k_over_m: real,  // K_b / M_b, 1/s²
+    bogie_c_over_m: real,  // C_b / M_b, 1/s
+    bogie_feedback: real,  // φ: 1 = dynamic bogie, 0 = paper mode
+    bogie_inv_a: real,     // 1 / (1 + φ ½ Δt C_b / M_b)
+}
+
+// `BaseMotion::acceleration`: ζ (m/s²) at x / L_b = `beam_cycles` for a bogie at y_b = `y`
+// moving at (predicted) ẏ_b = `v`.
+fn base_acceleration(b: BaseMotion, beam_cycles: real, y: real, v: real) -> real {
+    let p = bump(b.plates, beam_cycles);
+    let bump_rate = b.speed * p.slope;
+    return b.bogie_inv_a
+        * (b.bogie_k_over_m * (p.z - b.bogie_feedback * y)
+            + b.bogie_c_over_m * (bump_rate - b.bogie_feedback * v));
+}
+
+// ---- src/model/catenary.rs -----------------------------------------------------------------
+
+// `profile_variation`: (K − K0)/K0 = λ cos 2πp, plus for the FE profile a_0 + Σ a_m T_m(cos 2πp)
+// by the Chebyshev recurrence, in the CPU twin's order (`terms`: 0 or 8).
+fn profile_variation(lambda: real, profile: array<real, 8>, terms: real, span_cycles: real) -> real {
+    let c1 = cos_cycles(span_cycles);
+    let first = lambda * c1;
+    if (terms < real(0.5)) {
+        return first;
+    }
+    let two_c = c1 + c1;
+    var t_prev = real(1.0);
+    var t = c1;
+    var extra = profile[0];
+    for (var m = 1; m < 8; m++) {
+        let next = two_c * t - t_prev;
+        t_prev = t;
+        t = next;
+        extra += profile[m] * t;
+    }
+    return first + extra;
+}
+
+struct Contact {
+    force: real,     // F_c, N
+    in_contact: bool,
+    excess: real,    // F_s − F_c in deviation form, N
+}
+
+// `penalty_contact`: K = K0 (1 + variation), F_c = K · max(z_H,s + u_H, 0).
+fn penalty_contact(k0: real, variation: real, z_head_static: real, static_force: real, u_head: real) -> Contact {
+    let k = k0 + k0 * variation;
+    let penetration = z_head_static + u_head;
+    let in_contact = penetration > real(0.0);
+    let force = k * select(real(0.0), penetration, penetration > real(0.0));
+    let excess = select(static_force, -(variation * static_force) - k * u_head, in_contact);
+    return Contact(force, in_contact, excess);
+}
+
+// ---- src/stats/lowpass.rs: ButterworthState ------------------------------------------------
+
+var<private> filter_s1: array<real, 5>;
+var<private> filter_s2: array<real, 5>;
+
+// `ButterworthState::process` on x − offset.
+fn lowpass(f: Lowpass, x_in: real) -> real {
+    let n = u32(f.sections);
+    var x = x_in - f.offset;
+    for (var j = 0u; j < n; j++) {
+        let y = f.b0[j] * x + filter_s1[j];
+        filter_s1[j] = f.b1[j] * x - f.a1[j] * y + filter_s2[j];
+        filter_s2[j] = f.b2[j] * x - f.a2[j] * y;
+        x = y;
+    }
+    return x + f.offset;
+}
+
+// `ButterworthState::steady_state` of the constant input x0 − offset.
+fn lowpass_settle(f: Lowpass, x0: real) {
+    let n = u32(f.sections);
+    var x = x0 - f.offset;
+    for (var j = 0u; j < n; j++) {
+        let y = (f.b0[j] + f.b1[j] + f.b2[j]) * x / (real(1.0) + f.a1[j] + f.a2[j]);
+        filter_s2[j] = f.b2[j] * x - f.a2[j] * y;
+        filter_s1[j] = f.b1[j] * x - f.a1[j] * y + filter_s2[j];
+        x = y;
+    }
+}
+
+// ---- src/engine/time_loop.rs: the chunk loop of run_group -----------------------------------
+
+@compute @workgroup_size(WORKGROUP_SIZE)
+fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let i = gid.x;
+    if (i >= chunk.instances) {
+        return;
+    }
+    let clock = clocks[i];
+    let filtered = clock.lowpass.sections > real(0.5);
+    let carry = carries[i];
+    filter_s1 = carry.s1;
+    filter_s2 = carry.s2;
+    model_load(i);
+    let base = phases[chunk.slot * chunk.instances + i];
+    let out_block = chunk.slot * chunk.instances + i;
+    let series_base = out_block * chunk.series_stride;
+
+    // The chunk's sums, in the working precision (Block::fold).
+    var sum = real(0.0);
+    var sum2 = real(0.0);
+    var max_n = real(-1.0e30); // −∞ on the CPU; unused when the chunk counts no sample
+    var min_n = real(1.0e30);
+    var losses = real(0.0);
+    var events = real(0.0);
+    var prev_contact = carry.prev_contact;
+    var decimated_sum = carry.decimated_sum;
+    var decimated_count = chunk.decimated_count;
+    var emitted = 0u;
+
+    for (var k = 0u; k < chunk.steps; k++) {
+        let n = chunk.first_step + k;
+        // The track position of step n from the chunk's anchor (time_loop.rs: base + k · d).
+        let kr = real(chunk.anchor_offset + k);
+        let at = TrackPhase(fma(kr, clock.d_span, base.span_cycles), fma(kr, clock.d_beam, base.beam_cycles));
+        var out: StepOutput;
+        if (n == 0u) {
+            // Step 0 is the initial evaluation; the filter starts settled on its force.
+            out = model_initial(i, at);
+            prev_contact = select(real(0.0), real(1.0), out.in_contact);
+            if (filtered) {
+                lowpass_settle(clock.lowpass, out.contact_force);
+            }
+        } else {
+            out = model_step(i, at);
+        }
+        let contact = select(real(0.0), real(1.0), out.in_contact);
+        // The force the statistics see: F_c, or F_c through the low-pass (every step passes).
+        var force = out.contact_force;
+        if (filtered) {
+            force = lowpass(clock.lowpass, force);
+        }
+        if (n >= chunk.first_counted) {
+            let dev = force - clock.static_force;
+            sum += dev;
+            sum2 = fma(dev, dev, sum2);
+            max_n = select(force, max_n, max_n > force); // Real::max(max, force)
+            min_n = select(force, min_n, min_n < force); // Real::min(min, force)
+            losses += real(1.0) - contact;
+            events += prev_contact * (real(1.0) - contact);
+            decimated_sum += dev;
+            decimated_count += 1u;
+            if (decimated_count == chunk.decimation) {
+                series[series_base + emitted] = decimated_sum * clock.inv_decimation;
+                emitted += 1u;
+                decimated_sum = real(0.0);
+                decimated_count = 0u;
+            }
+        }
+        prev_contact = contact;
+    }
+
+    carries[i] = Carry(prev_contact, decimated_sum, filter_s1, filter_s2);
+    let excursion = model_store(i);
+    blocks[out_block] = Block(sum, sum2, max_n, min_n, losses, events, excursion);
+}

@@ -1,0 +1,282 @@
+//! The models the GPU runs: each one's kernel source and what a batch uploads for it (its
+//! coefficient structs, the size of its state, the rail tables it shares).
+//!
+//! Adding a model to the GPU means a [`Kernel`] variant, its `shaders/*.wgsl` (the five hooks
+//! of `shaders/common.wgsl`) and its arm in [`ModelData::new`]; the batch runner, the chunk
+//! loop and the statistics are the same for all.
+
+use super::layout::{buffer_bytes, reals_to_bytes};
+use crate::engine::{Precision, StepperKind};
+use crate::error::SimError;
+use crate::integrate::chain::{ChainCoefficients, ChainConstants, ChainState};
+use crate::integrate::coupled::{CoupledConstants, CoupledStepper, RailRef};
+use crate::integrate::explicit::{LinearCoefficients, LinearState};
+use crate::params::Params;
+use std::collections::HashMap;
+
+/// The code every kernel shares: the chunk loop, the statistics, the low-pass, the excitation.
+pub const COMMON_WGSL: &str = include_str!("../../../shaders/common.wgsl");
+
+/// A model's kernel.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum Kernel {
+    /// The 2-DOF collector on the stiffness rail (`shaders/linear.wgsl`).
+    Linear,
+    /// The chain collector on the stiffness rail (`shaders/chain.wgsl`).
+    Chain,
+    /// Any collector on the dynamic rail (`shaders/coupled.wgsl`).
+    Coupled,
+}
+
+impl Kernel {
+    /// Every kernel, in the order the engine builds their pipelines.
+    pub const ALL: [Kernel; 3] = [Kernel::Linear, Kernel::Chain, Kernel::Coupled];
+
+    /// The kernel that runs instances of `kind`.
+    pub fn of(kind: StepperKind) -> Self {
+        match kind {
+            StepperKind::TwoMass => Kernel::Linear,
+            StepperKind::Chain => Kernel::Chain,
+            StepperKind::Coupled => Kernel::Coupled,
+        }
+    }
+
+    /// The model's shader file, relative to the crate.
+    pub fn file(self) -> &'static str {
+        match self {
+            Kernel::Linear => "shaders/linear.wgsl",
+            Kernel::Chain => "shaders/chain.wgsl",
+            Kernel::Coupled => "shaders/coupled.wgsl",
+        }
+    }
+
+    /// Reals of one instance's coefficient struct (the `instances` buffer's element).
+    pub fn instance_reals(self) -> u64 {
+        let bytes = match self {
+            Kernel::Linear => std::mem::size_of::<LinearCoefficients<f64>>(),
+            Kernel::Chain => std::mem::size_of::<ChainConstants<f64>>(),
+            Kernel::Coupled => std::mem::size_of::<CoupledConstants<f64>>(),
+        };
+        (bytes / std::mem::size_of::<f64>()) as u64
+    }
+
+    /// Reals of state per instance in a batch of `params` (the coupled model's grows with the
+    /// most modes of any rail in the batch).
+    pub fn state_reals<'a>(self, params: impl IntoIterator<Item = &'a Params>) -> u64 {
+        let reals = |bytes: usize| (bytes / std::mem::size_of::<f64>()) as u64;
+        match self {
+            Kernel::Linear => reals(std::mem::size_of::<LinearState<f64>>()),
+            Kernel::Chain => reals(std::mem::size_of::<ChainState<f64>>()),
+            Kernel::Coupled => {
+                let modes = params
+                    .into_iter()
+                    .map(|p| p.catenary.modes.unwrap_or(0))
+                    .max()
+                    .unwrap_or(0);
+                COUPLED_FIXED_SLOTS + 3 * modes as u64
+            }
+        }
+    }
+
+    /// An upper bound of the loop iterations one step of the kernel makes with `state_reals`
+    /// reals of state (every loop of `shaders/common.wgsl` and the model's, the low-pass's and
+    /// the FE profile's at their longest).
+    pub fn loop_iterations_per_step(self, state_reals: u64) -> u64 {
+        let shared = 5 + 8; // low-pass sections, FE profile terms
+        shared
+            + match self {
+                Kernel::Linear => 1,
+                Kernel::Chain => 1 + 4 * 4,
+                Kernel::Coupled => {
+                    1 + 8 * 4 + 2 * state_reals.saturating_sub(COUPLED_FIXED_SLOTS) / 3 + 8
+                }
+            }
+    }
+
+    /// The model's WGSL (before `shaders/common.wgsl` and the precision are prepended).
+    pub fn source(self) -> &'static str {
+        match self {
+            Kernel::Linear => include_str!("../../../shaders/linear.wgsl"),
+            Kernel::Chain => include_str!("../../../shaders/chain.wgsl"),
+            Kernel::Coupled => include_str!("../../../shaders/coupled.wgsl"),
+        }
+    }
+}
+
+/// What one batch of a model uploads beside the clocks.
+pub struct ModelData {
+    /// The `instances` buffer: one coefficient struct per instance, in `precision`.
+    pub instances: Vec<u8>,
+    /// Reals of state per instance (the `states` buffer holds `instances ×` this, zeroed).
+    pub state_reals: u64,
+    /// The `rail` buffer: the tables of every distinct rail in the batch (empty for the
+    /// stiffness rail).
+    pub rail: Vec<u8>,
+}
+
+/// The most reals an f32 rail buffer may hold: its offsets are reals, exact up to 2²⁴.
+const F32_EXACT_OFFSETS: usize = 1 << 24;
+
+impl ModelData {
+    /// The data of `params` (all of `kernel`'s kind, all built) in `precision`.
+    pub fn new(kernel: Kernel, params: &[&Params], precision: Precision) -> Result<Self, SimError> {
+        let state_reals = kernel.state_reals(params.iter().copied());
+        match kernel {
+            Kernel::Linear => {
+                let c: Vec<LinearCoefficients<f64>> =
+                    params.iter().map(|p| LinearCoefficients::new(p)).collect();
+                Ok(ModelData {
+                    instances: buffer_bytes(&c, precision),
+                    state_reals,
+                    rail: Vec::new(),
+                })
+            }
+            Kernel::Chain => {
+                let c = params
+                    .iter()
+                    .map(|p| ChainCoefficients::of(p).map(|c| c.k))
+                    .collect::<Result<Vec<_>, _>>()
+                    .map_err(|e| {
+                        SimError::Gpu(format!("a chain that model::build accepted: {e}"))
+                    })?;
+                Ok(ModelData {
+                    instances: buffer_bytes(&c, precision),
+                    state_reals,
+                    rail: Vec::new(),
+                })
+            }
+            Kernel::Coupled => coupled(params, state_reals, precision),
+        }
+    }
+}
+
+/// State slots of a coupled instance before its modes (`shaders/coupled.wgsl` SLOT_MODES):
+/// u, v, a of a chain of at most four masses and the bogie's y, ẏ, ÿ.
+const COUPLED_FIXED_SLOTS: u64 = 15;
+
+/// The coupled model's batch: each distinct (rail, Δt) once in the rail buffer, each instance
+/// pointing at its own.
+fn coupled(
+    params: &[&Params],
+    state_reals: u64,
+    precision: Precision,
+) -> Result<ModelData, SimError> {
+    let mut rail: Vec<f64> = Vec::new();
+    let mut placed: HashMap<(usize, u64), RailRef<f64>> = HashMap::new();
+    let mut constants = Vec::with_capacity(params.len());
+    for p in params {
+        let stepper = CoupledStepper::of(p).map_err(|e| {
+            SimError::Gpu(format!("a dynamic rail that model::build accepted: {e}"))
+        })?;
+        let c = stepper.coefficients();
+        let key = (std::sync::Arc::as_ptr(c.rail()) as usize, c.dt().to_bits());
+        let at = *placed
+            .entry(key)
+            .or_insert_with(|| append_rail(&mut rail, &stepper));
+        constants.push(stepper.constants(at));
+    }
+    if precision == Precision::F32 && rail.len() >= F32_EXACT_OFFSETS {
+        return Err(SimError::Gpu(format!(
+            "the batch's rail tables hold {} reals, more than f32 offsets address exactly (2^24): \
+             use --precision f64 or fewer modes or elements",
+            rail.len()
+        )));
+    }
+    Ok(ModelData {
+        instances: buffer_bytes(&constants, precision),
+        state_reals,
+        rail: reals_to_bytes(&rail, precision),
+    })
+}
+
+/// Appends `stepper`'s rail tables to `rail` (layout of [`RailRef`]); returns where they are.
+fn append_rail(rail: &mut Vec<f64>, stepper: &CoupledStepper) -> RailRef<f64> {
+    let c = stepper.coefficients();
+    let dynamic = c.rail();
+    let t = dynamic.tables();
+    let (coef_a, coef_b, coef_c) = c.modal().coefficients();
+    let offset = |values: &mut dyn Iterator<Item = f64>, rail: &mut Vec<f64>| {
+        let at = rail.len() as f64;
+        rail.extend(values);
+        at
+    };
+    let coefficients = offset(
+        &mut (0..dynamic.modes())
+            .flat_map(|j| [coef_a[j], coef_b[j], coef_c[j], dynamic.omegas()[j]]),
+        rail,
+    );
+    let table = offset(&mut dynamic.mode_table().iter().copied(), rail);
+    let sag = offset(&mut t.sag.iter().copied(), rail);
+    let joint_start = offset(&mut t.joint_start.iter().map(|&k| k as f64), rail);
+    let joints = offset(&mut t.joints.iter().copied(), rail);
+    RailRef {
+        modes: dynamic.modes() as f64,
+        elements: t.elements as f64,
+        h: t.h,
+        inv_h: t.inv_h,
+        bubble_scale: t.bubble_scale,
+        sag_bubble: t.sag_bubble,
+        joint_sag_scale: t.joint_sag_scale,
+        coefficients,
+        table,
+        sag,
+        joint_start,
+        joints,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The side rail of `tests/gpu_models.rs` with `modes` modes.
+    fn side_rail(modes: u32) -> Params {
+        let mut b = crate::params::ParamsBuilder::defaults();
+        for a in [
+            "pantograph.friction_frame = 0.0",
+            "catenary.model = \"dynamic\"",
+            "catenary.ei = 12000.0",
+            "catenary.mass_per_m = 4.0",
+            "catenary.k_support = 55000.0",
+            "catenary.m_support = 1.5",
+            "catenary.spans = 30",
+            "catenary.contact_stiffness = 1.0e6",
+            "catenary.elements_per_span = 4",
+            "simulation.skip_spans = 2",
+            "simulation.end_skip_spans = 2",
+        ] {
+            b.set_assignment(a, "test").unwrap();
+        }
+        b.set_assignment(&format!("catenary.modes = {modes}"), "test")
+            .unwrap();
+        crate::model::validated(&b).unwrap()
+    }
+
+    #[test]
+    fn the_rail_buffer_holds_the_cpu_rails_tables_where_the_instance_points() {
+        let p = side_rail(7);
+        let data = ModelData::new(Kernel::Coupled, &[&p], Precision::F64).unwrap();
+        let rail: Vec<f64> = bytemuck::pod_collect_to_vec(&data.rail);
+        let c: Vec<CoupledConstants<f64>> = bytemuck::pod_collect_to_vec(&data.instances);
+        let r = c[0].rail;
+        let stepper = CoupledStepper::of(&p).unwrap();
+        let dynamic = stepper.coefficients().rail().clone();
+        let (ca, cb, cc) = stepper.coefficients().modal().coefficients();
+        assert_eq!(r.modes as usize, dynamic.modes());
+        for j in 0..dynamic.modes() {
+            let at = r.coefficients as usize + 4 * j;
+            assert_eq!(
+                &rail[at..at + 4],
+                &[ca[j], cb[j], cc[j], dynamic.omegas()[j]]
+            );
+        }
+        for e in 0..dynamic.elements() {
+            let at = r.table as usize + e * dynamic.modes() * 4;
+            assert_eq!(
+                &rail[at..at + 4 * dynamic.modes()],
+                dynamic.element_modes(e)
+            );
+        }
+        assert_eq!(data.state_reals, 15 + 3 * 7);
+    }
+}
