@@ -3,7 +3,7 @@
 # "Performance"): the linear 2-DOF model on the stiffness rail (f32, f64), the metro case of
 # sweeps/metro-rigid-ocs.toml on the dynamic rail at 100 modes (f32, f64; 3-mass chain, 20 Hz
 # filter) and the same chain collector on the stiffness rail (f32), each at 1e3, 1e4, 1e5 and 1e6
-# instances on the GPU and at 1e3 on the CPU. Each line: case, engine, precision, instances,
+# instances on the GPU and at 1e3 on the CPU (the line cases all at 60 km/h, the 2-DOF at 20–80). Each line: case, engine, precision, instances,
 # instance-steps/s, the adapter (or the CPU's SIMD level).
 #
 #   bash benches/gpu.sh            # builds --release first; about 5 minutes on one data-centre GPU
@@ -43,8 +43,9 @@ line=(
   --set simulation.dt=0.0001 --set simulation.lowpass_hz=20.0 --set simulation.skip=0
   --set simulation.skip_spans=2 --set simulation.end_skip_spans=2
 )
-dynamic=("${chain[@]}" "${line[@]}" --set 'catenary.model="dynamic"')
-stiff_chain=("${chain[@]}" "${line[@]}" --set 'catenary.model="stiffness"')
+# On a line the run's length depends on the speed: one speed (60 km/h) makes one batch.
+dynamic=("${chain[@]}" "${line[@]}" --set 'catenary.model="dynamic"' --speed 60)
+stiff_chain=("${chain[@]}" "${line[@]}" --set 'catenary.model="stiffness"' --speed 60)
 linear=(--duration "$linear_s")
 
 # One measurement: case, engine, precision, instances, then the bench arguments.
@@ -53,6 +54,8 @@ measure() {
   local out
   if ! out=$("$bin" bench --engine "$engine" --precision "$precision" --instances "$n" --json "$@" 2>/dev/null); then
     printf '%-22s %-4s %-4s %9s  %s\n' "$case" "$engine" "$precision" "$n" "failed (see: $bin bench --engine $engine --precision $precision ...)"
+    # The short form is CI's check that every case runs: a failure fails it.
+    (( short )) && exit 1
     return 0
   fi
   python3 -c '

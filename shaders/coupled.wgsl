@@ -6,6 +6,9 @@
 // (`src/model/rail_dynamic.rs`). `tests/gpu_parity.rs` ties the two engines together; keep
 // every expression in the order of its CPU twin so that the roundings agree.
 //
+// Both the chain and the modes step in increment form (u ← u + Δ), as on the CPU, so that f32
+// keeps the stiffness that 4M/Δt² would swamp in the total form.
+//
 // Memory: the rail's tables (per-mode Newmark coefficients, the mode table `[element][mode][4]`,
 // the nodal sag and the joints) are in `rail`, shared by every instance on that rail and read
 // through the cache; each instance's state is in `states` as a structure of arrays across the
@@ -25,6 +28,7 @@ const SLOT_MODES = 15u;
 // `NewmarkChainConstants` (src/integrate/coupled/chain.rs).
 struct NewmarkChainConstants {
     m: array<real, 4>,        // m_i, kg
+    k: array<real, 4>,        // k_i, N/m (k_n to the vehicle)
     c: array<real, 4>,        // c_i, N·s/m
     base: array<real, 4>,     // ζ load per unit ζ, kg
     lower: array<real, 4>,    // LDLᵀ of K̂: sub-diagonal multipliers
@@ -34,7 +38,6 @@ struct NewmarkChainConstants {
     f_s: real,                // F_s, N
     a0: real,                 // 4/Δt², 1/s²
     a1: real,                 // 4/Δt, 1/s
-    two_dt: real,             // 2/Δt, 1/s
     half_dt: real,            // Δt/2, s
 }
 
@@ -47,7 +50,7 @@ struct RailRef {
     bubble_scale: real,       // h³ / (3 EI), m/N
     sag_bubble: real,         // m
     joint_sag_scale: real,    // m
-    coefficients: real,       // offset of (A_j, B_j, C_j, ω_j) per mode
+    coefficients: real,       // offset of (A_j − 1, B_j, C_j, ω_j) per mode
     table: real,              // offset of the mode table [element][mode][4]
     sag: real,                // offset of the nodal sag (w, θ) per node
     joint_start: real,        // offset of the joints' CSR starts per element
@@ -148,25 +151,25 @@ fn mode_value(e: u32, j: u32, n: vec4<real>) -> real {
 
 // ---- src/integrate/coupled/chain.rs ---------------------------------------------------------
 
-// `ChainNewmark::predict`: the free solution y under base acceleration `zeta`.
+// `ChainNewmark::predict`: the free increment Δ under base acceleration `zeta` (increment form).
 fn chain_predict(zeta: real) -> array<real, 4> {
     let k = c.chain;
     let n = n_chain;
     var r: array<real, 4>;
-    var w: array<real, 4>;
+    var below = real(0.0); // f_{i−1}
     for (var i = 0u; i < n; i++) {
-        w[i] = k.two_dt * u[i] + v[i];
-        r[i] = k.m[i] * (k.a0 * u[i] + k.a1 * v[i] + a[i]) - k.base[i] * zeta;
-    }
-    for (var i = 0u; i < n; i++) {
-        r[i] += k.c[i] * w[i];
+        var u_next = real(0.0);
+        var v_next = real(0.0);
         if (i + 1u < n) {
-            r[i] -= k.c[i] * w[i + 1u];
-            r[i + 1u] += k.c[i] * (w[i + 1u] - w[i]);
+            u_next = u[i + 1u];
+            v_next = v[i + 1u];
         }
+        let f = k.k[i] * (u_next - u[i]) - k.c[i] * (v_next - v[i]);
+        r[i] = k.m[i] * (k.a1 * v[i] + a[i]) - k.base[i] * zeta + f - below;
+        below = f;
     }
     r[0] += k.f_s;
-    // `solve`: K̂ y = r.
+    // `solve`: K̂ Δ = r.
     for (var i = 1u; i < n; i++) {
         r[i] -= k.lower[i - 1u] * r[i - 1u];
     }
@@ -180,13 +183,13 @@ fn chain_predict(zeta: real) -> array<real, 4> {
 }
 
 // `ChainNewmark::correct`.
-fn chain_correct(y: array<real, 4>, force: real) {
+fn chain_correct(delta: array<real, 4>, force: real) {
     let k = c.chain;
     for (var i = 0u; i < n_chain; i++) {
-        let u_new = y[i] - force * k.gc[i];
-        let a_new = k.a0 * (u_new - u[i]) - k.a1 * v[i] - a[i];
+        let du = delta[i] - force * k.gc[i];
+        let a_new = k.a0 * du - k.a1 * v[i] - a[i];
         v[i] += k.half_dt * (a[i] + a_new);
-        u[i] = u_new;
+        u[i] += du;
         a[i] = a_new;
     }
 }
@@ -210,7 +213,7 @@ fn modal_predict(i: u32, e: u32, n: vec4<real>) -> ModalPrediction {
         let ca = rail[coefs + 4u * j];
         let cb = rail[coefs + 4u * j + 1u];
         let cc = rail[coefs + 4u * j + 2u];
-        let y = ca * q + cb * qd + cc * qdd;
+        let y = q + (ca * q + cb * qd + cc * qdd);
         phi_y += p * y;
         compliance += p * p * cc;
     }
@@ -231,10 +234,10 @@ fn modal_correct(i: u32, e: u32, n: vec4<real>, force: real) {
         let ca = rail[coefs + 4u * j];
         let cb = rail[coefs + 4u * j + 1u];
         let cc = rail[coefs + 4u * j + 2u];
-        let q_new = ca * q + cb * qd + cc * (qdd + p * force);
-        let a_new = k.a0 * (q_new - q) - k.a1 * qd - qdd;
+        let dq = ca * q + cb * qd + cc * (qdd + p * force);
+        let a_new = k.a0 * dq - k.a1 * qd - qdd;
         states[iqd] = qd + k.half_dt * (qdd + a_new);
-        states[iq] = q_new;
+        states[iq] = q + dq;
         states[iqdd] = a_new;
     }
 }
@@ -306,7 +309,7 @@ fn model_step(i: u32, at: TrackPhase) -> StepOutput {
     let modal = modal_predict(i, loc.e, n);
     let y = chain_predict(zeta);
     let s_chain = c.chain.gc[0];
-    let g_free = c.head_static - static_sag_local(loc.e, loc.xi, n) + y[0] - modal.phi_y;
+    let g_free = c.head_static - static_sag_local(loc.e, loc.xi, n) + (u[0] + y[0]) - modal.phi_y;
     let kc = c.contact_stiffness;
     let total = s_chain + modal.compliance + bubble_at(loc.xi);
     let force = kc * max(g_free, real(0.0)) / (real(1.0) + kc * total);

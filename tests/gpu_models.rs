@@ -1,8 +1,7 @@
 //! The GPU kernels of the chain collector (`shaders/chain.wgsl`) and the dynamic rail
 //! (`shaders/coupled.wgsl`), and the low-pass of the common chunk loop, against the CPU engine,
 //! instance by instance, on batches that include loss of contact: f64 within 1e-10 relative
-//! on F_m, σ, max and min with equal loss counts; f32 within 1e-3 of the f64 CPU on the
-//! stiffness rail (within 2e-2 on the dynamic rail, see below). Also the
+//! on F_m, σ, max and min with equal loss counts; f32 within 1e-3 of the f64 CPU. Also the
 //! engine's sizing (batches bounded by a storage binding forced below the adapter's) and the
 //! precision fallback when the adapter has no `SHADER_F64`.
 //!
@@ -171,31 +170,13 @@ fn every_kernel_matches_the_cpu_in_f64_and_f32_with_contact_loss() {
     } else {
         common::skip_gpu_test("the f64 half: the adapter has no SHADER_F64");
     }
+    // f32 keeps within 1e-3 on the dynamic rail too because both its parts step in increment
+    // form (`integrate::coupled`; in the total form it was 1.1e-2 here).
     let got = gpu
         .run_linear(&ps, Precision::F32, &|_| {})
         .expect("f32 gpu run");
-    let (stiffness, dynamic): (Vec<usize>, Vec<usize>) =
-        (0..ps.len()).partition(|&i| StepperKind::of(&ps[i]) != StepperKind::Coupled);
-    let pick = |r: &[RunResult], index: &[usize]| -> Vec<RunResult> {
-        index.iter().map(|&i| r[i].clone()).collect()
-    };
-    let (worst, _) = deviation(
-        "f32 GPU vs f64 CPU, stiffness rail",
-        &pick(&got, &stiffness),
-        &pick(&reference, &stiffness),
-        false,
-    );
-    assert!(worst <= 1e-3, "f32, stiffness rail: {worst:.2e} > 1e-3");
-    // The dynamic rail in f32 is not within 1e-3 (measured 1.1e-2 here): Newmark's displacement
-    // update q ← A q + …, with A = 1 − O(ω²Δt²), rounds the low modes' stiffness away in f32.
-    // This bound records today's accuracy; README "GPU engine" says to use f64 for it.
-    let (worst, _) = deviation(
-        "f32 GPU vs f64 CPU, dynamic rail",
-        &pick(&got, &dynamic),
-        &pick(&reference, &dynamic),
-        false,
-    );
-    assert!(worst <= 2e-2, "f32, dynamic rail: {worst:.2e} > 2e-2");
+    let (worst, _) = deviation("f32 GPU vs f64 CPU", &got, &reference, false);
+    assert!(worst <= 1e-3, "f32: {worst:.2e} > 1e-3");
 }
 
 #[test]

@@ -3,7 +3,7 @@
 //! The batch is N instances of the collector (or of `--params`/`--set`), identical except for
 //! the speed, spread linearly over 20–80 km/h:
 //!
-//! speed_i = 20 + 60 · i / (N − 1) km/h, i = 0 … N − 1 (N = 1: 20 km/h),
+//! speed_i = 20 + 60 · i / (N − 1) km/h, i = 0 … N − 1 (N = 1: 20 km/h), or all at `--speed`,
 //!
 //! and, when `--duration S` is given, `simulation.duration = S` and
 //! `simulation.skip = min(skip of the file, S / 4)` (so a short run keeps a window to count).
@@ -39,6 +39,11 @@ pub struct BenchArgs {
     /// Simulated time per instance, s (default: the parameter file's).
     #[arg(long, value_name = "S")]
     duration: Option<f64>,
+    /// Run every instance at this speed, km/h, instead of spreading them over 20–80 km/h (on a
+    /// line, `catenary.spans`, the run's length depends on the speed, and the engines batch
+    /// instances of equal step counts together).
+    #[arg(long, value_name = "KMH")]
+    speed: Option<f64>,
     /// Working precision.
     #[arg(long, value_enum, default_value = "f64")]
     precision: PrecisionArg,
@@ -134,7 +139,9 @@ fn batch(args: &BenchArgs) -> Result<Vec<Params>> {
     Ok((0..args.instances)
         .map(|i| {
             let mut p = base.clone();
-            p.simulation.speed_kmh = bench_speed_kmh(i, args.instances);
+            p.simulation.speed_kmh = args
+                .speed
+                .unwrap_or_else(|| bench_speed_kmh(i, args.instances));
             p
         })
         .collect())

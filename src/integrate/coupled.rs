@@ -39,7 +39,12 @@
 //! `g_free / (1 + k_c S)`, of the sign of the predicted `g_free` (1 + k_c S > 0), so predicting
 //! "in contact" when g_free > 0 and "separated" otherwise never needs a flip, and the step is
 //! exact for the penalty spring. Per step: O(modes) for the modal part (diagonal), O(n) for the
-//! chain (a pre-factorised tridiagonal LDLᵀ), no allocation. The arithmetic is `+ − × ÷` and one
+//! chain (a pre-factorised tridiagonal LDLᵀ), no allocation.
+//!
+//! Both parts are solved for the increment x − x_n rather than for x (subtracting B x_n from the
+//! right-hand side): the same solution, but its rounding is that of the small increment, not of
+//! the 4M/Δt²-dominated total, so that f32 (the GPU's `shaders/coupled.wgsl`) keeps the
+//! stiffnesses. The arithmetic is `+ − × ÷` and one
 //! `max`, ready to become generic over [`crate::real::Real`].
 
 use super::base_motion::BaseMotion;
@@ -250,13 +255,14 @@ impl CoupledCoefficients {
         let (e, xi) = rail.shape_at(x_c);
         let n = rail.shape_functions(xi);
         let (phi_y, s_rail) = self.modal.predict(&s.rail, e, &n);
-        let mut y = [0.0; MAX_CHAIN];
-        let s_chain = self.chain.predict(&s.u, &s.v, &s.a, zeta, &mut y);
-        let g_free = self.head_static - rail.static_sag_local(e, xi) + y[0] - phi_y;
+        let mut delta = [0.0; MAX_CHAIN];
+        let s_chain = self.chain.predict(&s.u, &s.v, &s.a, zeta, &mut delta);
+        let g_free = self.head_static - rail.static_sag_local(e, xi) + (s.u[0] + delta[0]) - phi_y;
         let kc = self.contact_stiffness;
         let total = s_chain + s_rail + rail.bubble_at(xi);
         let force = kc * g_free.max(0.0) / (1.0 + kc * total);
-        self.chain.correct(&mut s.u, &mut s.v, &mut s.a, &y, force);
+        self.chain
+            .correct(&mut s.u, &mut s.v, &mut s.a, &delta, force);
         self.modal.correct(&mut s.rail, e, &n, force);
         StepOutput {
             contact_force: force,
@@ -349,7 +355,7 @@ fn output(out: StepOutput) -> stepping::StepOutput<f64> {
 
 /// Where an instance's rail sits in a GPU batch's shared rail buffer, and the mesh's scalars
 /// ([`crate::model::rail_dynamic::RailTables`]). Offsets count reals from the buffer's start:
-/// `coefficients` holds (A_j, B_j, C_j, ω_j) per mode ([`ModalNewmark::coefficients`]),
+/// `coefficients` holds (A_j − 1, B_j, C_j, ω_j) per mode ([`ModalNewmark::coefficients`]),
 /// `table` the mode table ([`DynamicRail::mode_table`]), `sag` the nodal sag, `joint_start` and
 /// `joints` the joints inside elements.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]

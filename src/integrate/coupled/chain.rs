@@ -27,6 +27,8 @@ pub enum BaseExcitation {
 pub struct NewmarkChainConstants<T> {
     /// m_i, kg (0 beyond the chain).
     pub m: [T; MAX_CHAIN],
+    /// k_i, N/m: k_i joins mass i to mass i + 1, the last one to the vehicle.
+    pub k: [T; MAX_CHAIN],
     /// c_i, N·s/m.
     pub c: [T; MAX_CHAIN],
     /// The base-excitation load per unit ζ, kg.
@@ -40,10 +42,9 @@ pub struct NewmarkChainConstants<T> {
     pub statics: [T; MAX_CHAIN],
     /// F_s, N.
     pub f_s: T,
-    /// 4/Δt², 1/s²; 4/Δt, 1/s; 2/Δt, 1/s; Δt/2, s.
+    /// 4/Δt², 1/s²; 4/Δt, 1/s; Δt/2, s.
     pub a0: T,
     pub a1: T,
-    pub two_dt: T,
     pub half_dt: T,
 }
 
@@ -68,12 +69,12 @@ impl ChainNewmark {
                 f_s: spec.static_force,
                 a0,
                 a1,
-                two_dt,
                 half_dt: dt / 2.0,
                 ..NewmarkChainConstants::default()
             },
         };
         ch.k.m[..n].copy_from_slice(&spec.masses);
+        ch.k.k[..n].copy_from_slice(&spec.stiffnesses);
         ch.k.c[..n].copy_from_slice(&spec.dampings);
         match base {
             BaseExcitation::Head => ch.k.base[0] = spec.masses[0],
@@ -135,8 +136,11 @@ impl ChainNewmark {
         }
     }
 
-    /// The free solution y (no contact force) at t_{n+1} under base acceleration `zeta`; returns
-    /// the head's compliance to the contact force, `(K̂⁻¹)_11` [m/N].
+    /// The free increment Δ (no contact force) from t_n to t_{n+1} under base acceleration
+    /// `zeta`, solved in increment form, K̂ Δ = F_s e_1 − b ζ − K u + C u̇ + M (a1 u̇ + ü) (the
+    /// total form K̂ y = r subtracts K̂ u from both sides; solving for the small increment keeps
+    /// the chain's stiffness against 4M/Δt² in f32 too); returns the head's compliance to the
+    /// contact force, `(K̂⁻¹)_11` [m/N].
     #[inline]
     pub fn predict(
         &self,
@@ -144,44 +148,45 @@ impl ChainNewmark {
         v: &[f64],
         a: &[f64],
         zeta: f64,
-        y: &mut [f64; MAX_CHAIN],
+        delta: &mut [f64; MAX_CHAIN],
     ) -> f64 {
         let n = self.n;
         let mut r = [0.0; MAX_CHAIN];
-        let mut w = [0.0; MAX_CHAIN];
+        // Spring and damper i pull mass i towards mass i + 1 (the base beyond the chain) with
+        // f_i = k_i (u_{i+1} − u_i) − c_i (v_{i+1} − v_i): the C u̇ of the increment form enters
+        // with the opposite sign to the K u.
+        let mut below = 0.0; // f_{i−1}
         for i in 0..n {
-            w[i] = self.k.two_dt * u[i] + v[i];
-            r[i] =
-                self.k.m[i] * (self.k.a0 * u[i] + self.k.a1 * v[i] + a[i]) - self.k.base[i] * zeta;
-        }
-        // r += C w, C tridiagonal: c_i between i and i + 1, c_n to ground.
-        for i in 0..n {
-            r[i] += self.k.c[i] * w[i];
-            if i + 1 < n {
-                r[i] -= self.k.c[i] * w[i + 1];
-                r[i + 1] += self.k.c[i] * (w[i + 1] - w[i]);
-            }
+            let (u_next, v_next) = if i + 1 < n {
+                (u[i + 1], v[i + 1])
+            } else {
+                (0.0, 0.0)
+            };
+            let f = self.k.k[i] * (u_next - u[i]) - self.k.c[i] * (v_next - v[i]);
+            r[i] = self.k.m[i] * (self.k.a1 * v[i] + a[i]) - self.k.base[i] * zeta + f - below;
+            below = f;
         }
         r[0] += self.k.f_s;
-        self.solve(&mut r, y);
+        self.solve(&mut r, delta);
         self.k.gc[0]
     }
 
-    /// Advances (u, v, a) to t_{n+1} from the free solution `y` and the contact force `force`.
+    /// Advances (u, v, a) to t_{n+1} from the free increment `delta` and the contact force
+    /// `force`.
     #[inline]
     pub fn correct(
         &self,
         u: &mut [f64],
         v: &mut [f64],
         a: &mut [f64],
-        y: &[f64; MAX_CHAIN],
+        delta: &[f64; MAX_CHAIN],
         force: f64,
     ) {
         for i in 0..self.n {
-            let u_new = y[i] - force * self.k.gc[i];
-            let a_new = self.k.a0 * (u_new - u[i]) - self.k.a1 * v[i] - a[i];
+            let du = delta[i] - force * self.k.gc[i];
+            let a_new = self.k.a0 * du - self.k.a1 * v[i] - a[i];
             v[i] += self.k.half_dt * (a[i] + a_new);
-            u[i] = u_new;
+            u[i] += du;
             a[i] = a_new;
         }
     }

@@ -29,6 +29,11 @@ impl ModalState {
 /// With `a0 = 4/Δt²`, `a1 = 4/Δt`, `c_j = 2ζ_jω_j` and `d_j = ω_j² + 2c_j/Δt + a0`, the
 /// displacement at t_{n+1} is `q_j = A_j q_j,n + B_j q̇_j,n + C_j q̈_j,n + C_j φ_j F`, with
 /// `A_j = (a0 + 2c_j/Δt)/d_j`, `B_j = (a1 + c_j)/d_j`, `C_j = 1/d_j`.
+///
+/// It is evaluated as an increment, `q_j = q_j,n + Δq_j` with
+/// `Δq_j = (A_j − 1) q_j,n + B_j q̇_j,n + C_j (q̈_j,n + φ_j F)` and `A_j − 1 = −ω_j² C_j`
+/// formed in f64: A_j itself is 1 − O(ω²Δt²), whose rounding in f32 would take the low modes'
+/// stiffness with it (the GPU's f32 kernel evaluates the same form).
 #[derive(Debug, Clone)]
 pub struct ModalNewmark {
     rail: Arc<DynamicRail>,
@@ -36,6 +41,7 @@ pub struct ModalNewmark {
     a0: f64,
     a1: f64,
     half_dt: f64,
+    /// A_j − 1 = −ω_j² C_j.
     coef_a: Vec<f64>,
     coef_b: Vec<f64>,
     coef_c: Vec<f64>,
@@ -58,7 +64,7 @@ impl ModalNewmark {
             let w = rail.omegas()[j];
             let c = 2.0 * rail.damping_ratios()[j] * w;
             let d = w * w + 2.0 * c / dt + a0;
-            coef_a[j] = (a0 + 2.0 * c / dt) / d;
+            coef_a[j] = -(w * w) / d;
             coef_b[j] = (a1 + c) / d;
             coef_c[j] = 1.0 / d;
         }
@@ -84,8 +90,8 @@ impl ModalNewmark {
         self.dt
     }
 
-    /// The step's per-mode coefficients (A_j, B_j, C_j) of the type doc, dimensionless, s and
-    /// s² (C_j = 1/d_j).
+    /// The step's per-mode coefficients (A_j − 1, B_j, C_j) of the type doc, dimensionless, s
+    /// and s² (C_j = 1/d_j).
     pub fn coefficients(&self) -> (&[f64], &[f64], &[f64]) {
         (&self.coef_a, &self.coef_b, &self.coef_c)
     }
@@ -101,7 +107,7 @@ impl ModalNewmark {
         let states = s.q.iter().zip(&s.qd).zip(&s.qdd);
         for ((((ca, cb), cc), ((q, qd), qdd)), b) in coefs.zip(states).zip(block.chunks_exact(4)) {
             let p = n[0] * b[0] + n[1] * b[1] + n[2] * b[2] + n[3] * b[3];
-            let y = ca * q + cb * qd + cc * qdd;
+            let y = q + (ca * q + cb * qd + cc * qdd);
             phi_y += p * y;
             compliance += p * p * cc;
         }
@@ -117,10 +123,10 @@ impl ModalNewmark {
         let states = s.q.iter_mut().zip(s.qd.iter_mut()).zip(s.qdd.iter_mut());
         for ((((ca, cb), cc), ((q, qd), qdd)), b) in coefs.zip(states).zip(block.chunks_exact(4)) {
             let p = n[0] * b[0] + n[1] * b[1] + n[2] * b[2] + n[3] * b[3];
-            let q_new = ca * *q + cb * *qd + cc * (*qdd + p * force);
-            let a_new = self.a0 * (q_new - *q) - self.a1 * *qd - *qdd;
+            let dq = ca * *q + cb * *qd + cc * (*qdd + p * force);
+            let a_new = self.a0 * dq - self.a1 * *qd - *qdd;
             *qd += self.half_dt * (*qdd + a_new);
-            *q = q_new;
+            *q += dq;
             *qdd = a_new;
         }
     }
