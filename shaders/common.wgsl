@@ -229,6 +229,12 @@ fn profile_variation(lambda: real, profile: array<real, 8>, terms: real, span_cy
     return first + extra;
 }
 
+// `catenary::positive_part`: max(x, 0) that keeps a NaN (a non-finite state makes its instance
+// diverged instead of counting a loss of contact).
+fn positive_part(x: real) -> real {
+    return select(x, real(0.0), x < real(0.0));
+}
+
 struct Contact {
     force: real,     // F_c, N
     in_contact: bool,
@@ -240,7 +246,7 @@ fn penalty_contact(k0: real, variation: real, z_head_static: real, static_force:
     let k = k0 + k0 * variation;
     let penetration = z_head_static + u_head;
     let in_contact = penetration > real(0.0);
-    let force = k * select(real(0.0), penetration, penetration > real(0.0));
+    let force = k * positive_part(penetration);
     let excess = select(static_force, -(variation * static_force) - k * u_head, in_contact);
     return Contact(force, in_contact, excess);
 }

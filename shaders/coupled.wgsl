@@ -275,7 +275,7 @@ fn model_initial(i: u32, at: TrackPhase) -> StepOutput {
     let s0 = k.statics[0];
     let g_free = c.head_static - static_sag_local(loc.e, loc.xi, n) + k.f_s * s0;
     let kc = c.contact_stiffness;
-    let force = kc * max(g_free, real(0.0)) / (real(1.0) + kc * (s0 + c_rail));
+    let force = kc * positive_part(g_free) / (real(1.0) + kc * (s0 + c_rail));
     for (var j = 0u; j < n_modes; j++) {
         let p = mode_value(loc.e, j, n);
         let w = rail[coefs + 4u * j + 3u];
@@ -312,7 +312,7 @@ fn model_step(i: u32, at: TrackPhase) -> StepOutput {
     let g_free = c.head_static - static_sag_local(loc.e, loc.xi, n) + (u[0] + y[0]) - modal.phi_y;
     let kc = c.contact_stiffness;
     let total = s_chain + modal.compliance + bubble_at(loc.xi);
-    let force = kc * max(g_free, real(0.0)) / (real(1.0) + kc * total);
+    let force = kc * positive_part(g_free) / (real(1.0) + kc * total);
     chain_correct(y, force);
     modal_correct(i, loc.e, n, force);
     return StepOutput(force, g_free > real(0.0));

@@ -24,7 +24,13 @@ fn main() -> ExitCode {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("pantosweep: error: {e:#}");
-            if cli::is_input_error(&e) {
+            let interrupted = e
+                .downcast_ref::<pantosweep::sweep::SweepError>()
+                .is_some_and(|e| matches!(e, pantosweep::sweep::SweepError::Interrupted { .. }));
+            if interrupted {
+                // 128 + SIGTERM, as a shell reports a process the signal ended.
+                ExitCode::from(143)
+            } else if cli::is_input_error(&e) {
                 ExitCode::from(2)
             } else {
                 ExitCode::from(1)

@@ -10,7 +10,6 @@
 
 mod common;
 
-use pantosweep::engine::gpu::Kernel;
 use pantosweep::engine::{cpu, Precision, RunResult, RunStatus, StepperKind};
 use pantosweep::params::{Params, ParamsBuilder};
 
@@ -51,7 +50,37 @@ fn side_rail(model: &str) -> Vec<String> {
     .collect()
 }
 
-/// The 2-DOF default collector as a chain of `masses` (1–3): the 2-mass chain is the 2-DOF
+/// A metro's overhead rail (`sweeps/metro-rigid-ocs.toml`, 6 spans of 8 m, 12 modes): gravity
+/// on and busbar joints every 12 m, so that the static sag and its joint bubbles take part.
+fn metro_rail() -> Vec<String> {
+    [
+        "catenary.model = \"dynamic\"",
+        "catenary.span = 8.0",
+        "catenary.spans = 6",
+        "catenary.ei = 2.69e5",
+        "catenary.mass_per_m = 7.25",
+        "catenary.k_support = 6.0e4",
+        "catenary.m_support = 7.0",
+        "catenary.joint_mass = 2.84",
+        "catenary.joint_spacing = 12.0",
+        "catenary.rayleigh_alpha = 0.0125",
+        "catenary.rayleigh_beta = 1.0e-4",
+        "catenary.gravity = 9.81",
+        "catenary.contact_stiffness = 82300.0",
+        "catenary.modes = 12",
+        "catenary.elements_per_span = 4",
+        "track.tolerance = 0.0",
+        "pantograph.friction_frame = 0.0",
+        "simulation.skip = 0.0",
+        "simulation.skip_spans = 1",
+        "simulation.end_skip_spans = 1",
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .collect()
+}
+
+/// The 2-DOF default collector as a chain of `masses` (1–4): the 2-mass chain is the 2-DOF
 /// model without friction; 1 and 3 masses lump or split the frame.
 fn chain_collector(masses: usize) -> Vec<String> {
     let (m, k, c) = match masses {
@@ -73,9 +102,27 @@ fn chain_collector(masses: usize) -> Vec<String> {
 
 /// A batch of every kernel: the 2-DOF and chains of 1–3 masses on the stiffness rail, and the
 /// 2-DOF and a 3-mass chain on the dynamic side rail, at 20–80 km/h, tolerance 3–50 mm and
-/// F_s 20–60 N (the light, fast, rough ones lose contact), every third one low-passed at 20 Hz.
+/// F_s 20–60 N (the light, fast, rough ones lose contact), every third one low-passed at 20 Hz;
+/// then the metro rail (sag, joints) under chains of 3 and 4 masses at 60 km/h, light ones
+/// losing contact, two of them on a stiffer rail (two rails in one batch).
 fn mixed_batch() -> Vec<Params> {
     let mut out = Vec::new();
+    for i in 0..6 {
+        let mut a = metro_rail();
+        a.extend(chain_collector(3 + i % 2));
+        a.push("simulation.speed_kmh = 60.0".into());
+        a.push(format!(
+            "pantograph.static_force = {}",
+            [110.0, 40.0, 15.0][i % 3]
+        ));
+        if i >= 4 {
+            a.push("catenary.k_support = 1.2e5".into());
+        }
+        if i == 1 {
+            a.push("simulation.lowpass_hz = 20.0".into());
+        }
+        out.push(params(&a));
+    }
     for i in 0..24 {
         let rail = if i % 4 < 2 { "stiffness" } else { "dynamic" };
         let mut a = side_rail(rail);
@@ -162,6 +209,17 @@ fn every_kernel_matches_the_cpu_in_f64_and_f32_with_contact_loss() {
             .run_linear(&ps, Precision::F64, &|_| {})
             .expect("f64 gpu run");
         let (worst, losing) = deviation("f64 GPU vs f64 CPU", &got, &reference, true);
+        for kind in [
+            StepperKind::TwoMass,
+            StepperKind::Chain,
+            StepperKind::Coupled,
+        ] {
+            assert!(
+                (0..ps.len()).any(|i| StepperKind::of(&ps[i]) == kind
+                    && reference[i].stats.contact_loss_pct > 0.0),
+                "some {kind:?} instance loses contact"
+            );
+        }
         assert!(
             losing >= 3,
             "the batch loses contact somewhere ({losing} instances)"
@@ -179,34 +237,58 @@ fn every_kernel_matches_the_cpu_in_f64_and_f32_with_contact_loss() {
     assert!(worst <= 1e-3, "f32: {worst:.2e} > 1e-3");
 }
 
-#[test]
-fn a_binding_forced_below_a_batch_splits_it_without_changing_a_result() {
-    let Some(gpu) = common::gpu_or_skip() else {
-        return;
-    };
+/// `gpu` with its storage bindings forced down to `bytes` splits `ps` into more batches than
+/// without, and gives the same results bit for bit.
+fn check_forced_split(gpu: pantosweep::engine::gpu::GpuEngine, ps: &[Params], bytes: u64) {
     let precision = if gpu.supports_f64() {
         Precision::F64
     } else {
         Precision::F32
     };
+    let whole = gpu.run_linear(ps, precision, &|_| {}).expect("gpu run");
+    let unforced = gpu.batch_plan(ps, precision).len();
+    let gpu = gpu.with_binding_limit(bytes);
+    let plan = gpu.batch_plan(ps, precision);
+    assert!(
+        plan.len() > unforced,
+        "the forced binding splits the batches ({unforced} unforced): {plan:?}"
+    );
+    let split = gpu.run_linear(ps, precision, &|_| {}).expect("gpu run");
+    assert_eq!(split, whole, "{} batches vs {unforced}", plan.len());
+}
+
+#[test]
+fn a_binding_forced_below_a_batch_splits_it_without_changing_a_result() {
+    // Eight chains at one speed (one timing, one batch unforced); a 1 KiB binding holds one or
+    // two instances' spectrum series.
+    let Some(gpu) = common::gpu_or_skip() else {
+        return;
+    };
+    let ps: Vec<Params> = (0..8)
+        .map(|i| {
+            let mut a = side_rail("stiffness");
+            a.extend(chain_collector(1 + i % 4));
+            a.push(format!("track.tolerance = {}", [0.003, 0.02][i % 2]));
+            params(&a)
+        })
+        .collect();
+    check_forced_split(gpu, &ps, 1024);
+}
+
+#[test]
+fn rails_whose_tables_exceed_a_binding_go_to_separate_batches() {
+    // The six metro instances ride two rails (two bracket stiffnesses); a binding that holds one
+    // rail's tables (about 10 KB in f64) but not two puts them in two batches.
+    let Some(gpu) = common::gpu_or_skip() else {
+        return;
+    };
     let ps: Vec<Params> = mixed_batch()
         .into_iter()
-        .filter(|p| StepperKind::of(p) == StepperKind::Chain)
+        .filter(|p| p.catenary.spans == Some(6))
         .collect();
-    let whole = gpu.run_linear(&ps, precision, &|_| {}).expect("gpu run");
-    // The chain's coefficients are its largest binding per instance: a 1 KiB binding holds
-    // two or three instances' worth, so the batch of six streams through several.
-    let timing = pantosweep::engine::timing::Timing::of(&ps[0]);
-    let state = Kernel::Chain.state_reals(&ps);
-    assert!(gpu.batch_limit(Kernel::Chain, state, timing, precision) >= ps.len());
-    let gpu = gpu.with_binding_limit(1024);
-    let limit = gpu.batch_limit(Kernel::Chain, state, timing, precision);
-    assert!(
-        limit < ps.len(),
-        "the forced limit splits the batch ({limit} per batch)"
-    );
-    let split = gpu.run_linear(&ps, precision, &|_| {}).expect("gpu run");
-    assert_eq!(split, whole, "batches of {limit} vs one batch");
+    assert_eq!(ps.len(), 6);
+    let bytes = if gpu.supports_f64() { 14_000 } else { 7_000 };
+    check_forced_split(gpu, &ps, bytes);
 }
 
 #[test]

@@ -162,12 +162,7 @@ fn resume_and_merge_refuse_parts_of_another_build_unless_allowed() {
         .unwrap()
         .path();
     let shard0 = plan_dir.join("shard=0-of-2");
-    let part = std::fs::read_dir(&shard0)
-        .unwrap()
-        .next()
-        .unwrap()
-        .unwrap()
-        .path();
+    let part = pantosweep::output::store::part_files(&shard0).unwrap()[0].clone();
     let mut t = read_file(&part).unwrap();
     t.metadata
         .insert(meta::GIT_REVISION.to_string(), "0000deadbeef".into());
@@ -280,12 +275,7 @@ fn merge_checks_the_plans_instance_ids_not_only_the_row_count() {
         .unwrap()
         .path();
     let shard1 = plan_dir.join("shard=1-of-2");
-    let part = std::fs::read_dir(&shard1)
-        .unwrap()
-        .next()
-        .unwrap()
-        .unwrap()
-        .path();
+    let part = pantosweep::output::store::part_files(&shard1).unwrap()[0].clone();
     let mut t = read_file(&part).unwrap();
     let row = t.rows.iter_mut().find(|r| r.instance_id == 3).unwrap();
     row.instance_id = 7;
@@ -397,4 +387,213 @@ fn the_time_series_is_streamed_in_row_groups_and_equals_the_run() {
     assert!(!run.status.success());
     assert!(String::from_utf8_lossy(&run.stderr).contains("missing-folder"));
     std::fs::remove_dir_all(&dir).ok();
+}
+
+/// The metadata value `key` of the result file `path`.
+fn metadata(path: &std::path::Path, key: &str) -> String {
+    read_file(path)
+        .unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+        .metadata
+        .get(key)
+        .cloned()
+        .unwrap_or_default()
+}
+
+#[test]
+fn the_git_revision_is_the_builds_not_the_working_directorys() {
+    // Run where no repository can be found (GIT_DIR points nowhere, cwd outside the checkout):
+    // a run-time lookup says `unknown`; the build's revision is still the checkout's HEAD.
+    let head = std::process::Command::new("git")
+        .args(["-C", env!("CARGO_MANIFEST_DIR"), "rev-parse", "HEAD"])
+        .output()
+        .ok()
+        .filter(|o| o.status.success())
+        .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string());
+    let Some(head) = head else {
+        eprintln!("SKIPPED: the source tree is not a git checkout");
+        return;
+    };
+    let dir = scratch("revision");
+    let sweep = dir.join("s.toml");
+    std::fs::write(
+        &sweep,
+        "models = [\"linear\"]\nduration = 0.1\nskip = 0.0\n[[axis]]\nkey = \"simulation.speed_kmh\"\nvalues = [30.0]\n",
+    )
+    .unwrap();
+    let out = dir.join("r.parquet");
+    let run = std::process::Command::new(env!("CARGO_BIN_EXE_pantosweep"))
+        .args(["run", sweep.to_str().unwrap(), "--engine", "cpu", "--out"])
+        .arg(&out)
+        .current_dir(&dir)
+        .env("GIT_DIR", dir.join("no-such-repository"))
+        .output()
+        .unwrap();
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let revision = metadata(&out, meta::GIT_REVISION);
+    assert!(
+        revision == head || revision == format!("{head}+dirty"),
+        "{revision} is not the build's HEAD {head}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// A sweep of `n` speeds in parts of `chunk` instances, each `duration` s long.
+fn parted_sweep(
+    dir: &std::path::Path,
+    n: usize,
+    chunk: usize,
+    duration: f64,
+) -> std::path::PathBuf {
+    let speeds: Vec<String> = (0..n).map(|i| format!("{}.0", 20 + i)).collect();
+    let sweep = dir.join("parted.toml");
+    std::fs::write(
+        &sweep,
+        format!(
+            "models = [\"linear\", \"nonlinear\"]\nduration = {duration}\nskip = 0.0\nchunk_size = {chunk}\n\
+             [[axis]]\nkey = \"simulation.speed_kmh\"\nvalues = [{}]\n",
+            speeds.join(", ")
+        ),
+    )
+    .unwrap();
+    sweep
+}
+
+#[test]
+fn a_shard_folder_another_run_holds_is_refused_naming_the_holder() {
+    let dir = scratch("lock");
+    let sweep = parted_sweep(&dir, 4, 2, 0.1);
+    let out = dir.join("r.parquet");
+    let args = |extra: &[&str]| {
+        let mut a = vec![
+            "run".to_string(),
+            sweep.display().to_string(),
+            "--engine".into(),
+            "cpu".into(),
+            "--out".into(),
+            out.display().to_string(),
+            "--shard".into(),
+            "0/2".into(),
+        ];
+        a.extend(extra.iter().map(|s| s.to_string()));
+        a
+    };
+    let run = |extra: &[&str]| {
+        let a = args(extra);
+        pantosweep(&a.iter().map(String::as_str).collect::<Vec<_>>(), &[])
+    };
+    assert!(run(&[]).status.success());
+    let shard = std::fs::read_dir(dir.join("r.parts"))
+        .unwrap()
+        .next()
+        .unwrap()
+        .unwrap()
+        .path()
+        .join("shard=0-of-2");
+    // Another process holds the shard: here, this test, as a second run would.
+    let lock_path = shard.join(pantosweep::output::store::LOCK_FILE);
+    let mut lock = std::fs::OpenOptions::new()
+        .read(true)
+        .write(true)
+        .open(&lock_path)
+        .expect("the run leaves its lock file");
+    lock.try_lock().expect("the finished run released it");
+    use std::io::Write;
+    lock.set_len(0).unwrap();
+    lock.write_all(b"host elsewhere, pid 4242, since unix time 0")
+        .unwrap();
+    let refused = run(&["--resume"]);
+    let err = String::from_utf8_lossy(&refused.stderr);
+    assert_eq!(refused.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("another run is writing this shard") && err.contains("pid 4242"),
+        "{err}"
+    );
+    drop(lock);
+    let resumed = run(&["--resume"]);
+    assert!(
+        resumed.status.success(),
+        "{}",
+        String::from_utf8_lossy(&resumed.stderr)
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn sigterm_stops_after_the_current_part_with_143_and_resume_finishes() {
+    let dir = scratch("sigterm");
+    // 40 instances × 2 models in parts of 2 instances, the nonlinear model 2 s each: the run
+    // takes tens of seconds, a part well under one.
+    let sweep = parted_sweep(&dir, 40, 2, 2.0);
+    let out = dir.join("r.parquet");
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_pantosweep"))
+        .args(["run", sweep.to_str().unwrap(), "--engine", "cpu", "--out"])
+        .arg(&out)
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let parts =
+        || pantosweep::output::store::part_files(&dir.join("r.parts")).map_or(0, |p| p.len());
+    let started = std::time::Instant::now();
+    while parts() == 0 {
+        assert!(started.elapsed().as_secs() < 120, "no part written");
+        if let Some(status) = child.try_wait().unwrap() {
+            panic!("the run ended before SIGTERM: {status}");
+        }
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    let kill = std::process::Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(kill.success());
+    let output = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&output.stderr);
+    assert_eq!(output.status.code(), Some(143), "{err}");
+    assert!(err.contains("--resume"), "{err}");
+    let kept = parts();
+    assert!((1..20).contains(&kept), "{kept} of 20 parts");
+    assert!(!out.exists(), "no merged file from a stopped run");
+    // Every kept part is complete (they are renamed into place whole).
+    for p in pantosweep::output::store::part_files(&dir.join("r.parts")).unwrap() {
+        read_file(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+    }
+    let resumed = pantosweep(
+        &[
+            "run",
+            sweep.to_str().unwrap(),
+            "--engine",
+            "cpu",
+            "--out",
+            out.to_str().unwrap(),
+            "--resume",
+        ],
+        &[],
+    );
+    assert!(
+        resumed.status.success(),
+        "{}",
+        String::from_utf8_lossy(&resumed.stderr)
+    );
+    assert_eq!(read_file(&out).unwrap().rows.len(), 80);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_nan_state_is_a_nan_force_not_a_loss_of_contact() {
+    use pantosweep::model::catenary::{contact_force, penalty_contact, positive_part};
+    use pantosweep::stats::Block;
+    assert!(positive_part(f64::NAN).is_nan());
+    assert_eq!(positive_part(-1.0f64), 0.0);
+    assert_eq!(positive_part(2.0f32), 2.0);
+    assert!(contact_force(1.2e5f64, f64::NAN).is_nan());
+    let c = penalty_contact(1.2e5f64, 0.1, 5e-4, 60.0, f64::NAN);
+    assert!(c.force.is_nan(), "{:?}", c.force);
+    // Folded into a statistics block, it makes the chunk diverged.
+    let mut b = Block::<f64>::empty();
+    b.fold(c.force, 0.0, 1.0, 60.0);
+    assert!(b.diverged());
 }

@@ -82,7 +82,10 @@ fn hidden_files(dir: &Path) -> Vec<PathBuf> {
         .unwrap()
         .flatten()
         .map(|e| e.path())
-        .filter(|p| p.file_name().unwrap().to_string_lossy().starts_with('.'))
+        .filter(|p| {
+            let name = p.file_name().unwrap().to_string_lossy();
+            name.starts_with('.') && name != pantosweep::output::store::LOCK_FILE
+        })
         .collect();
     out.sort();
     out

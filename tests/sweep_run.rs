@@ -262,7 +262,8 @@ fn three_shards_merged_equal_one_run() {
         .join(format!("plan={}", plan.hash8()));
     for (i, parts) in [(0, 2), (1, 1), (2, 1)] {
         let shard_dir = plan_dir.join(format!("shard={i}-of-3"));
-        let files = files_under(&shard_dir);
+        let mut files = pantosweep::output::store::part_files(&shard_dir).unwrap();
+        files.sort();
         assert_eq!(files.len(), parts, "{files:?}");
         assert!(files[0]
             .file_name()

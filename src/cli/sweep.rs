@@ -95,12 +95,17 @@ pub fn run(args: RunArgs) -> Result<()> {
         engine.adapter().map(|a| format!(" ({a})")).unwrap_or_default(),
         plan.precision.name(),
     );
+    // SIGTERM (a scheduler's notice before SIGKILL) stops the run after the part being written.
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    signal_hook::flag::register(signal_hook::consts::SIGTERM, stop.clone())
+        .map_err(|e| anyhow::anyhow!("cannot handle SIGTERM: {e}"))?;
     let opts = RunOptions {
         out: out.clone(),
         shard,
         resume: args.resume,
         allow_mixed_builds: args.allow_mixed_builds,
         progress: std::io::stderr().is_terminal(),
+        stop: Some(stop),
     };
     let outcome = run::run(&plan, &engine, &opts).map_err(lift)?;
     let secs = started.elapsed().as_secs_f64();

@@ -49,6 +49,7 @@
 
 use super::base_motion::BaseMotion;
 use super::stepper::{self as stepping, Positions, Stepper, TrackPhase};
+use crate::model::catenary::positive_part;
 use crate::model::rail_dynamic::{shared_rail, DynamicRail, DynamicRailSpec};
 use crate::model::track::Bogie;
 use crate::params::Params;
@@ -223,7 +224,7 @@ impl CoupledCoefficients {
         let f_s = self.chain.static_force();
         let g_free = self.head_static - rail.static_sag_local(e, xi) + f_s * s0;
         let kc = self.contact_stiffness;
-        let force = kc * g_free.max(0.0) / (1.0 + kc * (s0 + c_rail));
+        let force = kc * positive_part(g_free) / (1.0 + kc * (s0 + c_rail));
         let mut rail_state = ModalState::rest(rail.modes());
         for ((q, b), w) in rail_state
             .q
@@ -260,7 +261,7 @@ impl CoupledCoefficients {
         let g_free = self.head_static - rail.static_sag_local(e, xi) + (s.u[0] + delta[0]) - phi_y;
         let kc = self.contact_stiffness;
         let total = s_chain + s_rail + rail.bubble_at(xi);
-        let force = kc * g_free.max(0.0) / (1.0 + kc * total);
+        let force = kc * positive_part(g_free) / (1.0 + kc * total);
         self.chain
             .correct(&mut s.u, &mut s.v, &mut s.a, &delta, force);
         self.modal.correct(&mut s.rail, e, &n, force);

@@ -219,7 +219,17 @@ pub fn penalty_contact<T: Real>(
 }
 
 /// Penalty contact force F_c = K · max(penetration, 0), N. Zero is a loss of contact.
+///
+/// A NaN penetration (a state that has stopped being finite) gives a NaN force, not 0: the
+/// statistics of that step become non-finite and the instance is `diverged`, rather than the
+/// step being counted as a loss of contact (`tests/hardening.rs`).
 #[inline(always)]
 pub fn contact_force<T: Real>(stiffness: T, penetration: T) -> T {
-    stiffness * penetration.max(T::ZERO)
+    stiffness * positive_part(penetration)
+}
+
+/// max(x, 0) that keeps a NaN (IEEE `max` and the SIMD max instructions drop it).
+#[inline(always)]
+pub fn positive_part<T: Real>(x: T) -> T {
+    T::select(x.lt(T::ZERO), T::ZERO, x)
 }

@@ -248,7 +248,8 @@ impl DynamicRailSpec {
     }
 
     /// The bits of every field: the key of [`shared_rail`]'s cache.
-    fn key(&self) -> [u64; 14] {
+    /// The bits of every field: equal keys, equal rails ([`shared_rail`]'s cache key).
+    pub fn key(&self) -> [u64; 14] {
         [
             self.spans as u64,
             self.span.to_bits(),

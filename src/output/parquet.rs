@@ -33,7 +33,8 @@ use std::path::Path;
 pub mod meta {
     /// Crate version that wrote the file.
     pub const VERSION: &str = "pantosweep.version";
-    /// `git rev-parse HEAD` of the source tree at run time, or `unknown`.
+    /// The source revision the binary was built from (`build.rs`: `git rev-parse HEAD`, `+dirty`
+    /// for uncommitted changes), or `unknown`.
     pub const GIT_REVISION: &str = "pantosweep.git_revision";
     /// SHA-256 of the canonical plan, 64 hex digits.
     pub const PLAN_HASH: &str = "pantosweep.plan_hash";

@@ -151,6 +151,68 @@ pub struct Store {
     skipped: usize,
     /// `--resume` found the merged file complete: nothing to write.
     complete: bool,
+    /// The shard folder's lock, held while the store is open ([`ShardLock`]).
+    _lock: Option<ShardLock>,
+}
+
+/// The advisory lock of one shard folder (`.lock` in it, an OS file lock that the system drops
+/// when its process ends, however it ends): two runs writing one shard, such as a requeued Slurm
+/// task overlapping its predecessor, cannot interleave. The file names its holder (host, PID,
+/// start time) for the other's error message.
+#[derive(Debug)]
+pub struct ShardLock {
+    _file: std::fs::File,
+}
+
+/// The lock file's name in a shard folder.
+pub const LOCK_FILE: &str = ".lock";
+
+impl ShardLock {
+    /// Takes the lock of `dir` (which must exist), or fails naming the holder.
+    pub fn acquire(dir: &Path) -> Result<ShardLock, OutputError> {
+        use std::io::{Read, Seek, Write};
+        let path = dir.join(LOCK_FILE);
+        let mut file = std::fs::OpenOptions::new()
+            .read(true)
+            .write(true)
+            .create(true)
+            .truncate(false)
+            .open(&path)
+            .map_err(|e| write_err(&path, e))?;
+        match file.try_lock() {
+            Ok(()) => {}
+            Err(std::fs::TryLockError::WouldBlock) => {
+                let mut holder = String::new();
+                let _ = file.read_to_string(&mut holder);
+                let holder = holder.trim();
+                return Err(OutputError::Results {
+                    path: dir.to_path_buf(),
+                    reason: format!(
+                        "another run is writing this shard ({}): wait for it to end, or stop it",
+                        if holder.is_empty() {
+                            "holder unknown"
+                        } else {
+                            holder
+                        }
+                    ),
+                });
+            }
+            Err(std::fs::TryLockError::Error(e)) => return Err(write_err(&path, e)),
+        }
+        let w = super::Writer::this_process();
+        let since = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map(|d| d.as_secs())
+            .unwrap_or(0);
+        let note = format!("host {}, pid {}, since unix time {since}", w.host, w.pid);
+        let written = file
+            .set_len(0)
+            .and_then(|_| file.rewind())
+            .and_then(|_| file.write_all(note.as_bytes()))
+            .and_then(|_| file.flush());
+        written.map_err(|e| write_err(&path, e))?;
+        Ok(ShardLock { _file: file })
+    }
 }
 
 impl Store {
@@ -171,6 +233,7 @@ impl Store {
             skipped: 0,
             complete: false,
             spec,
+            _lock: None,
         };
         store.spec.metadata.extend([
             (meta::PLAN_HASH.to_string(), store.spec.plan_hash.clone()),
@@ -190,6 +253,9 @@ impl Store {
             return Ok(store);
         }
         let shard_dir = store.shard_dir();
+        // Locked before anything in the folder is read or removed.
+        std::fs::create_dir_all(&shard_dir).map_err(|e| write_err(&shard_dir, e))?;
+        store._lock = Some(ShardLock::acquire(&shard_dir)?);
         if !resume && has_parts(&shard_dir) {
             return Err(OutputError::Results {
                 path: shard_dir,
@@ -350,6 +416,8 @@ impl Store {
             for f in part_files(&shard_dir)? {
                 let _ = std::fs::remove_file(f);
             }
+            // Unlinked while still held: no other run can take the folder in between.
+            let _ = std::fs::remove_file(shard_dir.join(LOCK_FILE));
             let _ = std::fs::remove_dir(&shard_dir);
             let _ = std::fs::remove_dir(self.layout.plan_dir(&self.spec.plan_hash));
             let _ = std::fs::remove_dir(&self.layout.parts_root);

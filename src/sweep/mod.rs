@@ -72,6 +72,12 @@ pub enum SweepError {
     /// The engine failed.
     #[error(transparent)]
     Engine(#[from] crate::error::SimError),
+    /// Stopped on request (SIGTERM) after a complete part; `--resume` finishes the run.
+    #[error("{}: stopped on SIGTERM with {parts_left} parts left: run it again with --resume to finish", shard_dir.display())]
+    Interrupted {
+        shard_dir: PathBuf,
+        parts_left: usize,
+    },
 }
 
 impl SweepError {
@@ -79,7 +85,8 @@ impl SweepError {
     pub fn is_input(&self) -> bool {
         match self {
             SweepError::Output(e) => e.is_input(),
-            SweepError::Engine(e) => matches!(e, crate::error::SimError::Params(_)),
+            SweepError::Engine(e) => e.is_input(),
+            SweepError::Interrupted { .. } => false,
             _ => true,
         }
     }

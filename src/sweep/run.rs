@@ -32,6 +32,9 @@ pub struct RunOptions {
     pub allow_mixed_builds: bool,
     /// Draw a progress bar on stderr.
     pub progress: bool,
+    /// Set (by a SIGTERM handler) to stop after the part being written: the run then ends with
+    /// [`SweepError::Interrupted`], its complete parts kept for `--resume`.
+    pub stop: Option<std::sync::Arc<std::sync::atomic::AtomicBool>>,
 }
 
 /// What a run did.
@@ -49,43 +52,11 @@ pub struct RunOutcome {
     pub already_complete: bool,
 }
 
-/// `git rev-parse HEAD` of the source tree this binary was built from, at run time, with
-/// `+dirty` when tracked files differ from it; `PANTOSWEEP_GIT_REVISION` overrides (for
-/// containers); `unknown` when neither is known (e.g. the binary runs where its source is not).
+/// The source revision this binary was built from, captured at build time (`build.rs`):
+/// `git rev-parse HEAD`, with `+dirty` when tracked files differed from it, or the build's
+/// `PANTOSWEEP_GIT_REVISION`, or `unknown`. Where the binary runs does not matter.
 pub fn git_revision() -> String {
-    use std::sync::OnceLock;
-    static REV: OnceLock<String> = OnceLock::new();
-    REV.get_or_init(|| {
-        if let Ok(rev) = std::env::var("PANTOSWEEP_GIT_REVISION") {
-            if !rev.trim().is_empty() {
-                return rev.trim().to_string();
-            }
-        }
-        let git = |args: &[&str]| {
-            std::process::Command::new("git")
-                .args(["-C", env!("CARGO_MANIFEST_DIR")])
-                .args(args)
-                .stderr(std::process::Stdio::null())
-                .output()
-                .ok()
-                .filter(|o| o.status.success())
-                .and_then(|o| String::from_utf8(o.stdout).ok())
-        };
-        match git(&["rev-parse", "HEAD"]).map(|s| s.trim().to_string()) {
-            Some(rev) if !rev.is_empty() => {
-                // Tracked files changed since that commit: say so.
-                let dirty = git(&["status", "--porcelain", "--untracked-files=no"])
-                    .is_some_and(|s| !s.trim().is_empty());
-                if dirty {
-                    format!("{rev}+dirty")
-                } else {
-                    rev
-                }
-            }
-            _ => "unknown".into(),
-        }
-    })
-    .clone()
+    env!("PANTOSWEEP_BUILD_REVISION").to_string()
 }
 
 /// The metadata every file of this plan carries.
@@ -256,6 +227,18 @@ pub fn run(
         })?;
         store.write_part(c, rows_c)?;
         bar.set_position(start + chunk_rows(c) as u64);
+        let stopping = opts
+            .stop
+            .as_ref()
+            .is_some_and(|s| s.load(std::sync::atomic::Ordering::SeqCst));
+        if stopping {
+            bar.finish_and_clear();
+            let left = (0..chunks.len()).filter(|&k| !store.is_done(k)).count();
+            return Err(SweepError::Interrupted {
+                shard_dir: store.shard_dir(),
+                parts_left: left,
+            });
+        }
     }
     bar.finish_and_clear();
 

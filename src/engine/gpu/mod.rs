@@ -81,6 +81,22 @@ pub fn shader_source(source: &str, precision: Precision) -> String {
     )
 }
 
+/// One batch of [`GpuEngine::batch_plan`]: instances (indices into the sweep) of one kernel and
+/// timing.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Batch {
+    pub kernel: Kernel,
+    pub timing: Timing,
+    pub instances: Vec<usize>,
+}
+
+impl std::ops::Deref for Batch {
+    type Target = [usize];
+    fn deref(&self) -> &[usize] {
+        &self.instances
+    }
+}
+
 /// The GPU engine: one device and a pipeline per model and precision, reused for every batch.
 pub struct GpuEngine {
     info: wgpu::AdapterInfo,
@@ -395,30 +411,95 @@ impl GpuEngine {
         progress: &(dyn Fn(usize) + Sync),
     ) -> Result<Vec<RunResult>, SimError> {
         self.check_precision(precision)?;
-        let key = |p: &Params| (Kernel::of(StepperKind::of(p)), Timing::of(p));
-        let keys: Vec<(Kernel, Timing)> = params.iter().map(key).collect();
-        let mut order: Vec<usize> = (0..params.len()).collect();
-        order.sort_by_key(|&i| keys[i]);
         let mut slots: Vec<Option<RunResult>> = vec![None; params.len()];
         let mut done = 0usize;
-        for group in order.chunk_by(|&a, &b| keys[a] == keys[b]) {
-            let (kernel, timing) = keys[group[0]];
-            let state_reals = kernel.state_reals(group.iter().map(|&i| &params[i]));
-            let limit = self.batch_limit(kernel, state_reals, timing, precision);
-            for batch in group.chunks(limit) {
-                let batch_params: Vec<&Params> = batch.iter().map(|&i| &params[i]).collect();
-                let results = self.run_batch(kernel, &batch_params, timing, precision)?;
-                for (&i, r) in batch.iter().zip(results) {
-                    slots[i] = Some(r);
-                }
-                done += batch.len();
-                progress(done);
+        for batch in self.batch_plan(params, precision) {
+            let batch_params: Vec<&Params> = batch.iter().map(|&i| &params[i]).collect();
+            let results = self.run_batch(batch.kernel, &batch_params, batch.timing, precision)?;
+            for (&i, r) in batch.iter().zip(results) {
+                slots[i] = Some(r);
             }
+            done += batch.len();
+            progress(done);
         }
         Ok(slots
             .into_iter()
             .map(|r| r.expect("every instance ran"))
             .collect())
+    }
+
+    /// How [`GpuEngine::run_linear`] batches `params` in `precision`: by model and [`Timing`],
+    /// each group cut by [`GpuEngine::batch_limit`] and by its rails' tables.
+    pub fn batch_plan(&self, params: &[Params], precision: Precision) -> Vec<Batch> {
+        let key = |p: &Params| (Kernel::of(StepperKind::of(p)), Timing::of(p));
+        let keys: Vec<(Kernel, Timing)> = params.iter().map(key).collect();
+        let mut order: Vec<usize> = (0..params.len()).collect();
+        order.sort_by_key(|&i| keys[i]);
+        let mut out = Vec::new();
+        for group in order.chunk_by(|&a, &b| keys[a] == keys[b]) {
+            let (kernel, timing) = keys[group[0]];
+            let state_reals = kernel.state_reals(group.iter().map(|&i| &params[i]));
+            let limit = self.batch_limit(kernel, state_reals, timing, precision);
+            for instances in self.batches(kernel, params, group, limit, precision) {
+                out.push(Batch {
+                    kernel,
+                    timing,
+                    instances: instances.into_owned(),
+                });
+            }
+        }
+        out
+    }
+
+    /// `group` (indices into `params`, one kernel and timing) cut into batches of at most
+    /// `limit` instances whose distinct rails' tables fit one storage binding (and, in f32, the
+    /// 2²⁴ reals its offsets address): a sweep over many rail designs streams through as many
+    /// batches as its tables need. Instances on one rail are kept together where they fit.
+    fn batches<'a>(
+        &self,
+        kernel: Kernel,
+        params: &[Params],
+        group: &'a [usize],
+        limit: usize,
+        precision: Precision,
+    ) -> Vec<std::borrow::Cow<'a, [usize]>> {
+        let real = layout::real_bytes(precision);
+        let mut rail_budget = self.binding_limit() / real;
+        if precision == Precision::F32 {
+            rail_budget = rail_budget.min(model::F32_EXACT_OFFSETS as u64 - 1);
+        }
+        if kernel.rail_of(&params[group[0]]).is_none() {
+            return group
+                .chunks(limit)
+                .map(std::borrow::Cow::Borrowed)
+                .collect();
+        }
+        let mut by_rail: Vec<usize> = group.to_vec();
+        by_rail.sort_by_key(|&i| kernel.rail_of(&params[i]).map(|(k, _)| k));
+        let mut out = Vec::new();
+        let mut batch: Vec<usize> = Vec::new();
+        let mut rails: std::collections::HashSet<model::RailKey> = Default::default();
+        let mut reals = 0u64;
+        for i in by_rail {
+            let (key, size) = kernel
+                .rail_of(&params[i])
+                .expect("a coupled instance has a rail");
+            let new_rail = !rails.contains(&key);
+            let full = batch.len() >= limit || (new_rail && reals + size > rail_budget);
+            if full && !batch.is_empty() {
+                out.push(std::borrow::Cow::Owned(std::mem::take(&mut batch)));
+                rails.clear();
+                reals = 0;
+            }
+            if rails.insert(key) {
+                reals += size;
+            }
+            batch.push(i);
+        }
+        if !batch.is_empty() {
+            out.push(std::borrow::Cow::Owned(batch));
+        }
+        out
     }
 
     /// Takes the first device error since the last call, if any.

@@ -17,6 +17,9 @@ use std::collections::HashMap;
 /// The code every kernel shares: the chunk loop, the statistics, the low-pass, the excitation.
 pub const COMMON_WGSL: &str = include_str!("../../../shaders/common.wgsl");
 
+/// A rail's identity in a batch: its spec's bits and the time step's (one table per pair).
+pub type RailKey = ([u64; 14], u64);
+
 /// A model's kernel.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub enum Kernel {
@@ -86,11 +89,31 @@ impl Kernel {
         shared
             + match self {
                 Kernel::Linear => 1,
-                Kernel::Chain => 1 + 4 * 4,
+                // Five loops over the chain's masses (at most four).
+                Kernel::Chain => 1 + 5 * 4,
                 Kernel::Coupled => {
                     1 + 8 * 4 + 2 * state_reals.saturating_sub(COUPLED_FIXED_SLOTS) / 3 + 8
                 }
             }
+    }
+
+    /// The rail an instance of this kernel shares tables with, as a key, and an upper bound of
+    /// the reals its tables take in the rail buffer (`None` for the stiffness rail).
+    pub fn rail_of(self, p: &Params) -> Option<(RailKey, u64)> {
+        if self != Kernel::Coupled {
+            return None;
+        }
+        let spec = crate::model::rail_dynamic::DynamicRailSpec::of(&p.catenary).ok()?;
+        let elements = (spec.spans * spec.elements_per_span) as u64;
+        let modes = spec.modes as u64;
+        let joints = if spec.joint_spacing > 0.0 {
+            (spec.length() / spec.joint_spacing) as u64 + 2
+        } else {
+            0
+        };
+        // (A − 1, B, C, ω) per mode, the mode table, the nodal sag, the joints' CSR.
+        let reals = 4 * modes + 4 * elements * modes + 2 * (elements + 1) + (elements + 1) + joints;
+        Some(((spec.key(), p.simulation.dt.to_bits()), reals))
     }
 
     /// The model's WGSL (before `shaders/common.wgsl` and the precision are prepended).
@@ -115,7 +138,7 @@ pub struct ModelData {
 }
 
 /// The most reals an f32 rail buffer may hold: its offsets are reals, exact up to 2²⁴.
-const F32_EXACT_OFFSETS: usize = 1 << 24;
+pub const F32_EXACT_OFFSETS: usize = 1 << 24;
 
 impl ModelData {
     /// The data of `params` (all of `kernel`'s kind, all built) in `precision`.
