@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # The GPU engine's throughput against the CPU engine's, in one run on one machine (README
 # "Performance"): the linear 2-DOF model on the stiffness rail (f32, f64), the metro case of
-# sweeps/metro-rigid-ocs.toml on the dynamic rail at 100 modes (f32, f64; 3-mass chain, 20 Hz
-# filter) and the same chain collector on the stiffness rail (f32), each at 1e3, 1e4, 1e5 and 1e6
+# sweeps/metro-rigid-ocs.toml shortened to 6 spans, on the dynamic rail at 100 modes (f32, f64;
+# 3-mass chain, 20 Hz filter) and the same chain collector on the stiffness rail (f32), each at 1e3, 1e4, 1e5 and 1e6
 # instances on the GPU and at 1e3 on the CPU (the line cases all at 60 km/h, the 2-DOF at 20–80). Each line: case, engine, precision, instances,
 # instance-steps/s, the adapter (or the CPU's SIMD level).
 #
@@ -25,8 +25,9 @@ if (( short )); then
   sizes=(32 128); cpu_n=32
   linear_s=0.5; line_spans=5; modes=20
 else
+  # 6 spans of 8 m at 60 km/h: 24 000 steps; 1e6 instances × 100 modes is 2.4e10 instance-steps.
   sizes=(1000 10000 100000 1000000); cpu_n=1000
-  linear_s=2.0; line_spans=30; modes=100
+  linear_s=2.0; line_spans=6; modes=100
 fi
 chain=(
   --set 'pantograph.model="chain"' --set 'pantograph.masses=[10.31,6.15,15.30]'
@@ -41,7 +42,7 @@ line=(
   --set catenary.contact_stiffness=82300.0 --set catenary.modes=$modes --set catenary.elements_per_span=8
   --set 'catenary.profile="fem"' --set track.tolerance=0
   --set simulation.dt=0.0001 --set simulation.lowpass_hz=20.0 --set simulation.skip=0
-  --set simulation.skip_spans=2 --set simulation.end_skip_spans=2
+  --set simulation.skip_spans=1 --set simulation.end_skip_spans=1
 )
 # On a line the run's length depends on the speed: one speed (60 km/h) makes one batch.
 dynamic=("${chain[@]}" "${line[@]}" --set 'catenary.model="dynamic"' --speed 60)
@@ -72,8 +73,9 @@ for precision in f32 f64; do
   measure "linear 2-DOF" cpu "$precision" "$cpu_n" "${linear[@]}"
   for n in "${sizes[@]}"; do measure "linear 2-DOF" gpu "$precision" "$n" "${linear[@]}"; done
 done
+# The CPU's coupled step is f64 only.
+measure "dynamic rail $modes modes" cpu f64 "$cpu_n" "${dynamic[@]}"
 for precision in f32 f64; do
-  measure "dynamic rail $modes modes" cpu f64 "$cpu_n" "${dynamic[@]}"
   for n in "${sizes[@]}"; do measure "dynamic rail $modes modes" gpu "$precision" "$n" "${dynamic[@]}"; done
 done
 measure "chain, stiffness rail" cpu f32 "$cpu_n" "${stiff_chain[@]}"

@@ -297,9 +297,12 @@ fn an_adapter_without_f64_refuses_f64_and_auto_falls_back() {
     // consumer GPUs, every Metal one): --engine gpu --precision f64 is exit 2 naming the adapter
     // and the feature; --engine auto runs the CPU engine in f64 saying why; --precision auto
     // runs f32 on the GPU.
-    if common::gpu_or_skip().is_none() {
+    let Some(gpu) = common::gpu_or_skip() else {
         return;
-    }
+    };
+    // Name the adapter, so that `--engine auto` takes it even where it is a software one.
+    let adapter = gpu.adapter_name().to_string();
+    drop(gpu);
     let dir = common::scratch("no-f64");
     let sweep = dir.join("s.toml");
     std::fs::write(
@@ -310,8 +313,10 @@ fn an_adapter_without_f64_refuses_f64_and_auto_falls_back() {
     .unwrap();
     let out = |name: &str| dir.join(name).display().to_string();
     let sweep = sweep.display().to_string();
-    // The software adapter counts as a GPU only when named (see `LinearEngine::select`).
-    let env = [("PANTOSWEEP_GPU_NO_F64", "1"), ("WGPU_ADAPTER_NAME", "")];
+    let env = [
+        ("PANTOSWEEP_GPU_NO_F64", "1"),
+        ("WGPU_ADAPTER_NAME", adapter.as_str()),
+    ];
     let refused = common::pantosweep(
         &[
             "run",
@@ -358,6 +363,24 @@ fn an_adapter_without_f64_refuses_f64_and_auto_falls_back() {
     );
     let stderr = String::from_utf8_lossy(&lenient.stderr);
     assert!(lenient.status.success(), "{stderr}");
+    assert!(
+        stderr.contains("engine gpu") && stderr.contains("precision f32"),
+        "{stderr}"
+    );
+    // --engine auto with --precision auto: the GPU, in f32.
+    let both_auto = common::pantosweep(
+        &[
+            "run",
+            &sweep,
+            "--precision",
+            "auto",
+            "--out",
+            &out("d.parquet"),
+        ],
+        &env,
+    );
+    let stderr = String::from_utf8_lossy(&both_auto.stderr);
+    assert!(both_auto.status.success(), "{stderr}");
     assert!(
         stderr.contains("engine gpu") && stderr.contains("precision f32"),
         "{stderr}"

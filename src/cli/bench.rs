@@ -17,7 +17,8 @@
 //!
 //! Throughput is instance-steps per second: N × (N_s + 1) / wall time of the engine's
 //! `run_linear` (or `run_nonlinear`) call alone (the step n = 0 is the evaluation of the initial accelerations; the
-//! parameter set-up is not timed; the per-instance spectrum is).
+//! parameter set-up is not timed; the per-instance spectrum is). On the GPU one instance runs
+//! untimed first, so that the driver's pipeline compilation is not timed either.
 
 use super::{EngineArg, InputError, ParamArgs, PrecisionArg};
 use anyhow::Result;
@@ -159,6 +160,10 @@ pub fn bench(args: BenchArgs) -> Result<()> {
     } else {
         super::engine_for(choice, asked)?
     };
+    if let LinearEngine::Gpu(_) = &engine {
+        // Untimed: the driver compiles a pipeline at its first dispatch.
+        engine.run_linear(&params[..1], precision, &|_| {})?;
+    }
     let cpu0 = process_cpu_s();
     let start = Instant::now();
     let results: Vec<RunResult> = if nonlinear {

@@ -129,9 +129,7 @@ pub fn head_static_height(
     contact_stiffness: f64,
     window: (f64, f64),
 ) -> Result<f64, CoupledError> {
-    let (x0, x1) = window;
-    let sag = rail.mean_static_sag(x0, x1)?;
-    let c = rail.mean_static_compliance(x0, x1)?;
+    let (sag, c) = rail.window_means(window.0, window.1)?;
     Ok(sag + static_force * (c + 1.0 / contact_stiffness))
 }
 

@@ -285,6 +285,8 @@ pub struct DynamicRail {
     table: Vec<f64>,
     /// Static sag per node (w, θ), m and rad.
     sag: Vec<f64>,
+    /// [`DynamicRail::window_means`] already computed, by the window's bits.
+    means: Arc<std::sync::Mutex<std::collections::HashMap<(u64, u64), (f64, f64)>>>,
 }
 
 impl DynamicRail {
@@ -303,6 +305,7 @@ impl DynamicRail {
             coupling: modal.coupling,
             table: modal.table,
             sag,
+            means: Default::default(),
         })
     }
 
@@ -448,6 +451,22 @@ impl DynamicRail {
             return Err(outside("window end", x1));
         }
         Ok(())
+    }
+
+    /// ([`DynamicRail::mean_static_sag`], [`DynamicRail::mean_static_compliance`]) over
+    /// [x0, x1], computed once per window and rail: every instance on a shared rail with the
+    /// same window asks for them (O(elements × modes) each).
+    pub fn window_means(&self, x0: f64, x1: f64) -> Result<(f64, f64), DynamicRailError> {
+        let key = (x0.to_bits(), x1.to_bits());
+        if let Some(m) = self.means.lock().expect("means lock").get(&key) {
+            return Ok(*m);
+        }
+        let m = (
+            self.mean_static_sag(x0, x1)?,
+            self.mean_static_compliance(x0, x1)?,
+        );
+        self.means.lock().expect("means lock").insert(key, m);
+        Ok(m)
     }
 
     /// Mean static sag over [x0, x1] [m] (exact Gauss quadrature of the piecewise polynomial).

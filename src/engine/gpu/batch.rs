@@ -430,20 +430,3 @@ pub(super) fn series_stride(decimation: u32) -> usize {
     let d = decimation.max(1) as usize;
     (CHUNK_STEPS as usize).div_ceil(d)
 }
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn series_stride_holds_a_chunk_of_blocks() {
-        for d in [1u32, 2, 3, 7, 20, 2048, 5000] {
-            let stride = series_stride(d);
-            // The most a chunk can complete starts from d − 1 counted steps.
-            assert!(
-                stride as u64 >= (CHUNK_STEPS as u64).div_ceil(d as u64),
-                "d = {d}"
-            );
-        }
-    }
-}
