@@ -597,3 +597,141 @@ fn a_nan_state_is_a_nan_force_not_a_loss_of_contact() {
     b.fold(c.force, 0.0, 1.0, 60.0);
     assert!(b.diverged());
 }
+
+/// A tmpfs mounted at a fresh folder, unmounted when dropped (on a failing test too).
+struct Tmpfs {
+    dir: std::path::PathBuf,
+}
+
+impl Tmpfs {
+    /// Mounts a tmpfs of `bytes` (root only), or `None` where mounting is not permitted.
+    fn mount(name: &str, bytes: u64) -> Option<Tmpfs> {
+        let dir =
+            std::env::temp_dir().join(format!("pantosweep-tmpfs-{name}-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let ok = std::process::Command::new("mount")
+            .args(["-t", "tmpfs", "-o", &format!("size={bytes}"), "tmpfs"])
+            .arg(&dir)
+            .stderr(std::process::Stdio::null())
+            .status()
+            .is_ok_and(|s| s.success());
+        if ok {
+            Some(Tmpfs { dir })
+        } else {
+            let _ = std::fs::remove_dir(&dir);
+            None
+        }
+    }
+
+    /// Grows (or shrinks) it to `bytes`, keeping its files.
+    fn resize(&self, bytes: u64) {
+        let s = std::process::Command::new("mount")
+            .args(["-o", &format!("remount,size={bytes}")])
+            .arg(&self.dir)
+            .status()
+            .unwrap();
+        assert!(s.success(), "remount {}", self.dir.display());
+    }
+}
+
+impl Drop for Tmpfs {
+    fn drop(&mut self) {
+        let _ = std::process::Command::new("umount").arg(&self.dir).status();
+        let _ = std::fs::remove_dir_all(&self.dir);
+    }
+}
+
+#[test]
+fn a_full_disk_keeps_the_complete_parts_and_resume_finishes() {
+    // A real full disk: a tmpfs sized for a few parts. Where mounting needs a root the test
+    // does not have, it skips, unless PANTOSWEEP_REQUIRE_TMPFS=1 (CI, as root) makes that fail.
+    let dir = scratch("full-disk");
+    let sweep = parted_sweep(&dir, 24, 2, 0.2);
+    // One part's size, from a run elsewhere.
+    let run = |out: &std::path::Path, resume: bool| {
+        let mut a = vec![
+            "run",
+            sweep.to_str().unwrap(),
+            "--engine",
+            "cpu",
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        if resume {
+            a.push("--resume");
+        }
+        pantosweep(&a, &[])
+    };
+    let sharded = dir.join("probe-parts");
+    let out = pantosweep(
+        &[
+            "run",
+            sweep.to_str().unwrap(),
+            "--engine",
+            "cpu",
+            "--out",
+            sharded.to_str().unwrap(),
+        ],
+        &[],
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let part_bytes = pantosweep::output::store::part_files(&sharded).unwrap()[0]
+        .metadata()
+        .unwrap()
+        .len();
+    let Some(disk) = Tmpfs::mount("full", 4 * part_bytes.max(4096)) else {
+        assert!(
+            std::env::var_os("PANTOSWEEP_REQUIRE_TMPFS").is_none(),
+            "PANTOSWEEP_REQUIRE_TMPFS is set but a tmpfs cannot be mounted"
+        );
+        eprintln!("SKIPPED: cannot mount a tmpfs (not root)");
+        return;
+    };
+    let target = disk.dir.join("r.parquet");
+    let full = run(&target, false);
+    let err = String::from_utf8_lossy(&full.stderr);
+    eprintln!("the full disk's message: {err}");
+    assert_eq!(full.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains(disk.dir.to_str().unwrap()) && err.to_lowercase().contains("space"),
+        "the message names the path and the cause: {err}"
+    );
+    assert_eq!(
+        err.trim().lines().filter(|l| l.contains("error")).count(),
+        1,
+        "{err}"
+    );
+    // The parts written are complete; no temporary or merged file is left.
+    let parts = pantosweep::output::store::part_files(&disk.dir).unwrap();
+    assert!(
+        !parts.is_empty() && parts.len() < 12,
+        "{} of 12 parts",
+        parts.len()
+    );
+    for p in &parts {
+        read_file(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+    }
+    let mut stack = vec![disk.dir.clone()];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).unwrap().flatten() {
+            let name = e.file_name().to_string_lossy().into_owned();
+            assert!(!name.contains(".tmp-"), "a temporary is left: {name}");
+            if e.path().is_dir() {
+                stack.push(e.path());
+            }
+        }
+    }
+    assert!(!target.exists());
+    // With room again, --resume finishes from the kept parts.
+    disk.resize(64 << 20);
+    let resumed = run(&target, true);
+    let err = String::from_utf8_lossy(&resumed.stderr);
+    assert!(resumed.status.success(), "{err}");
+    assert!(err.contains(&format!("{} resumed", parts.len())), "{err}");
+    assert_eq!(read_file(&target).unwrap().rows.len(), 48);
+    let _ = std::fs::remove_dir_all(&dir);
+}
