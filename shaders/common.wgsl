@@ -45,6 +45,8 @@ struct Clock {
     d_beam: real,         // PhaseRates.beam: V Δt / L_b, cycles per step
     inv_decimation: real, // 1 / Timing.decimation
     static_force: real,   // F_s, N: the reference of the statistics sums
+    first_counted: real,  // Timing.first_counted of this instance
+    last_step: real,      // Timing.steps of this instance: it stops there
     lowpass: Lowpass,
 }
 
@@ -52,6 +54,7 @@ struct Clock {
 struct Carry {
     prev_contact: real,  // 1 in contact at the previous step, else 0
     decimated_sum: real, // Σ (F_c − F_s) of the unfinished spectrum block, N
+    decimated_count: real, // counted steps in it
     s1: array<real, 5>,  // the low-pass registers
     s2: array<real, 5>,
 }
@@ -77,18 +80,18 @@ struct Block {
 // on a software adapter part of one (llvmpipe ends every loop after 65 535 iterations of all
 // loops of an invocation, so the host bounds the steps per dispatch there).
 struct Chunk {
-    first_step: u32,      // n of the chunk's first step (chunk_start)
-    steps: u32,           // steps in the chunk (chunk_end − chunk_start + 1)
-    first_counted: u32,   // Timing.first_counted
+    first_step: u32,      // n of the dispatch's first step
+    steps: u32,           // steps in the dispatch (each instance stops at its own last step)
     decimation: u32,      // Timing.decimation
-    decimated_count: u32, // counted steps already in the open spectrum block at chunk start
-    slot: u32,            // this chunk's slot in `phases`, `blocks` and `series`
+    slot: u32,            // this dispatch's slot in `phases`, `blocks` and `series`
     instances: u32,       // instances in the batch
-    series_stride: u32,   // spectrum samples reserved per instance per chunk
+    series_stride: u32,   // spectrum samples reserved per instance per dispatch
     anchor_offset: u32,   // steps from the chunk's phase anchor to first_step
     pad0: u32,
     pad1: u32,
     pad2: u32,
+    pad3: u32,
+    pad4: u32,
 }
 
 // What a model's step returns (src/integrate/stepper.rs `StepOutput`).
@@ -308,11 +311,16 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     var events = real(0.0);
     var prev_contact = carry.prev_contact;
     var decimated_sum = carry.decimated_sum;
-    var decimated_count = chunk.decimated_count;
+    var decimated_count = u32(carry.decimated_count);
     var emitted = 0u;
+    let first_counted = u32(clock.first_counted);
+    let last_step = u32(clock.last_step);
 
     for (var k = 0u; k < chunk.steps; k++) {
         let n = chunk.first_step + k;
+        if (n > last_step) {
+            break; // this instance's run is over; others in the batch go on
+        }
         // The track position of step n from the chunk's anchor (time_loop.rs: base + k · d).
         let kr = real(chunk.anchor_offset + k);
         let at = TrackPhase(fma(kr, clock.d_span, base.span_cycles), fma(kr, clock.d_beam, base.beam_cycles));
@@ -333,7 +341,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         if (filtered) {
             force = lowpass(clock.lowpass, force);
         }
-        if (n >= chunk.first_counted) {
+        if (n >= first_counted) {
             let dev = force - clock.static_force;
             sum += dev;
             sum2 = fma(dev, dev, sum2);
@@ -353,7 +361,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         prev_contact = contact;
     }
 
-    carries[i] = Carry(prev_contact, decimated_sum, filter_s1, filter_s2);
+    carries[i] = Carry(prev_contact, decimated_sum, real(decimated_count), filter_s1, filter_s2);
     let excursion = model_store(i);
     blocks[out_block] = Block(sum, sum2, max_n, min_n, losses, events, excursion);
 }

@@ -1,6 +1,6 @@
 //! The GPU kernels of the chain collector (`shaders/chain.wgsl`) and the dynamic rail
 //! (`shaders/coupled.wgsl`), and the low-pass of the common chunk loop, against the CPU engine,
-//! instance by instance, on batches that include loss of contact: f64 within 1e-10 relative
+//! instance by instance, on batches that include loss of contact and mix run lengths: f64 within 1e-10 relative
 //! on F_m, σ, max and min with equal loss counts; f32 within 1e-3 of the f64 CPU. Also the
 //! engine's sizing (batches bounded by a storage binding forced below the adapter's) and the
 //! precision fallback when the adapter has no `SHADER_F64`.
@@ -204,6 +204,10 @@ fn every_kernel_matches_the_cpu_in_f64_and_f32_with_contact_loss() {
     let kinds: std::collections::HashSet<StepperKind> = ps.iter().map(StepperKind::of).collect();
     assert_eq!(kinds.len(), 3, "the batch runs every kernel");
     let reference = cpu::run_linear(&ps, Precision::F64, &|_| {});
+    // Instances of different run lengths (a line at different speeds) share a batch: one per
+    // kernel and filter order (the 2-DOF unfiltered and filtered, …), not one per speed.
+    let batches = gpu.batch_plan(&ps, Precision::F32);
+    assert!(batches.len() <= 6, "{} batches: {batches:?}", batches.len());
     if gpu.supports_f64() {
         let got = gpu
             .run_linear(&ps, Precision::F64, &|_| {})

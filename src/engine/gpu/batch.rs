@@ -200,8 +200,9 @@ impl GpuEngine {
         }
     }
 
-    /// Runs one batch of `kernel`'s instances that share `timing`, all chunks, and finishes
-    /// their results.
+    /// Runs one batch of `kernel`'s instances that share `timing`'s decimation and filter order
+    /// (their windows, [`Timing::steps`] and [`Timing::first_counted`], may differ: the batch runs
+    /// to the longest), all chunks, and finishes their results.
     pub(super) fn run_batch(
         &self,
         kernel: Kernel,
@@ -213,7 +214,13 @@ impl GpuEngine {
         let real = real_bytes(precision);
         let stride = series_stride(timing.decimation);
         let model = ModelData::new(kernel, params, precision)?;
-        let chunk_count = timing.steps / self.dispatch_steps(kernel, model.state_reals) + 1;
+        let chunk_count = params
+            .iter()
+            .map(|p| Timing::of(p).steps)
+            .max()
+            .unwrap_or(0)
+            / self.dispatch_steps(kernel, model.state_reals)
+            + 1;
         let per_slot = n as u64 * (BLOCK_REALS as usize + stride) as u64 * real;
         let binding = self.binding_limit();
         let slots = (ROUND_READBACK_BUDGET.min(binding) / per_slot.max(1))
@@ -274,43 +281,42 @@ impl GpuEngine {
             .iter()
             .map(|c| StatsAccumulator::new(c.static_force))
             .collect();
-        let counted = timing.steps + 1 - timing.first_counted.min(timing.steps + 1);
-        let mut series: Vec<Vec<f64>> = (0..n)
-            .map(|_| Vec::with_capacity((counted / timing.decimation as u64) as usize + 1))
+        // Each instance's own window (a batch may mix run lengths: instances on a line at
+        // different speeds); the batch runs to the longest.
+        let windows: Vec<Timing> = params.iter().map(|p| Timing::of(p)).collect();
+        let last_step = windows.iter().map(|w| w.steps).max().unwrap_or(0);
+        let mut series: Vec<Vec<f64>> = windows
+            .iter()
+            .map(|w| Vec::with_capacity((w.counted() / timing.decimation as u64) as usize + 1))
             .collect();
         let mut diverged = vec![false; n];
-        let mut decimated_count = 0u32;
+        // Counted steps in each instance's open spectrum sample (the kernel keeps its own in
+        // `Carry`; the host follows it to know how many samples each dispatch emits).
+        let mut decimated_count = vec![0u64; n];
         let workgroups = (n as u32).div_ceil(self.workgroup_size);
 
         // Steps per dispatch: a chunk, or less on a software adapter (see `dispatch_steps`).
         let span = self.dispatch_steps(kernel, model.state_reals);
         let mut step = 0u64;
-        while step <= timing.steps {
+        while step <= last_step {
             // One round: up to `slots` dispatches in one submission.
-            let mut round: Vec<(ChunkUniform, u64)> = Vec::with_capacity(slots); // (uniform, samples)
+            let mut round: Vec<(u64, u64)> = Vec::with_capacity(slots); // (first step, last step)
             let mut phase_reals = Vec::with_capacity(slots * n * PHASE_REALS as usize);
             let mut chunk_bytes = vec![0u8; (slots as u64 * chunk_align) as usize];
-            while round.len() < slots && step <= timing.steps {
+            while round.len() < slots && step <= last_step {
                 // The chunk (as the CPU's) that holds `step`, and this dispatch's part of it.
                 let chunk_start = step / CHUNK_STEPS as u64 * CHUNK_STEPS as u64;
-                let chunk_end = (chunk_start + CHUNK_STEPS as u64 - 1).min(timing.steps);
+                let chunk_end = (chunk_start + CHUNK_STEPS as u64 - 1).min(last_step);
                 let end = (step + span - 1).min(chunk_end);
-                let samples = if end >= timing.first_counted {
-                    end + 1 - step.max(timing.first_counted)
-                } else {
-                    0
-                };
                 let uniform = ChunkUniform {
                     first_step: step as u32,
                     steps: (end - step + 1) as u32,
-                    first_counted: timing.first_counted.min(u32::MAX as u64) as u32,
                     decimation: timing.decimation,
-                    decimated_count,
                     slot: round.len() as u32,
                     instances: n as u32,
                     series_stride: stride as u32,
                     anchor_offset: (step - chunk_start) as u32,
-                    pad: [0; 3],
+                    pad: [0; 5],
                 };
                 let at = round.len() * chunk_align as usize;
                 chunk_bytes[at..at + std::mem::size_of::<ChunkUniform>()]
@@ -320,9 +326,7 @@ impl GpuEngine {
                     phase_reals.push(span_cycles);
                     phase_reals.push(beam_cycles);
                 }
-                decimated_count =
-                    ((decimated_count as u64 + samples) % timing.decimation as u64) as u32;
-                round.push((uniform, samples));
+                round.push((step, end));
                 step = end + 1;
             }
             self.queue.write_buffer(&buffers.chunks, 0, &chunk_bytes);
@@ -384,12 +388,18 @@ impl GpuEngine {
                 let values = layout::reals_from_bytes(&view, precision);
                 let (block_values, series_values) = values.split_at((block_bytes / real) as usize);
                 let blocks = layout::blocks_from_reals(block_values);
-                for (slot, (uniform, samples)) in round.iter().enumerate() {
-                    let emitted =
-                        (uniform.decimated_count as u64 + samples) / timing.decimation as u64;
+                let d = timing.decimation as u64;
+                for (slot, &(first, end)) in round.iter().enumerate() {
                     for i in 0..n {
+                        // This dispatch's counted steps of instance i: [first, end] within its
+                        // window [first_counted, steps].
+                        let w = &windows[i];
+                        let (lo, hi) = (first.max(w.first_counted), end.min(w.steps));
+                        let samples = if hi >= lo { hi + 1 - lo } else { 0 };
+                        let emitted = (decimated_count[i] + samples) / d;
+                        decimated_count[i] = (decimated_count[i] + samples) % d;
                         let b = &blocks[slot * n + i];
-                        acc[i].merge(&b.sums(*samples));
+                        acc[i].merge(&b.sums(samples));
                         diverged[i] |= b.diverged();
                         let s = &series_values[(slot * n + i) * stride..][..emitted as usize];
                         series[i].extend_from_slice(s);

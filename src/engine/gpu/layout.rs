@@ -40,6 +40,10 @@ pub struct Clock<T> {
     pub inv_decimation: T,
     /// F_s, N.
     pub static_force: T,
+    /// The instance's statistics window, [`Timing::first_counted`] … [`Timing::steps`], as
+    /// reals (exact: the engine keeps f32 batches below 2²⁴ steps).
+    pub first_counted: T,
+    pub last_step: T,
     pub lowpass: Lowpass<T>,
 }
 
@@ -51,6 +55,8 @@ pub struct Carry<T> {
     pub prev_contact: T,
     /// Σ (F_c − F_s) of the unfinished spectrum sample, N.
     pub decimated_sum: T,
+    /// Counted steps in the unfinished spectrum sample.
+    pub decimated_count: T,
     /// The low-pass registers.
     pub s1: [T; MAX_SECTIONS],
     pub s2: [T; MAX_SECTIONS],
@@ -66,11 +72,12 @@ unsafe impl<T: bytemuck::Zeroable> bytemuck::Zeroable for Carry<T> {}
 unsafe impl<T: bytemuck::Pod> bytemuck::Pod for Carry<T> {}
 
 impl Clock<f64> {
-    /// The clock of `p` in a batch of `timing` run in `precision`: its phase rates and, when
-    /// `timing` filters, its Butterworth cascade with each section's numerator formed again in
+    /// The clock of `p` in a batch of `timing` run in `precision`: its phase rates, its own
+    /// statistics window and, when `timing` filters, its Butterworth cascade with each section's numerator formed again in
     /// `precision` (unit DC gain in the kernel's own rounding, as [`ButterworthState`] does).
     pub fn new(p: &Params, timing: Timing, precision: Precision) -> Self {
         let rates = PhaseRates::of(p);
+        let window = Timing::of(p);
         let mut lowpass = Lowpass {
             b0: [1.0; MAX_SECTIONS],
             ..Lowpass::default()
@@ -117,6 +124,8 @@ impl Clock<f64> {
             d_beam: rates.beam,
             inv_decimation: 1.0 / timing.decimation as f64,
             static_force: p.pantograph.static_force,
+            first_counted: window.first_counted as f64,
+            last_step: window.steps as f64,
             lowpass,
         }
     }
@@ -175,22 +184,20 @@ pub fn blocks_from_reals(reals: &[f64]) -> &[Block<f64>] {
 }
 
 /// The shader's `Chunk` uniform (12 × u32): one dispatch's steps, `first_step` … `first_step +
-/// steps − 1`, inside the chunk whose phases are anchored `anchor_offset` steps before
-/// `first_step` (a dispatch is a whole chunk, except on software adapters, which split it:
+/// steps − 1` (each instance stops at its own last step), inside the chunk whose phases are
+/// anchored `anchor_offset` steps before `first_step` (a dispatch is a whole chunk, except on software adapters, which split it:
 /// [`crate::engine::gpu::GpuEngine`]).
 #[repr(C)]
 #[derive(Debug, Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
 pub struct ChunkUniform {
     pub first_step: u32,
     pub steps: u32,
-    pub first_counted: u32,
     pub decimation: u32,
-    pub decimated_count: u32,
     pub slot: u32,
     pub instances: u32,
     pub series_stride: u32,
     pub anchor_offset: u32,
-    pub pad: [u32; 3],
+    pub pad: [u32; 5],
 }
 
 #[cfg(test)]

@@ -81,11 +81,13 @@ pub fn shader_source(source: &str, precision: Precision) -> String {
     )
 }
 
-/// One batch of [`GpuEngine::batch_plan`]: instances (indices into the sweep) of one kernel and
-/// timing.
+/// One batch of [`GpuEngine::batch_plan`]: instances (indices into the sweep) of one kernel,
+/// decimation and filter order.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Batch {
     pub kernel: Kernel,
+    /// The shared decimation and filter order (`steps` and `first_counted` are 0 unless the
+    /// instances share those too: each instance keeps its own window).
     pub timing: Timing,
     pub instances: Vec<usize>,
 }
@@ -431,7 +433,24 @@ impl GpuEngine {
     /// How [`GpuEngine::run_linear`] batches `params` in `precision`: by model and [`Timing`],
     /// each group cut by [`GpuEngine::batch_limit`] and by its rails' tables.
     pub fn batch_plan(&self, params: &[Params], precision: Precision) -> Vec<Batch> {
-        let key = |p: &Params| (Kernel::of(StepperKind::of(p)), Timing::of(p));
+        // Instances share a batch when they share a kernel, a decimation and a filter order;
+        // their run lengths may differ (the kernel stops each at its own last step), except in
+        // f32 beyond 2²⁴ steps, where step indices held as reals would round.
+        let key = |p: &Params| {
+            let t = Timing::of(p);
+            let exact = precision == Precision::F64 || t.steps < (1 << 24);
+            let window = if exact {
+                (0, 0)
+            } else {
+                (t.steps, t.first_counted)
+            };
+            let shape = Timing {
+                steps: window.0,
+                first_counted: window.1,
+                ..t
+            };
+            (Kernel::of(StepperKind::of(p)), shape)
+        };
         let keys: Vec<(Kernel, Timing)> = params.iter().map(key).collect();
         let mut order: Vec<usize> = (0..params.len()).collect();
         order.sort_by_key(|&i| keys[i]);
