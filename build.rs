@@ -18,11 +18,25 @@ fn git(args: &[&str]) -> Option<String> {
 fn main() {
     println!("cargo:rerun-if-env-changed=PANTOSWEEP_GIT_REVISION");
     // The revision and the dirty flag change with HEAD, the index and the tracked sources.
-    for path in ["src", "shaders", "Cargo.toml", "Cargo.lock", "build.rs"] {
+    // (sweeps/collector.toml is compiled in as the default collector.)
+    for path in [
+        "src",
+        "shaders",
+        "sweeps/collector.toml",
+        "Cargo.toml",
+        "Cargo.lock",
+        "build.rs",
+    ] {
         println!("cargo:rerun-if-changed={path}");
     }
     if let Some(dir) = git(&["rev-parse", "--git-dir"]) {
-        for file in ["HEAD", "index", "refs"] {
+        for file in ["HEAD", "index"] {
+            println!("cargo:rerun-if-changed={dir}/{file}");
+        }
+    }
+    // Branch heads live in the common folder (shared by worktrees).
+    if let Some(dir) = git(&["rev-parse", "--git-common-dir"]) {
+        for file in ["refs", "packed-refs"] {
             println!("cargo:rerun-if-changed={dir}/{file}");
         }
     }
@@ -30,12 +44,17 @@ fn main() {
         Ok(r) if !r.trim().is_empty() => r.trim().to_string(),
         _ => match git(&["rev-parse", "HEAD"]) {
             Some(rev) if !rev.is_empty() => {
-                let dirty = git(&["status", "--porcelain", "--untracked-files=no"])
-                    .is_some_and(|s| !s.is_empty());
-                if dirty {
-                    format!("{rev}+dirty")
-                } else {
-                    rev
+                // --no-optional-locks: do not refresh (rewrite) the index this script watches.
+                let status = git(&[
+                    "--no-optional-locks",
+                    "status",
+                    "--porcelain",
+                    "--untracked-files=no",
+                ]);
+                match status {
+                    Some(s) if s.is_empty() => rev,
+                    Some(_) => format!("{rev}+dirty"),
+                    None => format!("{rev}+unknown-status"),
                 }
             }
             _ => "unknown".into(),

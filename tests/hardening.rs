@@ -525,9 +525,9 @@ fn a_shard_folder_another_run_holds_is_refused_naming_the_holder() {
 #[test]
 fn sigterm_stops_after_the_current_part_with_143_and_resume_finishes() {
     let dir = scratch("sigterm");
-    // 40 instances × 2 models in parts of 2 instances, the nonlinear model 2 s each: the run
+    // 200 instances × 2 models in parts of 2 instances, the nonlinear model 3 s each: the run
     // takes tens of seconds, a part well under one.
-    let sweep = parted_sweep(&dir, 40, 2, 2.0);
+    let sweep = parted_sweep(&dir, 200, 2, 3.0);
     let out = dir.join("r.parquet");
     let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_pantosweep"))
         .args(["run", sweep.to_str().unwrap(), "--engine", "cpu", "--out"])
@@ -545,6 +545,19 @@ fn sigterm_stops_after_the_current_part_with_143_and_resume_finishes() {
         }
         std::thread::sleep(std::time::Duration::from_millis(20));
     }
+    // While the run is live, its shard folder is locked.
+    let lock = pantosweep::output::store::part_files(&dir.join("r.parts")).unwrap()[0]
+        .parent()
+        .unwrap()
+        .join(pantosweep::output::store::LOCK_FILE);
+    let held = std::fs::File::open(&lock).unwrap();
+    assert!(
+        matches!(held.try_lock(), Err(std::fs::TryLockError::WouldBlock)),
+        "a live run holds {}",
+        lock.display()
+    );
+    drop(held);
+    let seen = parts();
     let kill = std::process::Command::new("kill")
         .args(["-TERM", &child.id().to_string()])
         .status()
@@ -555,7 +568,21 @@ fn sigterm_stops_after_the_current_part_with_143_and_resume_finishes() {
     assert_eq!(output.status.code(), Some(143), "{err}");
     assert!(err.contains("--resume"), "{err}");
     let kept = parts();
-    assert!((1..20).contains(&kept), "{kept} of 20 parts");
+    assert!(
+        (seen..100).contains(&kept),
+        "{kept} of 100 parts ({seen} when signalled)"
+    );
+    // It stopped between parts: the part in progress was finished, not abandoned.
+    let mut stack = vec![dir.join("r.parts")];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).unwrap().flatten() {
+            let name = e.file_name().to_string_lossy().into_owned();
+            assert!(!name.contains(".tmp-"), "a temporary is left: {name}");
+            if e.path().is_dir() {
+                stack.push(e.path());
+            }
+        }
+    }
     assert!(!out.exists(), "no merged file from a stopped run");
     // Every kept part is complete (they are renamed into place whole).
     for p in pantosweep::output::store::part_files(&dir.join("r.parts")).unwrap() {
@@ -578,7 +605,7 @@ fn sigterm_stops_after_the_current_part_with_143_and_resume_finishes() {
         "{}",
         String::from_utf8_lossy(&resumed.stderr)
     );
-    assert_eq!(read_file(&out).unwrap().rows.len(), 80);
+    assert_eq!(read_file(&out).unwrap().rows.len(), 400);
     let _ = std::fs::remove_dir_all(&dir);
 }
 

@@ -95,9 +95,12 @@ pub fn run(args: RunArgs) -> Result<()> {
         engine.adapter().map(|a| format!(" ({a})")).unwrap_or_default(),
         plan.precision.name(),
     );
-    // SIGTERM (a scheduler's notice before SIGKILL) stops the run after the part being written.
+    // SIGTERM (a scheduler's notice before SIGKILL) stops the run after the part being written;
+    // a second SIGTERM ends it at once (exit 143; its parts are still whole).
     let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
-    signal_hook::flag::register(signal_hook::consts::SIGTERM, stop.clone())
+    let term = signal_hook::consts::SIGTERM;
+    signal_hook::flag::register_conditional_shutdown(term, 143, stop.clone())
+        .and_then(|_| signal_hook::flag::register(term, stop.clone()))
         .map_err(|e| anyhow::anyhow!("cannot handle SIGTERM: {e}"))?;
     let opts = RunOptions {
         out: out.clone(),

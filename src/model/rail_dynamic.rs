@@ -269,6 +269,9 @@ impl DynamicRailSpec {
     }
 }
 
+/// (mean sag [m], mean compliance [m/N]) by the window's (x0, x1) bits.
+type WindowMeans = std::collections::HashMap<(u64, u64), (f64, f64)>;
+
 /// A dynamic rail reduced to its lowest modes, with its static sag. Build it once per distinct
 /// rail ([`shared_rail`]) and share it between instances.
 #[derive(Debug, Clone)]
@@ -286,7 +289,7 @@ pub struct DynamicRail {
     /// Static sag per node (w, θ), m and rad.
     sag: Vec<f64>,
     /// [`DynamicRail::window_means`] already computed, by the window's bits.
-    means: Arc<std::sync::Mutex<std::collections::HashMap<(u64, u64), (f64, f64)>>>,
+    means: Arc<std::sync::Mutex<WindowMeans>>,
 }
 
 impl DynamicRail {

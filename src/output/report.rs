@@ -533,10 +533,11 @@ fn checks(s: &mut String, table: &ResultTable) {
         .iter()
         .filter(|r| !r.summary.min_check_ok)
         .count();
+    // A diverged row's statistics say nothing about contact.
     let loss = table
         .rows
         .iter()
-        .filter(|r| r.summary.contact_losses > 0)
+        .filter(|r| r.summary.status == "ok" && r.summary.contact_losses > 0)
         .count();
     let diverged = table
         .rows

@@ -181,6 +181,16 @@ impl ShardLock {
             .map_err(|e| write_err(&path, e))?;
         match file.try_lock() {
             Ok(()) => {}
+            Err(std::fs::TryLockError::Error(e)) if lock_unsupported(&e) => {
+                // A file system without locks (Lustre mounted without flock): the run goes on
+                // unprotected, saying so.
+                eprintln!(
+                    "pantosweep: warning: {}: this file system has no file locks ({e}); two runs \
+                     on one shard folder would not be kept apart",
+                    path.display()
+                );
+                return Ok(ShardLock { _file: file });
+            }
             Err(std::fs::TryLockError::WouldBlock) => {
                 let mut holder = String::new();
                 let _ = file.read_to_string(&mut holder);
@@ -211,8 +221,26 @@ impl ShardLock {
             .and_then(|_| file.write_all(note.as_bytes()))
             .and_then(|_| file.flush());
         written.map_err(|e| write_err(&path, e))?;
+        // A run that finished and unlinked the file after we opened it leaves us holding an
+        // orphan: take the lock again on the file the folder now has.
+        use std::os::unix::fs::MetadataExt;
+        let same = match (file.metadata(), std::fs::metadata(&path)) {
+            (Ok(held), Ok(now)) => held.ino() == now.ino() && held.dev() == now.dev(),
+            _ => false,
+        };
+        if !same {
+            std::fs::create_dir_all(dir).map_err(|e| write_err(dir, e))?;
+            return ShardLock::acquire(dir);
+        }
         Ok(ShardLock { _file: file })
     }
+}
+
+/// Whether a lock error says the file system has no locks at all.
+fn lock_unsupported(e: &std::io::Error) -> bool {
+    // ENOSYS 38, EOPNOTSUPP 95, ENOLCK 37 (Linux).
+    matches!(e.raw_os_error(), Some(38) | Some(95) | Some(37))
+        || e.kind() == std::io::ErrorKind::Unsupported
 }
 
 impl Store {
@@ -256,6 +284,12 @@ impl Store {
         // Locked before anything in the folder is read or removed.
         std::fs::create_dir_all(&shard_dir).map_err(|e| write_err(&shard_dir, e))?;
         store._lock = Some(ShardLock::acquire(&shard_dir)?);
+        // Another run may have completed the plan while we waited for the folder.
+        if store.check_merged(resume)? {
+            store.complete = true;
+            store.done.fill(true);
+            return Ok(store);
+        }
         if !resume && has_parts(&shard_dir) {
             return Err(OutputError::Results {
                 path: shard_dir,

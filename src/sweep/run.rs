@@ -32,8 +32,9 @@ pub struct RunOptions {
     pub allow_mixed_builds: bool,
     /// Draw a progress bar on stderr.
     pub progress: bool,
-    /// Set (by a SIGTERM handler) to stop after the part being written: the run then ends with
-    /// [`SweepError::Interrupted`], its complete parts kept for `--resume`.
+    /// Set (by a SIGTERM handler) to stop before the next part: the run then ends with
+    /// [`SweepError::Interrupted`], its complete parts kept for `--resume` (a signal during the
+    /// last part lets the run finish).
     pub stop: Option<std::sync::Arc<std::sync::atomic::AtomicBool>>,
 }
 
@@ -221,12 +222,7 @@ pub fn run(
     let bar = progress_bar(opts.progress && !todo.is_empty(), rows);
     bar.set_position(rows - todo.iter().map(|&c| chunk_rows(c) as u64).sum::<u64>());
     for &c in &todo {
-        let start = bar.position();
-        let rows_c = run_instances(plan, engine, chunks[c], &|n| {
-            bar.set_position(start + n as u64)
-        })?;
-        store.write_part(c, rows_c)?;
-        bar.set_position(start + chunk_rows(c) as u64);
+        // A SIGTERM stops before the next part: the parts written stay, the run is resumable.
         let stopping = opts
             .stop
             .as_ref()
@@ -239,6 +235,12 @@ pub fn run(
                 parts_left: left,
             });
         }
+        let start = bar.position();
+        let rows_c = run_instances(plan, engine, chunks[c], &|n| {
+            bar.set_position(start + n as u64)
+        })?;
+        store.write_part(c, rows_c)?;
+        bar.set_position(start + chunk_rows(c) as u64);
     }
     bar.finish_and_clear();
 
