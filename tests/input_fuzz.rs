@@ -70,8 +70,8 @@ fn value() -> impl Strategy<Value = toml::Value> {
 /// A dotted key: mostly the real ones (so that values reach validation), sometimes not.
 fn key() -> impl Strategy<Value = (String, String)> {
     let known: Vec<(String, String)> = default_keys()
-        .into_iter()
-        .map(|(s, k, _)| (s, k))
+        .iter()
+        .map(|(s, k, _)| (s.clone(), k.clone()))
         .chain(
             [
                 "catenary.ei",

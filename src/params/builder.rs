@@ -167,7 +167,7 @@ impl ParamsBuilder {
                 .or_insert_with(|| toml::Value::Table(toml::Table::new()))
                 .as_table_mut()
                 .expect("sections are tables");
-            if !body.contains_key(&key) {
+            if !body.contains_key(key) {
                 if !is_extension_key(&format!("{section}.{key}")) {
                     return Err(ParamError::Invalid {
                         origin: self.origin.clone(),
@@ -176,7 +176,7 @@ impl ParamsBuilder {
                         reason: "this key is required (MODEL.md, parameter table)".into(),
                     });
                 }
-                body.insert(key, value);
+                body.insert(key.clone(), value.clone());
             }
         }
         let params: Params =
@@ -275,18 +275,23 @@ pub fn is_extension_key(dotted: &str) -> bool {
     ) || dotted.starts_with("frame.")
 }
 
-/// Every key of the default collector as (section, key, value), in file order.
-pub fn default_keys() -> Vec<(String, String, toml::Value)> {
-    let table = DEFAULT_COLLECTOR_TOML
-        .parse::<toml::Table>()
-        .expect("built-in defaults parse");
-    let mut out = Vec::new();
-    for (section, body) in table {
-        for (key, value) in body.as_table().expect("sections are tables") {
-            out.push((section.clone(), key.clone(), value.clone()));
+/// Every key of the default collector as (section, key, value), in file order; parsed once
+/// (every [`ParamsBuilder::build`] fills the keys a file leaves out from it).
+pub fn default_keys() -> &'static [(String, String, toml::Value)] {
+    use std::sync::OnceLock;
+    static KEYS: OnceLock<Vec<(String, String, toml::Value)>> = OnceLock::new();
+    KEYS.get_or_init(|| {
+        let table = DEFAULT_COLLECTOR_TOML
+            .parse::<toml::Table>()
+            .expect("built-in defaults parse");
+        let mut out = Vec::new();
+        for (section, body) in table {
+            for (key, value) in body.as_table().expect("sections are tables") {
+                out.push((section.clone(), key.clone(), value.clone()));
+            }
         }
-    }
-    out
+        out
+    })
 }
 
 fn lookup_default(dotted: &str) -> Option<&'static toml::Value> {
@@ -312,12 +317,12 @@ fn lookup_default(dotted: &str) -> Option<&'static toml::Value> {
 fn known_keys_near(dotted: &str) -> String {
     let section = dotted.split_once('.').map(|(s, _)| s).unwrap_or(dotted);
     let keys: Vec<String> = default_keys()
-        .into_iter()
+        .iter()
         .filter(|(s, _, _)| s == section)
         .map(|(s, k, _)| format!("{s}.{k}"))
         .collect();
     if keys.is_empty() {
-        let mut sections: Vec<String> = default_keys().into_iter().map(|(s, _, _)| s).collect();
+        let mut sections: Vec<String> = default_keys().iter().map(|(s, _, _)| s.clone()).collect();
         sections.dedup();
         format!("sections are [{}]", sections.join("], ["))
     } else {
