@@ -588,23 +588,7 @@ fn sigterm_stops_after_the_current_part_with_143_and_resume_finishes() {
     for p in pantosweep::output::store::part_files(&dir.join("r.parts")).unwrap() {
         read_file(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
     }
-    let resumed = pantosweep(
-        &[
-            "run",
-            sweep.to_str().unwrap(),
-            "--engine",
-            "cpu",
-            "--out",
-            out.to_str().unwrap(),
-            "--resume",
-        ],
-        &[],
-    );
-    assert!(
-        resumed.status.success(),
-        "{}",
-        String::from_utf8_lossy(&resumed.stderr)
-    );
+    common::run_sweep_ok(&sweep, &out, &["--resume"]);
     assert_eq!(read_file(&out).unwrap().rows.len(), 400);
     let _ = std::fs::remove_dir_all(&dir);
 }
@@ -675,37 +659,8 @@ fn a_full_disk_keeps_the_complete_parts_and_resume_finishes() {
     let dir = scratch("full-disk");
     let sweep = parted_sweep(&dir, 24, 2, 0.2);
     // One part's size, from a run elsewhere.
-    let run = |out: &std::path::Path, resume: bool| {
-        let mut a = vec![
-            "run",
-            sweep.to_str().unwrap(),
-            "--engine",
-            "cpu",
-            "--out",
-            out.to_str().unwrap(),
-        ];
-        if resume {
-            a.push("--resume");
-        }
-        pantosweep(&a, &[])
-    };
     let sharded = dir.join("probe-parts");
-    let out = pantosweep(
-        &[
-            "run",
-            sweep.to_str().unwrap(),
-            "--engine",
-            "cpu",
-            "--out",
-            sharded.to_str().unwrap(),
-        ],
-        &[],
-    );
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    common::run_sweep_ok(&sweep, &sharded, &[]);
     let part_bytes = pantosweep::output::store::part_files(&sharded).unwrap()[0]
         .metadata()
         .unwrap()
@@ -719,7 +674,7 @@ fn a_full_disk_keeps_the_complete_parts_and_resume_finishes() {
         return;
     };
     let target = disk.dir.join("r.parquet");
-    let full = run(&target, false);
+    let full = common::run_sweep(&sweep, &target, &[]);
     let err = String::from_utf8_lossy(&full.stderr);
     eprintln!("the full disk's message: {err}");
     assert_eq!(full.status.code(), Some(1), "{err}");
@@ -755,9 +710,7 @@ fn a_full_disk_keeps_the_complete_parts_and_resume_finishes() {
     assert!(!target.exists());
     // With room again, --resume finishes from the kept parts.
     disk.resize(64 << 20);
-    let resumed = run(&target, true);
-    let err = String::from_utf8_lossy(&resumed.stderr);
-    assert!(resumed.status.success(), "{err}");
+    let err = common::run_sweep_ok(&sweep, &target, &["--resume"]);
     assert!(err.contains(&format!("{} resumed", parts.len())), "{err}");
     assert_eq!(read_file(&target).unwrap().rows.len(), 48);
     let _ = std::fs::remove_dir_all(&dir);

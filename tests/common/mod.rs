@@ -103,3 +103,23 @@ pub fn pantosweep(args: &[&str], env: &[(&str, &str)]) -> std::process::Output {
     }
     c.output().expect("the binary runs")
 }
+
+/// `pantosweep run SWEEP --engine cpu --out OUT` with `extra` arguments.
+pub fn run_sweep(
+    sweep: &std::path::Path,
+    out: &std::path::Path,
+    extra: &[&str],
+) -> std::process::Output {
+    let (sweep, out) = (sweep.to_str().unwrap(), out.to_str().unwrap());
+    let mut args = vec!["run", sweep, "--engine", "cpu", "--out", out];
+    args.extend_from_slice(extra);
+    pantosweep(&args, &[])
+}
+
+/// [`run_sweep`], which must succeed; its stderr.
+pub fn run_sweep_ok(sweep: &std::path::Path, out: &std::path::Path, extra: &[&str]) -> String {
+    let run = run_sweep(sweep, out, extra);
+    let stderr = String::from_utf8_lossy(&run.stderr).into_owned();
+    assert!(run.status.success(), "{stderr}");
+    stderr
+}
