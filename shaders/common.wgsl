@@ -4,7 +4,7 @@
 //
 // The host builds each kernel as `alias real = f32|f64;` + this file + the model's file
 // (`src/engine/gpu/mod.rs::shader_source`), so this file declares no `real` and no entry point
-// of its own model: it calls the five functions every model file defines,
+// of its own model: it calls the four functions every model file defines,
 //
 //   model_load(i)              reads instance i's state into the model's private variables;
 //   model_initial(i, at)       the state at step 0 (static equilibrium) and its evaluation;

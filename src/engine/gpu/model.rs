@@ -1,7 +1,7 @@
 //! The models the GPU runs: each one's kernel source and what a batch uploads for it (its
 //! coefficient structs, the size of its state, the rail tables it shares).
 //!
-//! Adding a model to the GPU means a [`Kernel`] variant, its `shaders/*.wgsl` (the five hooks
+//! Adding a model to the GPU means a [`Kernel`] variant, its `shaders/*.wgsl` (the four hooks
 //! of `shaders/common.wgsl`) and its arm in [`ModelData::new`]; the batch runner, the chunk
 //! loop and the statistics are the same for all.
 
