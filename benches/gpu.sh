@@ -6,7 +6,8 @@
 # instances on the GPU and at 1e3 on the CPU (the line cases all at 60 km/h, the 2-DOF at 20–80). Each line: case, engine, precision, instances,
 # instance-steps/s, the adapter (or the CPU's SIMD level).
 #
-#   bash benches/gpu.sh            # builds --release first; about 5 minutes on one data-centre GPU
+#   bash benches/gpu.sh            # builds --release first; sized for under 5 minutes on one
+#                                  # data-centre GPU (an estimate: not run on hardware yet)
 #   bash benches/gpu.sh --short    # 32 and 128 instances, 20 modes, short runs: CI, on lavapipe
 #
 # PANTOSWEEP_BIN=path/to/pantosweep uses that binary instead of building one (CI passes its debug
