@@ -6,19 +6,47 @@ use common::{pantosweep, scratch};
 use pantosweep::output::parquet::{meta, read_file};
 use pantosweep::sweep::plan::SweepPlan;
 use pantosweep::sweep::run::{modes_hz, run_instances};
+use std::path::{Path, PathBuf};
+
+/// `dir/name` holding `text`.
+fn file(dir: &Path, name: &str, text: &str) -> PathBuf {
+    let path = dir.join(name);
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+/// A linear sweep of 0.2 s runs over `speeds` (km/h), as `dir/tiny.toml`.
+fn tiny_sweep(dir: &Path, speeds: &str) -> PathBuf {
+    file(
+        dir,
+        "tiny.toml",
+        &format!(
+            "models = [\"linear\"]\nduration = 0.2\nskip = 0.05\n\n[[axis]]\nkey = \"simulation.speed_kmh\"\nvalues = [{speeds}]\n"
+        ),
+    )
+}
+
+/// The one `plan=` folder of a sharded run's `r.parts`.
+fn plan_dir(dir: &Path) -> PathBuf {
+    std::fs::read_dir(dir.join("r.parts"))
+        .unwrap()
+        .next()
+        .unwrap()
+        .unwrap()
+        .path()
+}
 
 #[test]
 fn nonlinear_rows_carry_the_modes_of_their_own_frame() {
     // A heavier upper frame: the nonlinear model's linearisation changes, the linear model's
     // pantograph.* keys do not. Before the fix both rows carried the linear model's modes.
     let dir = scratch("modes");
-    let file = dir.join("frame.toml");
-    std::fs::write(
-        &file,
+    let sweep = file(
+        &dir,
+        "frame.toml",
         "models = [\"linear\", \"nonlinear\"]\nduration = 0.2\nskip = 0.05\n\n[set]\n\"frame.mass_upper\" = 9.0\n",
-    )
-    .unwrap();
-    let plan = SweepPlan::from_file(&file).unwrap();
+    );
+    let plan = SweepPlan::from_file(&sweep).unwrap();
     let inst: Vec<_> = plan.instances.iter().collect();
     let rows = run_instances(
         &plan,
@@ -80,29 +108,9 @@ fn an_unknown_simd_level_is_an_error_naming_the_variable() {
 fn a_non_ascii_plan_hash_in_a_file_does_not_panic_report_or_merge() {
     // "€" is 3 bytes: byte 8 falls inside a character, where slicing [..8] panicked.
     let dir = scratch("hash");
-    let sweep = dir.join("tiny.toml");
-    std::fs::write(
-        &sweep,
-        "models = [\"linear\"]\nduration = 0.2\nskip = 0.05\n\n[[axis]]\nkey = \"simulation.speed_kmh\"\nvalues = [30.0, 40.0]\n",
-    )
-    .unwrap();
+    let sweep = tiny_sweep(&dir, "30.0, 40.0");
     let good = dir.join("good.parquet");
-    let run = pantosweep(
-        &[
-            "run",
-            sweep.to_str().unwrap(),
-            "--engine",
-            "cpu",
-            "--out",
-            good.to_str().unwrap(),
-        ],
-        &[],
-    );
-    assert!(
-        run.status.success(),
-        "{}",
-        String::from_utf8_lossy(&run.stderr)
-    );
+    common::run_sweep_ok(&sweep, &good, &[]);
     let mut table = read_file(&good).unwrap();
     table
         .metadata
@@ -140,27 +148,12 @@ fn a_non_ascii_plan_hash_in_a_file_does_not_panic_report_or_merge() {
 #[test]
 fn resume_and_merge_refuse_parts_of_another_build_unless_allowed() {
     let dir = scratch("builds");
-    let sweep = dir.join("tiny.toml");
-    std::fs::write(
-        &sweep,
-        "models = [\"linear\"]\nduration = 0.2\nskip = 0.05\n\n[[axis]]\nkey = \"simulation.speed_kmh\"\nvalues = [30.0, 35.0, 40.0, 45.0]\n",
-    )
-    .unwrap();
+    let sweep = tiny_sweep(&dir, "30.0, 35.0, 40.0, 45.0");
     let out = dir.join("r.parquet");
-    let (sweep_s, out_s) = (sweep.to_str().unwrap(), out.to_str().unwrap());
-    let run = |extra: &[&str]| {
-        let mut a = vec!["run", sweep_s, "--engine", "cpu", "--out", out_s];
-        a.extend_from_slice(extra);
-        pantosweep(&a, &[])
-    };
+    let run = |extra: &[&str]| common::run_sweep(&sweep, &out, extra);
     assert!(run(&["--shard", "0/2"]).status.success());
     // Make shard 0's part look written by another build.
-    let plan_dir = std::fs::read_dir(dir.join("r.parts"))
-        .unwrap()
-        .next()
-        .unwrap()
-        .unwrap()
-        .path();
+    let plan_dir = plan_dir(&dir);
     let shard0 = plan_dir.join("shard=0-of-2");
     let part = pantosweep::output::store::part_files(&shard0).unwrap()[0].clone();
     let mut t = read_file(&part).unwrap();
@@ -221,7 +214,7 @@ fn resume_and_merge_refuse_parts_of_another_build_unless_allowed() {
 fn temporary_names_carry_host_pid_and_a_random_tag() {
     // PID-only names (`.NAME.tmp-PID`) collided across the nodes of a shared file system.
     use pantosweep::output::{temporary_path, Writer};
-    let tmp = temporary_path(std::path::Path::new("/x/part-00001.parquet"));
+    let tmp = temporary_path(Path::new("/x/part-00001.parquet"));
     let name = tmp.file_name().unwrap().to_string_lossy().into_owned();
     let me = Writer::this_process();
     assert_eq!(Writer::of_temporary(&name), Some(me.clone()), "{name}");
@@ -245,35 +238,12 @@ fn merge_checks_the_plans_instance_ids_not_only_the_row_count() {
     // Shard 1 of 2 with instance 3's row relabelled 7: as many rows as the plan has, no
     // duplicate, but instance 3 missing and 7 foreign. Before, the count check passed it.
     let dir = scratch("ids");
-    let sweep = dir.join("tiny.toml");
-    std::fs::write(
-        &sweep,
-        "models = [\"linear\"]\nduration = 0.2\nskip = 0.05\n\n[[axis]]\nkey = \"simulation.speed_kmh\"\nvalues = [30.0, 35.0, 40.0, 45.0]\n",
-    )
-    .unwrap();
+    let sweep = tiny_sweep(&dir, "30.0, 35.0, 40.0, 45.0");
     let out = dir.join("r.parquet");
     for shard in ["0/2", "1/2"] {
-        let run = pantosweep(
-            &[
-                "run",
-                sweep.to_str().unwrap(),
-                "--engine",
-                "cpu",
-                "--out",
-                out.to_str().unwrap(),
-                "--shard",
-                shard,
-            ],
-            &[],
-        );
-        assert!(run.status.success());
+        common::run_sweep_ok(&sweep, &out, &["--shard", shard]);
     }
-    let plan_dir = std::fs::read_dir(dir.join("r.parts"))
-        .unwrap()
-        .next()
-        .unwrap()
-        .unwrap()
-        .path();
+    let plan_dir = plan_dir(&dir);
     let shard1 = plan_dir.join("shard=1-of-2");
     let part = pantosweep::output::store::part_files(&shard1).unwrap()[0].clone();
     let mut t = read_file(&part).unwrap();
@@ -311,20 +281,9 @@ fn a_statistics_window_with_no_step_is_refused_when_the_plan_is_built() {
             "simulation.duration",
         ),
     ] {
-        let sweep = dir.join("w.toml");
-        std::fs::write(&sweep, format!("models = [\"linear\"]\n{body}")).unwrap();
+        let sweep = file(&dir, "w.toml", &format!("models = [\"linear\"]\n{body}"));
         let out = dir.join("w.parquet");
-        let run = pantosweep(
-            &[
-                "run",
-                sweep.to_str().unwrap(),
-                "--engine",
-                "cpu",
-                "--out",
-                out.to_str().unwrap(),
-            ],
-            &[],
-        );
+        let run = common::run_sweep(&sweep, &out, &[]);
         let err = String::from_utf8_lossy(&run.stderr);
         assert_eq!(run.status.code(), Some(2), "{err}");
         assert!(err.contains(key), "{key}: {err}");
@@ -390,7 +349,7 @@ fn the_time_series_is_streamed_in_row_groups_and_equals_the_run() {
 }
 
 /// The metadata value `key` of the result file `path`.
-fn metadata(path: &std::path::Path, key: &str) -> String {
+fn metadata(path: &Path, key: &str) -> String {
     read_file(path)
         .unwrap_or_else(|e| panic!("{}: {e}", path.display()))
         .metadata
@@ -414,12 +373,7 @@ fn the_git_revision_is_the_builds_not_the_working_directorys() {
         return;
     };
     let dir = scratch("revision");
-    let sweep = dir.join("s.toml");
-    std::fs::write(
-        &sweep,
-        "models = [\"linear\"]\nduration = 0.1\nskip = 0.0\n[[axis]]\nkey = \"simulation.speed_kmh\"\nvalues = [30.0]\n",
-    )
-    .unwrap();
+    let sweep = tiny_sweep(&dir, "30.0");
     let out = dir.join("r.parquet");
     let run = std::process::Command::new(env!("CARGO_BIN_EXE_pantosweep"))
         .args(["run", sweep.to_str().unwrap(), "--engine", "cpu", "--out"])
@@ -442,24 +396,17 @@ fn the_git_revision_is_the_builds_not_the_working_directorys() {
 }
 
 /// A sweep of `n` speeds in parts of `chunk` instances, each `duration` s long.
-fn parted_sweep(
-    dir: &std::path::Path,
-    n: usize,
-    chunk: usize,
-    duration: f64,
-) -> std::path::PathBuf {
+fn parted_sweep(dir: &Path, n: usize, chunk: usize, duration: f64) -> PathBuf {
     let speeds: Vec<String> = (0..n).map(|i| format!("{}.0", 20 + i)).collect();
-    let sweep = dir.join("parted.toml");
-    std::fs::write(
-        &sweep,
-        format!(
+    file(
+        dir,
+        "parted.toml",
+        &format!(
             "models = [\"linear\", \"nonlinear\"]\nduration = {duration}\nskip = 0.0\nchunk_size = {chunk}\n\
              [[axis]]\nkey = \"simulation.speed_kmh\"\nvalues = [{}]\n",
             speeds.join(", ")
         ),
     )
-    .unwrap();
-    sweep
 }
 
 #[test]
@@ -467,32 +414,13 @@ fn a_shard_folder_another_run_holds_is_refused_naming_the_holder() {
     let dir = scratch("lock");
     let sweep = parted_sweep(&dir, 4, 2, 0.1);
     let out = dir.join("r.parquet");
-    let args = |extra: &[&str]| {
-        let mut a = vec![
-            "run".to_string(),
-            sweep.display().to_string(),
-            "--engine".into(),
-            "cpu".into(),
-            "--out".into(),
-            out.display().to_string(),
-            "--shard".into(),
-            "0/2".into(),
-        ];
-        a.extend(extra.iter().map(|s| s.to_string()));
-        a
-    };
     let run = |extra: &[&str]| {
-        let a = args(extra);
-        pantosweep(&a.iter().map(String::as_str).collect::<Vec<_>>(), &[])
+        let mut a = vec!["--shard", "0/2"];
+        a.extend_from_slice(extra);
+        common::run_sweep(&sweep, &out, &a)
     };
     assert!(run(&[]).status.success());
-    let shard = std::fs::read_dir(dir.join("r.parts"))
-        .unwrap()
-        .next()
-        .unwrap()
-        .unwrap()
-        .path()
-        .join("shard=0-of-2");
+    let shard = plan_dir(&dir).join("shard=0-of-2");
     // Another process holds the shard: here, this test, as a second run would.
     let lock_path = shard.join(pantosweep::output::store::LOCK_FILE);
     let mut lock = std::fs::OpenOptions::new()
