@@ -214,13 +214,11 @@ impl GpuEngine {
         let real = real_bytes(precision);
         let stride = series_stride(timing.decimation);
         let model = ModelData::new(kernel, params, precision)?;
-        let chunk_count = params
-            .iter()
-            .map(|p| Timing::of(p).steps)
-            .max()
-            .unwrap_or(0)
-            / self.dispatch_steps(kernel, model.state_reals)
-            + 1;
+        // Each instance's own window (a batch may mix run lengths: instances on a line at
+        // different speeds); the batch runs to the longest.
+        let windows: Vec<Timing> = params.iter().map(|p| Timing::of(p)).collect();
+        let last_step = windows.iter().map(|w| w.steps).max().unwrap_or(0);
+        let chunk_count = last_step / self.dispatch_steps(kernel, model.state_reals) + 1;
         let per_slot = n as u64 * (BLOCK_REALS as usize + stride) as u64 * real;
         let binding = self.binding_limit();
         let slots = (ROUND_READBACK_BUDGET.min(binding) / per_slot.max(1))
@@ -252,7 +250,8 @@ impl GpuEngine {
         let clocks: Vec<LaneClock> = params.iter().map(|p| LaneClock::of(p)).collect();
         let kernel_clocks: Vec<Clock<f64>> = params
             .iter()
-            .map(|p| Clock::new(p, timing, precision))
+            .zip(&windows)
+            .map(|(p, &w)| Clock::new(p, w, precision))
             .collect();
 
         let mut guard = self.buffers.lock().unwrap_or_else(|p| p.into_inner());
@@ -281,10 +280,6 @@ impl GpuEngine {
             .iter()
             .map(|c| StatsAccumulator::new(c.static_force))
             .collect();
-        // Each instance's own window (a batch may mix run lengths: instances on a line at
-        // different speeds); the batch runs to the longest.
-        let windows: Vec<Timing> = params.iter().map(|p| Timing::of(p)).collect();
-        let last_step = windows.iter().map(|w| w.steps).max().unwrap_or(0);
         let mut series: Vec<Vec<f64>> = windows
             .iter()
             .map(|w| Vec::with_capacity((w.counted() / timing.decimation as u64) as usize + 1))

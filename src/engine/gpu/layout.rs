@@ -72,19 +72,19 @@ unsafe impl<T: bytemuck::Zeroable> bytemuck::Zeroable for Carry<T> {}
 unsafe impl<T: bytemuck::Pod> bytemuck::Pod for Carry<T> {}
 
 impl Clock<f64> {
-    /// The clock of `p` in a batch of `timing` run in `precision`: its phase rates, its own
-    /// statistics window and, when `timing` filters, its Butterworth cascade with each section's numerator formed again in
-    /// `precision` (unit DC gain in the kernel's own rounding, as [`ButterworthState`] does).
-    pub fn new(p: &Params, timing: Timing, precision: Precision) -> Self {
+    /// The clock of `p`, whose own window is `window` ([`Timing::of`]), run in `precision`: its
+    /// phase rates, its statistics window and, when `window` filters, its Butterworth cascade
+    /// with each section's numerator formed again in `precision` (unit DC gain in the kernel's
+    /// own rounding, as [`ButterworthState`] does).
+    pub fn new(p: &Params, window: Timing, precision: Precision) -> Self {
         let rates = PhaseRates::of(p);
-        let window = Timing::of(p);
         let mut lowpass = Lowpass {
             b0: [1.0; MAX_SECTIONS],
             ..Lowpass::default()
         };
-        if timing.lowpass_order > 0 {
+        if window.lowpass_order > 0 {
             let design = Butterworth::new(
-                timing.lowpass_order as usize,
+                window.lowpass_order as usize,
                 p.simulation.lowpass_hz,
                 1.0 / p.simulation.dt,
             )
@@ -122,7 +122,7 @@ impl Clock<f64> {
         Clock {
             d_span: rates.span,
             d_beam: rates.beam,
-            inv_decimation: 1.0 / timing.decimation as f64,
+            inv_decimation: 1.0 / window.decimation as f64,
             static_force: p.pantograph.static_force,
             first_counted: window.first_counted as f64,
             last_step: window.steps as f64,

@@ -493,16 +493,22 @@ impl GpuEngine {
                 .map(std::borrow::Cow::Borrowed)
                 .collect();
         }
-        let mut by_rail: Vec<usize> = group.to_vec();
-        by_rail.sort_by_key(|&i| kernel.rail_of(&params[i]).map(|(k, _)| k));
+        // (rail, its tables' reals, instance), sorted so that one rail's instances are adjacent.
+        let mut by_rail: Vec<(model::RailKey, u64, usize)> = group
+            .iter()
+            .map(|&i| {
+                let (key, size) = kernel
+                    .rail_of(&params[i])
+                    .expect("a coupled instance has a rail");
+                (key, size, i)
+            })
+            .collect();
+        by_rail.sort_by_key(|&(key, _, i)| (key, i));
         let mut out = Vec::new();
         let mut batch: Vec<usize> = Vec::new();
         let mut rails: std::collections::HashSet<model::RailKey> = Default::default();
         let mut reals = 0u64;
-        for i in by_rail {
-            let (key, size) = kernel
-                .rail_of(&params[i])
-                .expect("a coupled instance has a rail");
+        for (key, size, i) in by_rail {
             let new_rail = !rails.contains(&key);
             let full = batch.len() >= limit || (new_rail && reals + size > rail_budget);
             if full && !batch.is_empty() {

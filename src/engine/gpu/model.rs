@@ -111,9 +111,10 @@ impl Kernel {
         } else {
             0
         };
-        // (A − 1, B, C, ω) per mode, the mode table, the nodal sag, the joints' CSR.
-        let reals = 4 * modes + 4 * elements * modes + 2 * (elements + 1) + (elements + 1) + joints;
-        Some(((spec.key(), p.simulation.dt.to_bits()), reals))
+        Some((
+            (spec.key(), p.simulation.dt.to_bits()),
+            rail_table_reals(modes, elements, joints),
+        ))
     }
 
     /// The model's WGSL (before `shaders/common.wgsl` and the precision are prepended).
@@ -212,6 +213,13 @@ fn coupled(
     })
 }
 
+/// Reals one rail's tables take in the rail buffer ([`append_rail`]'s layout): (A − 1, B, C, ω)
+/// per mode, the `[element][mode][4]` mode table, the nodal sag (w, θ), the joints' CSR starts
+/// and their ξ.
+fn rail_table_reals(modes: u64, elements: u64, joints: u64) -> u64 {
+    4 * modes + 4 * elements * modes + 2 * (elements + 1) + (elements + 1) + joints
+}
+
 /// Appends `stepper`'s rail tables to `rail` (layout of [`RailRef`]); returns where they are.
 fn append_rail(rail: &mut Vec<f64>, stepper: &CoupledStepper) -> RailRef<f64> {
     let c = stepper.coefficients();
@@ -232,6 +240,15 @@ fn append_rail(rail: &mut Vec<f64>, stepper: &CoupledStepper) -> RailRef<f64> {
     let sag = offset(&mut t.sag.iter().copied(), rail);
     let joint_start = offset(&mut t.joint_start.iter().map(|&k| k as f64), rail);
     let joints = offset(&mut t.joints.iter().copied(), rail);
+    debug_assert_eq!(
+        rail.len() as u64 - coefficients as u64,
+        rail_table_reals(
+            dynamic.modes() as u64,
+            t.elements as u64,
+            t.joints.len() as u64
+        ),
+        "rail_table_reals follows the layout"
+    );
     RailRef {
         modes: dynamic.modes() as f64,
         elements: t.elements as f64,
