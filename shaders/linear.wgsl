@@ -33,12 +33,7 @@ struct LinearCoefficients {
     a_coupling: real,            // (M + ½Δt C)_FH, kg
     a_head: real,                // (M + ½Δt C)_HH, kg
     a_friction: real,            // ½ Δt B_F / v_ε, kg
-    speed: real,                 // V, m/s
-    plates: FingerPlates,
-    bogie_k_over_m: real,        // K_b / M_b, 1/s²
-    bogie_c_over_m: real,        // C_b / M_b, 1/s
-    bogie_feedback: real,        // φ: 1 = dynamic bogie, 0 = paper mode
-    bogie_inv_a: real,           // 1 / (1 + φ ½ Δt C_b / M_b)
+    base: BaseMotion,            // the finger plates and the bogie
 }
 
 // `LinearState` (deviations from the static equilibrium).
@@ -63,8 +58,7 @@ var<private> s: LinearState;
 // `accelerations`: sets s.a_* from the positions and (predicted) velocities in `s`.
 fn accelerations(at: TrackPhase) -> StepOutput {
     // Track excitation and the bogie's lateral acceleration ζ (Eq. 15–18).
-    let base = BaseMotion(c.speed, c.plates, c.bogie_k_over_m, c.bogie_c_over_m, c.bogie_feedback, c.bogie_inv_a);
-    s.a_bogie = base_acceleration(base, at.beam_cycles, s.y_bogie, s.v_bogie);
+    s.a_bogie = base_acceleration(c.base, at.beam_cycles, s.y_bogie, s.v_bogie);
     let zeta = s.a_bogie;
     // Contact (Eq. 12–13).
     let variation = profile_variation(c.lambda, c.profile, c.profile_terms, at.span_cycles);

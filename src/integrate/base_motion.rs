@@ -1,9 +1,10 @@
 //! The collector's base: the finger-plate excitation and the bogie's lateral acceleration ζ
 //! (MODEL.md, "Track excitation and bogie", Eq. 15–18), in the form the explicit steps evaluate.
 //!
-//! One function for every collector model: the chain step ([`super::chain`]) calls it, and its
-//! arithmetic is that of the 2-DOF step's excitation ([`super::explicit`]) operation for
-//! operation, so that the 2-DOF step can call it too.
+//! One function for every collector model: the 2-DOF step ([`super::explicit`], through
+//! [`BaseMotion::acceleration_of`], which lets it skip the bump where no lane is on a plate), the
+//! chain step ([`super::chain`]) and the coupled step call it, and `shaders/common.wgsl`'s
+//! `base_acceleration` is its twin.
 //!
 //! Paper mode (φ = 0): ζ = (K_b Z_b + C_b Ż_b) / M_b. Dynamic bogie (φ = 1):
 //! M_b ÿ_b = K_b (Z_b − y_b) + C_b (Ż_b − ẏ_b), ζ = ÿ_b, with the bogie's velocity taken at the
@@ -59,6 +60,14 @@ impl<T: Real> BaseMotion<T> {
     #[inline(always)]
     pub fn acceleration(&self, beam_cycles: T, y: T, v: T) -> T {
         let (bump, slope) = self.plates.bump(beam_cycles);
+        self.acceleration_of(bump, slope, y, v)
+    }
+
+    /// ζ (m/s²) for the finger-plate bump `bump` Z_b (m) with slope dZ_b/dx `slope` (the 2-DOF
+    /// step passes zeros where no lane is on a plate), bogie at `y`, `v` as in
+    /// [`BaseMotion::acceleration`].
+    #[inline(always)]
+    pub fn acceleration_of(&self, bump: T, slope: T, y: T, v: T) -> T {
         let bump_rate = self.speed * slope;
         self.bogie_inv_a
             * (self.bogie_k_over_m * (bump - self.bogie_feedback * y)

@@ -28,10 +28,11 @@
 //! limit. A dynamic bogie adds ω_b Δt ≤ 2. The smaller of these is
 //! [`crate::model::build::stability_limit`].
 
+use super::base_motion::BaseMotion;
 use super::stepper::{ChunkSpan, Positions, StepOutput, Stepper, TrackPhase};
 use crate::model::catenary::{penalty_contact, profile_variation, Catenary, PROFILE_TERMS};
 use crate::model::pantograph::LinearPantograph;
-use crate::model::track::{Bogie, FingerPlates};
+use crate::model::track::Bogie;
 use crate::params::Params;
 use crate::real::{pack, tanh, LaneBundle, Real, Reals, Scalar};
 
@@ -80,17 +81,8 @@ pub struct LinearCoefficients<T> {
     pub a_head: T,
     /// ½ Δt B_F / v_ε, kg: the friction tangent's weight in the frame diagonal at s' = 1/v_ε.
     pub a_friction: T,
-    /// V, m/s.
-    pub speed: T,
-    pub plates: FingerPlates<T>,
-    /// K_b / M_b, 1/s².
-    pub bogie_k_over_m: T,
-    /// C_b / M_b, 1/s.
-    pub bogie_c_over_m: T,
-    /// φ: 1 for the dynamic bogie (ÿ_b feeds back), 0 in paper mode.
-    pub bogie_feedback: T,
-    /// 1 / (1 + φ ½ Δt C_b / M_b).
-    pub bogie_inv_a: T,
+    /// The finger plates and the bogie (speed, plates, bogie constants).
+    pub base: BaseMotion<T>,
 }
 
 impl LinearCoefficients<f64> {
@@ -102,7 +94,6 @@ impl LinearCoefficients<f64> {
         let bogie = Bogie::new(&params.bogie);
         let dt = params.simulation.dt;
         let a = panto.mass() + panto.damping() * (0.5 * dt);
-        let feedback = if bogie.dynamic { 1.0 } else { 0.0 };
         LinearCoefficients {
             dt,
             m_head: p.m_head,
@@ -129,17 +120,12 @@ impl LinearCoefficients<f64> {
             a_coupling: a[(0, 1)],
             a_head: a[(1, 1)],
             a_friction: 0.5 * dt * p.friction_frame / p.friction_velocity,
-            speed: params.simulation.speed_mps(),
-            plates: FingerPlates::new(&params.track),
-            bogie_k_over_m: bogie.stiffness / bogie.mass,
-            bogie_c_over_m: bogie.damping / bogie.mass,
-            bogie_feedback: feedback,
-            bogie_inv_a: 1.0 / (1.0 + feedback * 0.5 * dt * bogie.damping / bogie.mass),
+            base: BaseMotion::new(&params.track, &bogie, dt, params.simulation.speed_mps()),
         }
     }
 }
 
-// SAFETY: `#[repr(C)]`, and every field is a `T` or made of `T` (`[T; 8]`, `FingerPlates<T>`).
+// SAFETY: `#[repr(C)]`, and every field is a `T` or made of `T` (`[T; 8]`, `BaseMotion<T>`).
 unsafe impl<T: Copy> Reals<T> for LinearCoefficients<T> {}
 unsafe impl<T: bytemuck::Zeroable> bytemuck::Zeroable for LinearCoefficients<T> {}
 unsafe impl<T: bytemuck::Pod> bytemuck::Pod for LinearCoefficients<T> {}
@@ -272,14 +258,11 @@ fn accelerations<T: Real>(
 ) -> StepOutput<T> {
     // Track excitation and the bogie's lateral acceleration ζ.
     let (bump, slope) = if plates_active {
-        c.plates.bump(at.beam_cycles)
+        c.base.plates.bump(at.beam_cycles)
     } else {
         (T::ZERO, T::ZERO)
     };
-    let bump_rate = c.speed * slope;
-    s.a_bogie = c.bogie_inv_a
-        * (c.bogie_k_over_m * (bump - c.bogie_feedback * s.y_bogie)
-            + c.bogie_c_over_m * (bump_rate - c.bogie_feedback * s.v_bogie));
+    s.a_bogie = c.base.acceleration_of(bump, slope, s.y_bogie, s.v_bogie);
     let zeta = s.a_bogie;
     // Contact: (K − K0)/K0 at the head.
     let variation = profile_variation(c.lambda, &c.profile, terms, at.span_cycles);

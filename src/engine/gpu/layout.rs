@@ -157,11 +157,6 @@ pub fn real_bytes(precision: Precision) -> u64 {
     }
 }
 
-/// Reals per element of each buffer.
-pub fn reals_per<S>(precision: Precision) -> u64 {
-    std::mem::size_of::<S>() as u64 / real_bytes(precision)
-}
-
 /// Reals in one [`Clock`], [`Carry`] and [`Block`].
 pub const CLOCK_REALS: u64 = (std::mem::size_of::<Clock<f64>>() / 8) as u64;
 pub const CARRY_REALS: u64 = (std::mem::size_of::<Carry<f64>>() / 8) as u64;
