@@ -1,7 +1,7 @@
 //! `hunt`: each design's critical speed ([`pantosweep::sweep::hunt`]), into a hunt file
 //! ([`pantosweep::output::hunt`]).
 
-use super::{EngineArg, InputError, PrecisionArg};
+use super::InputError;
 use anyhow::Result;
 use clap::Args;
 use pantosweep::output::hunt::{self, HuntRecord, HUNT_KEY_META, HUNT_META};
@@ -30,12 +30,8 @@ pub struct HuntArgs {
     /// The hunt file (default: `results/<sweep name>-hunt-<objective>.parquet`).
     #[arg(long, value_name = "PATH")]
     out: Option<PathBuf>,
-    /// Engine (default: the sweep file's `engine`, else auto).
-    #[arg(long, value_enum)]
-    engine: Option<EngineArg>,
-    /// Working precision (default: the sweep file's `precision`, else f64).
-    #[arg(long, value_enum)]
-    precision: Option<PrecisionArg>,
+    #[command(flatten)]
+    engine: super::PlanEngineArgs,
     /// Designs hunted together in one batch; each finished batch is kept as a part file
     /// (`OUT.parts/hunt=<key>/part-<k>.parquet`) until the whole hunt is merged into OUT.
     #[arg(long, value_name = "N", default_value_t = 1024)]
@@ -75,10 +71,6 @@ pub fn hunt(args: HuntArgs) -> Result<()> {
     };
     spec.validate().map_err(InputError)?;
     let mut plan = SweepPlan::from_file(&args.sweep).map_err(super::sweep::lift)?;
-    let asked = match args.precision {
-        Some(p) => p.requested(),
-        None => Some(plan.precision),
-    };
     let out = args
         .out
         .unwrap_or_else(|| super::default_out(&args.sweep, &format!("-hunt-{}", objective.name())));
@@ -97,9 +89,7 @@ pub fn hunt(args: HuntArgs) -> Result<()> {
         return Err(InputError("--batch 0: give at least 1 design per batch".into()).into());
     }
     pantosweep::sweep::hunt::check_plan(&plan).map_err(super::sweep::lift)?;
-    let (engine, precision) =
-        super::engine_for(args.engine.map_or(plan.engine, Into::into), asked)?;
-    plan.set_precision(precision);
+    let engine = args.engine.select(&mut plan)?;
     let started = Instant::now();
     eprintln!(
         "pantosweep: hunt over {} designs of plan {} ({}), {}..{} km/h to ±{} km/h, objective {}",

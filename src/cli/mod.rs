@@ -159,6 +159,35 @@ impl PrecisionArg {
     }
 }
 
+/// `--engine` and `--precision` of a command that runs a sweep file, which has its own defaults.
+#[derive(clap::Args)]
+pub struct PlanEngineArgs {
+    /// Engine (default: the sweep file's `engine`, else auto).
+    #[arg(long, value_enum)]
+    engine: Option<EngineArg>,
+    /// Working precision (default: the sweep file's `precision`, else f64; `auto`: f64 where
+    /// the engine runs it, else f32).
+    #[arg(long, value_enum)]
+    precision: Option<PrecisionArg>,
+}
+
+impl PlanEngineArgs {
+    /// The engine for `plan` (these flags over the sweep file's choices, [`engine_for`]), with
+    /// the plan's precision set to the one it runs.
+    pub fn select(
+        &self,
+        plan: &mut pantosweep::sweep::plan::SweepPlan,
+    ) -> Result<LinearEngine, pantosweep::error::SimError> {
+        let asked = match self.precision {
+            Some(p) => p.requested(),
+            None => Some(plan.precision),
+        };
+        let (engine, precision) = engine_for(self.engine.map_or(plan.engine, Into::into), asked)?;
+        plan.set_precision(precision);
+        Ok(engine)
+    }
+}
+
 /// The engine `choice` asks for and the precision it runs, for `asked` (`None`: auto).
 ///
 /// - f64 asked with `--engine auto` on an adapter without `SHADER_F64`: the CPU engine, saying

@@ -1,6 +1,6 @@
 //! `run`, `merge` and `report`: sweeps from a sweep file to Parquet and back to a report.
 
-use super::{EngineArg, InputError, PrecisionArg};
+use super::InputError;
 use anyhow::Result;
 use clap::Args;
 use pantosweep::output::store::{self, Layout};
@@ -21,12 +21,8 @@ pub struct RunArgs {
     /// folder of hive-style part files. Default: `results/<sweep name>.parquet`.
     #[arg(long, value_name = "PATH")]
     out: Option<PathBuf>,
-    /// Engine for the linear model (default: the sweep file's `engine`, else auto).
-    #[arg(long, value_enum)]
-    engine: Option<EngineArg>,
-    /// Working precision (default: the sweep file's `precision`, else f64).
-    #[arg(long, value_enum)]
-    precision: Option<PrecisionArg>,
+    #[command(flatten)]
+    engine: super::PlanEngineArgs,
     /// Run shard I of N (0-based, I from 0 to N − 1). Default: from SLURM_ARRAY_TASK_ID /
     /// SLURM_ARRAY_TASK_COUNT, or JOB_COMPLETION_INDEX / PANTOSWEEP_SHARD_COUNT; else all.
     #[arg(long, value_name = "I/N")]
@@ -70,18 +66,12 @@ pub(super) fn lift(e: impl Into<SweepError>) -> anyhow::Error {
 pub fn run(args: RunArgs) -> Result<()> {
     // Everything that can be wrong with the input is checked before anything is written.
     let mut plan = SweepPlan::from_file(&args.sweep).map_err(lift)?;
-    let asked = match args.precision {
-        Some(p) => p.requested(),
-        None => Some(plan.precision),
-    };
     let shard = Shard::resolve(args.shard.as_deref()).map_err(lift)?;
     let out = args
         .out
         .unwrap_or_else(|| super::default_out(&args.sweep, ""));
-    let choice = args.engine.map_or(plan.engine, Into::into);
     // `select_for` says itself when `auto` falls back to the CPU engine.
-    let (engine, precision) = super::engine_for(choice, asked)?;
-    plan.set_precision(precision);
+    let engine = args.engine.select(&mut plan)?;
     let started = Instant::now();
     eprintln!(
         "pantosweep: plan {} ({}): {} instances × {} = {} rows; shard {}; engine {}{}, precision {}",
