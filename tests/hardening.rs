@@ -127,15 +127,7 @@ fn a_non_ascii_plan_hash_in_a_file_does_not_panic_report_or_merge() {
     );
     assert!(String::from_utf8_lossy(&report.stdout).contains("plan €€€€€€€€ "));
     let merged = dir.join("merged.parquet");
-    let merge = pantosweep(
-        &[
-            "merge",
-            parts.to_str().unwrap(),
-            "--out",
-            merged.to_str().unwrap(),
-        ],
-        &[],
-    );
+    let merge = common::merge(&parts, &merged, &[]);
     let code = merge.status.code();
     assert!(
         code == Some(0) || code == Some(2),
@@ -174,16 +166,7 @@ fn resume_and_merge_refuse_parts_of_another_build_unless_allowed() {
     assert!(run(&["--shard", "1/2"]).status.success());
 
     let merged = dir.join("merged.parquet");
-    let merge = |extra: &[&str]| {
-        let mut a = vec![
-            "merge",
-            plan_dir.to_str().unwrap(),
-            "--out",
-            merged.to_str().unwrap(),
-        ];
-        a.extend_from_slice(extra);
-        pantosweep(&a, &[])
-    };
+    let merge = |extra: &[&str]| common::merge(&plan_dir, &merged, extra);
     let refused = merge(&[]);
     assert_eq!(
         refused.status.code(),
@@ -251,15 +234,7 @@ fn merge_checks_the_plans_instance_ids_not_only_the_row_count() {
     row.instance_id = 7;
     t.write(&part).unwrap();
     let merged = dir.join("merged.parquet");
-    let merge = pantosweep(
-        &[
-            "merge",
-            plan_dir.to_str().unwrap(),
-            "--out",
-            merged.to_str().unwrap(),
-        ],
-        &[],
-    );
+    let merge = common::merge(&plan_dir, &merged, &[]);
     let err = String::from_utf8_lossy(&merge.stderr);
     assert_eq!(merge.status.code(), Some(2), "{err}");
     assert!(err.contains("instance 7"), "{err}");

@@ -123,3 +123,15 @@ pub fn run_sweep_ok(sweep: &std::path::Path, out: &std::path::Path, extra: &[&st
     assert!(run.status.success(), "{stderr}");
     stderr
 }
+
+/// `pantosweep merge DIR --out OUT` with `extra` arguments.
+pub fn merge(dir: &std::path::Path, out: &std::path::Path, extra: &[&str]) -> std::process::Output {
+    let mut args = vec![
+        "merge",
+        dir.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    pantosweep(&args, &[])
+}
