@@ -272,9 +272,9 @@ fn the_base_excitation_table_sweep_runs_both_masses() {
         .join("paper-table1-base-excitation.toml");
     let plan = pantosweep::sweep::plan::SweepPlan::from_file(&path).unwrap();
     assert_eq!(plan.axes, [KEY, "simulation.speed_kmh"]);
-    assert_eq!(plan.instances.len(), 8);
+    assert_eq!(plan.all_instances().unwrap().len(), 8);
     let default = Params::default().pantograph;
-    for (n, i) in plan.instances.iter().enumerate() {
+    for (n, i) in plan.all_instances().unwrap().iter().enumerate() {
         let p = &i.params;
         assert!(p.simulation.full_base_excitation);
         assert_eq!(p.simulation.speed_kmh, [20.0, 40.0, 60.0, 80.0][n % 4]);

@@ -47,7 +47,7 @@ fn nonlinear_rows_carry_the_modes_of_their_own_frame() {
         "models = [\"linear\", \"nonlinear\"]\nduration = 0.2\nskip = 0.05\n\n[set]\n\"frame.mass_upper\" = 9.0\n",
     );
     let plan = SweepPlan::from_file(&sweep).unwrap();
-    let inst: Vec<_> = plan.instances.iter().collect();
+    let inst = plan.all_instances().unwrap();
     let rows = run_instances(
         &plan,
         &pantosweep::engine::LinearEngine::Cpu,
@@ -60,7 +60,7 @@ fn nonlinear_rows_carry_the_modes_of_their_own_frame() {
         (linear.model.as_str(), nonlinear.model.as_str()),
         ("linear", "nonlinear")
     );
-    let p = &plan.instances[0].params;
+    let p = &plan.all_instances().unwrap()[0].params;
     let frame = pantosweep::integrate::nonlinear::NonlinearModel::new(p).unwrap();
     let want = modes_hz(&frame.linearized_params(p));
     println!(

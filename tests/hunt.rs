@@ -39,7 +39,7 @@ fn hunt_finds_the_fine_grids_critical_speed_in_a_tenth_of_its_runs() {
     let found = hunt(&plan, &LinearEngine::Cpu, &spec, &|_| {}).unwrap();
     // The grid it replaces: every 0.01 km/h over 36–50 km/h (1 401 speeds per design).
     let grid: Vec<f64> = (0..=1400).map(|i| 36.0 + 0.01 * i as f64).collect();
-    for (design, row) in plan.instances.iter().zip(&found) {
+    for (design, row) in plan.all_instances().unwrap().iter().zip(&found) {
         let params: Vec<_> = grid
             .iter()
             .map(|&v| {

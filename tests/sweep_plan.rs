@@ -8,12 +8,16 @@ use pantosweep::sweep::spec::{Combine, Range};
 use pantosweep::sweep::SweepError;
 use std::path::{Path, PathBuf};
 
+/// Plans `text` and checks every instance, as `pantosweep plan` and an unsharded run do.
 fn plan(text: &str) -> Result<SweepPlan, SweepError> {
-    SweepPlan::from_text(text, Path::new("test-sweep.toml"))
+    let p = SweepPlan::from_text(text, Path::new("test-sweep.toml"))?;
+    p.check_all()?;
+    Ok(p)
 }
 
 fn floats(p: &SweepPlan, axis: usize) -> Vec<f64> {
-    p.instances
+    p.all_instances()
+        .unwrap()
         .iter()
         .map(|i| i.values[axis].as_f64())
         .collect()
@@ -35,15 +39,19 @@ fn product_expands_row_major_with_the_first_axis_slowest() {
     let p = plan(PRODUCT).unwrap();
     assert_eq!(p.combine, Combine::Product);
     assert_eq!(p.axes, ["simulation.speed_kmh", "track.tolerance"]);
-    assert_eq!(p.instances.len(), 6);
+    assert_eq!(p.all_instances().unwrap().len(), 6);
     assert_eq!(
-        p.instances.iter().map(|i| i.id).collect::<Vec<_>>(),
+        p.all_instances()
+            .unwrap()
+            .iter()
+            .map(|i| i.id)
+            .collect::<Vec<_>>(),
         [0, 1, 2, 3, 4, 5]
     );
     assert_eq!(floats(&p, 0), [20.0, 20.0, 40.0, 40.0, 60.0, 60.0]);
     assert_eq!(floats(&p, 1), [0.001, 0.003, 0.001, 0.003, 0.001, 0.003]);
     // The full parameters carry the swept values, the shortcuts and the defaults.
-    let i3 = &p.instances[3].params;
+    let i3 = &p.all_instances().unwrap()[3].params;
     assert_eq!(i3.simulation.speed_kmh, 40.0);
     assert_eq!(i3.track.tolerance, 0.003);
     assert_eq!(i3.simulation.duration, 2.0);
@@ -67,10 +75,13 @@ values = [130000, 140000, 150000]
 "#,
     )
     .unwrap();
-    assert_eq!(p.instances.len(), 3);
+    assert_eq!(p.all_instances().unwrap().len(), 3);
     assert_eq!(floats(&p, 0), [20.0, 40.0, 60.0]);
     assert_eq!(floats(&p, 1), [130000.0, 140000.0, 150000.0]);
-    assert_eq!(p.instances[2].params.catenary.k_max, 150000.0);
+    assert_eq!(
+        p.all_instances().unwrap()[2].params.catenary.k_max,
+        150000.0
+    );
 
     let e = plan(
         r#"
@@ -118,15 +129,19 @@ fn strata(values: &[f64], min: f64, max: f64) -> Vec<usize> {
 #[test]
 fn lhs_puts_one_sample_in_every_stratum_of_every_axis() {
     let p = plan(LHS).unwrap();
-    assert_eq!(p.instances.len(), 40);
+    assert_eq!(p.all_instances().unwrap().len(), 40);
     assert_eq!(
-        p.instances.iter().map(|i| i.id).collect::<Vec<_>>(),
+        p.all_instances()
+            .unwrap()
+            .iter()
+            .map(|i| i.id)
+            .collect::<Vec<_>>(),
         (0..40).collect::<Vec<u64>>()
     );
     let all: Vec<usize> = (0..40).collect();
     assert_eq!(strata(&floats(&p, 0), 120000.0, 200000.0), all);
     assert_eq!(strata(&floats(&p, 1), 0.001, 0.005), all);
-    for i in &p.instances {
+    for i in &p.all_instances().unwrap() {
         assert_eq!(i.params.catenary.k_max, i.values[0].as_f64());
         assert!((120000.0..=200000.0).contains(&i.params.catenary.k_max));
     }
@@ -241,15 +256,17 @@ logspace = { start = 1.25e5, stop = 1.25e6, num = 3 }
 "#,
     )
     .unwrap();
-    assert_eq!(p.instances.len(), 30);
+    assert_eq!(p.all_instances().unwrap().len(), 30);
     let tol: Vec<f64> = (0..10)
-        .map(|i| p.instances[i * 3].values[0].as_f64())
+        .map(|i| p.all_instances().unwrap()[i * 3].values[0].as_f64())
         .collect();
     assert_eq!(
         tol,
         [0.001, 0.002, 0.003, 0.004, 0.005, 0.006, 0.007, 0.008, 0.009, 0.010]
     );
-    let k: Vec<f64> = (0..3).map(|i| p.instances[i].values[1].as_f64()).collect();
+    let k: Vec<f64> = (0..3)
+        .map(|i| p.all_instances().unwrap()[i].values[1].as_f64())
+        .collect();
     assert_eq!(k[0], 1.25e5);
     assert!((k[1] - 1.25e5 * 10f64.sqrt()).abs() < 1e-3, "{k:?}");
     assert_eq!(k[2], 1.25e6);
@@ -292,11 +309,14 @@ speed_kmh = { values = [20.0, 40.0] }
 "#,
     )
     .unwrap();
-    assert_eq!(a.instances, b.instances);
-    assert_eq!(a.instances, c.instances);
+    assert_eq!(a.all_instances().unwrap(), b.all_instances().unwrap());
+    assert_eq!(a.all_instances().unwrap(), c.all_instances().unwrap());
     assert_eq!(a.hash(), b.hash());
     assert_eq!(a.hash(), c.hash());
-    assert_eq!(a.instances[1].params.catenary.k_max, 130000.0);
+    assert_eq!(
+        a.all_instances().unwrap()[1].params.catenary.k_max,
+        130000.0
+    );
     assert_eq!(a.base.catenary.k_max, 130000.0);
     assert_eq!(a.base.simulation.duration, 2.0);
 }
@@ -322,7 +342,10 @@ fn a_base_file_is_read_relative_to_the_sweep_file() {
     )
     .unwrap();
     let p = SweepPlan::from_file(&file).unwrap();
-    assert_eq!(p.instances[0].params.catenary.k_max, 125000.0);
+    assert_eq!(
+        p.all_instances().unwrap()[0].params.catenary.k_max,
+        125000.0
+    );
     std::fs::write(&file, "base = \"missing.toml\"\n").unwrap();
     let e = SweepPlan::from_file(&file).unwrap_err().to_string();
     assert!(
@@ -405,7 +428,7 @@ fn shards_are_zero_based_strided_and_cover_the_plan_once() {
     let mut seen: Vec<u64> = Vec::new();
     for i in 0..4 {
         let s = Shard::new(i, 4).unwrap();
-        let mine: Vec<u64> = s.select(&p).iter().map(|x| x.id).collect();
+        let mine: Vec<u64> = s.ids(p.len()).iter().collect();
         assert!(mine.iter().all(|id| id % 4 == i), "{mine:?}");
         seen.extend(mine);
     }
@@ -480,9 +503,10 @@ fn the_shipped_sweeps_plan() {
     let t1 = SweepPlan::from_file(&dir.join("paper-table1.toml")).unwrap();
     assert_eq!(floats(&t1, 0), [20.0, 40.0, 60.0, 80.0]);
     let res = SweepPlan::from_file(&dir.join("resonance-40kmh.toml")).unwrap();
-    assert_eq!(res.instances.len(), 201 * 3);
+    assert_eq!(res.all_instances().unwrap().len(), 201 * 3);
     let speeds: Vec<f64> = res
-        .instances
+        .all_instances()
+        .unwrap()
         .iter()
         .step_by(3)
         .map(|i| i.values[0].as_f64())
@@ -491,7 +515,7 @@ fn the_shipped_sweeps_plan() {
     assert_eq!(speeds[100], 40.0);
     assert_eq!(speeds[200], 50.0);
     let ds = SweepPlan::from_file(&dir.join("design-space.toml")).unwrap();
-    assert!(ds.instances.len() >= 10_000, "{}", ds.instances.len());
+    assert!(ds.len() >= 10_000, "{}", ds.len());
     assert_eq!(
         ds.axes,
         [
@@ -502,7 +526,8 @@ fn the_shipped_sweeps_plan() {
         ]
     );
     assert!(ds
-        .instances
+        .all_instances()
+        .unwrap()
         .iter()
         .all(|i| matches!(i.values[0], SweptValue::Float(_))));
 }

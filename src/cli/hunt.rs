@@ -89,11 +89,13 @@ pub fn hunt(args: HuntArgs) -> Result<()> {
         return Err(InputError("--batch 0: give at least 1 design per batch".into()).into());
     }
     pantosweep::sweep::hunt::check_plan(&plan).map_err(super::sweep::lift)?;
+    // Every design is checked before the first batch's part is written.
+    plan.check_all().map_err(super::sweep::lift)?;
     let engine = args.engine.select(&mut plan)?;
     let started = Instant::now();
     eprintln!(
         "pantosweep: hunt over {} designs of plan {} ({}), {}..{} km/h to ±{} km/h, objective {}",
-        plan.instances.len(),
+        plan.len(),
         plan.hash8(),
         args.sweep.display(),
         min_kmh,
@@ -139,7 +141,7 @@ pub fn hunt(args: HuntArgs) -> Result<()> {
         .into());
     }
     std::fs::create_dir_all(&parts_dir)?;
-    let n = plan.instances.len();
+    let n = plan.len() as usize;
     let batches: Vec<std::ops::Range<usize>> = (0..n)
         .step_by(args.batch)
         .map(|a| a..(a + args.batch).min(n))
@@ -159,10 +161,10 @@ pub fn hunt(args: HuntArgs) -> Result<()> {
         let records: Vec<HuntRecord> = rows
             .iter()
             .map(|h| {
-                let inst = &plan.instances[h.design];
+                let inst = plan.instance(h.design as u64).map_err(super::sweep::lift)?;
                 let mut p = inst.params.clone();
                 p.simulation.speed_kmh = h.found.speed_kmh;
-                HuntRecord {
+                Ok(HuntRecord {
                     row: ResultRow {
                         instance_id: inst.id,
                         values: inst.values.clone(),
@@ -177,9 +179,9 @@ pub fn hunt(args: HuntArgs) -> Result<()> {
                     critical_speed_kmh: h.found.speed_kmh,
                     excitation: h.excitation.clone(),
                     runs: h.found.runs,
-                }
+                })
             })
-            .collect();
+            .collect::<Result<_>>()?;
         runs += records.iter().map(|r| r.runs).sum::<u64>();
         let mut part_meta = metadata.clone();
         part_meta.insert(HUNT_KEY_META.to_string(), key.clone());

@@ -19,11 +19,12 @@ pub struct PlanArgs {
     dir: bool,
 }
 
-/// Validates and expands the sweep (every instance, as `run` does) and prints `key value`
+/// Validates the sweep (every instance, as an unsharded `run` does) and prints `key value`
 /// lines: `hash`, `instances`, `models`, `rows`, `parts` (the plan's folder); with `--dir`, only
 /// the folder.
 pub fn plan(args: PlanArgs) -> Result<()> {
-    let plan = SweepPlan::from_file(&args.sweep)?;
+    let plan = SweepPlan::from_file(&args.sweep).map_err(super::sweep::lift)?;
+    plan.check_all().map_err(super::sweep::lift)?;
     let out = args
         .out
         .unwrap_or_else(|| super::default_out(&args.sweep, ""));
@@ -34,7 +35,7 @@ pub fn plan(args: PlanArgs) -> Result<()> {
     }
     let models: Vec<&str> = plan.models.iter().map(|m| m.name()).collect();
     println!("hash {}", plan.hash());
-    println!("instances {}", plan.instances.len());
+    println!("instances {}", plan.len());
     println!("models {}", models.join(","));
     println!("rows {}", plan.rows());
     println!("parts {}", dir.display());

@@ -77,7 +77,7 @@ pub fn run(args: RunArgs) -> Result<()> {
         "pantosweep: plan {} ({}): {} instances × {} = {} rows; shard {}; engine {}{}, precision {}",
         plan.hash8(),
         args.sweep.display(),
-        plan.instances.len(),
+        plan.len(),
         plan.models.iter().map(|m| m.name()).collect::<Vec<_>>().join(", "),
         plan.rows(),
         shard.label(),

@@ -7,6 +7,7 @@
 //! data ([`store::StoreSpec`]).
 
 pub mod hunt;
+pub mod merge;
 pub mod parquet;
 pub mod plot;
 pub mod report;

@@ -394,3 +394,53 @@ fn rows_of(df: &DataFrame, axes: &[String]) -> PolarsResult<Vec<ResultRow>> {
         })
         .collect())
 }
+
+/// A result file's metadata and the (instance id, model) of each row, without the statistics:
+/// what `merge` checks before it reads the rows themselves.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RowKeys {
+    pub metadata: BTreeMap<String, String>,
+    pub instance_ids: Vec<u64>,
+    pub models: Vec<String>,
+}
+
+/// Reads a result file's [`RowKeys`] (two columns of it).
+pub fn read_row_keys(path: &Path) -> Result<RowKeys, OutputError> {
+    let file = std::fs::File::open(path).map_err(|source| OutputError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let mut reader = ParquetReader::new(file);
+    let metadata = key_values(
+        reader
+            .get_metadata()
+            .map_err(|e| not_results(path, &e.to_string()))?,
+    );
+    if !metadata.contains_key(meta::PLAN_HASH) {
+        return Err(not_results(path, "its metadata has no plan hash"));
+    }
+    let df = reader
+        .with_columns(Some(vec!["instance_id".into(), "model".into()]))
+        .finish()
+        .map_err(|e| not_results(path, &e.to_string()))?;
+    let keys = || -> PolarsResult<(Vec<u64>, Vec<String>)> {
+        let ids = df
+            .column("instance_id")?
+            .u64()?
+            .into_no_null_iter()
+            .collect();
+        let models = df
+            .column("model")?
+            .str()?
+            .into_no_null_iter()
+            .map(str::to_string)
+            .collect();
+        Ok((ids, models))
+    };
+    let (instance_ids, models) = keys().map_err(|e| not_results(path, &e.to_string()))?;
+    Ok(RowKeys {
+        metadata,
+        instance_ids,
+        models,
+    })
+}

@@ -33,6 +33,7 @@
 //! The store knows nothing of sweep plans: the runner tells it what it needs as plain data, a
 //! [`StoreSpec`].
 
+pub use super::merge::{merge, merge_builds, MergeOutcome};
 use super::parquet::{self, meta, ResultRow, ResultTable};
 use super::OutputError;
 use std::collections::{BTreeMap, BTreeSet};
@@ -446,7 +447,7 @@ impl Store {
                     .unwrap_or_default();
                 remove_stale_temporaries(parent, &format!(".{name}.tmp-"));
             }
-            merge_builds(&shard_dir, &m, self.spec.allow_mixed_builds)?;
+            super::merge::merge_builds(&shard_dir, &m, self.spec.allow_mixed_builds)?;
             for f in part_files(&shard_dir)? {
                 let _ = std::fs::remove_file(f);
             }
@@ -500,7 +501,7 @@ fn has_parts(dir: &Path) -> bool {
     part_files(dir).map(|f| !f.is_empty()).unwrap_or(false)
 }
 
-fn write_err(path: &Path, e: std::io::Error) -> OutputError {
+pub(super) fn write_err(path: &Path, e: std::io::Error) -> OutputError {
     OutputError::Write {
         path: path.to_path_buf(),
         message: e.to_string(),
@@ -565,7 +566,7 @@ fn build_of(md: &BTreeMap<String, String>) -> (String, String) {
 }
 
 /// Refuses `path` (metadata `theirs`) when another build wrote it than `ours` says.
-fn check_same_build(
+pub(super) fn check_same_build(
     path: &Path,
     theirs: &BTreeMap<String, String>,
     ours: &BTreeMap<String, String>,
@@ -584,14 +585,15 @@ fn check_same_build(
     Ok(())
 }
 
-/// Joins tables of one plan; refuses mixed plan hashes.
-pub fn concat(dir: &Path, tables: Vec<(PathBuf, ResultTable)>) -> Result<ResultTable, OutputError> {
-    let mut hashes: BTreeMap<String, Vec<PathBuf>> = BTreeMap::new();
-    for (p, t) in &tables {
-        hashes
-            .entry(t.meta(meta::PLAN_HASH).to_string())
-            .or_default()
-            .push(p.clone());
+/// Refuses files (path, metadata) under `dir` that belong to more than one plan.
+pub(super) fn check_one_plan(
+    dir: &Path,
+    files: &[(&Path, &BTreeMap<String, String>)],
+) -> Result<(), OutputError> {
+    let mut hashes: BTreeMap<&str, Vec<&Path>> = BTreeMap::new();
+    for (p, md) in files {
+        let hash = md.get(meta::PLAN_HASH).map(String::as_str).unwrap_or("");
+        hashes.entry(hash).or_default().push(p);
     }
     if hashes.len() > 1 {
         let list: Vec<String> = hashes
@@ -614,6 +616,16 @@ pub fn concat(dir: &Path, tables: Vec<(PathBuf, ResultTable)>) -> Result<ResultT
             ),
         });
     }
+    Ok(())
+}
+
+/// Joins tables of one plan; refuses mixed plan hashes.
+pub fn concat(dir: &Path, tables: Vec<(PathBuf, ResultTable)>) -> Result<ResultTable, OutputError> {
+    let metas: Vec<(&Path, &BTreeMap<String, String>)> = tables
+        .iter()
+        .map(|(p, t)| (p.as_path(), &t.metadata))
+        .collect();
+    check_one_plan(dir, &metas)?;
     let mut engines = BTreeSet::new();
     let mut adapters = BTreeSet::new();
     let mut versions = BTreeSet::new();
@@ -656,149 +668,4 @@ pub fn concat(dir: &Path, tables: Vec<(PathBuf, ResultTable)>) -> Result<ResultT
         revisions.into_iter().collect::<Vec<_>>().join(","),
     );
     Ok(out)
-}
-
-/// What a merge did.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct MergeOutcome {
-    pub parts: usize,
-    pub rows: usize,
-    pub plan_hash: String,
-}
-
-/// Joins the part files under `dir` (one plan: mixed hashes are refused) into `out`, sorted
-/// by instance id then model, written atomically. Every row of the plan must be present
-/// exactly once.
-pub fn merge(dir: &Path, out: &Path) -> Result<MergeOutcome, OutputError> {
-    merge_builds(dir, out, false)
-}
-
-/// [`merge`], keeping parts of different builds when `allow_mixed_builds` (otherwise refused,
-/// naming a part and both builds); the merged file records every build.
-pub fn merge_builds(
-    dir: &Path,
-    out: &Path,
-    allow_mixed_builds: bool,
-) -> Result<MergeOutcome, OutputError> {
-    if !dir.is_dir() {
-        return Err(OutputError::Results {
-            path: dir.to_path_buf(),
-            reason: "is not a folder of part files".into(),
-        });
-    }
-    let out_abs = std::fs::canonicalize(out).ok();
-    let files: Vec<PathBuf> = part_files(dir)?
-        .into_iter()
-        .filter(|f| out_abs.is_none() || std::fs::canonicalize(f).ok() != out_abs)
-        .collect();
-    if files.is_empty() {
-        return Err(OutputError::Results {
-            path: dir.to_path_buf(),
-            reason: "holds no part files (*.parquet)".into(),
-        });
-    }
-    let mut tables = Vec::with_capacity(files.len());
-    let mut layouts = BTreeSet::new();
-    for f in &files {
-        let t = parquet::read_file(f)?;
-        if let Some((_, n)) = t.meta(meta::SHARD).split_once('/') {
-            layouts.insert(n.to_string());
-        }
-        tables.push((f.clone(), t));
-    }
-    if !allow_mixed_builds {
-        if let Some((first, t0)) = tables.first() {
-            let _ = first;
-            for (f, t) in &tables[1..] {
-                check_same_build(f, &t.metadata, &t0.metadata)?;
-            }
-        }
-    }
-    let parts = tables.len();
-    let mut table = concat(dir, tables)?;
-    check_complete(dir, &mut table, &layouts)?;
-    table.metadata.insert(meta::SHARD.into(), "merged".into());
-    table.metadata.remove(meta::CHUNK);
-    table.metadata.remove(meta::CHUNK_SIZE);
-    if let Some(parent) = out.parent().filter(|p| !p.as_os_str().is_empty()) {
-        std::fs::create_dir_all(parent).map_err(|e| write_err(parent, e))?;
-    }
-    table.write(out)?;
-    Ok(MergeOutcome {
-        parts,
-        rows: table.rows.len(),
-        plan_hash: table.meta(meta::PLAN_HASH).to_string(),
-    })
-}
-
-/// Sorts the joined rows by instance id, then model (in the plan's order of models), and
-/// checks that every row of the plan is there exactly once. `layouts`: the shard counts of
-/// the parts, named in the message about duplicates.
-fn check_complete(
-    dir: &Path,
-    table: &mut ResultTable,
-    layouts: &BTreeSet<String>,
-) -> Result<(), OutputError> {
-    let models: Vec<String> = serde_json::from_str(table.meta(meta::MODELS)).unwrap_or_default();
-    let instances: u64 = table.meta(meta::INSTANCES).parse().unwrap_or(0);
-    let order = |m: &str| models.iter().position(|x| x == m).unwrap_or(usize::MAX);
-    table.rows.sort_by(|a, b| {
-        (a.instance_id, order(&a.summary.model)).cmp(&(b.instance_id, order(&b.summary.model)))
-    });
-    if let Some(w) = table
-        .rows
-        .windows(2)
-        .find(|w| w[0].instance_id == w[1].instance_id && w[0].summary.model == w[1].summary.model)
-    {
-        return Err(OutputError::Results {
-            path: dir.to_path_buf(),
-            reason: format!(
-                "instance {} ({}) appears more than once{}: merge one shard layout at a time",
-                w[0].instance_id,
-                w[0].summary.model,
-                if layouts.len() > 1 {
-                    format!(" (parts of {} shard counts: {:?})", layouts.len(), layouts)
-                } else {
-                    String::new()
-                }
-            ),
-        });
-    }
-    // No duplicates (above), every row one of the plan's (instance id, model) pairs, and as
-    // many rows as pairs: the rows are exactly the plan's, as a set.
-    if let Some(r) = table
-        .rows
-        .iter()
-        .find(|r| r.instance_id >= instances || !models.contains(&r.summary.model))
-    {
-        return Err(OutputError::Results {
-            path: dir.to_path_buf(),
-            reason: format!(
-                "holds a row of instance {} ({}), which the plan (instances 0 to {}, models {:?}) does not have",
-                r.instance_id,
-                r.summary.model,
-                instances.saturating_sub(1),
-                models
-            ),
-        });
-    }
-    let expected = instances as usize * models.len();
-    if table.rows.len() != expected {
-        let have: BTreeSet<u64> = table.rows.iter().map(|r| r.instance_id).collect();
-        let missing: Vec<String> = (0..instances)
-            .filter(|i| !have.contains(i))
-            .take(5)
-            .map(|i| i.to_string())
-            .collect();
-        return Err(OutputError::Results {
-            path: dir.to_path_buf(),
-            reason: format!(
-                "holds {} of the plan's {expected} rows ({instances} instances × {} models); missing instances include {}: are shards still running, or did some fail? (rerun them with --resume)",
-                table.rows.len(),
-                models.len(),
-                if missing.is_empty() { "(some models only)".to_string() } else { missing.join(", ") }
-            ),
-        });
-    }
-    Ok(())
 }

@@ -149,6 +149,20 @@ impl ParamsBuilder {
     /// NaN: the model computes them ([`crate::model::build()`]), so a parameter set that was not
     /// built cannot run with the defaults' stiffness by mistake.
     pub fn build(&self) -> Result<Params, ParamError> {
+        let params = self.assemble()?;
+        validate(&params).map_err(|(key, reason)| ParamError::Invalid {
+            origin: self.origin_of(key),
+            key: key.to_string(),
+            value: self.value_of(key),
+            reason,
+        })?;
+        Ok(params)
+    }
+
+    /// [`ParamsBuilder::build`] without the per-key checks ([`Params::check_keys`]): the table
+    /// completed and deserialised. A sweep assembles instance 0 once and writes the other
+    /// instances' values into it ([`super::fields`]).
+    pub fn assemble(&self) -> Result<Params, ParamError> {
         let mut table = self.table.clone();
         if self.physical_rail()? {
             let body = table
@@ -179,20 +193,31 @@ impl ParamsBuilder {
                 body.insert(key.clone(), value.clone());
             }
         }
-        let params: Params =
-            toml::Value::Table(table)
-                .try_into()
-                .map_err(|e: toml::de::Error| ParamError::Parse {
-                    origin: self.origin.clone(),
-                    message: one_line(&e.to_string()),
-                })?;
-        validate(&params).map_err(|(key, reason)| ParamError::Invalid {
-            origin: self.origin_of(key),
-            key: key.to_string(),
-            value: self.value_of(key),
-            reason,
-        })?;
-        Ok(params)
+        toml::Value::Table(table)
+            .try_into()
+            .map_err(|e: toml::de::Error| ParamError::Parse {
+                origin: self.origin.clone(),
+                message: one_line(&e.to_string()),
+            })
+    }
+
+    /// Whether the built parameters depend on `dotted` through its own field only, so that
+    /// another value of it can be written into [`Params`] directly ([`super::fields::set_field`])
+    /// instead of being set here and built. Not for keys outside that typed table, nor for
+    /// those [`ParamsBuilder::assemble`] reads to fill or blank others:
+    /// `pantograph.m_frame` while `frame_excitation_mass` defaults to it, and the two rail
+    /// descriptions (`catenary.k_max`/`k_min` unless the table has no `ei` or `k_support`;
+    /// `catenary.ei`/`k_support` unless it has both).
+    pub fn is_plain_key(&self, dotted: &str) -> bool {
+        let given = |key: &str| self.value_of(key) != "(missing)";
+        let (ei, k_support) = (given("catenary.ei"), given("catenary.k_support"));
+        super::fields::is_typed_key(dotted)
+            && match dotted {
+                "pantograph.m_frame" => given("pantograph.frame_excitation_mass"),
+                "catenary.k_max" | "catenary.k_min" => !ei && !k_support,
+                "catenary.ei" | "catenary.k_support" => ei && k_support,
+                _ => true,
+            }
     }
 }
 

@@ -13,6 +13,7 @@
 //! [`crate::model::validated`] for a builder, which does both steps.
 
 mod builder;
+pub mod fields;
 pub mod frame;
 pub mod rail;
 mod validate;
@@ -340,5 +341,11 @@ impl Params {
     /// are [`crate::model::validated`]'s.
     pub fn from_file(path: &Path) -> Result<Self, ParamError> {
         ParamsBuilder::from_file(path)?.build()
+    }
+
+    /// The per-key checks of [`ParamsBuilder::build`] (ranges, and the relations between keys
+    /// that need no model) on a set assembled otherwise: the first fault as (dotted key, reason).
+    pub fn check_keys(&self) -> Result<(), (&'static str, String)> {
+        validate::validate(self)
     }
 }

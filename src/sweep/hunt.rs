@@ -300,7 +300,7 @@ pub fn hunt(
     spec: &HuntSpec,
     progress: &(dyn Fn(u64) + Sync),
 ) -> Result<Vec<HuntRow>, SweepError> {
-    hunt_designs(plan, 0..plan.instances.len(), engine, spec, progress)
+    hunt_designs(plan, 0..plan.len() as usize, engine, spec, progress)
 }
 
 /// [`hunt`] for the designs (plan instances) `designs` only; [`HuntRow::design`] is the
@@ -314,7 +314,8 @@ pub fn hunt_designs(
 ) -> Result<Vec<HuntRow>, SweepError> {
     check_plan(plan)?;
     let first = designs.start;
-    let designs: Vec<&Params> = plan.instances[designs].iter().map(|i| &i.params).collect();
+    let instances = plan.instances(super::plan::ids(designs.start as u64..designs.end as u64))?;
+    let designs: Vec<&Params> = instances.iter().map(|i| &i.params).collect();
     let seeds: Vec<Vec<f64>> = designs.iter().map(|p| mode_seeds(p)).collect();
     let mut runs = 0u64;
     let mut failure: Option<SweepError> = None;

@@ -98,10 +98,7 @@ pub fn plan_metadata(plan: &SweepPlan, engine: &LinearEngine) -> BTreeMap<String
             serde_json::to_string(&models).expect("strings serialise"),
         ),
         (meta::COMBINE.to_string(), plan.combine.name().to_string()),
-        (
-            meta::INSTANCES.to_string(),
-            plan.instances.len().to_string(),
-        ),
+        (meta::INSTANCES.to_string(), plan.len().to_string()),
         (meta::BASE_PARAMS.to_string(), plan.base_toml()),
     ])
 }
@@ -141,7 +138,7 @@ pub fn model_modes_hz(model: Model, p: &Params) -> Vec<f64> {
 pub fn run_instances(
     plan: &SweepPlan,
     engine: &LinearEngine,
-    instances: &[&Instance],
+    instances: &[Instance],
     progress: &(dyn Fn(usize) + Sync),
 ) -> Result<Vec<ResultRow>, SweepError> {
     let params: Vec<Params> = instances.iter().map(|i| i.params.clone()).collect();
@@ -186,39 +183,24 @@ pub fn run(
     opts: &RunOptions,
 ) -> Result<RunOutcome, SweepError> {
     let models = plan.models.len();
-    // The CPU's coupled step is f64 only; the GPU kernel runs either precision.
-    if plan.precision == crate::engine::Precision::F32 && matches!(engine, LinearEngine::Cpu) {
-        if let Some(i) = plan.instances.iter().find(|i| {
-            crate::engine::StepperKind::of(&i.params) == crate::engine::StepperKind::Coupled
-        }) {
-            return Err(SweepError::Invalid {
-                file: plan.source.clone(),
-                line: None,
-                key: "precision".into(),
-                value: "\"f32\"".into(),
-                reason: format!(
-                    "instance {} runs on the dynamic rail, whose CPU step is f64 only: use f64 or --engine gpu",
-                    i.id
-                ),
-            });
-        }
-    }
-    let mine = opts.shard.select(plan);
-    let rows = mine.len() as u64 * models as u64;
-    let chunks: Vec<&[&Instance]> = mine.chunks(plan.chunk_size).collect();
-    let chunk_rows = |c: usize| chunks[c].len() * models;
+    let mine = opts.shard.ids(plan.len());
+    // Every instance this shard writes is checked before anything is written.
+    plan.check(mine.par_iter(), |i| engine_can_run(plan, engine, i))?;
+    let rows = mine.len() * models as u64;
+    let chunks = mine.chunks(plan.chunk_size);
+    let chunk_rows = |c: usize| mine.chunk(c, plan.chunk_size).len() as usize * models;
     let spec = StoreSpec {
         plan_hash: plan.hash().to_string(),
         shard: opts.shard.id(),
         chunk_size: plan.chunk_size,
-        chunk_rows: (0..chunks.len()).map(chunk_rows).collect(),
+        chunk_rows: (0..chunks).map(chunk_rows).collect(),
         axes: plan.axes.clone(),
         metadata: plan_metadata(plan, engine),
         allow_mixed_builds: opts.allow_mixed_builds,
     };
     let mut store = Store::open(&Layout::for_out(&opts.out), spec, opts.resume)?;
 
-    let todo: Vec<usize> = (0..chunks.len()).filter(|&c| !store.is_done(c)).collect();
+    let todo: Vec<usize> = (0..chunks).filter(|&c| !store.is_done(c)).collect();
     let bar = progress_bar(opts.progress && !todo.is_empty(), rows);
     bar.set_position(rows - todo.iter().map(|&c| chunk_rows(c) as u64).sum::<u64>());
     for &c in &todo {
@@ -229,14 +211,15 @@ pub fn run(
             .is_some_and(|s| s.load(std::sync::atomic::Ordering::SeqCst));
         if stopping {
             bar.finish_and_clear();
-            let left = (0..chunks.len()).filter(|&k| !store.is_done(k)).count();
+            let left = (0..chunks).filter(|&k| !store.is_done(k)).count();
             return Err(SweepError::Interrupted {
                 shard_dir: store.shard_dir(),
                 parts_left: left,
             });
         }
         let start = bar.position();
-        let rows_c = run_instances(plan, engine, chunks[c], &|n| {
+        let instances = plan.instances(mine.chunk(c, plan.chunk_size).par_iter())?;
+        let rows_c = run_instances(plan, engine, &instances, &|n| {
             bar.set_position(start + n as u64)
         })?;
         store.write_part(c, rows_c)?;
@@ -253,6 +236,33 @@ pub fn run(
         merged: stored.merged,
         already_complete: stored.already_complete,
     })
+}
+
+/// Whether `engine` can run `instance` at the plan's precision: the CPU's coupled step (the
+/// dynamic rail) is f64 only; the GPU kernel runs either precision.
+fn engine_can_run(
+    plan: &SweepPlan,
+    engine: &LinearEngine,
+    instance: &Instance,
+) -> Result<(), SweepError> {
+    let coupled =
+        crate::engine::StepperKind::of(&instance.params) == crate::engine::StepperKind::Coupled;
+    if coupled
+        && plan.precision == crate::engine::Precision::F32
+        && matches!(engine, LinearEngine::Cpu)
+    {
+        return Err(SweepError::Invalid {
+            file: plan.source.clone(),
+            line: None,
+            key: "precision".into(),
+            value: "\"f32\"".into(),
+            reason: format!(
+                "instance {} runs on the dynamic rail, whose CPU step is f64 only: use f64 or --engine gpu",
+                instance.id
+            ),
+        });
+    }
+    Ok(())
 }
 
 /// A progress bar of `rows` rows on stderr, or a hidden one.

@@ -15,7 +15,6 @@
 //!    for it);
 //! 3. otherwise the whole plan, `0/1`.
 
-use super::plan::{Instance, SweepPlan};
 use super::SweepError;
 use crate::output::store::ShardId;
 
@@ -132,9 +131,14 @@ impl Shard {
         id % self.count == self.index
     }
 
-    /// This shard's instances, in id order.
-    pub fn select<'a>(&self, plan: &'a SweepPlan) -> Vec<&'a Instance> {
-        plan.instances.iter().filter(|i| self.owns(i.id)).collect()
+    /// This shard's instance ids in a plan of `instances` instances, in id order: computed,
+    /// not listed, so a shard of a plan of 10⁷ costs nothing to find.
+    pub fn ids(&self, instances: u64) -> ShardIds {
+        ShardIds {
+            first: self.index,
+            step: self.count,
+            len: instances.saturating_sub(self.index).div_ceil(self.count),
+        }
     }
 
     /// The shard as the results store names it.
@@ -153,5 +157,59 @@ impl Shard {
     /// `I/N` (the store's [`ShardId::label`]).
     pub fn label(&self) -> String {
         self.id().label()
+    }
+}
+
+/// The ids one shard runs: `first`, `first + step`, … (`len` of them), in id order.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ShardIds {
+    first: u64,
+    step: u64,
+    len: u64,
+}
+
+impl ShardIds {
+    /// How many ids the shard runs.
+    pub fn len(&self) -> u64 {
+        self.len
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+
+    /// The shard's `k`-th id (k < len).
+    pub fn get(&self, k: u64) -> u64 {
+        self.first + k * self.step
+    }
+
+    /// The ids, in order, as a parallel iterator ([`crate::sweep::plan::SweepPlan::check`]).
+    pub fn par_iter(&self) -> impl rayon::iter::IndexedParallelIterator<Item = u64> {
+        use rayon::prelude::*;
+        let ids = *self;
+        (0..self.len as usize)
+            .into_par_iter()
+            .map(move |k| ids.get(k as u64))
+    }
+
+    /// The ids of chunk `c` when the shard is cut into chunks of `size` ids.
+    pub fn chunk(&self, c: usize, size: usize) -> ShardIds {
+        let start = (c as u64 * size as u64).min(self.len);
+        ShardIds {
+            first: self.get(start),
+            step: self.step,
+            len: (self.len - start).min(size as u64),
+        }
+    }
+
+    /// The number of chunks of `size` ids.
+    pub fn chunks(&self, size: usize) -> usize {
+        self.len.div_ceil(size as u64) as usize
+    }
+
+    /// The ids, in order.
+    pub fn iter(&self) -> impl Iterator<Item = u64> {
+        let ids = *self;
+        (0..self.len).map(move |k| ids.get(k))
     }
 }

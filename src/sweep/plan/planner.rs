@@ -1,97 +1,28 @@
-//! The validated plan: every instance's full [`Params`], its stable id and swept values, the
-//! models to run, and a hash that identifies the plan.
-//!
-//! [`SweepPlan::from_file`] finds every fault of a sweep file before any simulation starts:
-//! unknown keys and wrong types (through [`ParamsBuilder`], so the message names the key and
-//! value), empty axes, zip axes of unequal length, bad ranges, unknown or unavailable models,
-//! and instances that are not valid parameter sets (each key, and what the model derives from
-//! them: [`crate::model::validated`]).
-//!
-//! Canonical expansion (the instance id is the index in it, a `u64`):
-//! - `product`: row-major, the first axis varies slowest (nested loops in file order);
-//! - `zip`: instance i takes value i of every axis;
-//! - `lhs`: instance i is sample i of the Latin hypercube (see [`latin_hypercube`]).
-//!
-//! The plan hash is SHA-256 over a canonical text of the expanded plan ([`SweepPlan::canonical`]:
-//! a format line, the models, the precision, the axis keys, then one line per instance with its
-//! id and its full parameter set as JSON). The same sweep file gives the same hash on any
-//! machine; any change to what would be computed changes it. Engine choice, chunk size and
-//! output paths do not enter it.
+//! From a sweep file's text to a [`SweepPlan`]: the spec's fields checked one by one, the base
+//! builder assembled from the base file, the shortcuts and `[set]`, each axis's values listed
+//! and checked against the base, and the instance space and generator of the plan made from
+//! them.
 
-use super::spec::{AxisBody, Combine, Range, Spaced, SweepSpec, DEFAULT_CHUNK_SIZE};
-use super::{line_of, SweepError};
+use super::generate::{AxisKey, Generator};
+use super::space::{LatinHypercube, Space};
+use super::{hash_hex, Model, SweepPlan, SweptValue, MAX_INSTANCES};
 use crate::engine::{EngineChoice, Precision};
-use crate::params::{Params, ParamsBuilder};
-/// Re-exported from [`crate::record`], where the output layer reads it too.
-pub use crate::record::SweptValue;
-use serde::Serialize;
-use sha2::{Digest, Sha256};
+use crate::params::ParamsBuilder;
+use crate::sweep::spec::{AxisBody, Combine, Range, Spaced, SweepSpec, DEFAULT_CHUNK_SIZE};
+use crate::sweep::{line_of, SweepError};
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 use toml::Spanned;
 
-/// The most instances one plan may have.
-pub const MAX_INSTANCES: u64 = 50_000_000;
-
-/// A pantograph model a sweep can run.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Model {
-    /// The lumped, linearised 2-DOF pantograph (paper Eq. 1 and 6), on the selected
-    /// [`crate::engine::LinearEngine`].
-    Linear,
-    /// The multibody frame in the lift angle α (paper Eq. 2–11), on the rayon engine.
-    Nonlinear,
-}
-
-impl Model {
-    /// Every model, in the order the plan lists them by default.
-    pub const ALL: [Model; 2] = [Model::Linear, Model::Nonlinear];
-
-    pub fn name(self) -> &'static str {
-        match self {
-            Model::Linear => "linear",
-            Model::Nonlinear => "nonlinear",
-        }
-    }
-
-    pub fn parse(name: &str) -> Option<Model> {
-        Model::ALL.into_iter().find(|m| m.name() == name)
-    }
-}
-
-/// One point of the plan: all of its models run on these parameters.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Instance {
-    /// Index in the canonical expansion.
-    pub id: u64,
-    /// The swept values, in the order of [`SweepPlan::axes`].
-    pub values: Vec<SweptValue>,
-    /// The full, validated parameter set.
-    pub params: Params,
-}
-
-/// A validated sweep: it cannot be wrong.
-#[derive(Debug, Clone)]
-pub struct SweepPlan {
-    /// The sweep file.
-    pub source: PathBuf,
-    /// The base parameters (base file, `[set]` and shortcuts, no axes). Where they are not a
-    /// valid set on their own (an axis makes them so), those of instance 0.
-    pub base: Params,
-    /// The swept dotted keys, in axis order.
-    pub axes: Vec<String>,
-    pub combine: Combine,
-    /// The models to run on every instance, in the order given.
-    pub models: Vec<Model>,
-    pub instances: Vec<Instance>,
-    /// The engine the sweep file asks for (`--engine` overrides).
-    pub engine: EngineChoice,
-    /// Working precision; it is part of the plan hash.
-    pub precision: Precision,
-    /// Instances per part file.
-    pub chunk_size: usize,
-    hash: String,
+/// Validates and plans the text of a sweep file ([`SweepPlan::from_text`]).
+pub(super) fn plan(text: &str, path: &Path) -> Result<SweepPlan, SweepError> {
+    let file = path.to_path_buf();
+    let spec = SweepSpec::parse(text).map_err(|(line, message)| SweepError::Parse {
+        file: file.clone(),
+        line,
+        message,
+    })?;
+    Planner { text, file }.plan(spec)
 }
 
 /// An axis before expansion.
@@ -105,77 +36,6 @@ struct RawAxis {
 enum AxisKind {
     List(Vec<toml::Value>),
     Range(Range),
-}
-
-impl SweepPlan {
-    /// Reads, validates and expands a sweep file.
-    pub fn from_file(path: &Path) -> Result<SweepPlan, SweepError> {
-        let text = std::fs::read_to_string(path).map_err(|source| SweepError::Io {
-            path: path.to_path_buf(),
-            source,
-        })?;
-        Self::from_text(&text, path)
-    }
-
-    /// Validates and expands the text of a sweep file; `path` names it in messages and
-    /// anchors a relative `base`.
-    pub fn from_text(text: &str, path: &Path) -> Result<SweepPlan, SweepError> {
-        let file = path.to_path_buf();
-        let spec = SweepSpec::parse(text).map_err(|(line, message)| SweepError::Parse {
-            file: file.clone(),
-            line,
-            message,
-        })?;
-        Planner { text, file }.plan(spec)
-    }
-
-    /// The plan hash: 64 hex digits.
-    pub fn hash(&self) -> &str {
-        &self.hash
-    }
-
-    /// The first 8 hex digits of the hash, used in folder names.
-    pub fn hash8(&self) -> &str {
-        &self.hash[..8]
-    }
-
-    /// Sets the working precision (e.g. from `--precision`); the hash follows.
-    pub fn set_precision(&mut self, precision: Precision) {
-        self.precision = precision;
-        self.hash = hash_hex(&self.canonical());
-    }
-
-    /// Rows of results: instances × models.
-    pub fn rows(&self) -> u64 {
-        self.instances.len() as u64 * self.models.len() as u64
-    }
-
-    /// The canonical text the hash is taken over.
-    pub fn canonical(&self) -> String {
-        let mut s = String::with_capacity(64 + self.instances.len() * 900);
-        s.push_str("pantosweep plan v1\n");
-        let models: Vec<&str> = self.models.iter().map(|m| m.name()).collect();
-        s.push_str(&format!("models={}\n", models.join(",")));
-        s.push_str(&format!("precision={}\n", self.precision.name()));
-        s.push_str(&format!("axes={}\n", self.axes.join(",")));
-        for inst in &self.instances {
-            s.push_str(&inst.id.to_string());
-            s.push(' ');
-            s.push_str(&serde_json::to_string(&inst.params).expect("parameters serialise"));
-            s.push('\n');
-        }
-        s
-    }
-
-    /// The full TOML text of the base parameters.
-    pub fn base_toml(&self) -> String {
-        toml::to_string(&self.base).expect("parameters serialise to TOML")
-    }
-}
-
-fn hash_hex(text: &str) -> String {
-    let digest = Sha256::digest(text.as_bytes());
-    digest.iter().map(|b| format!("{b:02x}")).collect()
 }
 
 struct Planner<'a> {
@@ -296,51 +156,28 @@ impl Planner<'_> {
 
         // Axes.
         let axes = self.axes(&spec, &base, &fixed)?;
-        let raw: Vec<Vec<toml::Value>> = match combine {
+        let space = match combine {
             Combine::Product => self.product(&axes)?,
             Combine::Zip => self.zip(&axes)?,
             Combine::Lhs => self.lhs(&spec, &axes)?,
         };
-
-        let mut instances = Vec::with_capacity(raw.len());
-        for (id, values) in raw.into_iter().enumerate() {
-            let mut b = base.clone();
-            for (axis, v) in axes.iter().zip(&values) {
-                b.set(&axis.key, v.clone(), &axis.origin)?;
-            }
-            let params = crate::model::validated(&b).map_err(|source| SweepError::Instance {
-                file: self.file.clone(),
-                id: id as u64,
-                values: axes
-                    .iter()
-                    .zip(&values)
-                    .map(|(a, v)| format!("{} = {v}", a.key))
-                    .collect::<Vec<_>>()
-                    .join(", "),
-                source: Box::new(source),
-            })?;
-            if models.contains(&Model::Nonlinear) {
-                crate::model::build::check_nonlinear(&params).map_err(|e| {
-                    self.invalid(
-                        spec.models.as_ref().and_then(|m| self.line(m)),
-                        "models",
-                        "\"nonlinear\"",
-                        format!("instance {id}: {e}"),
-                    )
-                })?;
-            }
-            instances.push(Instance {
-                id: id as u64,
-                values: values
-                    .iter()
-                    .map(|v| SweptValue::of(v).expect("axis values are checked scalars"))
-                    .collect(),
-                params,
-            });
-        }
+        let first = space.values(0);
+        let nonlinear = models
+            .contains(&Model::Nonlinear)
+            .then(|| spec.models.as_ref().and_then(|m| self.line(m)));
+        let keys = axes
+            .iter()
+            .map(|a| AxisKey {
+                key: a.key.clone(),
+                origin: a.origin.clone(),
+            })
+            .collect();
+        let generator = Generator::new(self.file.clone(), base.clone(), keys, nonlinear, &first);
+        // Instance 0 is built now: its faults are the plan's, and it stands in for a base that
+        // is not a valid set on its own. The others are checked before a run writes anything.
         let base_params = match crate::model::validated(&base) {
             Ok(p) => p,
-            Err(_) => instances[0].params.clone(),
+            Err(_) => generator.params(0, &first)?,
         };
         let mut plan = SweepPlan {
             source: self.file.clone(),
@@ -348,10 +185,11 @@ impl Planner<'_> {
             axes: axes.iter().map(|a| a.key.clone()).collect(),
             combine,
             models,
-            instances,
             engine,
             precision,
             chunk_size,
+            space,
+            generator,
             hash: String::new(),
         };
         plan.hash = hash_hex(&plan.canonical());
@@ -442,7 +280,10 @@ impl Planner<'_> {
                     .map_err(|e| SweepError::Parse {
                         file: self.file.clone(),
                         line,
-                        message: format!("[axes] `{key}`: {}", super::spec::one_line(e.message())),
+                        message: format!(
+                            "[axes] `{key}`: {}",
+                            crate::sweep::spec::one_line(e.message())
+                        ),
                     })?,
             };
             entries.push((key, line, body, "[axes]"));
@@ -617,7 +458,7 @@ impl Planner<'_> {
             .collect()
     }
 
-    fn product(&self, axes: &[RawAxis]) -> Result<Vec<Vec<toml::Value>>, SweepError> {
+    fn product(&self, axes: &[RawAxis]) -> Result<Space, SweepError> {
         let lists = self.lists(axes, Combine::Product)?;
         let mut total: u64 = 1;
         for l in &lists {
@@ -631,25 +472,15 @@ impl Planner<'_> {
                 format!("the product has more than {MAX_INSTANCES} instances"),
             ));
         }
-        let mut out = Vec::with_capacity(total as usize);
-        for i in 0..total {
-            // Row-major: the last axis varies fastest.
-            let mut rest = i;
-            let mut values = vec![toml::Value::Boolean(false); lists.len()];
-            for (j, l) in lists.iter().enumerate().rev() {
-                let n = l.len() as u64;
-                values[j] = l[(rest % n) as usize].clone();
-                rest /= n;
-            }
-            out.push(values);
-        }
-        Ok(out)
+        Ok(Space::Product(
+            lists.into_iter().map(<[_]>::to_vec).collect(),
+        ))
     }
 
-    fn zip(&self, axes: &[RawAxis]) -> Result<Vec<Vec<toml::Value>>, SweepError> {
+    fn zip(&self, axes: &[RawAxis]) -> Result<Space, SweepError> {
         let lists = self.lists(axes, Combine::Zip)?;
         let Some(first) = lists.first() else {
-            return Ok(vec![Vec::new()]);
+            return Ok(Space::Zip(Vec::new()));
         };
         for (a, l) in axes.iter().zip(&lists).skip(1) {
             if l.len() != first.len() {
@@ -665,12 +496,10 @@ impl Planner<'_> {
                 ));
             }
         }
-        Ok((0..first.len())
-            .map(|i| lists.iter().map(|l| l[i].clone()).collect())
-            .collect())
+        Ok(Space::Zip(lists.into_iter().map(<[_]>::to_vec).collect()))
     }
 
-    fn lhs(&self, spec: &SweepSpec, axes: &[RawAxis]) -> Result<Vec<Vec<toml::Value>>, SweepError> {
+    fn lhs(&self, spec: &SweepSpec, axes: &[RawAxis]) -> Result<Space, SweepError> {
         let samples = match &spec.samples {
             None => {
                 return Err(self.invalid(
@@ -688,7 +517,7 @@ impl Planner<'_> {
                     format!("must be from 1 to {MAX_INSTANCES}"),
                 ))
             }
-            Some(s) => *s.get_ref() as usize,
+            Some(s) => *s.get_ref() as u64,
         };
         let seed = spec.seed.as_ref().map(|s| *s.get_ref()).unwrap_or(0) as u64;
         let mut ranges = Vec::new();
@@ -705,10 +534,7 @@ impl Planner<'_> {
                 }
             }
         }
-        let columns = latin_hypercube(&ranges, samples, seed);
-        Ok((0..samples)
-            .map(|i| columns.iter().map(|c| toml::Value::Float(c[i])).collect())
-            .collect())
+        Ok(Space::Lhs(LatinHypercube::new(ranges, samples, seed)))
     }
 }
 
@@ -770,58 +596,4 @@ fn flatten_axes(
         }
         other => out.push((prefix.to_string(), other.clone(), line)),
     }
-}
-
-/// SplitMix64 (Steele, Lea & Flood 2014; the seeding generator of `java.util.SplittableRandom`
-/// and xoshiro): a 64-bit state advanced by the golden-ratio increment and mixed. Small,
-/// reproducible on every platform, and good enough for stratified sampling.
-#[derive(Debug, Clone)]
-pub struct SplitMix64(pub u64);
-
-impl SplitMix64 {
-    pub fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-
-    /// Uniform in [0, 1), 53 bits.
-    pub fn next_f64(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
-    }
-
-    /// Uniform in 0..n (multiply-high; the bias is below n / 2⁶⁴).
-    pub fn below(&mut self, n: u64) -> u64 {
-        ((self.next_u64() as u128 * n as u128) >> 64) as u64
-    }
-}
-
-/// A Latin hypercube of `samples` points over `ranges`: column j holds axis j's samples.
-///
-/// For each axis in turn (one SplitMix64 stream seeded with `seed`): a Fisher–Yates
-/// permutation π of the strata 0..samples, then sample i = min + (max − min)·(π(i) + u)/samples
-/// with u uniform in [0, 1). Every axis has exactly one sample in each of its `samples` equal
-/// strata.
-pub fn latin_hypercube(ranges: &[Range], samples: usize, seed: u64) -> Vec<Vec<f64>> {
-    let mut rng = SplitMix64(seed);
-    ranges
-        .iter()
-        .map(|r| {
-            let mut strata: Vec<usize> = (0..samples).collect();
-            for i in (1..samples).rev() {
-                let j = rng.below(i as u64 + 1) as usize;
-                strata.swap(i, j);
-            }
-            strata
-                .into_iter()
-                .map(|s| {
-                    let u = rng.next_f64();
-                    let x = r.min + (r.max - r.min) * (s as f64 + u) / samples as f64;
-                    x.min(r.max)
-                })
-                .collect()
-        })
-        .collect()
 }

@@ -1,0 +1,258 @@
+//! The validated plan: the base parameters, the axes and how they combine, the models to run,
+//! and a hash that identifies the plan. Instances are not stored: instance i's swept values and
+//! full [`Params`] are computed from i on demand ([`SweepPlan::instance`]), so a plan of 10⁷
+//! instances costs O(axes × values) memory, and a shard works on its own slice only.
+//!
+//! [`SweepPlan::from_file`] finds every fault of the sweep file itself before any simulation
+//! starts: unknown keys and wrong types (through [`ParamsBuilder`], so the message names the key
+//! and value), empty axes, zip axes of unequal length, bad ranges, unknown or unavailable models.
+//! Whether each instance is a valid parameter set (each key, and what the model derives from
+//! them: [`crate::model::build()`]) is checked by [`SweepPlan::check`] over the ids a run will
+//! write, in parallel and before anything is written; `run` and `plan` call it. Which check runs
+//! where:
+//!
+//! - at planning, per axis: the key exists, every listed value has its type (each value set on
+//!   the base builder), counts, ranges and list lengths;
+//! - per instance, in [`SweepPlan::check`]: every per-key range ([`Params::check_keys`]) and every
+//!   relation between keys (K_max ≥ K_min, skip < duration, the stability limit, the rail and
+//!   frame models, the nonlinear model's needs), exactly as building that one instance would.
+//!   A fault names the instance id, its swept values, the key and the value.
+//!
+//! Canonical expansion (the instance id is the index in it, a `u64`):
+//! - `product`: row-major, the first axis varies slowest (nested loops in file order);
+//! - `zip`: instance i takes value i of every axis;
+//! - `lhs`: instance i is sample i of the Latin hypercube (see [`latin_hypercube`]).
+//!
+//! The plan hash (format 2) is SHA-256 over a canonical text of the resolved spec
+//! ([`SweepPlan::canonical`]): a format line, the models, the precision, the combination, the
+//! base parameters as JSON, and each axis with its values (LHS: its range, with the sample count
+//! and seed). The same sweep file gives the same hash on any machine; any change to what would
+//! be computed changes it. Engine choice, chunk size and output paths do not enter it. Format 1
+//! (before 0.2: one line per expanded instance) hashed the same sweeps differently, so parts
+//! written by a format-1 build are another plan's to `--resume`; their files are still read by
+//! `report` and `merge`.
+
+mod generate;
+mod planner;
+mod space;
+
+pub use space::{latin_hypercube, SplitMix64};
+
+use super::spec::Combine;
+use super::SweepError;
+use crate::engine::{EngineChoice, Precision};
+use crate::params::Params;
+/// Re-exported from [`crate::record`], where the output layer reads it too.
+pub use crate::record::SweptValue;
+use generate::Generator;
+use rayon::prelude::*;
+use serde::Serialize;
+use sha2::{Digest, Sha256};
+use space::Space;
+use std::path::{Path, PathBuf};
+
+/// The most instances one plan may have.
+pub const MAX_INSTANCES: u64 = 50_000_000;
+
+/// A pantograph model a sweep can run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Model {
+    /// The lumped, linearised 2-DOF pantograph (paper Eq. 1 and 6), on the selected
+    /// [`crate::engine::LinearEngine`].
+    Linear,
+    /// The multibody frame in the lift angle α (paper Eq. 2–11), on the rayon engine.
+    Nonlinear,
+}
+
+impl Model {
+    /// Every model, in the order the plan lists them by default.
+    pub const ALL: [Model; 2] = [Model::Linear, Model::Nonlinear];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Model::Linear => "linear",
+            Model::Nonlinear => "nonlinear",
+        }
+    }
+
+    pub fn parse(name: &str) -> Option<Model> {
+        Model::ALL.into_iter().find(|m| m.name() == name)
+    }
+}
+
+/// One point of the plan: all of its models run on these parameters.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Instance {
+    /// Index in the canonical expansion.
+    pub id: u64,
+    /// The swept values, in the order of [`SweepPlan::axes`].
+    pub values: Vec<SweptValue>,
+    /// The full, validated parameter set.
+    pub params: Params,
+}
+
+/// A validated sweep: its instances are computed from their ids.
+#[derive(Debug, Clone)]
+pub struct SweepPlan {
+    /// The sweep file.
+    pub source: PathBuf,
+    /// The base parameters (base file, `[set]` and shortcuts, no axes). Where they are not a
+    /// valid set on their own (an axis makes them so), those of instance 0.
+    pub base: Params,
+    /// The swept dotted keys, in axis order.
+    pub axes: Vec<String>,
+    pub combine: Combine,
+    /// The models to run on every instance, in the order given.
+    pub models: Vec<Model>,
+    /// The engine the sweep file asks for (`--engine` overrides).
+    pub engine: EngineChoice,
+    /// Working precision; it is part of the plan hash.
+    pub precision: Precision,
+    /// Instances per part file.
+    pub chunk_size: usize,
+    space: Space,
+    generator: Generator,
+    hash: String,
+}
+
+impl SweepPlan {
+    /// Reads, validates and plans a sweep file.
+    pub fn from_file(path: &Path) -> Result<SweepPlan, SweepError> {
+        let text = std::fs::read_to_string(path).map_err(|source| SweepError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        Self::from_text(&text, path)
+    }
+
+    /// Validates and plans the text of a sweep file; `path` names it in messages and anchors a
+    /// relative `base`.
+    pub fn from_text(text: &str, path: &Path) -> Result<SweepPlan, SweepError> {
+        planner::plan(text, path)
+    }
+
+    /// The plan hash: 64 hex digits.
+    pub fn hash(&self) -> &str {
+        &self.hash
+    }
+
+    /// The first 8 hex digits of the hash, used in folder names.
+    pub fn hash8(&self) -> &str {
+        &self.hash[..8]
+    }
+
+    /// Sets the working precision (e.g. from `--precision`); the hash follows.
+    pub fn set_precision(&mut self, precision: Precision) {
+        self.precision = precision;
+        self.hash = hash_hex(&self.canonical());
+    }
+
+    /// The number of instances.
+    pub fn len(&self) -> u64 {
+        self.space.len()
+    }
+
+    /// Whether the plan has no instances (never: every plan has at least one).
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Rows of results: instances × models.
+    pub fn rows(&self) -> u64 {
+        self.len() * self.models.len() as u64
+    }
+
+    /// Whether instances are made by writing the swept values straight into the parameters
+    /// ([`crate::params::fields`], well under a microsecond each) rather than through the
+    /// builder (tens of microseconds). Both give the same parameters; the typed route is taken
+    /// where every axis is a key [`crate::params::ParamsBuilder::is_plain_key`] accepts.
+    pub fn is_typed(&self) -> bool {
+        self.generator.is_typed()
+    }
+
+    /// Instance `id`: its swept values and full, validated parameters. An id outside the plan
+    /// is a bug of the caller (it panics).
+    pub fn instance(&self, id: u64) -> Result<Instance, SweepError> {
+        assert!(id < self.len(), "instance {id} of a plan of {}", self.len());
+        let raw = self.space.values(id);
+        let params = self.generator.params(id, &raw)?;
+        Ok(Instance {
+            id,
+            values: raw
+                .iter()
+                .map(|v| SweptValue::of(v).expect("axis values are checked scalars"))
+                .collect(),
+            params,
+        })
+    }
+
+    /// The instances `ids` (e.g. [`ids`] of a range, or a shard's), in that order, computed in
+    /// parallel.
+    pub fn instances(
+        &self,
+        ids: impl IndexedParallelIterator<Item = u64>,
+    ) -> Result<Vec<Instance>, SweepError> {
+        ids.map(|id| self.instance(id)).collect()
+    }
+
+    /// Every instance, in id order: for small plans and tests (it holds them all).
+    pub fn all_instances(&self) -> Result<Vec<Instance>, SweepError> {
+        self.instances(ids(0..self.len()))
+    }
+
+    /// [`SweepPlan::check`] of every instance.
+    pub fn check_all(&self) -> Result<(), SweepError> {
+        self.check(ids(0..self.len()), |_| Ok(()))
+    }
+
+    /// Checks instances `ids` before a run writes anything: each is built as
+    /// [`SweepPlan::instance`] builds it, and `also` checks it further (e.g. against the
+    /// engine). In parallel, holding one instance per thread; the fault of the lowest failing
+    /// id is returned, so the message does not depend on the thread count.
+    pub fn check(
+        &self,
+        ids: impl IndexedParallelIterator<Item = u64>,
+        also: impl Fn(&Instance) -> Result<(), SweepError> + Sync,
+    ) -> Result<(), SweepError> {
+        let fails = |id: u64| self.instance(id).and_then(|i| also(&i)).is_err();
+        match ids.find_first(|&id| fails(id)) {
+            None => Ok(()),
+            Some(id) => Err(self
+                .instance(id)
+                .and_then(|i| also(&i))
+                .expect_err("the instance failed its check")),
+        }
+    }
+
+    /// The canonical text the hash is taken over (format 2: the module doc).
+    pub fn canonical(&self) -> String {
+        let models: Vec<&str> = self.models.iter().map(|m| m.name()).collect();
+        let mut s = String::from("pantosweep plan v2\n");
+        s.push_str(&format!("models={}\n", models.join(",")));
+        s.push_str(&format!("precision={}\n", self.precision.name()));
+        s.push_str(&format!("combine={}\n", self.combine.name()));
+        s.push_str("base=");
+        s.push_str(&serde_json::to_string(&self.base).expect("parameters serialise"));
+        s.push('\n');
+        self.space.canonical(&self.axes, &mut s);
+        s
+    }
+
+    /// The full TOML text of the base parameters.
+    pub fn base_toml(&self) -> String {
+        toml::to_string(&self.base).expect("parameters serialise to TOML")
+    }
+}
+
+/// The ids `range`, as a parallel iterator for [`SweepPlan::instances`] and [`SweepPlan::check`].
+pub fn ids(range: std::ops::Range<u64>) -> impl IndexedParallelIterator<Item = u64> {
+    (range.start as usize..range.end as usize)
+        .into_par_iter()
+        .map(|k| k as u64)
+}
+
+fn hash_hex(text: &str) -> String {
+    let digest = Sha256::digest(text.as_bytes());
+    digest.iter().map(|b| format!("{b:02x}")).collect()
+}
