@@ -293,3 +293,77 @@ fn a_write_failure_is_the_machines_fault_and_a_refusal_the_users() {
         "{e}"
     );
 }
+
+/// Every part of a plan of `instances` instances in `count` shards, chunks of 2.
+fn write_all_parts(layout: &Layout, instances: u64, count: u64) {
+    for index in 0..count {
+        let mut s = Store::open(layout, spec(HASH_A, index, count, instances), false).unwrap();
+        for c in 0..s.chunks() {
+            s.write_part(c, chunk(index, count, instances, c)).unwrap();
+        }
+        s.finish().unwrap();
+    }
+}
+
+#[test]
+fn merge_streams_window_by_window_and_checks_each_window() {
+    // 23 instances in 3 shards of 2-instance chunks: windows of 3 × 2 = 6 ids, the last short.
+    let dir = tempfile::tempdir().unwrap();
+    let layout = Layout::for_out(&dir.path().join("ds.parquet"));
+    write_all_parts(&layout, 23, 3);
+    let merged = dir.path().join("merged.parquet");
+    let m = store::merge(&layout.parts_root, &merged).unwrap();
+    assert_eq!((m.parts, m.rows), (12, 23));
+    let want: Vec<ResultRow> = (0..23).map(|i| row(i, 20.0 + 10.0 * i as f64)).collect();
+    assert_eq!(read_file(&merged).unwrap().rows, want);
+
+    // Shard 2's last part (instance 20, in the last window) gone: refused, nothing written.
+    let plan_dir = layout.plan_dir(HASH_A);
+    std::fs::remove_file(plan_dir.join("shard=2-of-3/part-00003.parquet")).unwrap();
+    let partial = dir.path().join("partial.parquet");
+    let e = err_text(store::merge(&plan_dir, &partial).unwrap_err());
+    assert!(
+        e.contains("holds 22 of the plan's 23 rows") && e.contains("missing instances include 20"),
+        "{e}"
+    );
+    assert!(!partial.exists());
+    assert!(hidden_files(dir.path()).is_empty(), "temporary left");
+}
+
+#[test]
+fn a_merged_file_gathers_whole_windows_into_row_groups_of_at_least_65536_rows() {
+    // 80 000 instances, one shard of 10 000-instance chunks: 8 windows; a row group is
+    // written once 65 536 rows are gathered, so 7 windows, then the last one.
+    let instances = 80_000u64;
+    let dir = tempfile::tempdir().unwrap();
+    let layout = Layout::for_out(&dir.path().join("ds"));
+    let mut spec = spec(HASH_A, 0, 1, instances);
+    spec.chunk_size = 10_000;
+    spec.chunk_rows = vec![10_000; 8];
+    let mut s = Store::open(&layout, spec, false).unwrap();
+    for c in 0..8u64 {
+        let rows = (c * 10_000..(c + 1) * 10_000)
+            .map(|i| row(i, 20.0))
+            .collect();
+        s.write_part(c as usize, rows).unwrap();
+    }
+    s.finish().unwrap();
+    let merged = dir.path().join("merged.parquet");
+    store::merge(&layout.plan_dir(HASH_A), &merged).unwrap();
+    let file = std::fs::File::open(&merged).unwrap();
+    use polars::prelude::SerReader;
+    let md = polars::prelude::ParquetReader::new(file)
+        .get_metadata()
+        .unwrap()
+        .clone();
+    let groups: Vec<usize> = md.row_groups.iter().map(|g| g.num_rows()).collect();
+    assert_eq!(pantosweep::output::merge::ROW_GROUP_ROWS, 65_536);
+    assert_eq!(groups, [70_000, 10_000]);
+    let ids: Vec<u64> = read_file(&merged)
+        .unwrap()
+        .rows
+        .iter()
+        .map(|r| r.instance_id)
+        .collect();
+    assert_eq!(ids, (0..instances).collect::<Vec<_>>());
+}

@@ -65,7 +65,9 @@ pub(super) fn lift(e: impl Into<SweepError>) -> anyhow::Error {
 
 pub fn run(args: RunArgs) -> Result<()> {
     // Everything that can be wrong with the input is checked before anything is written.
+    let planning = Instant::now();
     let mut plan = SweepPlan::from_file(&args.sweep).map_err(lift)?;
+    let planned_in = planning.elapsed().as_secs_f64();
     let shard = Shard::resolve(args.shard.as_deref()).map_err(lift)?;
     let out = args
         .out
@@ -102,6 +104,11 @@ pub fn run(args: RunArgs) -> Result<()> {
     };
     let outcome = run::run(&plan, &engine, &opts).map_err(lift)?;
     let secs = started.elapsed().as_secs_f64();
+    eprintln!(
+        "pantosweep: planned in {planned_in:.3} s; this shard's {} instances checked in {:.3} s",
+        outcome.rows / plan.models.len() as u64,
+        outcome.checked_in.as_secs_f64()
+    );
     if outcome.already_complete {
         eprintln!(
             "pantosweep: {} already holds this plan's results: nothing to do",

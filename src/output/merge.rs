@@ -9,10 +9,10 @@
 //!    count times the chunk size, so that every part of one shard layout lies in exactly one
 //!    window. Its rows, read from the parts whose ids reach into it, are sorted by instance id
 //!    then model, checked to hold each of the window's (id, model) pairs exactly once, and
-//!    appended to the file as a row group.
+//!    appended to the file (gathered into row groups of at least [`ROW_GROUP_ROWS`] rows).
 //!
-//! Memory is one window of rows (for 100 shards of 2 048-instance chunks, about 2 × 10⁵ rows),
-//! whatever the number of rows in all. The file is written to a temporary name and renamed
+//! Memory is one window of rows (for 100 shards of 2 048-instance chunks, about 2 × 10⁵ rows)
+//! and one row group of columns, whatever the number of rows in all. The file is written to a temporary name and renamed
 //! when complete; a check that fails in either pass removes the temporary, so a refused merge
 //! leaves no file.
 
@@ -325,12 +325,20 @@ fn check_window(
     Ok(())
 }
 
-/// The merged file being written: a Parquet writer opened on the first window's schema.
+/// The least rows per row group of the merged file (but the last): whole windows are gathered
+/// until there are this many. The Parquet writer keeps some tens of kilobytes per row group
+/// until the footer is written, so one row group per window of 2 048 rows would cost a
+/// 10⁷-row merge a quarter of a gigabyte; gathered, the row groups hold about 15 MB of columns.
+pub const ROW_GROUP_ROWS: usize = 1 << 16;
+
+/// The merged file being written: windows gathered into row groups of at least
+/// [`ROW_GROUP_ROWS`] rows, the Parquet writer opened on the first one's schema.
 struct Sink<'f> {
     file: Option<&'f mut std::fs::File>,
     writer: Option<polars::io::parquet::write::BatchedWriter<&'f mut std::fs::File>>,
     metadata: Vec<(String, String)>,
     path: PathBuf,
+    pending: Option<DataFrame>,
 }
 
 impl<'f> Sink<'f> {
@@ -343,6 +351,7 @@ impl<'f> Sink<'f> {
                 .map(|(k, v)| (k.clone(), v.clone()))
                 .collect(),
             path: path.to_path_buf(),
+            pending: None,
         }
     }
 
@@ -353,9 +362,33 @@ impl<'f> Sink<'f> {
         }
     }
 
-    /// Appends `rows` as one row group.
+    /// Adds a window's rows; writes a row group once [`ROW_GROUP_ROWS`] are gathered.
     fn append(&mut self, rows: ResultTable) -> Result<(), OutputError> {
         let df = rows.to_dataframe().map_err(|e| self.fail(e))?;
+        match self.pending.as_mut() {
+            None => self.pending = Some(df),
+            Some(p) => {
+                if let Err(e) = p.vstack_mut(&df) {
+                    return Err(self.fail(e));
+                }
+            }
+        }
+        if self
+            .pending
+            .as_ref()
+            .is_some_and(|p| p.height() >= ROW_GROUP_ROWS)
+        {
+            self.flush()?;
+        }
+        Ok(())
+    }
+
+    /// Writes the gathered rows as one row group.
+    fn flush(&mut self) -> Result<(), OutputError> {
+        let Some(mut df) = self.pending.take() else {
+            return Ok(());
+        };
+        df.rechunk_mut();
         if self.writer.is_none() {
             let file = self.file.take().expect("the file until the writer opens");
             let kv = KeyValueMetadata::from_static(std::mem::take(&mut self.metadata));
@@ -365,15 +398,13 @@ impl<'f> Sink<'f> {
                 .map_err(|e| self.fail(e))?;
             self.writer = Some(writer);
         }
-        let writer = self.writer.as_mut().expect("opened above");
-        writer.write_batch(&df).map_err(|e| OutputError::Write {
-            path: self.path.clone(),
-            message: e.to_string(),
-        })
+        let written = self.writer.as_mut().expect("opened above").write_batch(&df);
+        written.map_err(|e| self.fail(e))
     }
 
-    /// Writes the footer; `dir` is named if there was no row to write.
-    fn finish(self, dir: &Path) -> Result<(), OutputError> {
+    /// Writes the last row group and the footer; `dir` is named if there was no row to write.
+    fn finish(mut self, dir: &Path) -> Result<(), OutputError> {
+        self.flush()?;
         let Some(writer) = self.writer.as_ref() else {
             return Err(OutputError::Results {
                 path: dir.to_path_buf(),

@@ -36,7 +36,7 @@ pub mod meta {
     /// The source revision the binary was built from (`build.rs`: `git rev-parse HEAD`, `+dirty`
     /// for uncommitted changes), or `unknown`.
     pub const GIT_REVISION: &str = "pantosweep.git_revision";
-    /// SHA-256 of the canonical plan, 64 hex digits.
+    /// SHA-256 of the plan's canonical text (format 2: `sweep::plan`), 64 hex digits.
     pub const PLAN_HASH: &str = "pantosweep.plan_hash";
     /// The sweep file.
     pub const SWEEP_FILE: &str = "pantosweep.sweep_file";
@@ -326,7 +326,7 @@ fn rows_of(df: &DataFrame, axes: &[String]) -> PolarsResult<Vec<ResultRow>> {
             .collect()
     };
     let ids = u64s("instance_id")?;
-    let model = strs("model")?;
+    let mut model = strs("model")?;
     let mut swept: Vec<Vec<SweptValue>> = Vec::new();
     for key in axes {
         let s = col(key)?;
@@ -349,7 +349,7 @@ fn rows_of(df: &DataFrame, axes: &[String]) -> PolarsResult<Vec<ResultRow>> {
                 .collect(),
         });
     }
-    let (speed, status, samples) = (f64s("speed_kmh")?, strs("status")?, u64s("samples")?);
+    let (speed, mut status, samples) = (f64s("speed_kmh")?, strs("status")?, u64s("samples")?);
     let (mean, std, max, min) = (
         f64s("mean_n")?,
         f64s("std_n")?,
@@ -363,19 +363,24 @@ fn rows_of(df: &DataFrame, axes: &[String]) -> PolarsResult<Vec<ResultRow>> {
     );
     let losses = u64s("contact_losses")?;
     let (std_ok, min_ok) = (bools("std_check_ok")?, bools("min_check_ok")?);
-    let (peaks, amps, modes) = (
+    let (mut peaks, mut amps, mut modes) = (
         lists("peaks_hz")?,
         lists("peak_amplitudes_n")?,
         lists("modes_hz")?,
     );
+    // Each value moved out of its column, not cloned: one allocation per string and list.
+    let placeholder = || SweptValue::Bool(false);
     Ok((0..df.height())
         .map(|i| ResultRow {
             instance_id: ids[i],
-            values: swept.iter().map(|c| c[i].clone()).collect(),
+            values: swept
+                .iter_mut()
+                .map(|c| std::mem::replace(&mut c[i], placeholder()))
+                .collect(),
             summary: RunSummary {
-                model: model[i].clone(),
+                model: std::mem::take(&mut model[i]),
                 speed_kmh: speed[i],
-                status: status[i].clone(),
+                status: std::mem::take(&mut status[i]),
                 samples: samples[i],
                 mean_n: mean[i],
                 std_n: std[i],
@@ -387,9 +392,9 @@ fn rows_of(df: &DataFrame, axes: &[String]) -> PolarsResult<Vec<ResultRow>> {
                 contact_losses: losses[i],
                 std_check_ok: std_ok[i],
                 min_check_ok: min_ok[i],
-                peaks_hz: peaks[i].clone(),
-                peak_amplitudes_n: amps[i].clone(),
-                modes_hz: modes[i].clone(),
+                peaks_hz: std::mem::take(&mut peaks[i]),
+                peak_amplitudes_n: std::mem::take(&mut amps[i]),
+                modes_hz: std::mem::take(&mut modes[i]),
             },
         })
         .collect())

@@ -205,8 +205,8 @@ fn lines_of(
     for m in models(table) {
         let gs = groups(table, &m);
         if gs.len() <= MAX_LINES_PER_MODEL {
-            for g in &gs {
-                let label = if g.label.is_empty() {
+            for g in gs.iter() {
+                let label = if !g.is_labelled() {
                     m.clone()
                 } else {
                     format!("{m}: {}", g.describe())

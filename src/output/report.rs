@@ -13,7 +13,6 @@
 use super::parquet::{meta, ResultRow, ResultTable};
 use crate::params::Params;
 use crate::record::SweptValue;
-use std::collections::BTreeMap;
 use std::fmt::Write;
 
 /// The swept key of the running speed.
@@ -51,20 +50,71 @@ pub fn other_axes(table: &ResultTable) -> Vec<usize> {
         .collect()
 }
 
-/// A group of rows sharing the values of the other axes.
+/// One model's rows grouped by the values of the other axes ([`groups`]): the rows sorted
+/// once, each group a slice of them, so that a file with a group per row (a Latin hypercube)
+/// costs no allocation per group.
 #[derive(Debug, Clone)]
-pub struct Group<'a> {
-    /// (key, value) of the other axes.
-    pub label: Vec<(String, SweptValue)>,
-    pub rows: Vec<&'a ResultRow>,
+pub struct Groups<'a> {
+    axes: &'a [String],
+    /// The other axes' indices in `axes`.
+    others: Vec<usize>,
+    /// The model's rows sorted by group, then speed, then instance id.
+    rows: Vec<&'a ResultRow>,
+    /// Where each group starts in `rows`, and `rows.len()` last.
+    starts: Vec<usize>,
 }
 
-impl Group<'_> {
+impl<'a> Groups<'a> {
+    pub fn len(&self) -> usize {
+        self.starts.len() - 1
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Group `g` (in the groups' order), if there is one.
+    pub fn get(&self, g: usize) -> Option<Group<'_, 'a>> {
+        (g < self.len()).then(|| Group {
+            groups: self,
+            rows: &self.rows[self.starts[g]..self.starts[g + 1]],
+        })
+    }
+
+    pub fn iter(&self) -> impl Iterator<Item = Group<'_, 'a>> {
+        (0..self.len()).filter_map(|g| self.get(g))
+    }
+}
+
+/// A group of rows sharing the values of the other axes, sorted by speed then instance id.
+#[derive(Debug, Clone, Copy)]
+pub struct Group<'g, 'a> {
+    groups: &'g Groups<'a>,
+    pub rows: &'g [&'a ResultRow],
+}
+
+impl Group<'_, '_> {
+    /// Whether the plan has other axes than the speed (else the one group is every row).
+    pub fn is_labelled(&self) -> bool {
+        !self.groups.others.is_empty()
+    }
+
+    /// (key, value) of the other axes.
+    pub fn label(&self) -> Vec<(String, SweptValue)> {
+        let first = self.rows[0];
+        let axes = self.groups.axes;
+        self.groups
+            .others
+            .iter()
+            .map(|&j| (axes[j].clone(), first.values[j].clone()))
+            .collect()
+    }
+
     pub fn describe(&self) -> String {
-        if self.label.is_empty() {
+        if !self.is_labelled() {
             return "(all rows)".into();
         }
-        self.label
+        self.label()
             .iter()
             .map(|(k, v)| format!("{k} = {v}"))
             .collect::<Vec<_>>()
@@ -73,60 +123,101 @@ impl Group<'_> {
 }
 
 /// Rows of `model` grouped by the values of the other axes (groups sorted by those values,
-/// rows within a group by speed).
-pub fn groups<'a>(table: &'a ResultTable, model: &str) -> Vec<Group<'a>> {
+/// rows within a group by speed, then instance id). By sorting, in parallel, not by a map:
+/// a 10⁷-row file's report stays within seconds.
+pub fn groups<'a>(table: &'a ResultTable, model: &str) -> Groups<'a> {
     let others = other_axes(table);
-    let mut map: BTreeMap<Vec<ValueKey>, Group<'a>> = BTreeMap::new();
-    for r in table.rows.iter().filter(|r| r.summary.model == model) {
-        let key: Vec<ValueKey> = others.iter().map(|&j| ValueKey::of(&r.values[j])).collect();
-        map.entry(key)
-            .or_insert_with(|| Group {
-                label: others
-                    .iter()
-                    .map(|&j| (table.axes[j].clone(), r.values[j].clone()))
-                    .collect(),
-                rows: Vec::new(),
-            })
-            .rows
-            .push(r);
+    let rows: Vec<&ResultRow> = table
+        .rows
+        .iter()
+        .filter(|r| r.summary.model == model)
+        .collect();
+    let rows = sort_by_group(rows, &others);
+    let same_group = |a: &ResultRow, b: &ResultRow| {
+        others
+            .iter()
+            .all(|&j| cmp_values(&a.values[j], &b.values[j]).is_eq())
+    };
+    let mut starts: Vec<usize> = (0..rows.len())
+        .filter(|&i| i == 0 || !same_group(rows[i - 1], rows[i]))
+        .collect();
+    starts.push(rows.len());
+    Groups {
+        axes: &table.axes,
+        others,
+        rows,
+        starts,
     }
-    let mut out: Vec<Group<'a>> = map.into_values().collect();
-    for g in &mut out {
-        g.rows.sort_by(|a, b| {
-            a.summary
-                .speed_kmh
-                .total_cmp(&b.summary.speed_kmh)
+}
+
+/// `rows` sorted by the values of the axes `others`, then speed, then instance id, in
+/// parallel. Where those values are all numbers, each row's key is laid out flat first, so that
+/// the sort compares numbers in one array rather than following every row.
+fn sort_by_group<'a>(mut rows: Vec<&'a ResultRow>, others: &[usize]) -> Vec<&'a ResultRow> {
+    use rayon::slice::ParallelSliceMut;
+    let numeric = rows.iter().all(|r| {
+        others
+            .iter()
+            .all(|&j| !matches!(r.values[j], SweptValue::Str(_)))
+    });
+    if !numeric {
+        rows.par_sort_unstable_by(|a, b| {
+            others
+                .iter()
+                .map(|&j| cmp_values(&a.values[j], &b.values[j]))
+                .find(|o| o.is_ne())
+                .unwrap_or(std::cmp::Ordering::Equal)
+                .then(a.summary.speed_kmh.total_cmp(&b.summary.speed_kmh))
                 .then(a.instance_id.cmp(&b.instance_id))
         });
+        return rows;
     }
-    out
+    let width = others.len() + 2;
+    let keys: Vec<f64> = rows
+        .iter()
+        .flat_map(|r| {
+            let values = others.iter().map(|&j| r.values[j].as_f64());
+            // Ids are below 2⁵³ (a plan has at most 5·10⁷ instances): exact as f64.
+            values.chain([r.summary.speed_kmh, r.instance_id as f64])
+        })
+        .collect();
+    let key = |i: usize| &keys[i * width..(i + 1) * width];
+    let mut order: Vec<usize> = (0..rows.len()).collect();
+    order.par_sort_unstable_by(|&a, &b| {
+        key(a)
+            .iter()
+            .zip(key(b))
+            .map(|(x, y)| x.total_cmp(y))
+            .find(|o| o.is_ne())
+            .unwrap_or(std::cmp::Ordering::Equal)
+    });
+    order.into_iter().map(|i| rows[i]).collect()
 }
 
-/// A swept value as an ordered key: numbers by value, then strings.
-#[derive(Debug, Clone, PartialEq, Eq, PartialOrd, Ord)]
-struct ValueKey(u8, OrdF64, String);
-
-impl ValueKey {
-    fn of(v: &SweptValue) -> ValueKey {
-        match v {
-            SweptValue::Str(s) => ValueKey(1, OrdF64(0.0), s.clone()),
-            other => ValueKey(0, OrdF64(other.as_f64()), String::new()),
-        }
+/// Swept values in order: numbers (and booleans) by value, then strings.
+fn cmp_values(a: &SweptValue, b: &SweptValue) -> std::cmp::Ordering {
+    match (a, b) {
+        (SweptValue::Str(x), SweptValue::Str(y)) => x.cmp(y),
+        (SweptValue::Str(_), _) => std::cmp::Ordering::Greater,
+        (_, SweptValue::Str(_)) => std::cmp::Ordering::Less,
+        (x, y) => x.as_f64().total_cmp(&y.as_f64()),
     }
 }
 
-#[derive(Debug, Clone, Copy, PartialEq)]
-struct OrdF64(f64);
-impl Eq for OrdF64 {}
-impl PartialOrd for OrdF64 {
-    fn partial_cmp(&self, other: &Self) -> Option<std::cmp::Ordering> {
-        Some(self.cmp(other))
+/// The number of distinct values ([`cmp_values`]), sorted in parallel: as plain numbers where
+/// there is no string among them.
+fn distinct_count<'a>(values: impl Iterator<Item = &'a SweptValue> + Clone) -> usize {
+    use rayon::slice::ParallelSliceMut;
+    if values.clone().any(|v| matches!(v, SweptValue::Str(_))) {
+        let mut all: Vec<&SweptValue> = values.collect();
+        all.par_sort_unstable_by(|a, b| cmp_values(a, b));
+        all.dedup_by(|a, b| cmp_values(a, b).is_eq());
+        return all.len();
     }
-}
-impl Ord for OrdF64 {
-    fn cmp(&self, other: &Self) -> std::cmp::Ordering {
-        self.0.total_cmp(&other.0)
-    }
+    let mut numbers: Vec<f64> = values.map(SweptValue::as_f64).collect();
+    numbers.par_sort_unstable_by(f64::total_cmp);
+    numbers.dedup_by(|a, b| a.total_cmp(b).is_eq());
+    numbers.len()
 }
 
 /// The value of `key` in `row`: its column where swept, else the base parameters.
@@ -174,8 +265,16 @@ pub fn render(table: &ResultTable, source: &str) -> String {
         hunt_summary(&mut s, table);
         return s;
     }
-    summary_tables(&mut s, table);
-    resonance(&mut s, table);
+    // Grouped once: the tables and the resonance read the same groups.
+    let by_model: Vec<(String, Groups)> = models(table)
+        .into_iter()
+        .map(|m| {
+            let g = groups(table, &m);
+            (m, g)
+        })
+        .collect();
+    summary_tables(&mut s, table, &by_model);
+    resonance(&mut s, table, &by_model);
     checks(&mut s, table);
     s
 }
@@ -248,8 +347,9 @@ pub const MAX_HUNT_LINES: usize = 25;
 fn header(s: &mut String, table: &ResultTable, source: &str) {
     let hash = table.meta(meta::PLAN_HASH);
     let models = models(table);
-    let instances: std::collections::BTreeSet<u64> =
-        table.rows.iter().map(|r| r.instance_id).collect();
+    let mut instances: Vec<u64> = table.rows.iter().map(|r| r.instance_id).collect();
+    rayon::slice::ParallelSliceMut::par_sort_unstable(&mut instances[..]);
+    instances.dedup();
     let _ = writeln!(
         s,
         "{source}: plan {} — {} rows ({} instances × {})",
@@ -276,25 +376,13 @@ fn header(s: &mut String, table: &ResultTable, source: &str) {
             .iter()
             .enumerate()
             .map(|(j, a)| {
-                let distinct: BTreeMap<ValueKey, &SweptValue> = table
-                    .rows
-                    .iter()
-                    .map(|r| (ValueKey::of(&r.values[j]), &r.values[j]))
-                    .collect();
-                let lo = distinct
-                    .values()
-                    .next()
-                    .map(|v| v.to_string())
-                    .unwrap_or_default();
-                let hi = distinct
-                    .values()
-                    .next_back()
-                    .map(|v| v.to_string())
-                    .unwrap_or_default();
-                if distinct.len() == 1 {
-                    format!("{a} = {lo}")
-                } else {
-                    format!("{a} ({} values, {lo} … {hi})", distinct.len())
+                let values = || table.rows.iter().map(|r| &r.values[j]);
+                let shown = |v: Option<&SweptValue>| v.map(|v| v.to_string()).unwrap_or_default();
+                let lo = shown(values().min_by(|a, b| cmp_values(a, b)));
+                let hi = shown(values().max_by(|a, b| cmp_values(a, b)));
+                match distinct_count(values()) {
+                    1 => format!("{a} = {lo}"),
+                    n => format!("{a} ({n} values, {lo} … {hi})"),
                 }
             })
             .collect();
@@ -312,12 +400,9 @@ fn row_line(s: &mut String, r: &ResultRow) {
     let _ = writeln!(s, "{}", r.summary.table_line());
 }
 
-fn summary_tables(s: &mut String, table: &ResultTable) {
-    let models = models(table);
-    let by_model: Vec<(String, Vec<Group>)> = models
-        .iter()
-        .map(|m| (m.clone(), groups(table, m)))
-        .collect();
+/// The by-speed tables; `by_model`: each model's [`groups`].
+fn summary_tables(s: &mut String, table: &ResultTable, by_model: &[(String, Groups)]) {
+    let models: Vec<&String> = by_model.iter().map(|(m, _)| m).collect();
     let n_groups = by_model.iter().map(|(_, g)| g.len()).max().unwrap_or(0);
     let head = crate::output::summary::RunSummary::table_header();
     if n_groups <= MAX_GROUP_TABLES {
@@ -326,7 +411,7 @@ fn summary_tables(s: &mut String, table: &ResultTable) {
             if n_groups > 1
                 || !by_model
                     .iter()
-                    .all(|(_, gs)| gs.first().is_none_or(|g| g.label.is_empty()))
+                    .all(|(_, gs)| gs.get(0).is_none_or(|g| !g.is_labelled()))
             {
                 let label = by_model
                     .iter()
@@ -336,7 +421,7 @@ fn summary_tables(s: &mut String, table: &ResultTable) {
                 let _ = writeln!(s, "\n  {label}");
             }
             let _ = writeln!(s, "{head}");
-            for (_, gs) in &by_model {
+            for (_, gs) in by_model {
                 if let Some(group) = gs.get(g) {
                     let peak = argmax(group.rows.iter().map(|r| r.summary.std_n));
                     let shown = thin(group.rows.len(), peak, MAX_SPEEDS_SHOWN);
@@ -366,14 +451,18 @@ fn summary_tables(s: &mut String, table: &ResultTable) {
             "failing"
         );
         for m in &models {
-            let mut speeds: BTreeMap<OrdF64, Vec<&ResultRow>> = BTreeMap::new();
-            for r in table.rows.iter().filter(|r| &r.summary.model == m) {
-                speeds
-                    .entry(OrdF64(r.summary.speed_kmh))
-                    .or_default()
-                    .push(r);
-            }
-            let speeds: Vec<(OrdF64, Vec<&ResultRow>)> = speeds.into_iter().collect();
+            let mut rows: Vec<&ResultRow> = table
+                .rows
+                .iter()
+                .filter(|r| &r.summary.model == *m)
+                .collect();
+            rayon::slice::ParallelSliceMut::par_sort_unstable_by(&mut rows[..], |a, b| {
+                a.summary.speed_kmh.total_cmp(&b.summary.speed_kmh)
+            });
+            let speeds: Vec<(f64, &[&ResultRow])> = rows
+                .chunk_by(|a, b| a.summary.speed_kmh.total_cmp(&b.summary.speed_kmh).is_eq())
+                .map(|run| (run[0].summary.speed_kmh, run))
+                .collect();
             let peak = argmax(
                 speeds
                     .iter()
@@ -386,7 +475,7 @@ fn summary_tables(s: &mut String, table: &ResultTable) {
                     s,
                     "{:>10} {:>8.2} {:>7} {:>9.3} {:>8.3} {:>8.3} {:>8.3} {:>9.3} {:>8}",
                     m,
-                    v.0,
+                    v,
                     rows.len(),
                     median(rows.iter().map(|r| r.summary.mean_n).collect()),
                     stds.iter().cloned().fold(f64::INFINITY, f64::min),
@@ -442,18 +531,20 @@ fn fails(r: &ResultRow) -> bool {
     !r.summary.std_check_ok || !r.summary.min_check_ok || r.summary.status != "ok"
 }
 
-fn resonance(s: &mut String, table: &ResultTable) {
+/// The resonance lines; `by_model`: each model's [`groups`].
+fn resonance(s: &mut String, table: &ResultTable, by_model: &[(String, Groups)]) {
     let base = base_params(table);
-    let models = models(table);
     let _ = writeln!(s, "Resonance: the speed of maximal σ per model and group, with the excitation frequencies there");
     let mut lines: Vec<(f64, String)> = Vec::new();
     let mut v_res_all: Vec<f64> = Vec::new();
     let mut total_groups = 0;
-    for m in &models {
-        for g in groups(table, m) {
-            let speeds: std::collections::BTreeSet<OrdF64> =
-                g.rows.iter().map(|r| OrdF64(r.summary.speed_kmh)).collect();
-            if speeds.len() < 2 {
+    for (m, gs) in by_model {
+        for g in gs.iter() {
+            // The group's rows are sorted by speed: one speed if the first and last agree.
+            let speeds = g.rows.first().zip(g.rows.last());
+            if speeds
+                .is_none_or(|(a, b)| a.summary.speed_kmh.total_cmp(&b.summary.speed_kmh).is_eq())
+            {
                 continue;
             }
             total_groups += 1;

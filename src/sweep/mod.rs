@@ -1,11 +1,13 @@
 //! Sweep files, plans and shards: what the user wrote ([`spec::SweepSpec`]), what will run
-//! ([`plan::SweepPlan`]: every instance's full, validated parameters and a stable id), which
-//! slice of it this process runs ([`shard::Shard`]) and the run itself ([`run`]), streamed to
-//! the results store ([`crate::output::store`]).
+//! ([`plan::SweepPlan`]: the base, the axes and a hash, each instance's full, validated
+//! parameters computed from its stable id on demand), which slice of it this process runs
+//! ([`shard::Shard`], whose ids are computed too) and the run itself ([`run`]), streamed to the
+//! results store ([`crate::output::store`]).
 //!
 //! The layers keep the ripgrep habit of raw input vs a validated plan: every fault of a sweep
-//! file is found by [`plan::SweepPlan::from_file`] before any simulation starts, and each names
-//! the file, the line or key, and the value.
+//! file is found by [`plan::SweepPlan::from_file`], and every fault of an instance by
+//! [`plan::SweepPlan::check`] before a run writes anything; each names the file, the line or
+//! key, and the value.
 
 pub mod hunt;
 pub mod plan;

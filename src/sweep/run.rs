@@ -51,6 +51,9 @@ pub struct RunOutcome {
     pub merged: Option<PathBuf>,
     /// `--resume` found the merged result already complete.
     pub already_complete: bool,
+    /// The time [`SweepPlan::check`] took over this shard's instances, before anything was
+    /// written.
+    pub checked_in: std::time::Duration,
 }
 
 /// The source revision this binary was built from, captured at build time (`build.rs`):
@@ -185,7 +188,9 @@ pub fn run(
     let models = plan.models.len();
     let mine = opts.shard.ids(plan.len());
     // Every instance this shard writes is checked before anything is written.
+    let checking = std::time::Instant::now();
     plan.check(mine.par_iter(), |i| engine_can_run(plan, engine, i))?;
+    let checked_in = checking.elapsed();
     let rows = mine.len() * models as u64;
     let chunks = mine.chunks(plan.chunk_size);
     let chunk_rows = |c: usize| mine.chunk(c, plan.chunk_size).len() as usize * models;
@@ -235,6 +240,7 @@ pub fn run(
         shard_dir: stored.shard_dir,
         merged: stored.merged,
         already_complete: stored.already_complete,
+        checked_in,
     })
 }
 

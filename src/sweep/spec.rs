@@ -1,5 +1,5 @@
 //! The sweep file as the user wrote it: [`SweepSpec`], deserialised with serde and nothing
-//! else. [`crate::sweep::plan::SweepPlan`] validates and expands it.
+//! else. [`crate::sweep::plan::SweepPlan`] validates and plans it.
 //!
 //! ```toml
 //! base = "collector.toml"        # parameter file, relative to this file; absent: built-in defaults

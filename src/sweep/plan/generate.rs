@@ -71,7 +71,7 @@ impl Generator {
         if let Some(p) = self.template.as_ref().and_then(|t| self.typed(t, values)) {
             return Ok(p);
         }
-        self.via_builder(id, values)
+        self.params_by_builder(id, values)
     }
 
     /// The typed route; `None` at any fault (the builder's route then names it).
@@ -100,7 +100,7 @@ impl Generator {
     }
 
     /// The builder's route, and every message.
-    fn via_builder(&self, id: u64, values: &[toml::Value]) -> Result<Params, SweepError> {
+    pub fn params_by_builder(&self, id: u64, values: &[toml::Value]) -> Result<Params, SweepError> {
         let b = self.builder(values)?;
         let params = crate::model::validated(&b).map_err(|source| SweepError::Instance {
             file: self.file.clone(),

@@ -28,8 +28,9 @@
 //! base parameters as JSON, and each axis with its values (LHS: its range, with the sample count
 //! and seed). The same sweep file gives the same hash on any machine; any change to what would
 //! be computed changes it. Engine choice, chunk size and output paths do not enter it. Format 1
-//! (before 0.2: one line per expanded instance) hashed the same sweeps differently, so parts
-//! written by a format-1 build are another plan's to `--resume`; their files are still read by
+//! (builds up to git revision 6cfdc1d: one line per expanded instance, so hashing cost the whole
+//! expansion) hashed the same sweeps differently: parts written by such a build are another
+//! plan's to `--resume` (and to `merge` beside new parts); its result files are still read by
 //! `report` and `merge`.
 
 mod generate;
@@ -174,9 +175,23 @@ impl SweepPlan {
     /// Instance `id`: its swept values and full, validated parameters. An id outside the plan
     /// is a bug of the caller (it panics).
     pub fn instance(&self, id: u64) -> Result<Instance, SweepError> {
+        self.make(id, false)
+    }
+
+    /// Instance `id` made through the builder's route whatever [`SweepPlan::is_typed`] says:
+    /// the reference the typed route is tested against (`tests/plan_lazy.rs`).
+    pub fn instance_by_builder(&self, id: u64) -> Result<Instance, SweepError> {
+        self.make(id, true)
+    }
+
+    fn make(&self, id: u64, by_builder: bool) -> Result<Instance, SweepError> {
         assert!(id < self.len(), "instance {id} of a plan of {}", self.len());
         let raw = self.space.values(id);
-        let params = self.generator.params(id, &raw)?;
+        let params = if by_builder {
+            self.generator.params_by_builder(id, &raw)?
+        } else {
+            self.generator.params(id, &raw)?
+        };
         Ok(Instance {
             id,
             values: raw
