@@ -37,6 +37,8 @@ pub trait Real:
     fn abs(self) -> Self;
     fn max(self, other: Self) -> Self;
     fn min(self, other: Self) -> Self;
+    /// The correctly rounded square root (IEEE-754), NaN below zero.
+    fn sqrt(self) -> Self;
     /// self · a + b with one rounding (IEEE-754 fusedMultiplyAdd) on every type, so that a
     /// kernel using it gives bitwise the same result on every SIMD level.
     fn mul_add(self, a: Self, b: Self) -> Self;
@@ -88,6 +90,10 @@ macro_rules! impl_real {
                 } else {
                     other
                 }
+            }
+            #[inline(always)]
+            fn sqrt(self) -> Self {
+                <$t>::sqrt(self)
             }
             #[inline(always)]
             fn mul_add(self, a: Self, b: Self) -> Self {
@@ -215,6 +221,10 @@ impl<T: Scalar, const W: usize> Real for Lanes<T, W> {
     #[inline(always)]
     fn min(self, o: Self) -> Self {
         self.zip(o, T::min)
+    }
+    #[inline(always)]
+    fn sqrt(self) -> Self {
+        self.map(T::sqrt)
     }
     #[inline(always)]
     fn mul_add(self, a: Self, b: Self) -> Self {
@@ -385,6 +395,95 @@ pub fn tanh<T: Real>(x: T) -> T {
     T::select(x.lt(T::ZERO), -t, t)
 }
 
+/// (sin x, cos x) for x in rad, to about one ulp (the f64 reference path's `f64::sin_cos` to
+/// a few ulp), branch-free.
+///
+/// Range reduction x = n π/2 + r with n = round(2x/π) and π/2 in two parts subtracted by fused
+/// multiply-adds (accurate for |x| up to about 1e6 rad), then fdlibm's minimax kernels on
+/// |r| ≤ π/4 (their error below 2⁻⁵⁸ there) and the quadrant by selects. For f64; in f32 it is
+/// accurate to f32's rounding.
+#[inline(always)]
+pub fn sin_cos<T: Real>(x: T) -> (T, T) {
+    const PIO2_HI: f64 = 1.570_796_326_794_896_558; // π/2 rounded to f64
+    const PIO2_LO: f64 = 6.123_233_995_736_766e-17; // π/2 − PIO2_HI
+    let n = (x * T::of(std::f64::consts::FRAC_2_PI)).round();
+    let r = (-n).mul_add(T::of(PIO2_HI), x);
+    let r = (-n).mul_add(T::of(PIO2_LO), r);
+    let z = r * r;
+    // fdlibm __kernel_sin: r + r³ (S1 + z (S2 + … + z S6)).
+    let ps = T::of(2.755_731_370_707_006_8e-6)
+        + z * (T::of(-2.505_076_025_340_686_3e-8) + z * T::of(1.589_690_995_211_55e-10));
+    let ps = T::of(8.333_333_333_322_49e-3) + z * (T::of(-1.984_126_982_985_795e-4) + z * ps);
+    let sin_r = r + z * r * (T::of(-1.666_666_666_666_663_2e-1) + z * ps);
+    // fdlibm/musl __cos: 1 − z/2 + z² (C1 + z (C2 + … + z C6)), with the rounding of 1 − z/2
+    // carried.
+    let w = z * z;
+    let pc = z
+        * (T::of(4.166_666_666_666_660_2e-2)
+            + z * (T::of(-1.388_888_888_887_411e-3) + z * T::of(2.480_158_728_947_673e-5)))
+        + w * w
+            * (T::of(-2.755_731_435_139_066_3e-7)
+                + z * (T::of(2.087_572_321_298_175e-9) + z * T::of(-1.135_964_755_778_819_5e-11)));
+    let hz = T::of(0.5) * z;
+    let one_minus = T::ONE - hz;
+    let cos_r = one_minus + (((T::ONE - one_minus) - hz) + z * pc);
+    // Quadrant q = n mod 4 in {−2, −1, 0, 1, 2}: (sin, cos) = (s, c), (c, −s), (−s, −c), (−c, s).
+    let q = n - T::of(4.0) * (n * T::of(0.25)).round();
+    let odd = T::and(q.abs().gt(T::of(0.5)), q.abs().lt(T::of(1.5)));
+    let (s, c) = (T::select(odd, cos_r, sin_r), T::select(odd, sin_r, cos_r));
+    let s = T::select(q.gt(T::of(1.5)), -s, s);
+    let s = T::select(q.lt(T::of(-0.5)), -s, s);
+    let c = T::select(q.gt(T::of(0.5)), -c, c);
+    (s, T::select(q.lt(T::of(-1.5)), -c, c))
+}
+
+/// tanh x to a few ulp (the f64 reference path's `f64::tanh`), branch-free, for any x (NaN
+/// gives NaN).
+///
+/// tanh|x| = −m / (2 + m) with m = expm1(−2|x|), |x| clamped to 20 (where tanh rounds to 1).
+/// expm1(y) = 2^k (1 + p) − 1 with k = round(y / ln 2), r = y − k ln 2 (|r| ≤ ln 2 / 2, ln 2 in
+/// two parts) and p = expm1(r) by its Taylor series to r¹³ (truncation below 1e-17 relative);
+/// 2^k, k ∈ [−58, 0], is built exactly from the bits of −k by selects. Unlike [`tanh`] (2e-11)
+/// this keeps the friction term of the nonlinear frame at the f64 reference's rounding.
+#[inline(always)]
+pub fn tanh_precise<T: Real>(x: T) -> T {
+    const LN2_HI: f64 = 6.931_471_803_691_238_2e-1;
+    const LN2_LO: f64 = 1.908_214_929_270_587_7e-10;
+    let ax = T::of(20.0).min(x.abs()); // NaN stays NaN
+    let y = T::of(-2.0) * ax;
+    let k = (y * T::of(std::f64::consts::LOG2_E)).round();
+    let r = (-k).mul_add(T::of(LN2_HI), y);
+    let r = (-k).mul_add(T::of(LN2_LO), r);
+    let mut p = T::of(1.0 / 6_227_020_800.0); // 1/13!
+    for f in [
+        479_001_600.0,
+        39_916_800.0,
+        3_628_800.0,
+        362_880.0,
+        40_320.0,
+        5_040.0,
+        720.0,
+        120.0,
+        24.0,
+        6.0,
+        2.0,
+        1.0,
+    ] {
+        p = p.mul_add(r, T::of(1.0 / f));
+    }
+    let p = p * r; // expm1(r)
+    let mut m = -k;
+    let mut scale = T::ONE;
+    for bit in [32.0, 16.0, 8.0, 4.0, 2.0, 1.0] {
+        let set = m.gt(T::of(bit - 0.5));
+        m = T::select(set, m - T::of(bit), m);
+        scale = T::select(set, scale * T::of(2f64.powi(-(bit as i32))), scale);
+    }
+    let em1 = scale.mul_add(p, scale - T::ONE);
+    let t = -em1 / (T::of(2.0) + em1);
+    T::select(x.lt(T::ZERO), -t, t)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -398,6 +497,29 @@ mod tests {
             let exact = (std::f64::consts::TAU * p).sin();
             assert!((sin_cycles(p) - exact).abs() < 1e-12, "sin at p = {p}");
         }
+    }
+
+    #[test]
+    fn sin_cos_and_tanh_precise_are_within_a_few_ulp_of_std() {
+        let ulps = |a: f64, b: f64| (a - b).abs() / (f64::EPSILON * b.abs().max(f64::MIN_POSITIVE));
+        let (mut worst_sc, mut worst_t) = (0.0_f64, 0.0_f64);
+        for i in -20_000..20_000 {
+            let x = i as f64 * 7.31e-4 + 1.3e-7;
+            let (s, c) = sin_cos(x);
+            // Absolute in units of the result's scale near zeros of sin/cos.
+            worst_sc = worst_sc.max((s - x.sin()).abs().max((c - x.cos()).abs()) / f64::EPSILON);
+            let t = tanh_precise(x * 3.0);
+            worst_t = worst_t.max(ulps(t, (x * 3.0).tanh()));
+        }
+        for x in [1e-300, -1e-20, 1e-9, 0.3, -0.35, 0.35, 19.5, 25.0, -700.0] {
+            worst_t = worst_t.max(ulps(tanh_precise(x), x.tanh()));
+        }
+        assert!(worst_sc <= 2.0, "sin_cos: {worst_sc} eps");
+        assert!(worst_t <= 4.0, "tanh_precise: {worst_t} ulp");
+        assert!(tanh_precise(f64::NAN).is_nan() && sin_cos(f64::NAN).0.is_nan());
+        assert_eq!(tanh_precise(0.0), 0.0);
+        assert_eq!(tanh_precise(40.0), 1.0);
+        assert_eq!(tanh_precise(-40.0), -1.0);
     }
 
     #[test]

@@ -13,7 +13,8 @@
 //! the very same batch and be checked against it.
 //!
 //! `--model nonlinear` runs the same batch through the multibody frame model
-//! (`engine::cpu::run_nonlinear`, CPU, f64).
+//! (`engine::cpu::run_nonlinear`, CPU, f64 lanes; `--scalar-reference` times its scalar
+//! reference, one instance per task, instead).
 //!
 //! Throughput is instance-steps per second: N × (N_s + 1) / wall time of the engine's
 //! `run_linear` (or `run_nonlinear`) call alone (the step n = 0 is the evaluation of the initial accelerations; the
@@ -65,12 +66,16 @@ pub struct BenchArgs {
     /// Measurement only: the hand-written AVX-512 vector types in both precisions.
     #[arg(long, hide = true, conflicts_with = "autovectorised")]
     hand_vectorised: bool,
+    /// Measurement only, `--model nonlinear`: the scalar f64 reference runner (one instance per
+    /// rayon task, the frame's own kinematics) instead of the lanes.
+    #[arg(long, hide = true, conflicts_with_all = ["autovectorised", "hand_vectorised"])]
+    scalar_reference: bool,
 }
 
 #[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 enum BenchModel {
     Linear,
-    /// The multibody frame (`engine::cpu::run_nonlinear`): CPU, f64, one instance per task.
+    /// The multibody frame (`engine::cpu::run_nonlinear`): CPU, f64, SIMD lanes.
     Nonlinear,
 }
 
@@ -166,7 +171,14 @@ pub fn bench(args: BenchArgs) -> Result<()> {
     }
     let cpu0 = process_cpu_s();
     let start = Instant::now();
-    let results: Vec<RunResult> = if nonlinear {
+    let results: Vec<RunResult> = if nonlinear && args.scalar_reference {
+        pantosweep::engine::cpu::run_nonlinear_reference(&params, &|_| {})
+    } else if nonlinear && (args.autovectorised || args.hand_vectorised) {
+        pantosweep::engine::cpu::run_nonlinear_avx512_variant(&params, args.autovectorised)
+            .ok_or_else(|| {
+                InputError("bench --autovectorised/--hand-vectorised need AVX-512F".into())
+            })?
+    } else if nonlinear {
         pantosweep::engine::cpu::run_nonlinear(&params, &|_| {})
     } else if args.autovectorised || args.hand_vectorised {
         pantosweep::engine::cpu::run_linear_avx512_variant(&params, precision, args.autovectorised)
@@ -188,8 +200,10 @@ pub fn bench(args: BenchArgs) -> Result<()> {
     let report = BenchReport {
         engine: engine.name().to_string(),
         adapter: engine.adapter(),
-        simd: (matches!(engine, LinearEngine::Cpu) && !nonlinear).then(|| {
-            if args.autovectorised {
+        simd: (matches!(engine, LinearEngine::Cpu)).then(|| {
+            if nonlinear && args.scalar_reference {
+                "scalar-reference"
+            } else if args.autovectorised {
                 "avx512-autovectorised"
             } else if args.hand_vectorised {
                 "avx512-hand-vectorised"

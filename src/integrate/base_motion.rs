@@ -14,8 +14,9 @@
 //! ÿ_b = [K_b/M_b (Z_b − φ y_b) + C_b/M_b (Ż_b − φ ỹ̇_b)] / (1 + φ ½Δt C_b / M_b)
 //! ```
 
+use super::stepper::ChunkSpan;
 use crate::model::track::{Bogie, FingerPlates};
-use crate::params::TrackParams;
+use crate::params::{Params, TrackParams};
 use crate::real::Real;
 
 /// The per-instance constants of the base excitation, derived once on the host in f64.
@@ -73,4 +74,30 @@ impl<T: Real> BaseMotion<T> {
             * (self.bogie_k_over_m * (bump - self.bogie_feedback * y)
                 + self.bogie_c_over_m * (bump_rate - self.bogie_feedback * v))
     }
+}
+
+/// Per instance: half a finger plate in beam cycles, ½ l_p / L_b, or `None` where e = 0 (no
+/// bump), for [`plates_may_be_active`].
+pub fn half_plates(params: &[&Params]) -> Vec<Option<f64>> {
+    params
+        .iter()
+        .map(|p| {
+            (p.track.tolerance != 0.0).then(|| 0.5 * p.track.plate_length / p.track.beam_length)
+        })
+        .collect()
+}
+
+/// Whether any lane may be on a finger plate during a chunk covering `lanes`' beam phases
+/// (`half_plates` from [`half_plates`]): where none comes within half a plate of a joint
+/// (x = k L_b, k ≥ 1) the bump is exactly zero, and a stepper may skip its polynomials for the
+/// chunk ([`super::stepper::Stepper::begin_chunk`]) without changing a bit.
+pub fn plates_may_be_active(lanes: &[ChunkSpan], half_plates: &[Option<f64>]) -> bool {
+    lanes.iter().zip(half_plates).any(|(span, half)| {
+        half.is_some_and(|h| {
+            // A margin over half a plate covers the working precision's phase rounding.
+            let reach = 1.05 * h + 1e-4;
+            let first_joint = (span.first_beam_cycles - reach).ceil().max(1.0);
+            first_joint <= span.last_beam_cycles + reach
+        })
+    })
 }

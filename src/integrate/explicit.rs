@@ -28,7 +28,7 @@
 //! limit. A dynamic bogie adds ω_b Δt ≤ 2. The smaller of these is
 //! [`crate::model::build::stability_limit`].
 
-use super::base_motion::BaseMotion;
+use super::base_motion::{half_plates, plates_may_be_active, BaseMotion};
 use super::stepper::{ChunkSpan, Positions, StepOutput, Stepper, TrackPhase};
 use crate::model::catenary::{penalty_contact, profile_variation, Catenary, PROFILE_TERMS};
 use crate::model::pantograph::LinearPantograph;
@@ -190,13 +190,7 @@ impl<T: LaneBundle> LinearStepper<T> {
                 .map(|c| c.profile_terms as usize)
                 .max()
                 .unwrap_or(0),
-            half_plates: params
-                .iter()
-                .map(|p| {
-                    (p.track.tolerance != 0.0)
-                        .then(|| 0.5 * p.track.plate_length / p.track.beam_length)
-                })
-                .collect(),
+            half_plates: half_plates(params),
             plates_active: true,
             statics: Positions {
                 z_head: T::from_fn(|i| <T::Elem>::of(eq(i).z_head)),
@@ -235,14 +229,7 @@ impl<T: Real> Stepper<T> for LinearStepper<T> {
     /// Skips the bump polynomials for the chunk when no lane comes within half a plate of a
     /// joint (x = k L_b, k ≥ 1): the bump is exactly zero there, so nothing changes.
     fn begin_chunk(&mut self, lanes: &[ChunkSpan]) {
-        self.plates_active = lanes.iter().zip(&self.half_plates).any(|(span, half)| {
-            half.is_some_and(|h| {
-                // A margin over half a plate covers the working precision's phase rounding.
-                let reach = 1.05 * h + 1e-4;
-                let first_joint = (span.first_beam_cycles - reach).ceil().max(1.0);
-                first_joint <= span.last_beam_cycles + reach
-            })
-        });
+        self.plates_active = plates_may_be_active(lanes, &self.half_plates);
     }
 }
 

@@ -14,4 +14,5 @@ pub mod chain;
 pub mod coupled;
 pub mod explicit;
 pub mod nonlinear;
+pub mod nonlinear_lanes;
 pub mod stepper;

@@ -14,6 +14,7 @@ pub mod build;
 pub mod catenary;
 pub mod chain;
 pub mod frame;
+pub mod frame_lanes;
 pub mod pantograph;
 pub mod rail_dynamic;
 pub mod rail_fem;

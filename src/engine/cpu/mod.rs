@@ -11,8 +11,9 @@
 //! `target-cpu=native` is both portable and fast. Groups are independent and each is computed in
 //! a fixed order, so results do not depend on the number of threads (`tests/engine_cpu.rs`).
 //!
-//! The nonlinear frame ([`run_nonlinear`]) is a scalar f64 [`Stepper`]: one instance per rayon
-//! task through the same time loop.
+//! The nonlinear frame ([`run_nonlinear`]) runs on the same lanes in f64
+//! ([`NonlinearLanes`]); its scalar f64 reference, one instance per rayon task, is
+//! [`run_nonlinear_reference`].
 //!
 //! Note on throughput: the machines this project is built on have 2 cores, said to share
 //! roughly one core's floating-point throughput; the SIMD lanes are where the speed is. README
@@ -30,6 +31,7 @@ use crate::integrate::chain::ChainCoefficients;
 use crate::integrate::coupled::CoupledStepper;
 use crate::integrate::explicit::LinearStepper;
 use crate::integrate::nonlinear::NonlinearModel;
+use crate::integrate::nonlinear_lanes::NonlinearLanes;
 use crate::integrate::stepper::{StepOutput, Stepper};
 use crate::params::Params;
 use crate::real::{LaneBundle, Lanes, Scalar};
@@ -157,6 +159,19 @@ impl LaneModel for ChainModel {
     type Stepper<V: LaneBundle> = ChainCoefficients<V>;
     fn stepper<V: LaneBundle>(&self, params: &[&Params]) -> ChainCoefficients<V> {
         ChainCoefficients::lane_group(params)
+    }
+}
+
+/// The nonlinear frame (`integrate::nonlinear_lanes`). Its lanes must hold frames that build
+/// ([`NonlinearModel::new`]); [`run_nonlinear_at`] sets the others aside as diverged.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct NonlinearLaneModel;
+
+impl LaneModel for NonlinearLaneModel {
+    type Stepper<V: LaneBundle> = NonlinearLanes<V>;
+    fn stepper<V: LaneBundle>(&self, params: &[&Params]) -> NonlinearLanes<V> {
+        NonlinearLanes::new(params)
+            .unwrap_or_else(|e| panic!("a nonlinear lane group of frames that build: {e}"))
     }
 }
 
@@ -336,6 +351,25 @@ pub fn run_linear_avx512_variant(
     precision: Precision,
     autovectorised: bool,
 ) -> Option<Vec<RunResult>> {
+    run_avx512_variant(&LinearModel, params, precision, autovectorised)
+}
+
+/// [`run_linear_avx512_variant`] for the nonlinear frame, f64 (every instance's frame must
+/// build).
+#[doc(hidden)]
+pub fn run_nonlinear_avx512_variant(
+    params: &[Params],
+    autovectorised: bool,
+) -> Option<Vec<RunResult>> {
+    run_avx512_variant(&NonlinearLaneModel, params, Precision::F64, autovectorised)
+}
+
+fn run_avx512_variant<M: LaneModel>(
+    model: &M,
+    params: &[Params],
+    precision: Precision,
+    autovectorised: bool,
+) -> Option<Vec<RunResult>> {
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx512f") {
         let width = SimdLevel::Avx512.group_width(precision);
@@ -343,16 +377,16 @@ pub fn run_linear_avx512_variant(
             // SAFETY: AVX-512F was detected above.
             unsafe {
                 match (precision, autovectorised) {
-                    (Precision::F64, true) => x86::autovec_avx512_f64(&LinearModel, lanes, timing),
-                    (Precision::F32, true) => x86::autovec_avx512_f32(&LinearModel, lanes, timing),
-                    (Precision::F64, false) => x86::avx512_f64(&LinearModel, lanes, timing),
-                    (Precision::F32, false) => x86::avx512_f32(&LinearModel, lanes, timing),
+                    (Precision::F64, true) => x86::autovec_avx512_f64(model, lanes, timing),
+                    (Precision::F32, true) => x86::autovec_avx512_f32(model, lanes, timing),
+                    (Precision::F64, false) => x86::avx512_f64(model, lanes, timing),
+                    (Precision::F32, false) => x86::avx512_f32(model, lanes, timing),
                 }
             }
         };
         return Some(run_in_groups(params, width, &|_| {}, run));
     }
-    let _ = (params, precision, autovectorised);
+    let _ = (model, params, precision, autovectorised);
     None
 }
 
@@ -442,7 +476,8 @@ pub fn run_single_into(params: &Params, sink: Option<&mut dyn FnMut(Sample)>) ->
 }
 
 /// Runs one instance of the nonlinear model, handing every step's sample to `sink` when there
-/// is one.
+/// is one: the lane stepper ([`NonlinearLanes`]) on one f64 lane, so that it is bit for bit the
+/// instance's result in [`run_nonlinear`].
 ///
 /// A model that cannot be built (a frame that does not close at its working angle) is a
 /// diverged run, as is a linkage that leaves the range where it closes mid-run.
@@ -450,25 +485,76 @@ pub fn run_single_nonlinear_into(
     params: &Params,
     sink: Option<&mut dyn FnMut(Sample)>,
 ) -> RunResult {
-    match NonlinearModel::new(params) {
-        Ok(mut model) => run_scalar(&mut model, params, sink),
+    match NonlinearLanes::<f64>::new(&[params]) {
+        Ok(mut stepper) => run_scalar(&mut stepper, params, sink),
         Err(_) => RunResult::diverged_at_start(params),
     }
 }
 
+/// The scalar f64 reference of the nonlinear model ([`NonlinearModel`] as a [`Stepper`], the
+/// frame's own `kinematics` with `atan2`, `sin_cos` and `tanh` of the standard library): one
+/// instance, its result and, when `record`, every step's sample.
+pub fn run_single_nonlinear_reference(params: &Params, record: bool) -> (RunResult, Vec<Sample>) {
+    collected(record, |sink| match NonlinearModel::new(params) {
+        Ok(mut model) => run_scalar(&mut model, params, sink),
+        Err(_) => RunResult::diverged_at_start(params),
+    })
+}
+
 /// Runs every instance of `params` with the nonlinear model (the multibody frame of
-/// `params[i].frame`, its preload calibrated to `pantograph.static_force`), one instance per
-/// rayon task, in f64.
+/// `params[i].frame`, its preload calibrated to `pantograph.static_force`) in f64 lane groups
+/// of the best [`SimdLevel`] over rayon threads.
 ///
-/// Results come back in the order of `params` and do not depend on the number of threads (each
-/// instance is computed alone, in a fixed order). `progress` is called with the number of
-/// instances finished so far, from whichever thread finished them.
+/// Results come back in the order of `params`, are the same on every SIMD level and do not
+/// depend on the number of threads; each is bit for bit [`run_single_nonlinear`]'s. `progress`
+/// is called with the number of instances finished so far, from whichever thread finished them.
 pub fn run_nonlinear(params: &[Params], progress: &(dyn Fn(usize) + Sync)) -> Vec<RunResult> {
+    run_nonlinear_at(SimdLevel::detect(), params, progress)
+}
+
+/// [`run_nonlinear`] at a given SIMD level (one of [`SimdLevel::available`]). Instances whose
+/// frame cannot be built are diverged at the start and take no lane.
+pub fn run_nonlinear_at(
+    level: SimdLevel,
+    params: &[Params],
+    progress: &(dyn Fn(usize) + Sync),
+) -> Vec<RunResult> {
+    let (built, failed): (Vec<usize>, Vec<usize>) =
+        (0..params.len()).partition(|&i| NonlinearModel::new(&params[i]).is_ok());
+    progress(failed.len());
+    let runnable: Vec<Params> = built.iter().map(|&i| params[i].clone()).collect();
+    let done = failed.len();
+    let ran = run_lanes_at(
+        &NonlinearLaneModel,
+        level,
+        &runnable,
+        Precision::F64,
+        &|n| progress(done + n),
+    );
+    let mut out: Vec<Option<RunResult>> = vec![None; params.len()];
+    for i in failed {
+        out[i] = Some(RunResult::diverged_at_start(&params[i]));
+    }
+    for (i, r) in built.into_iter().zip(ran) {
+        out[i] = Some(r);
+    }
+    out.into_iter()
+        .map(|r| r.expect("every instance ran"))
+        .collect()
+}
+
+/// The nonlinear model's scalar f64 reference over `params`, one instance per rayon task
+/// ([`run_single_nonlinear_reference`]); results in the order of `params`, independent of the
+/// thread count. For tests and `pantosweep bench --model nonlinear --scalar-reference`.
+pub fn run_nonlinear_reference(
+    params: &[Params],
+    progress: &(dyn Fn(usize) + Sync),
+) -> Vec<RunResult> {
     let done = AtomicUsize::new(0);
     params
         .par_iter()
         .map(|p| {
-            let (r, _) = run_single_nonlinear(p, false);
+            let (r, _) = run_single_nonlinear_reference(p, false);
             let finished = done.fetch_add(1, Ordering::Relaxed) + 1;
             progress(finished);
             r

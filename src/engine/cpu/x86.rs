@@ -150,7 +150,7 @@ macro_rules! vector_ops {
 macro_rules! avx512_type {
     ($name:ident, $t:ty, $w:expr, $v:ty, $mask:ty, $load:ident, $store:ident, $set1:ident, $add:ident,
      $sub:ident, $mul:ident, $div:ident, $fmadd:ident, $cmp:ident, $blend:ident, $max:ident, $min:ident, $abs:ident,
-     $to_int:ident, $of_int:ident, $set1_int:ident, $sign:expr) => {
+     $sqrt:ident, $to_int:ident, $of_int:ident, $set1_int:ident, $sign:expr) => {
         #[derive(Clone, Copy)]
         #[repr(C, align(64))]
         pub(super) struct $name([$t; $w]);
@@ -202,6 +202,10 @@ macro_rules! avx512_type {
                 Self::of_v(unsafe { $min(self.v(), o.v()) })
             }
             #[inline(always)]
+            fn sqrt(self) -> Self {
+                Self::of_v(unsafe { $sqrt(self.v()) })
+            }
+            #[inline(always)]
             fn mul_add(self, a: Self, b: Self) -> Self {
                 Self::of_v(unsafe { $fmadd(self.v(), a.v(), b.v()) })
             }
@@ -245,6 +249,7 @@ avx512_type!(
     _mm512_max_pd,
     _mm512_min_pd,
     _mm512_abs_pd,
+    _mm512_sqrt_pd,
     _mm512_castpd_si512,
     _mm512_castsi512_pd,
     _mm512_set1_epi64,
@@ -269,6 +274,7 @@ avx512_type!(
     _mm512_max_ps,
     _mm512_min_ps,
     _mm512_abs_ps,
+    _mm512_sqrt_ps,
     _mm512_castps_si512,
     _mm512_castsi512_ps,
     _mm512_set1_epi32,
@@ -279,7 +285,7 @@ avx512_type!(
 macro_rules! avx2_type {
     ($name:ident, $mname:ident, $t:ty, $it:ty, $w:expr, $v:ty, $load:ident, $store:ident, $set1:ident,
      $add:ident, $sub:ident, $mul:ident, $div:ident, $fmadd:ident, $cmp:ident, $blendv:ident, $max:ident, $min:ident,
-     $and:ident, $andnot:ident, $xor:ident, $to_int:ident, $of_int:ident) => {
+     $sqrt:ident, $and:ident, $andnot:ident, $xor:ident, $to_int:ident, $of_int:ident) => {
         #[derive(Clone, Copy)]
         #[repr(C, align(32))]
         pub(super) struct $name([$t; $w]);
@@ -345,6 +351,10 @@ macro_rules! avx2_type {
                 Self::of_v(unsafe { $min(self.v(), o.v()) })
             }
             #[inline(always)]
+            fn sqrt(self) -> Self {
+                Self::of_v(unsafe { $sqrt(self.v()) })
+            }
+            #[inline(always)]
             fn mul_add(self, a: Self, b: Self) -> Self {
                 Self::of_v(unsafe { $fmadd(self.v(), a.v(), b.v()) })
             }
@@ -388,6 +398,7 @@ avx2_type!(
     _mm256_blendv_pd,
     _mm256_max_pd,
     _mm256_min_pd,
+    _mm256_sqrt_pd,
     _mm256_and_pd,
     _mm256_andnot_pd,
     _mm256_xor_pd,
@@ -413,6 +424,7 @@ avx2_type!(
     _mm256_blendv_ps,
     _mm256_max_ps,
     _mm256_min_ps,
+    _mm256_sqrt_ps,
     _mm256_and_ps,
     _mm256_andnot_ps,
     _mm256_xor_ps,
@@ -489,6 +501,15 @@ impl<V: Real, const K: usize> Real for Wide<V, K> {
     #[inline(always)]
     fn min(self, o: Self) -> Self {
         Wide(std::array::from_fn(|i| self.0[i].min(o.0[i])))
+    }
+    #[inline(always)]
+    fn sqrt(self) -> Self {
+        // A loop, as in `mul_add` below.
+        let mut r = self.0;
+        for x in r.iter_mut() {
+            *x = x.sqrt();
+        }
+        Wide(r)
     }
     #[inline(always)]
     fn mul_add(self, a: Self, b: Self) -> Self {
@@ -576,7 +597,8 @@ mod tests {
         for shift in 0..xs.len() {
             let a = V::from_fn(|i| xs[(i + shift) % xs.len()]);
             let b = V::from_fn(|i| xs[(i * 7 + shift + 3) % xs.len()]);
-            let unary: [(&str, V, fn(V::Elem) -> V::Elem); 6] = [
+            let unary: [(&str, V, fn(V::Elem) -> V::Elem); 7] = [
+                ("sqrt", a.sqrt(), |x| x.sqrt()),
                 ("round", a.round(), |x| x.round()),
                 ("abs", a.abs(), |x| x.abs()),
                 ("neg", -a, |x| -x),
