@@ -123,14 +123,14 @@ fn gpu_linear(c: &mut Criterion) {
 }
 
 fn cpu_nonlinear(c: &mut Criterion) {
-    // The multibody frame model: f64, one instance per rayon task, ~100× costlier per step than
-    // the linear model: about 1e6 instance-steps per sample (0.01–2 s simulated).
+    // The multibody frame model: f64 lanes of the best SIMD level, ~10× costlier per step than
+    // the linear model: about 1e7 instance-steps per sample (0.01–2 s simulated).
     let mut group = c.benchmark_group("cpu_nonlinear_f64");
     for (n, duration) in sizes() {
         let duration = if short_mode() {
             duration
         } else {
-            (1e6 / n as f64 * 1e-4).clamp(0.01, 2.0)
+            (1e7 / n as f64 * 1e-4).clamp(0.01, 2.0)
         };
         let params = batch(n, duration);
         group.throughput(Throughput::Elements(instance_steps(&params)));

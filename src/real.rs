@@ -404,7 +404,7 @@ pub fn tanh<T: Real>(x: T) -> T {
 /// accurate to f32's rounding.
 #[inline(always)]
 pub fn sin_cos<T: Real>(x: T) -> (T, T) {
-    const PIO2_HI: f64 = 1.570_796_326_794_896_558; // π/2 rounded to f64
+    const PIO2_HI: f64 = std::f64::consts::FRAC_PI_2; // π/2 rounded to f64
     const PIO2_LO: f64 = 6.123_233_995_736_766e-17; // π/2 − PIO2_HI
     let n = (x * T::of(std::f64::consts::FRAC_2_PI)).round();
     let r = (-n).mul_add(T::of(PIO2_HI), x);
@@ -419,7 +419,7 @@ pub fn sin_cos<T: Real>(x: T) -> (T, T) {
     // carried.
     let w = z * z;
     let pc = z
-        * (T::of(4.166_666_666_666_660_2e-2)
+        * (T::of(f64::from_bits(0x3FA5_5555_5555_554C)) // C1 = 4.16666666666666019037e-2
             + z * (T::of(-1.388_888_888_887_411e-3) + z * T::of(2.480_158_728_947_673e-5)))
         + w * w
             * (T::of(-2.755_731_435_139_066_3e-7)
@@ -447,7 +447,7 @@ pub fn sin_cos<T: Real>(x: T) -> (T, T) {
 /// this keeps the friction term of the nonlinear frame at the f64 reference's rounding.
 #[inline(always)]
 pub fn tanh_precise<T: Real>(x: T) -> T {
-    const LN2_HI: f64 = 6.931_471_803_691_238_2e-1;
+    const LN2_HI: f64 = f64::from_bits(0x3FE6_2E42_FEE0_0000); // 6.93147180369123816490e-1
     const LN2_LO: f64 = 1.908_214_929_270_587_7e-10;
     let ax = T::of(20.0).min(x.abs()); // NaN stays NaN
     let y = T::of(-2.0) * ax;

@@ -334,9 +334,9 @@ pub fn step_terms<T: Real>(c: &FrameLanes<T>, alpha: T) -> StepTerms<T> {
     let r = [T::ONE, k2, k3 - T::ONE, k3 - k2, k4 - k2, k5 - k4, k5 - k3];
     let mut f3 = c.spring_damping * dl_kp * dl_kp;
     let mut f4 = T::ZERO;
-    for h in 0..7 {
-        f3 += c.damping[h] * r[h] * r[h];
-        f4 += c.friction[h] * r[h].abs();
+    for ((&rh, &uh), &bh) in r.iter().zip(&c.damping).zip(&c.friction) {
+        f3 += uh * rh * rh;
+        f4 += bh * rh.abs();
     }
     let tension = c.spring_stiffness * (l_kp - c.spring_free_length);
     StepTerms {
