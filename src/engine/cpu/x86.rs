@@ -53,7 +53,10 @@ pub(super) fn avx2_f32<M: LaneModel>(m: &M, p: &[&Params], timing: Timing) -> Ve
 /// to the compiler's vectoriser: what a runtime-dispatch crate (`multiversion`, `pulp`'s
 /// `Arch::dispatch` over portable code) produces. Measured against the hand-written vector types
 /// (`pantosweep bench --autovectorised`): 1.7× faster in f64, so the engine's AVX-512 f64 path
-/// uses it; 8× slower in f32 ([`autovec_avx512_f32`]), where the hand-written types stay.
+/// uses it; 8× slower in f32 ([`autovec_avx512_f32`]), where the hand-written types stay. The
+/// nonlinear frame (`bench --model nonlinear --autovectorised` / `--hand-vectorised`, 1 024
+/// instances × 1 s): 3.20e7 against 2.50e7 instance-steps per CPU-second, 1.28× in favour of
+/// this path.
 #[target_feature(enable = "avx512f")]
 pub(super) fn autovec_avx512_f64<M: LaneModel>(
     m: &M,
