@@ -321,14 +321,12 @@ fn run_group_at<M: LaneModel>(
 ) -> Vec<RunResult> {
     match (level, precision) {
         #[cfg(target_arch = "x86_64")]
-        // SAFETY: `run_lanes_at` checked that the processor has the level's features.
-        // f64 at AVX-512: the compiler's vectorisation of the portable lanes measured 1.7×
-        // faster than the hand-written vector types (README "Performance"); both bitwise equal.
-        (SimdLevel::Avx512, Precision::F64) => unsafe {
-            x86::autovec_avx512_f64(model, params, timing)
-        },
+        // f64 at AVX-512: the portable lanes under pulp's dispatch, vectorised by the compiler,
+        // measured 1.6× faster than the hand-written vector types (README "Performance"); both
+        // bitwise equal.
+        (SimdLevel::Avx512, Precision::F64) => x86::autovec_avx512_f64(model, params, timing),
         #[cfg(target_arch = "x86_64")]
-        // SAFETY: as above.
+        // SAFETY: `run_lanes_at` checked that the processor has the level's features.
         (SimdLevel::Avx512, Precision::F32) => unsafe { x86::avx512_f32(model, params, timing) },
         #[cfg(target_arch = "x86_64")]
         // SAFETY: as above.

@@ -49,24 +49,43 @@ pub(super) fn avx2_f32<M: LaneModel>(m: &M, p: &[&Params], timing: Timing) -> Ve
     group::<Wide<F32x8, 2>, M>(m, p, timing)
 }
 
-/// The portable [`Lanes`](crate::real::Lanes) of 16 f64 compiled for AVX-512F and left
-/// to the compiler's vectoriser: what a runtime-dispatch crate (`multiversion`, `pulp`'s
-/// `Arch::dispatch` over portable code) produces. Measured against the hand-written vector types
-/// (`pantosweep bench --autovectorised`): 1.7× faster in f64, so the engine's AVX-512 f64 path
-/// uses it; 8× slower in f32 ([`autovec_avx512_f32`]), where the hand-written types stay. The
-/// nonlinear frame (`bench --model nonlinear --autovectorised` / `--hand-vectorised`, 1 024
-/// instances × 1 s): 3.20e7 against 2.50e7 instance-steps per CPU-second, 1.28× in favour of
-/// this path.
-#[target_feature(enable = "avx512f")]
+/// Lane group of 16 f64 instances on the portable [`Lanes`](crate::real::Lanes), run under
+/// `pulp`'s runtime dispatch (its V4 token: AVX-512F/BW/CD/DQ/VL) and left to the compiler's
+/// vectoriser. Issue 10's crate trial, measured in one session (`pantosweep bench
+/// --autovectorised` / `--hand-vectorised`, best of 3 per CPU-second, 2-core AVX-512 build
+/// machine): the linear 2-DOF (4 096 × 2 s) 2.28e8 against 1.39e8 for the hand-written vector
+/// types, the nonlinear frame (1 024 × 1 s) 3.94e7 against 2.50e7, and exactly this module's own
+/// `#[target_feature(enable = "avx512f")]` entry point over the same lanes (2.28e8, 3.94e7),
+/// whose results were bit for bit the same. So the crate's dispatch replaces that entry point
+/// here. In f32 the compiler's version is 8× slower ([`autovec_avx512_f32`]) and the
+/// hand-written types stay. On an AVX-512F processor without pulp's V4 set, the hand-written
+/// types run.
 pub(super) fn autovec_avx512_f64<M: LaneModel>(
     m: &M,
     p: &[&Params],
     timing: Timing,
 ) -> Vec<RunResult> {
-    group::<crate::real::Lanes<f64, 16>, M>(m, p, timing)
+    struct Group<'a, M> {
+        m: &'a M,
+        p: &'a [&'a Params],
+        timing: Timing,
+    }
+    impl<M: LaneModel> pulp::WithSimd for Group<'_, M> {
+        type Output = Vec<RunResult>;
+        #[inline(always)]
+        fn with_simd<S: pulp::Simd>(self, _simd: S) -> Vec<RunResult> {
+            group::<crate::real::Lanes<f64, 16>, M>(self.m, self.p, self.timing)
+        }
+    }
+    match pulp::x86::V4::try_new() {
+        Some(v4) => pulp::Simd::vectorize(v4, Group { m, p, timing }),
+        // SAFETY: called at `SimdLevel::Avx512` only, where AVX-512F was detected.
+        None => unsafe { avx512_f64(m, p, timing) },
+    }
 }
 
-/// As [`autovec_avx512_f64`], 32 f32 lanes.
+/// The portable lanes of 32 f32 compiled for AVX-512F and left to the compiler's vectoriser,
+/// for `bench --autovectorised` only: 8× slower than the hand-written [`avx512_f32`].
 #[target_feature(enable = "avx512f")]
 pub(super) fn autovec_avx512_f32<M: LaneModel>(
     m: &M,
