@@ -270,6 +270,25 @@ fn not_results(path: &Path, why: &str) -> OutputError {
 
 /// Reads a result file written by [`ResultTable::write`].
 pub fn read_file(path: &Path) -> Result<ResultTable, OutputError> {
+    let (reader, metadata) = open_results(path)?;
+    let axes: Vec<String> =
+        serde_json::from_str(metadata.get(meta::AXES).map(String::as_str).unwrap_or("[]"))
+            .map_err(|e| not_results(path, &format!("metadata {}: {e}", meta::AXES)))?;
+    let df = reader
+        .finish()
+        .map_err(|e| not_results(path, &e.to_string()))?;
+    let rows = rows_of(&df, &axes).map_err(|e| not_results(path, &e.to_string()))?;
+    Ok(ResultTable {
+        axes,
+        rows,
+        metadata,
+    })
+}
+
+/// A result file opened for reading, with its metadata; a file without a plan hash is not one.
+fn open_results(
+    path: &Path,
+) -> Result<(ParquetReader<std::fs::File>, BTreeMap<String, String>), OutputError> {
     let file = std::fs::File::open(path).map_err(|source| OutputError::Io {
         path: path.to_path_buf(),
         source,
@@ -283,18 +302,7 @@ pub fn read_file(path: &Path) -> Result<ResultTable, OutputError> {
     if !metadata.contains_key(meta::PLAN_HASH) {
         return Err(not_results(path, "its metadata has no plan hash"));
     }
-    let axes: Vec<String> =
-        serde_json::from_str(metadata.get(meta::AXES).map(String::as_str).unwrap_or("[]"))
-            .map_err(|e| not_results(path, &format!("metadata {}: {e}", meta::AXES)))?;
-    let df = reader
-        .finish()
-        .map_err(|e| not_results(path, &e.to_string()))?;
-    let rows = rows_of(&df, &axes).map_err(|e| not_results(path, &e.to_string()))?;
-    Ok(ResultTable {
-        axes,
-        rows,
-        metadata,
-    })
+    Ok((reader, metadata))
 }
 
 fn rows_of(df: &DataFrame, axes: &[String]) -> PolarsResult<Vec<ResultRow>> {
@@ -411,19 +419,7 @@ pub struct RowKeys {
 
 /// Reads a result file's [`RowKeys`] (two columns of it).
 pub fn read_row_keys(path: &Path) -> Result<RowKeys, OutputError> {
-    let file = std::fs::File::open(path).map_err(|source| OutputError::Io {
-        path: path.to_path_buf(),
-        source,
-    })?;
-    let mut reader = ParquetReader::new(file);
-    let metadata = key_values(
-        reader
-            .get_metadata()
-            .map_err(|e| not_results(path, &e.to_string()))?,
-    );
-    if !metadata.contains_key(meta::PLAN_HASH) {
-        return Err(not_results(path, "its metadata has no plan hash"));
-    }
+    let (reader, metadata) = open_results(path)?;
     let df = reader
         .with_columns(Some(vec!["instance_id".into(), "model".into()]))
         .finish()
