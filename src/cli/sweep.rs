@@ -184,8 +184,9 @@ pub fn report(args: ReportArgs) -> Result<()> {
         for s in &outcome.skipped {
             eprintln!("pantosweep: plot skipped: {s}");
         }
+        // On stderr with the other notes: stdout is the report, and may be a closed pipe.
         for f in &outcome.files {
-            println!("wrote {}", f.display());
+            eprintln!("pantosweep: wrote {}", f.display());
         }
     }
     Ok(())
