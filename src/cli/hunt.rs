@@ -155,16 +155,20 @@ pub fn hunt(args: HuntArgs) -> Result<()> {
             resumed += 1;
             continue;
         }
+        let ids = designs.start as u64..designs.end as u64;
+        let instances = plan
+            .instances(pantosweep::sweep::plan::ids(ids))
+            .map_err(super::sweep::lift)?;
         let rows =
-            pantosweep::sweep::hunt::hunt_designs(&plan, designs.clone(), &engine, &spec, &|_| {})
+            pantosweep::sweep::hunt::hunt_designs(&plan, &instances, &engine, &spec, &|_| {})
                 .map_err(super::sweep::lift)?;
         let records: Vec<HuntRecord> = rows
             .iter()
-            .map(|h| {
-                let inst = plan.instance(h.design as u64).map_err(super::sweep::lift)?;
+            .zip(&instances)
+            .map(|(h, inst)| {
                 let mut p = inst.params.clone();
                 p.simulation.speed_kmh = h.found.speed_kmh;
-                Ok(HuntRecord {
+                HuntRecord {
                     row: ResultRow {
                         instance_id: inst.id,
                         values: inst.values.clone(),
@@ -179,9 +183,9 @@ pub fn hunt(args: HuntArgs) -> Result<()> {
                     critical_speed_kmh: h.found.speed_kmh,
                     excitation: h.excitation.clone(),
                     runs: h.found.runs,
-                })
+                }
             })
-            .collect::<Result<_>>()?;
+            .collect();
         runs += records.iter().map(|r| r.runs).sum::<u64>();
         let mut part_meta = metadata.clone();
         part_meta.insert(HUNT_KEY_META.to_string(), key.clone());

@@ -182,22 +182,10 @@ fn index_parts(
     Ok((parts, shape))
 }
 
-/// The merged file's metadata: the first part's, with every engine, adapter and build that
-/// wrote a part, and `shard = merged`.
+/// The merged file's metadata: the parts' joined ([`super::store::joined_metadata`]), and
+/// `shard = merged`.
 fn merged_metadata(parts: &[Part]) -> BTreeMap<String, String> {
-    let mut md = parts[0].metadata.clone();
-    for key in [
-        meta::ENGINE,
-        meta::ADAPTER,
-        meta::VERSION,
-        meta::GIT_REVISION,
-    ] {
-        let all: BTreeSet<&str> = parts
-            .iter()
-            .map(|p| p.metadata.get(key).map(String::as_str).unwrap_or(""))
-            .collect();
-        md.insert(key.into(), all.into_iter().collect::<Vec<_>>().join(","));
-    }
+    let mut md = super::store::joined_metadata(parts.iter().map(|p| &p.metadata));
     md.insert(meta::SHARD.into(), "merged".into());
     md.remove(meta::CHUNK);
     md.remove(meta::CHUNK_SIZE);

@@ -626,16 +626,9 @@ pub fn concat(dir: &Path, tables: Vec<(PathBuf, ResultTable)>) -> Result<ResultT
         .map(|(p, t)| (p.as_path(), &t.metadata))
         .collect();
     check_one_plan(dir, &metas)?;
-    let mut engines = BTreeSet::new();
-    let mut adapters = BTreeSet::new();
-    let mut versions = BTreeSet::new();
-    let mut revisions = BTreeSet::new();
+    let metadata = joined_metadata(metas.iter().map(|(_, md)| *md));
     let mut out: Option<ResultTable> = None;
     for (p, t) in tables {
-        engines.insert(t.meta(meta::ENGINE).to_string());
-        adapters.insert(t.meta(meta::ADAPTER).to_string());
-        versions.insert(t.meta(meta::VERSION).to_string());
-        revisions.insert(t.meta(meta::GIT_REVISION).to_string());
         match &mut out {
             None => out = Some(t),
             Some(o) => {
@@ -650,22 +643,28 @@ pub fn concat(dir: &Path, tables: Vec<(PathBuf, ResultTable)>) -> Result<ResultT
         }
     }
     let mut out = out.unwrap_or_default();
-    out.metadata.insert(
-        meta::ENGINE.into(),
-        engines.into_iter().collect::<Vec<_>>().join(","),
-    );
-    out.metadata.insert(
-        meta::ADAPTER.into(),
-        adapters.into_iter().collect::<Vec<_>>().join(","),
-    );
-    // Every build that wrote a part (one unless mixed builds were allowed).
-    out.metadata.insert(
-        meta::VERSION.into(),
-        versions.into_iter().collect::<Vec<_>>().join(","),
-    );
-    out.metadata.insert(
-        meta::GIT_REVISION.into(),
-        revisions.into_iter().collect::<Vec<_>>().join(","),
-    );
+    out.metadata = metadata;
     Ok(out)
+}
+
+/// The metadata of files joined into one: the first's, with every engine, adapter, crate
+/// version and git revision that wrote one of them, sorted and comma-separated (one build
+/// unless mixed builds were allowed).
+pub(super) fn joined_metadata<'a>(
+    files: impl Iterator<Item = &'a BTreeMap<String, String>> + Clone,
+) -> BTreeMap<String, String> {
+    let mut md = files.clone().next().cloned().unwrap_or_default();
+    for key in [
+        meta::ENGINE,
+        meta::ADAPTER,
+        meta::VERSION,
+        meta::GIT_REVISION,
+    ] {
+        let all: BTreeSet<&str> = files
+            .clone()
+            .map(|f| f.get(key).map(String::as_str).unwrap_or(""))
+            .collect();
+        md.insert(key.into(), all.into_iter().collect::<Vec<_>>().join(","));
+    }
+    md
 }

@@ -22,7 +22,7 @@
 //! bracketed maxima at some round. All designs advance together: each round is one batch on the
 //! engine, so a hunt over 10 000 designs is a handful of batched runs.
 
-use super::plan::SweepPlan;
+use super::plan::{Instance, SweepPlan};
 use super::SweepError;
 use crate::engine::{LinearEngine, RunResult};
 use crate::params::Params;
@@ -300,21 +300,19 @@ pub fn hunt(
     spec: &HuntSpec,
     progress: &(dyn Fn(u64) + Sync),
 ) -> Result<Vec<HuntRow>, SweepError> {
-    hunt_designs(plan, 0..plan.len() as usize, engine, spec, progress)
+    hunt_designs(plan, &plan.all_instances()?, engine, spec, progress)
 }
 
-/// [`hunt`] for the designs (plan instances) `designs` only; [`HuntRow::design`] is the
-/// instance's index in the plan.
+/// [`hunt`] for the designs `instances` (of `plan`) only, one [`HuntRow`] each, in their order;
+/// [`HuntRow::design`] is the instance's id in the plan.
 pub fn hunt_designs(
     plan: &SweepPlan,
-    designs: std::ops::Range<usize>,
+    instances: &[Instance],
     engine: &LinearEngine,
     spec: &HuntSpec,
     progress: &(dyn Fn(u64) + Sync),
 ) -> Result<Vec<HuntRow>, SweepError> {
     check_plan(plan)?;
-    let first = designs.start;
-    let instances = plan.instances(super::plan::ids(designs.start as u64..designs.end as u64))?;
     let designs: Vec<&Params> = instances.iter().map(|i| &i.params).collect();
     let seeds: Vec<Vec<f64>> = designs.iter().map(|p| mode_seeds(p)).collect();
     let mut runs = 0u64;
@@ -365,7 +363,7 @@ pub fn hunt_designs(
                 .map(|(_, r)| r.clone())
                 .expect("the critical speed was run");
             HuntRow {
-                design: first + d,
+                design: instances[d].id as usize,
                 excitation: matching_excitation(designs[d], f.speed_kmh),
                 found: f,
                 result,

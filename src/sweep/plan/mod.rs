@@ -230,14 +230,9 @@ impl SweepPlan {
         ids: impl IndexedParallelIterator<Item = u64>,
         also: impl Fn(&Instance) -> Result<(), SweepError> + Sync,
     ) -> Result<(), SweepError> {
-        let fails = |id: u64| self.instance(id).and_then(|i| also(&i)).is_err();
-        match ids.find_first(|&id| fails(id)) {
-            None => Ok(()),
-            Some(id) => Err(self
-                .instance(id)
-                .and_then(|i| also(&i))
-                .expect_err("the instance failed its check")),
-        }
+        ids.map(|id| self.instance(id).and_then(|i| also(&i)))
+            .find_first(Result::is_err)
+            .unwrap_or(Ok(()))
     }
 
     /// The canonical text the hash is taken over (format 2: the module doc).
