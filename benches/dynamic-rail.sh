@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The dynamic rail's throughput (README "Dynamic rail"): the metro case of
+# The dynamic rail's throughput (docs/performance.md, "Line models"): the metro case of
 # sweeps/metro-rigid-ocs.toml (3-mass chain, 30 spans of 8 m, 100 modes, f64, the 20 Hz filter)
 # on 1024 instances at 20–80 km/h, on the dynamic rail and, in the same run, on the stiffness
 # rail (the FE profile of the same rail), then the default collector's 2-DOF for scale.

@@ -1,7 +1,7 @@
 //! Engine throughput in instance-steps per second (criterion).
 //!
 //! `cargo bench --bench engines` runs the full set: the CPU linear engine in f64 and f32, the
-//! GPU engine in f32 and f64 (skipped with a note where `LinearEngine::select_for(Gpu, …)` finds
+//! GPU engine in f32 and f64 (skipped with a note where `Engine::select_for(Gpu, …)` finds
 //! no adapter, or none with SHADER_F64), and the CPU nonlinear engine (f64, about 10⁶
 //! instance-steps per sample), at 1, 64, 1,024 and 16,384 instances. The batch is that of `pantosweep bench`:
 //! the default collector at speeds 20 + 60·i/(N−1) km/h, with a simulated duration chosen per
@@ -14,10 +14,10 @@
 //! 1,024 instances over 0.02 s (200 steps).
 //!
 //! The machines this project is measured on have 2 cores sharing roughly one core's
-//! floating-point throughput; see README's performance table for the figures.
+//! floating-point throughput; see docs/performance.md for the figures.
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
-use pantosweep::engine::{EngineChoice, LinearEngine, Precision};
+use pantosweep::engine::{Engine, EngineChoice, Precision};
 use pantosweep::params::{Params, ParamsBuilder};
 use std::hint::black_box;
 use std::time::Duration;
@@ -74,7 +74,7 @@ fn instance_steps(params: &[Params]) -> u64 {
 }
 
 /// One group: `engine` in `precision` over every size.
-fn linear_group(c: &mut Criterion, name: &str, engine: &LinearEngine, precision: Precision) {
+fn linear_group(c: &mut Criterion, name: &str, engine: &Engine, precision: Precision) {
     let mut group = c.benchmark_group(name);
     for (n, duration) in sizes() {
         let params = batch(n, duration);
@@ -97,7 +97,7 @@ fn linear_group(c: &mut Criterion, name: &str, engine: &LinearEngine, precision:
 }
 
 fn cpu_linear(c: &mut Criterion) {
-    let engine = LinearEngine::select(EngineChoice::Cpu).expect("the CPU engine always exists");
+    let engine = Engine::select(EngineChoice::Cpu).expect("the CPU engine always exists");
     eprintln!(
         "cpu_linear: SIMD level {}",
         pantosweep::engine::cpu::SimdLevel::detect().name()
@@ -107,11 +107,11 @@ fn cpu_linear(c: &mut Criterion) {
 }
 
 fn gpu_linear(c: &mut Criterion) {
-    // Coded against the engine abstraction: these groups run wherever `LinearEngine` finds a
+    // Coded against the engine abstraction: these groups run wherever `Engine` finds a
     // GPU adapter (f64 only where it offers SHADER_F64).
     for precision in [Precision::F32, Precision::F64] {
         let name = format!("gpu_linear_{}", precision.name());
-        match LinearEngine::select_for(EngineChoice::Gpu, Some(precision)) {
+        match Engine::select_for(EngineChoice::Gpu, Some(precision)) {
             Ok(engine) => {
                 let adapter = engine.adapter().unwrap_or_else(|| "unknown adapter".into());
                 eprintln!("{name}: adapter {adapter}");

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
-# The GPU engine's throughput against the CPU engine's, in one run on one machine (README
-# "Performance"): the linear 2-DOF model on the stiffness rail (f32, f64), the metro case of
+# The GPU engine's throughput against the CPU engine's, in one run on one machine
+# (docs/performance.md): the linear 2-DOF model on the stiffness rail (f32, f64), the metro case of
 # sweeps/metro-rigid-ocs.toml shortened to 6 spans, on the dynamic rail at 100 modes (f32, f64;
 # 3-mass chain, 20 Hz filter) and the same chain collector on the stiffness rail (f32), each at 1e3, 1e4, 1e5 and 1e6
 # instances on the GPU and at 1e3 on the CPU (the line cases all at 60 km/h, the 2-DOF at 20–80). Each line: case, engine, precision, instances,

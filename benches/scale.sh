@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Issue 16's scale benchmark: lazy planning, one shard of a large plan, a 10^7-instance 1-step
+# The scale benchmark: lazy planning, one shard of a large plan, a 10^7-instance 1-step
 # Latin-hypercube sweep end to end (unsharded, and as 100 shards merged from their ~5 000
 # parts), and the report on the merged file. Prints wall time and peak resident memory of
 # each step (GNU time), and the per-instance planning cost.

@@ -1,6 +1,6 @@
 // The chain collector on the stiffness rail on the GPU (appended to `shaders/common.wgsl`,
 // which holds the chunk loop): the WGSL twin of `src/integrate/chain.rs` (`step`,
-// `accelerations`). `tests/gpu_parity.rs` ties the two engines together; keep every expression
+// `accelerations`). `tests/it/gpu_parity.rs` ties the two engines together; keep every expression
 // in the order of its CPU twin so that the roundings agree.
 //
 // The chain runs at its own length (`len`); the state (deviations from the static equilibrium)

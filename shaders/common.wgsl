@@ -18,7 +18,7 @@
 // Precision: f64 needs the device feature SHADER_F64 (naga takes f64 without an `enable`
 // directive). GLSL.std.450 has no f64 cos/exp, so the transcendental functions are the CPU's
 // branch-free polynomials, in both precisions. Keep every expression in the order of its CPU
-// twin so that the roundings agree (`tests/gpu_parity.rs`).
+// twin so that the roundings agree (`tests/it/gpu_parity.rs`).
 //
 // Units: SI (m, s, kg, N). Track positions are phases in cycles (x / L, x / L_b).
 

@@ -3,7 +3,7 @@
 // `CoupledCoefficients::{initial, step}`) and of its parts `coupled/chain.rs` (`predict`,
 // `correct`, `static_state`), `coupled/modal.rs` (`predict`, `correct`) and the rail's
 // `shape_at`, `shape_functions`, `bubble_at` and `static_sag_local`
-// (`src/model/rail_dynamic.rs`). `tests/gpu_parity.rs` ties the two engines together; keep
+// (`src/model/rail_dynamic.rs`). `tests/it/gpu_parity.rs` ties the two engines together; keep
 // every expression in the order of its CPU twin so that the roundings agree.
 //
 // Both the chain and the modes step in increment form (u ← u + Δ), as on the CPU, so that f32

@@ -1,13 +1,13 @@
 // The linear pantograph–catenary model on the GPU (appended to `shaders/common.wgsl`, which
 // holds the chunk loop): the WGSL twin of `src/integrate/explicit.rs` (`advance`,
-// `accelerations`). `tests/gpu_parity.rs` ties the two engines together; keep every expression
+// `accelerations`). `tests/it/gpu_parity.rs` ties the two engines together; keep every expression
 // in the order of its CPU twin so that the roundings agree.
 //
 // The state (deviations from the static equilibrium) lives in `states` between chunks and in
 // private variables inside one.
 
 // The per-instance constants: `LinearCoefficients` of src/integrate/explicit.rs, member for
-// member (the host uploads that `#[repr(C)]` struct as it is; tests/shaders.rs checks every
+// member (the host uploads that `#[repr(C)]` struct as it is; tests/it/shaders.rs checks every
 // member's name and offset against it).
 struct LinearCoefficients {
     dt: real,                    // Δt, s

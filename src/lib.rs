@@ -2,10 +2,10 @@
 //!
 //! Dynamics of the side-mounted pantograph (current collector) of a straddle-type monorail
 //! against its rigid side catenary, after Du et al., *Mechanika* 26(3), 2020, restated in
-//! `MODEL.md`, and sweeps of thousands of design variants over speed × stiffness × tolerance.
+//! `docs/model.md`, and sweeps of thousands of design variants over speed × stiffness × tolerance.
 //!
 //! The crate is layered one way: each layer uses only layers above it in this table (and
-//! [`error`]), never one below or beside it. `tests/layers.rs` checks that on every `cargo test`.
+//! [`error`]), never one below or beside it. `tests/it/layers.rs` checks that on every `cargo test`.
 //!
 //! | layer | module | knows about |
 //! | --- | --- | --- |

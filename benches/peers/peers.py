@@ -50,7 +50,7 @@ import tomllib
 
 import numpy as np
 
-# Agreement with pantosweep, relative, per instance (stated in README and in the output).
+# Agreement with pantosweep, relative, per instance (stated in docs/performance.md and in the output).
 TOLERANCES = {
     # f64: the peers differ from pantosweep only by libm cos/tanh vs its polynomials (≈1e-12)
     # and by how the phases are formed; the brief's bounds.

@@ -21,13 +21,15 @@
 //! parameter set-up is not timed; the per-instance spectrum is). On the GPU one instance runs
 //! untimed first, so that the driver's pipeline compilation is not timed either.
 
-use super::{EngineArg, InputError, ParamArgs, PrecisionArg};
+use super::{InputError, ParamArgs, PrecisionArg};
 use anyhow::Result;
 use clap::Args;
 use pantosweep::engine::cpu::SimdLevel;
-use pantosweep::engine::{EngineChoice, LinearEngine, Precision, RunResult};
+use pantosweep::engine::{Engine, EngineChoice, Precision, RunResult};
 use pantosweep::model;
+use pantosweep::output::summary::RunSummary;
 use pantosweep::params::Params;
+use pantosweep::sweep::plan::Model;
 use serde::Serialize;
 use std::time::Instant;
 
@@ -51,16 +53,16 @@ pub struct BenchArgs {
     precision: PrecisionArg,
     /// Engine.
     #[arg(long, value_enum, default_value = "cpu")]
-    engine: EngineArg,
+    engine: EngineChoice,
     /// Pantograph model.
     #[arg(long, value_enum, default_value = "linear")]
-    model: BenchModel,
+    model: Model,
     /// Print one JSON object (timing, the batch's set-up, per-instance statistics).
     #[arg(long)]
     json: bool,
     /// Measurement only: run the CPU linear engine's portable lanes compiled for AVX-512F and
-    /// vectorised by the compiler instead of its hand-written vector types (README
-    /// "Performance" compares the two).
+    /// vectorised by the compiler instead of its hand-written vector types (docs/performance.md
+    /// compares the two).
     #[arg(long, hide = true)]
     autovectorised: bool,
     /// Measurement only: the hand-written AVX-512 vector types in both precisions.
@@ -70,13 +72,6 @@ pub struct BenchArgs {
     /// rayon task, the frame's own kinematics) instead of the lanes.
     #[arg(long, hide = true, conflicts_with_all = ["autovectorised", "hand_vectorised"])]
     scalar_reference: bool,
-}
-
-#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-enum BenchModel {
-    Linear,
-    /// The multibody frame (`engine::cpu::run_nonlinear`): CPU, f64, SIMD lanes.
-    Nonlinear,
 }
 
 /// What `bench --json` prints.
@@ -104,17 +99,7 @@ struct BenchReport {
     /// CPU time of the process during the run (user + system, all threads), s; Linux only.
     cpu_s: Option<f64>,
     instance_steps_per_s: f64,
-    results: Vec<InstanceStats>,
-}
-
-#[derive(Serialize)]
-struct InstanceStats {
-    speed_kmh: f64,
-    status: &'static str,
-    mean_n: f64,
-    std_n: f64,
-    max_n: f64,
-    min_n: f64,
+    results: Vec<RunSummary>,
 }
 
 /// The speed of instance `i` of `n`, km/h (module doc).
@@ -154,18 +139,18 @@ fn batch(args: &BenchArgs) -> Result<Vec<Params>> {
 }
 
 pub fn bench(args: BenchArgs) -> Result<()> {
-    let nonlinear = args.model == BenchModel::Nonlinear;
-    let (choice, asked) = (EngineChoice::from(args.engine), args.precision.requested());
+    let nonlinear = args.model == Model::Nonlinear;
+    let (choice, asked) = (args.engine, args.precision.requested());
     if nonlinear && (choice == EngineChoice::Gpu || asked == Some(Precision::F32)) {
         return Err(InputError("bench --model nonlinear: the nonlinear engine is the CPU's, in f64 (use --engine cpu|auto --precision f64)".into()).into());
     }
     let params = batch(&args)?;
     let (engine, precision) = if nonlinear {
-        (LinearEngine::Cpu, Precision::F64)
+        (Engine::Cpu, Precision::F64)
     } else {
         super::engine_for(choice, asked)?
     };
-    if let LinearEngine::Gpu(_) = &engine {
+    if let Engine::Gpu(_) = &engine {
         // Untimed: the driver compiles a pipeline at its first dispatch.
         engine.run_linear(&params[..1], precision, &|_| {})?;
     }
@@ -200,7 +185,7 @@ pub fn bench(args: BenchArgs) -> Result<()> {
     let report = BenchReport {
         engine: engine.name().to_string(),
         adapter: engine.adapter(),
-        simd: (matches!(engine, LinearEngine::Cpu)).then(|| {
+        simd: (matches!(engine, Engine::Cpu)).then(|| {
             if nonlinear && args.scalar_reference {
                 "scalar-reference"
             } else if args.autovectorised {
@@ -211,7 +196,7 @@ pub fn bench(args: BenchArgs) -> Result<()> {
                 SimdLevel::detect().name()
             }
         }),
-        model: if nonlinear { "nonlinear" } else { "linear" },
+        model: args.model.name(),
         precision: precision.name(),
         instances: params.len(),
         threads: rayon::current_num_threads(),
@@ -227,14 +212,7 @@ pub fn bench(args: BenchArgs) -> Result<()> {
         results: params
             .iter()
             .zip(&results)
-            .map(|(p, r)| InstanceStats {
-                speed_kmh: p.simulation.speed_kmh,
-                status: r.status.name(),
-                mean_n: r.stats.mean_n,
-                std_n: r.stats.std_n,
-                max_n: r.stats.max_n,
-                min_n: r.stats.min_n,
-            })
+            .map(|(p, r)| RunSummary::new(args.model.name(), p.simulation.speed_kmh, r, &[]))
             .collect(),
     };
     if args.json {

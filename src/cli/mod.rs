@@ -6,13 +6,14 @@ mod bench;
 mod catenary;
 mod gpu;
 mod hunt;
+mod keys;
 mod plan;
 mod simulate;
 mod sweep;
 
 use anyhow::Result;
 use clap::{Args, Parser, Subcommand};
-use pantosweep::engine::{EngineChoice, LinearEngine, Precision};
+use pantosweep::engine::{Engine, EngineChoice, Precision};
 use pantosweep::error::ParamError;
 use pantosweep::model;
 use pantosweep::params::{Params, ParamsBuilder};
@@ -31,7 +32,10 @@ pub(crate) fn default_out(sweep: &std::path::Path, suffix: &str) -> PathBuf {
 #[command(
     name = "pantosweep",
     version,
-    about = "Monorail pantograph–rigid catenary dynamics and parameter sweeps"
+    about = "Monorail pantograph–rigid catenary dynamics and parameter sweeps",
+    after_help = "Exit status: 0 done; 1 the run failed (a device, a full disk, …); 2 bad \
+                  input (the message names the file, key and value); 143 stopped by SIGTERM \
+                  (a sweep keeps its complete parts: rerun with --resume)."
 )]
 pub struct Cli {
     #[command(subcommand)]
@@ -63,6 +67,8 @@ pub enum Command {
     Report(sweep::ReportArgs),
     /// Each design's critical speed (largest σ, or another objective), found adaptively.
     Hunt(hunt::HuntArgs),
+    /// Every key a parameter file accepts, with its unit, default and meaning.
+    Keys(keys::KeysArgs),
 }
 
 impl Command {
@@ -79,6 +85,7 @@ impl Command {
             Command::Catenary(a) => catenary::catenary(a),
             Command::Adapters => gpu::adapters(),
             Command::Bench(a) => bench::bench(a),
+            Command::Keys(a) => keys::keys_command(a),
         }
     }
 }
@@ -86,7 +93,8 @@ impl Command {
 /// Where the parameters come from.
 #[derive(Args, Clone)]
 pub struct ParamArgs {
-    /// Parameter file (TOML, MODEL.md's keys); the built-in default collector if omitted.
+    /// Parameter file (TOML, the keys of docs/model.md §10); the built-in default collector if
+    /// omitted.
     #[arg(long, value_name = "FILE")]
     pub params: Option<PathBuf>,
     /// Override one key, e.g. `--set catenary.k_max=1.5e5` (repeatable).
@@ -118,27 +126,6 @@ impl ParamArgs {
     }
 }
 
-/// `--engine`: the command line's spelling of [`EngineChoice`].
-#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub enum EngineArg {
-    /// A GPU adapter when one exists, otherwise the CPU engine (saying so).
-    Auto,
-    /// A GPU adapter, or an error.
-    Gpu,
-    /// The CPU engine.
-    Cpu,
-}
-
-impl From<EngineArg> for EngineChoice {
-    fn from(e: EngineArg) -> Self {
-        match e {
-            EngineArg::Auto => EngineChoice::Auto,
-            EngineArg::Gpu => EngineChoice::Gpu,
-            EngineArg::Cpu => EngineChoice::Cpu,
-        }
-    }
-}
-
 /// `--precision`: the command line's spelling of [`Precision`], or `auto`.
 #[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum PrecisionArg {
@@ -164,7 +151,7 @@ impl PrecisionArg {
 pub struct PlanEngineArgs {
     /// Engine (default: the sweep file's `engine`, else auto).
     #[arg(long, value_enum)]
-    engine: Option<EngineArg>,
+    engine: Option<EngineChoice>,
     /// Working precision (default: the sweep file's `precision`, else f64; `auto`: f64 where
     /// the engine runs it, else f32).
     #[arg(long, value_enum)]
@@ -177,12 +164,12 @@ impl PlanEngineArgs {
     pub fn select(
         &self,
         plan: &mut pantosweep::sweep::plan::SweepPlan,
-    ) -> Result<LinearEngine, pantosweep::error::SimError> {
+    ) -> Result<Engine, pantosweep::error::SimError> {
         let asked = match self.precision {
             Some(p) => p.requested(),
             None => Some(plan.precision),
         };
-        let (engine, precision) = engine_for(self.engine.map_or(plan.engine, Into::into), asked)?;
+        let (engine, precision) = engine_for(self.engine.unwrap_or(plan.engine), asked)?;
         plan.set_precision(precision);
         Ok(engine)
     }
@@ -191,16 +178,16 @@ impl PlanEngineArgs {
 /// The engine `choice` asks for and the precision it runs, for `asked` (`None`: auto).
 ///
 /// - f64 asked with `--engine auto` on an adapter without `SHADER_F64`: the CPU engine, saying
-///   why on stderr ([`LinearEngine::select_for`]);
+///   why on stderr ([`Engine::select_for`]);
 /// - f64 asked with `--engine gpu` there: an error naming the adapter and the feature (exit 2);
 /// - auto: f64, except f32 on a GPU adapter without `SHADER_F64`.
 pub fn engine_for(
     choice: EngineChoice,
     asked: Option<Precision>,
-) -> Result<(LinearEngine, Precision), pantosweep::error::SimError> {
-    let engine = LinearEngine::select_for(choice, asked)?;
+) -> Result<(Engine, Precision), pantosweep::error::SimError> {
+    let engine = Engine::select_for(choice, asked)?;
     let precision = asked.unwrap_or(match &engine {
-        LinearEngine::Gpu(g) if !g.supports_f64() => Precision::F32,
+        Engine::Gpu(g) if !g.supports_f64() => Precision::F32,
         _ => Precision::F64,
     });
     Ok((engine, precision))
@@ -231,14 +218,14 @@ mod tests {
     /// The command line and a sweep file's `engine =`/`precision =` spell the values alike.
     #[test]
     fn value_enums_map_to_the_library_variant_of_the_same_name() {
-        for e in EngineArg::value_variants() {
+        for e in EngineChoice::value_variants() {
             let name = e
                 .to_possible_value()
                 .expect("visible")
                 .get_name()
                 .to_string();
-            assert_eq!(name, EngineChoice::from(*e).name());
-            assert_eq!(name.parse::<EngineChoice>(), Ok(EngineChoice::from(*e)));
+            assert_eq!(name, e.name());
+            assert_eq!(name.parse::<EngineChoice>(), Ok(*e));
         }
         for p in PrecisionArg::value_variants() {
             let name = p
@@ -254,7 +241,7 @@ mod tests {
                 None => assert_eq!(name, "auto"),
             }
         }
-        assert_eq!(EngineArg::value_variants().len(), 3);
+        assert_eq!(EngineChoice::value_variants().len(), 3);
         assert!("GPU".parse::<EngineChoice>().is_err());
     }
 }

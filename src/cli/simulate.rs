@@ -1,9 +1,11 @@
 //! `simulate`, `modes` and `table`: single runs of the default or a user's collector.
 
-use super::{EngineArg, InputError, ParamArgs, PrecisionArg};
+use super::{InputError, ParamArgs, PrecisionArg};
 use anyhow::Result;
 use clap::Args;
 use pantosweep::engine::cpu;
+use pantosweep::engine::EngineChoice;
+use pantosweep::sweep::plan::Model;
 
 use pantosweep::integrate::nonlinear::NonlinearModel;
 use pantosweep::model;
@@ -19,7 +21,7 @@ pub struct SimulateArgs {
     params: ParamArgs,
     /// Pantograph model.
     #[arg(long, value_enum, default_value = "linear")]
-    model: ModelKind,
+    model: Model,
     /// Running speed, km/h (overrides simulation.speed_kmh).
     #[arg(long, value_name = "V")]
     speed_kmh: Option<f64>,
@@ -40,29 +42,14 @@ pub struct TableArgs {
     speeds: Vec<f64>,
     /// Engine: `auto` takes a GPU adapter when there is one, else the CPU (saying which).
     #[arg(long, value_enum, default_value = "auto")]
-    engine: EngineArg,
+    engine: EngineChoice,
     /// Working precision of the engine.
     #[arg(long, value_enum, default_value = "f64")]
     precision: PrecisionArg,
 }
 
-#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-enum ModelKind {
-    Linear,
-    Nonlinear,
-}
-
-impl ModelKind {
-    fn name(self) -> &'static str {
-        match self {
-            ModelKind::Linear => "linear",
-            ModelKind::Nonlinear => "nonlinear",
-        }
-    }
-}
-
 fn modes_hz(p: &Params) -> Vec<f64> {
-    pantosweep::sweep::run::modes_hz(p)
+    pantosweep::model::modes_hz(p)
 }
 
 /// The nonlinear model of `p` (its frame calibrated to F_s).
@@ -71,7 +58,8 @@ fn nonlinear_model(p: &Params) -> Result<NonlinearModel> {
     NonlinearModel::new(p).map_err(|e| anyhow::anyhow!("the nonlinear frame ([frame]): {e}"))
 }
 
-/// The modes of the nonlinear model's linearisation (MODEL.md Eq. 6) in contact with K0, Hz.
+/// The modes of the nonlinear model's linearisation (docs/model.md §5, paper Eq. 6) in contact
+/// with K0, Hz.
 fn nonlinear_modes_hz(p: &Params) -> Result<Vec<f64>> {
     nonlinear_model(p)?;
     Ok(pantosweep::sweep::run::model_modes_hz(
@@ -101,8 +89,8 @@ pub fn simulate(args: SimulateArgs) -> Result<()> {
         None
     };
     let (result, modes) = match args.model {
-        ModelKind::Linear => (cpu::run_single_into(&params, sink), modes_hz(&params)),
-        ModelKind::Nonlinear => {
+        Model::Linear => (cpu::run_single_into(&params, sink), modes_hz(&params)),
+        Model::Nonlinear => {
             let modes = nonlinear_modes_hz(&params)?;
             (cpu::run_single_nonlinear_into(&params, sink), modes)
         }
@@ -138,7 +126,7 @@ pub fn table(args: TableArgs) -> Result<()> {
         .iter()
         .map(|&v| args.params.build_at_speed(Some(v)))
         .collect::<Result<_, _>>()?;
-    let (engine, precision) = super::engine_for(args.engine.into(), args.precision.requested())?;
+    let (engine, precision) = super::engine_for(args.engine, args.precision.requested())?;
     let results = engine.run_linear(&runs, precision, &|_| {})?;
     // The nonlinear model on the CPU (each speed one rayon task), beside the linear one.
     let nonlinear = cpu::run_nonlinear(&runs, &|_| {});

@@ -192,7 +192,7 @@ pub(crate) fn run_partitioned<K: Copy + PartialEq, E>(
 pub const CHUNK_STEPS: u32 = 2048;
 
 /// Which engine runs the linear instances (`--engine`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, clap::ValueEnum)]
 #[serde(rename_all = "lowercase")]
 pub enum EngineChoice {
     /// A GPU adapter when one exists, otherwise the CPU engine (saying so).
@@ -224,13 +224,15 @@ impl std::str::FromStr for EngineChoice {
     }
 }
 
-/// The engine chosen for the linear model, built once and reused for every batch.
-pub enum LinearEngine {
+/// The engine chosen (CPU or GPU adapter) for the linear model's instances (the two-mass or chain
+/// collector, on either rail), built once and reused for every batch; the nonlinear frame runs on
+/// the CPU engine ([`cpu::run_nonlinear`]).
+pub enum Engine {
     Cpu,
     Gpu(Box<gpu::GpuEngine>),
 }
 
-impl LinearEngine {
+impl Engine {
     /// Builds the engine `choice` asks for.
     ///
     /// - `Cpu`: the CPU engine.
@@ -245,25 +247,25 @@ impl LinearEngine {
         Self::select_for(choice, None)
     }
 
-    /// [`LinearEngine::select`] for runs in `precision`: with `Some(F64)`, `Auto` also falls
+    /// [`Engine::select`] for runs in `precision`: with `Some(F64)`, `Auto` also falls
     /// back to the CPU when the adapter has no `SHADER_F64`, and `Gpu` errors.
     pub fn select_for(
         choice: EngineChoice,
         precision: Option<Precision>,
     ) -> Result<Self, crate::error::SimError> {
         match choice {
-            EngineChoice::Cpu => Ok(LinearEngine::Cpu),
+            EngineChoice::Cpu => Ok(Engine::Cpu),
             EngineChoice::Gpu => {
                 let engine = gpu::GpuEngine::new()?;
                 if let Some(p) = precision {
                     engine.check_precision(p)?;
                 }
-                Ok(LinearEngine::Gpu(Box::new(engine)))
+                Ok(Engine::Gpu(Box::new(engine)))
             }
             EngineChoice::Auto => {
                 let fallback = |why: String| {
                     eprintln!("pantosweep: engine cpu ({why})");
-                    Ok(LinearEngine::Cpu)
+                    Ok(Engine::Cpu)
                 };
                 let engine = match gpu::GpuEngine::new() {
                     Ok(e) => e,
@@ -286,7 +288,7 @@ impl LinearEngine {
                     engine.adapter_name(),
                     engine.adapter_info().backend
                 );
-                Ok(LinearEngine::Gpu(Box::new(engine)))
+                Ok(Engine::Gpu(Box::new(engine)))
             }
         }
     }
@@ -294,16 +296,16 @@ impl LinearEngine {
     /// `cpu` or `gpu`.
     pub fn name(&self) -> &'static str {
         match self {
-            LinearEngine::Cpu => "cpu",
-            LinearEngine::Gpu(_) => "gpu",
+            Engine::Cpu => "cpu",
+            Engine::Gpu(_) => "gpu",
         }
     }
 
     /// The adapter's name, for the GPU engine.
     pub fn adapter(&self) -> Option<String> {
         match self {
-            LinearEngine::Cpu => None,
-            LinearEngine::Gpu(g) => Some(g.adapter_name().to_string()),
+            Engine::Cpu => None,
+            Engine::Gpu(g) => Some(g.adapter_name().to_string()),
         }
     }
 
@@ -315,8 +317,8 @@ impl LinearEngine {
         progress: &(dyn Fn(usize) + Sync),
     ) -> Result<Vec<RunResult>, crate::error::SimError> {
         match self {
-            LinearEngine::Cpu => Ok(cpu::run_linear(params, precision, progress)),
-            LinearEngine::Gpu(g) => g.run_linear(params, precision, progress),
+            Engine::Cpu => Ok(cpu::run_linear(params, precision, progress)),
+            Engine::Gpu(g) => g.run_linear(params, precision, progress),
         }
     }
 }

@@ -1,5 +1,5 @@
 //! The collector's base: the finger-plate excitation and the bogie's lateral acceleration ζ
-//! (MODEL.md, "Track excitation and bogie", Eq. 15–18), in the form the explicit steps evaluate.
+//! (docs/model.md §3, paper Eq. 15–18), in the form the explicit steps evaluate.
 //!
 //! One function for every collector model: the 2-DOF step ([`super::explicit`], through
 //! [`BaseMotion::acceleration_of`], which lets it skip the bump where no lane is on a plate), the

@@ -69,7 +69,7 @@ pub fn stability_limit(spec: &ChainSpec, catenary: &Catenary, bogie: &Bogie) -> 
 ///
 /// One layout for every engine: a `#[repr(C)]` struct of reals ([`Reals`]), packed into lanes
 /// for the CPU ([`crate::real::pack`]) and uploaded as is, at f32 or f64, to the GPU, whose
-/// `shaders/chain.wgsl` declares the same struct (`tests/shaders.rs` checks the offsets).
+/// `shaders/chain.wgsl` declares the same struct (`tests/it/shaders.rs` checks the offsets).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 #[repr(C)]
 pub struct ChainConstants<T> {

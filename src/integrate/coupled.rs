@@ -1,6 +1,6 @@
-//! A collector chain on the dynamic rail (MODEL.md, "Dynamic rail (paper Eq. 14) and chain
-//! collectors"), stepped by Newmark's average acceleration (β = ¼, γ = ½: unconditionally
-//! stable, second order, no numerical damping).
+//! A collector chain on the dynamic rail (docs/model.md §6; paper Eq. 14), stepped by Newmark's
+//! average acceleration (β = ¼, γ = ½: unconditionally stable, second order, no numerical
+//! damping).
 //!
 //! # Equations (deviations from the static equilibrium)
 //!
@@ -20,7 +20,7 @@
 //! [`crate::model::rail_dynamic`]). z_H0 [m] is the head's static position from the rail's design
 //! line, where the contact force is F_s (the uplift on m_n, whose spring's reference length is set
 //! so: in deviations the constant forces cancel except F_s against F_c). [`head_static_height`]
-//! computes it by MODEL.md's definition.
+//! computes it by the definition of docs/model.md §6.
 //!
 //! # The step
 //!
@@ -117,12 +117,12 @@ pub struct CoupledCoefficients {
     head_static: f64,
 }
 
-/// The head's static position z_H0 [m] from the rail's design line, by MODEL.md's definition of
-/// F_s: the contact force in static equilibrium at the rail's mean static height over the window
-/// [x0, x1]. The rail's static height under the collector is its sag plus its deflection under
-/// F_s, so z_H0 = mean(w_g) + F_s · (mean(c) + 1/k_c), c(x) the reduced rail's static compliance
-/// ([`DynamicRail::mean_static_compliance`]). Consequence, tested: with gravity 0 the static
-/// contact forces F(x) along the window have the harmonic mean F_s.
+/// The head's static position z_H0 [m] from the rail's design line, by the definition of F_s in
+/// docs/model.md §6: the contact force in static equilibrium at the rail's mean static height
+/// over the window [x0, x1]. The rail's static height under the collector is its sag plus its
+/// deflection under F_s, so z_H0 = mean(w_g) + F_s · (mean(c) + 1/k_c), c(x) the reduced rail's
+/// static compliance ([`DynamicRail::mean_static_compliance`]). Consequence, tested: with
+/// gravity 0 the static contact forces F(x) along the window have the harmonic mean F_s.
 pub fn head_static_height(
     rail: &DynamicRail,
     static_force: f64,
@@ -380,7 +380,7 @@ pub struct RailRef<T> {
 }
 
 /// The per-instance constants of the coupled step as the GPU uploads them (`#[repr(C)]`, reals;
-/// `shaders/coupled.wgsl` declares the same struct, `tests/shaders.rs` checks the offsets).
+/// `shaders/coupled.wgsl` declares the same struct, `tests/it/shaders.rs` checks the offsets).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 #[repr(C)]
 pub struct CoupledConstants<T> {

@@ -18,7 +18,7 @@
 //! written K = K0 (1 + λ c): with u_H the contact force is F_c = K (z_H,s + u_H)₊ and the head
 //! equation's F_s − F_c = −λ c F_s − K u_H in contact.
 //!
-//! This function is the CPU twin of `shaders/linear.wgsl`; `tests/gpu_parity.rs` ties them.
+//! This function is the CPU twin of `shaders/linear.wgsl`; `tests/it/gpu_parity.rs` ties them.
 //!
 //! ## Stability
 //!
@@ -40,7 +40,7 @@ use crate::real::{pack, tanh, LaneBundle, Real, Reals, Scalar};
 ///
 /// One layout for every engine: a `#[repr(C)]` struct of reals ([`Reals`]), packed into lanes
 /// for the CPU ([`crate::real::pack`]) and uploaded as is, at f32 or f64, to the GPU,
-/// whose `shaders/linear.wgsl` declares the same struct (`tests/shaders.rs` checks the
+/// whose `shaders/linear.wgsl` declares the same struct (`tests/it/shaders.rs` checks the
 /// offsets).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 #[repr(C)]

@@ -1,6 +1,6 @@
 //! The paper's time stepping of the nonlinear collector: the multibody frame in α
-//! ([`crate::model::frame`]) carrying the head, against the rigid catenary (MODEL.md,
-//! "Integration"; the seed's Eq. 7–11), and a classical RK4 reference on the same ODE.
+//! ([`crate::model::frame`]) carrying the head, against the rigid catenary (docs/model.md
+//! §8; the seed's Eq. 7–11), and a classical RK4 reference on the same ODE.
 //!
 //! # The equations
 //!
@@ -73,7 +73,7 @@ use crate::params::Params;
 pub struct NonlinearModel {
     /// The frame, its spring preload calibrated to the static head force.
     pub frame: FrameParams,
-    /// Its linearisation at α0 (MODEL.md Eq. 6).
+    /// Its linearisation at α0 (docs/model.md §5, paper Eq. 6).
     pub linear: LinearFrame,
     /// Δt, s.
     pub dt: f64,

@@ -1,4 +1,4 @@
-//! The paper scheme of the nonlinear collector ([`super::nonlinear`], MODEL.md "Integration")
+//! The paper scheme of the nonlinear collector ([`super::nonlinear`], docs/model.md §8)
 //! as a [`Stepper`] on any lane bundle: the CPU engine runs one instance per SIMD lane, like
 //! the linear model, and `T = f64` is the single-instance run.
 //!
@@ -10,7 +10,7 @@
 //! closing gives NaN in its lane rather than an error: F_c is NaN and the contact off at that
 //! step, as the reference's failed step, and the state stays NaN, so the time loop marks the
 //! instance diverged. Divisions by constants are multiplications by their reciprocals, so the
-//! results agree with the reference to rounding, not bit for bit (`tests/nonlinear_lanes.rs`
+//! results agree with the reference to rounding, not bit for bit (`tests/it/nonlinear_lanes.rs`
 //! bounds the difference), and are bitwise the same on every SIMD level and lane grouping.
 //!
 //! Building and calibrating the frame stays scalar f64 with error returns

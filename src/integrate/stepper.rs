@@ -32,7 +32,7 @@ pub struct StepOutput<T: Real> {
     pub in_contact: T::Mask,
 }
 
-/// Positions a time series records, m, measured like MODEL.md's z (towards the rail).
+/// Positions a time series records, m, measured like the z of docs/model.md §1 (towards the rail).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Positions<T> {
     /// z_H: the head (collector shoe).

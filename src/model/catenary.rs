@@ -1,4 +1,4 @@
-//! The rigid catenary (conductor rail) as an equivalent spring (MODEL.md, Eq. 12–13).
+//! The rigid catenary (conductor rail) as an equivalent spring (docs/model.md §2, paper Eq. 12–13).
 //!
 //! K(x) = K0 (1 + λ cos(2π x / L)), maximal at a support (x = 0), and the penalty contact
 //! F_c = K(x) · max(z_H − w, 0); in paper mode w = 0.
@@ -222,7 +222,7 @@ pub fn penalty_contact<T: Real>(
 ///
 /// A NaN penetration (a state that has stopped being finite) gives a NaN force, not 0: the
 /// statistics of that step become non-finite and the instance is `diverged`, rather than the
-/// step being counted as a loss of contact (`tests/hardening.rs`).
+/// step being counted as a loss of contact (`tests/it/hardening.rs`).
 #[inline(always)]
 pub fn contact_force<T: Real>(stiffness: T, penetration: T) -> T {
     stiffness * positive_part(penetration)

@@ -1,12 +1,12 @@
-//! The multi-mass (chain) collector (MODEL.md, "Dynamic rail … and chain collectors"): the 2- and
-//! 3-mass models of EN 50318 and of the rigid-catenary literature.
+//! The multi-mass (chain) collector (docs/model.md §6): the 2- and 3-mass models of EN 50318 and
+//! of the rigid-catenary literature.
 //!
 //! Masses m_1 (head) … m_n (n ≤ [`MAX_MASSES`]); a spring and damper (k_i, c_i) joins m_i to
 //! m_{i+1} for i < n, and (k_n, c_n) joins m_n to the vehicle (the bogie, the collector's base).
 //! Coordinates z_i are positive towards the rail and measured from the unloaded rail surface, as
-//! z_H in MODEL.md. The uplift F_s acts on m_n: the reference length of k_n is set so that the
-//! static contact force against a rail of mean stiffness K0 is F_s. Every spring i < n then
-//! carries F_s in compression, so the static equilibrium is
+//! z_H in docs/model.md §1. The uplift F_s acts on m_n: the reference length of k_n is set so
+//! that the static contact force against a rail of mean stiffness K0 is F_s. Every spring i < n
+//! then carries F_s in compression, so the static equilibrium is
 //!
 //! ```text
 //! z_1,s = F_s / K0,    z_{i+1},s = z_i,s + F_s / k_i   (i = 1 … n − 1)
@@ -22,7 +22,7 @@
 //!
 //! with u_{n+1} ≡ 0 (the base), χ = 0 in paper mode (the bogie's inertial load on the head only,
 //! Eq. 1) and 1 with full base excitation. With n = 2, (m, k, c) = ([M_H, M_F], [K_H, K_F],
-//! [C_H, C_F]) this is the 2-DOF model of MODEL.md without dry friction (B_F = 0).
+//! [C_H, C_F]) this is the 2-DOF model of docs/model.md §4 without dry friction (B_F = 0).
 //!
 //! Everything here is f64 and host-side: validation, the matrices, the modes. The time step is
 //! [`crate::integrate::chain`].
@@ -66,7 +66,7 @@ pub const KEY_STATIC_FORCE: &str = "pantograph.static_force";
 
 impl ChainSpec {
     /// The 2-mass chain equal to the 2-DOF collector without friction: masses [M_H, M_F],
-    /// stiffnesses [K_H, K_F], dampings [C_H, C_F] (MODEL.md, "Linear pantograph").
+    /// stiffnesses [K_H, K_F], dampings [C_H, C_F] (docs/model.md §4).
     pub fn two_mass(p: &crate::params::PantographParams) -> Self {
         ChainSpec {
             masses: vec![p.m_head, p.m_frame],

@@ -7,7 +7,7 @@
 //! as its unit vector u(φ) = (cos φ, sin φ) instead of φ, so the dyads need no `atan2` and the
 //! bodies no `sin_cos` (u1 = (J − P1) / a, u2 = (J − P2) / b, sin(φ2 − φ1) = u1 × u2). The only
 //! transcendental left is (cos α, sin α) of the lower frame, by [`sin_cos`]. The f64 reference
-//! ([`super::frame`]) agrees to rounding (`tests/nonlinear_lanes.rs`).
+//! ([`super::frame`]) agrees to rounding (`tests/it/nonlinear_lanes.rs`).
 //!
 //! Where the scalar path returns an error (a loop that cannot close, a toggle), the terms here
 //! are NaN in that lane: an empty circle–circle intersection gives √(negative) = NaN, a toggle is

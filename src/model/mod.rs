@@ -1,4 +1,4 @@
-//! The physics of MODEL.md: what each body is and what forces act on it. Nothing here knows
+//! The physics of docs/model.md: what each body is and what forces act on it. Nothing here knows
 //! about time stepping, threads or buffers.
 //!
 //! - [`build`](mod@build): a parameter set made into the model: what its values imply (a physical rail's FE
@@ -8,6 +8,7 @@
 //! - [`track`]: finger plates at the beam joints and the bogie's lateral acceleration ζ;
 //! - [`pantograph`]: the lumped, linearised 2-DOF collector, its equilibrium and modes;
 //! - [`frame`]: the nonlinear multibody frame, its kinematics and linearisation;
+//! - [`modes`]: the coupled modes of a linear collector in contact with the rail;
 //! - [`rail_dynamic`]: the rail as a beam on mass–spring–damper brackets, reduced to its modes;
 
 pub mod build;
@@ -15,9 +16,11 @@ pub mod catenary;
 pub mod chain;
 pub mod frame;
 pub mod frame_lanes;
+pub mod modes;
 pub mod pantograph;
 pub mod rail_dynamic;
 pub mod rail_fem;
 pub mod track;
 
 pub use build::{build, validated, BuiltModel, ModelError};
+pub use modes::modes_hz;

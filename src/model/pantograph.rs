@@ -1,4 +1,4 @@
-//! The lumped, linearised 2-DOF pantograph (MODEL.md, "Linear pantograph"; paper Eq. 1 and 6).
+//! The lumped, linearised 2-DOF pantograph (docs/model.md §4; paper Eq. 1 and 6).
 //!
 //! Coordinates z_F (frame, at G) and z_H (head), positive towards the rail, measured from the
 //! unloaded rail surface:

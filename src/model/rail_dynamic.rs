@@ -1,6 +1,5 @@
-//! The rail as a dynamic structure (MODEL.md, "Dynamic rail (paper Eq. 14) and chain
-//! collectors"): an Euler–Bernoulli beam on mass–spring–damper brackets, reduced to its lowest
-//! modes.
+//! The rail as a dynamic structure (docs/model.md §6; paper Eq. 14): an Euler–Bernoulli beam on
+//! mass–spring–damper brackets, reduced to its lowest modes.
 //!
 //! # Model
 //!

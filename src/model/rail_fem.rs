@@ -1,5 +1,4 @@
-//! Static finite-element model of the rigid conductor rail (MODEL.md, section *Catenary*,
-//! paper Eq. 12–13).
+//! Static finite-element model of the rigid conductor rail (docs/model.md §2, paper Eq. 12–13).
 //!
 //! # Model
 //!
@@ -26,7 +25,7 @@
 //! only changes results at rounding level.
 //!
 //! The point stiffness of the catenary seen by the collector is `K(x) = F / w(x)` [N/m], sampled
-//! over one span, `x` measured from a support. Its extremes give MODEL.md's
+//! over one span, `x` measured from a support. Its extremes give the law of docs/model.md §2
 //!
 //! ```text
 //! K0 = (Kmax + Kmin)/2,   λ = (Kmax − Kmin)/(Kmax + Kmin),   K(x) ≈ K0 (1 + λ cos(2π x / L))
@@ -211,19 +210,19 @@ pub struct StiffnessProfile {
     pub k_max: f64,
     /// Smallest sampled stiffness, N/m (at mid-span for usual rails).
     pub k_min: f64,
-    /// `K0 = (k_max + k_min)/2`, N/m (MODEL.md Eq. 13).
+    /// `K0 = (k_max + k_min)/2`, N/m (docs/model.md §2, paper Eq. 13).
     pub k0: f64,
-    /// `λ = (k_max − k_min)/(k_max + k_min)`, dimensionless (MODEL.md Eq. 13); 1 for rigid
-    /// supports.
+    /// `λ = (k_max − k_min)/(k_max + k_min)`, dimensionless (docs/model.md §2, paper Eq. 13);
+    /// 1 for rigid supports.
     pub lambda: f64,
     /// The rail it was computed for (span `L`, and the masses carried for the dynamic extension).
     pub rail: RailSpec,
 }
 
 impl StiffnessProfile {
-    /// The cosine of MODEL.md Eq. 12, `K0 (1 + λ cos(2π x / L))`, N/m; `x` any distance in m.
-    /// Equals `k_max` at the supports and `k_min` at mid-span. Degenerate (`∞`/NaN) for rigid
-    /// supports.
+    /// The cosine of docs/model.md §2 (paper Eq. 12), `K0 (1 + λ cos(2π x / L))`, N/m; `x` any
+    /// distance in m. Equals `k_max` at the supports and `k_min` at mid-span. Degenerate
+    /// (`∞`/NaN) for rigid supports.
     pub fn cosine_fit(&self, x: f64) -> f64 {
         let c = (2.0 * std::f64::consts::PI * x / self.rail.span).cos();
         self.k0 * (1.0 + self.lambda * c)
@@ -462,8 +461,8 @@ fn assemble(
 }
 
 /// Point stiffness profile of the middle span: `K(x)` sampled at `samples_per_span + 1` uniform
-/// points over `[0, L]`, with its extremes, `K0` and `λ` (MODEL.md Eq. 12–13). The stiffness
-/// matrix is factorised once and solved once per sample.
+/// points over `[0, L]`, with its extremes, `K0` and `λ` (docs/model.md §2, paper
+/// Eq. 12–13). The stiffness matrix is factorised once and solved once per sample.
 pub fn stiffness_profile(rail: &RailSpec, opts: &FemOptions) -> Result<StiffnessProfile, FemError> {
     let fem = RailFem::new(rail, opts)?;
     let n = opts.samples_per_span;

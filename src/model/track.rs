@@ -1,4 +1,4 @@
-//! Track excitation and the bogie's lateral vibration (MODEL.md, Eq. 15–18).
+//! Track excitation and the bogie's lateral vibration (docs/model.md §3, paper Eq. 15–18).
 //!
 //! At each beam joint x_j = j · L_b (j = 1, 2, …) a finger plate displaces the guide and
 //! stabilising tyres laterally by a raised-cosine bump of height e and length l_p:

@@ -17,7 +17,7 @@
 //! leaves no file.
 
 use super::parquet::{self, meta, ResultRow, ResultTable};
-use super::store::{check_same_build, part_files, write_err};
+use super::parts::{check_one_plan, check_same_build, joined_metadata, part_files, write_err};
 use super::OutputError;
 use polars::prelude::*;
 use std::collections::{BTreeMap, BTreeSet};
@@ -154,7 +154,7 @@ fn index_parts(
         .iter()
         .map(|p| (p.path.as_path(), &p.metadata))
         .collect();
-    super::store::check_one_plan(dir, &tables)?;
+    check_one_plan(dir, &tables)?;
     if !allow_mixed_builds {
         for p in &parts[1..] {
             check_same_build(&p.path, &p.metadata, &parts[0].metadata)?;
@@ -182,10 +182,10 @@ fn index_parts(
     Ok((parts, shape))
 }
 
-/// The merged file's metadata: the parts' joined ([`super::store::joined_metadata`]), and
+/// The merged file's metadata: the parts' joined ([`joined_metadata`]), and
 /// `shard = merged`.
 fn merged_metadata(parts: &[Part]) -> BTreeMap<String, String> {
-    let mut md = super::store::joined_metadata(parts.iter().map(|p| &p.metadata));
+    let mut md = joined_metadata(parts.iter().map(|p| &p.metadata));
     md.insert(meta::SHARD.into(), "merged".into());
     md.remove(meta::CHUNK);
     md.remove(meta::CHUNK_SIZE);

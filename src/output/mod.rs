@@ -9,6 +9,7 @@
 pub mod hunt;
 pub mod merge;
 pub mod parquet;
+pub mod parts;
 pub mod plot;
 pub mod report;
 pub mod store;

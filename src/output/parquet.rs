@@ -8,15 +8,7 @@
 //! | `instance_id` | UInt64 | index in the plan's canonical expansion |
 //! | `model` | String | `linear` or `nonlinear` |
 //! | one per swept key, named by it (`simulation.speed_kmh`, …) | Float64 (Boolean for flags, String for options) | the instance's value |
-//! | `speed_kmh` | Float64 | running speed, km/h (swept or not) |
-//! | `status` | String | `ok` or `diverged` |
-//! | `samples` | UInt64 | samples in the evaluation window |
-//! | `mean_n`, `std_n`, `max_n`, `min_n`, `upper_extreme_n`, `lower_extreme_n` | Float64 | F_m, σ, max, min, F_m ± 3σ, N |
-//! | `contact_loss_pct` | Float64 | share of the window without contact, % |
-//! | `contact_losses` | UInt64 | separate losses of contact |
-//! | `std_check_ok`, `min_check_ok` | Boolean | σ ≤ 0.3 F_m; F_m − 3σ > 0 |
-//! | `peaks_hz`, `peak_amplitudes_n` | List(Float64) | strongest spectral peaks, strongest first |
-//! | `modes_hz` | List(Float64) | modal frequencies of the linear(ised) system, Hz |
+//! | the other columns of [`SUMMARY_COLUMNS`](super::summary::SUMMARY_COLUMNS), from `speed_kmh` on | as listed there | a run's statistics, with units |
 //!
 //! The statistics have the names of `simulate --json` ([`RunSummary`]). File key-value metadata
 //! (keys in [`meta`]) records the crate version, git revision, plan hash, engine, adapter,
@@ -98,42 +90,16 @@ impl ResultTable {
     /// The table as a polars DataFrame (columns as in the module docs).
     pub fn to_dataframe(&self) -> PolarsResult<DataFrame> {
         let rows = &self.rows;
-        let f = |name: &str, get: &dyn Fn(&RunSummary) -> f64| -> Column {
-            Column::new(
-                name.into(),
-                rows.iter().map(|r| get(&r.summary)).collect::<Vec<f64>>(),
-            )
-        };
-        let b = |name: &str, get: &dyn Fn(&RunSummary) -> bool| -> Column {
-            Column::new(
-                name.into(),
-                rows.iter().map(|r| get(&r.summary)).collect::<Vec<bool>>(),
-            )
-        };
-        let list = |name: &str, get: &dyn Fn(&RunSummary) -> &[f64]| -> Column {
-            let values: usize = rows.iter().map(|r| get(&r.summary).len()).sum();
-            let mut builder = ListPrimitiveChunkedBuilder::<Float64Type>::new(
-                name.into(),
-                rows.len(),
-                values,
-                DataType::Float64,
-            );
-            for r in rows {
-                builder.append_slice(get(&r.summary));
-            }
-            builder.finish().into_series().into_column()
-        };
+        let summaries: Vec<&RunSummary> = rows.iter().map(|r| &r.summary).collect();
+        // `model` (the first summary column) goes before the swept keys, the rest after them.
+        let mut after = RunSummary::columns(&summaries);
+        let model = after.remove(0);
         let mut columns = vec![
             Column::new(
                 "instance_id".into(),
                 rows.iter().map(|r| r.instance_id).collect::<Vec<u64>>(),
             ),
-            Column::new(
-                "model".into(),
-                rows.iter()
-                    .map(|r| r.summary.model.as_str())
-                    .collect::<Vec<&str>>(),
-            ),
+            model,
         ];
         for (j, key) in self.axes.iter().enumerate() {
             let name: PlSmallStr = key.as_str().into();
@@ -158,37 +124,7 @@ impl ResultTable {
                 ),
             });
         }
-        columns.extend([
-            f("speed_kmh", &|s| s.speed_kmh),
-            Column::new(
-                "status".into(),
-                rows.iter()
-                    .map(|r| r.summary.status.as_str())
-                    .collect::<Vec<&str>>(),
-            ),
-            Column::new(
-                "samples".into(),
-                rows.iter().map(|r| r.summary.samples).collect::<Vec<u64>>(),
-            ),
-            f("mean_n", &|s| s.mean_n),
-            f("std_n", &|s| s.std_n),
-            f("max_n", &|s| s.max_n),
-            f("min_n", &|s| s.min_n),
-            f("upper_extreme_n", &|s| s.upper_extreme_n),
-            f("lower_extreme_n", &|s| s.lower_extreme_n),
-            f("contact_loss_pct", &|s| s.contact_loss_pct),
-            Column::new(
-                "contact_losses".into(),
-                rows.iter()
-                    .map(|r| r.summary.contact_losses)
-                    .collect::<Vec<u64>>(),
-            ),
-            b("std_check_ok", &|s| s.std_check_ok),
-            b("min_check_ok", &|s| s.min_check_ok),
-            list("peaks_hz", &|s| &s.peaks_hz),
-            list("peak_amplitudes_n", &|s| &s.peak_amplitudes_n),
-            list("modes_hz", &|s| &s.modes_hz),
-        ]);
+        columns.extend(after);
         DataFrame::new(rows.len(), columns)
     }
 
@@ -307,34 +243,10 @@ fn open_results(
 
 fn rows_of(df: &DataFrame, axes: &[String]) -> PolarsResult<Vec<ResultRow>> {
     let col = |name: &str| df.column(name).map(|c| c.as_materialized_series().clone());
-    let f64s = |name: &str| -> PolarsResult<Vec<f64>> {
-        Ok(col(name)?.f64()?.into_no_null_iter().collect())
-    };
     let u64s = |name: &str| -> PolarsResult<Vec<u64>> {
         Ok(col(name)?.u64()?.into_no_null_iter().collect())
     };
-    let bools = |name: &str| -> PolarsResult<Vec<bool>> {
-        Ok(col(name)?.bool()?.into_no_null_iter().collect())
-    };
-    let strs = |name: &str| -> PolarsResult<Vec<String>> {
-        Ok(col(name)?
-            .str()?
-            .into_no_null_iter()
-            .map(str::to_string)
-            .collect())
-    };
-    let lists = |name: &str| -> PolarsResult<Vec<Vec<f64>>> {
-        col(name)?
-            .list()?
-            .into_iter()
-            .map(|s| match s {
-                Some(s) => Ok(s.f64()?.into_no_null_iter().collect()),
-                None => Ok(Vec::new()),
-            })
-            .collect()
-    };
     let ids = u64s("instance_id")?;
-    let mut model = strs("model")?;
     let mut swept: Vec<Vec<SweptValue>> = Vec::new();
     for key in axes {
         let s = col(key)?;
@@ -357,53 +269,19 @@ fn rows_of(df: &DataFrame, axes: &[String]) -> PolarsResult<Vec<ResultRow>> {
                 .collect(),
         });
     }
-    let (speed, mut status, samples) = (f64s("speed_kmh")?, strs("status")?, u64s("samples")?);
-    let (mean, std, max, min) = (
-        f64s("mean_n")?,
-        f64s("std_n")?,
-        f64s("max_n")?,
-        f64s("min_n")?,
-    );
-    let (upper, lower, loss_pct) = (
-        f64s("upper_extreme_n")?,
-        f64s("lower_extreme_n")?,
-        f64s("contact_loss_pct")?,
-    );
-    let losses = u64s("contact_losses")?;
-    let (std_ok, min_ok) = (bools("std_check_ok")?, bools("min_check_ok")?);
-    let (mut peaks, mut amps, mut modes) = (
-        lists("peaks_hz")?,
-        lists("peak_amplitudes_n")?,
-        lists("modes_hz")?,
-    );
+    let summaries = RunSummary::read_columns(df)?;
     // Each value moved out of its column, not cloned: one allocation per string and list.
     let placeholder = || SweptValue::Bool(false);
-    Ok((0..df.height())
-        .map(|i| ResultRow {
+    Ok(summaries
+        .into_iter()
+        .enumerate()
+        .map(|(i, summary)| ResultRow {
             instance_id: ids[i],
             values: swept
                 .iter_mut()
                 .map(|c| std::mem::replace(&mut c[i], placeholder()))
                 .collect(),
-            summary: RunSummary {
-                model: std::mem::take(&mut model[i]),
-                speed_kmh: speed[i],
-                status: std::mem::take(&mut status[i]),
-                samples: samples[i],
-                mean_n: mean[i],
-                std_n: std[i],
-                max_n: max[i],
-                min_n: min[i],
-                upper_extreme_n: upper[i],
-                lower_extreme_n: lower[i],
-                contact_loss_pct: loss_pct[i],
-                contact_losses: losses[i],
-                std_check_ok: std_ok[i],
-                min_check_ok: min_ok[i],
-                peaks_hz: std::mem::take(&mut peaks[i]),
-                peak_amplitudes_n: std::mem::take(&mut amps[i]),
-                modes_hz: std::mem::take(&mut modes[i]),
-            },
+            summary,
         })
         .collect())
 }

@@ -2,40 +2,186 @@
 //! columns and the report.
 
 use crate::engine::RunResult;
+use polars::prelude::*;
 use serde::Serialize;
 
-/// One run's reported quantities (MODEL.md, "What a run reports").
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct RunSummary {
+/// A value type of a result column: how a column of it is written and read.
+pub trait ColumnValue: Sized {
+    /// The Parquet column type, as the docs name it.
+    const TYPE: &'static str;
+    /// The column `name` of `values`.
+    fn column<'a>(name: &str, values: impl ExactSizeIterator<Item = &'a Self>) -> Column
+    where
+        Self: 'a;
+    /// The values of `column` (no nulls: pantosweep writes none).
+    fn read(column: &Column) -> PolarsResult<Vec<Self>>;
+}
+
+impl ColumnValue for f64 {
+    const TYPE: &'static str = "Float64";
+    fn column<'a>(name: &str, values: impl ExactSizeIterator<Item = &'a f64>) -> Column {
+        Column::new(name.into(), values.copied().collect::<Vec<f64>>())
+    }
+    fn read(column: &Column) -> PolarsResult<Vec<f64>> {
+        Ok(column.f64()?.into_no_null_iter().collect())
+    }
+}
+
+impl ColumnValue for u64 {
+    const TYPE: &'static str = "UInt64";
+    fn column<'a>(name: &str, values: impl ExactSizeIterator<Item = &'a u64>) -> Column {
+        Column::new(name.into(), values.copied().collect::<Vec<u64>>())
+    }
+    fn read(column: &Column) -> PolarsResult<Vec<u64>> {
+        Ok(column.u64()?.into_no_null_iter().collect())
+    }
+}
+
+impl ColumnValue for bool {
+    const TYPE: &'static str = "Boolean";
+    fn column<'a>(name: &str, values: impl ExactSizeIterator<Item = &'a bool>) -> Column {
+        Column::new(name.into(), values.copied().collect::<Vec<bool>>())
+    }
+    fn read(column: &Column) -> PolarsResult<Vec<bool>> {
+        Ok(column.bool()?.into_no_null_iter().collect())
+    }
+}
+
+impl ColumnValue for String {
+    const TYPE: &'static str = "String";
+    fn column<'a>(name: &str, values: impl ExactSizeIterator<Item = &'a String>) -> Column {
+        Column::new(
+            name.into(),
+            values.map(String::as_str).collect::<Vec<&str>>(),
+        )
+    }
+    fn read(column: &Column) -> PolarsResult<Vec<String>> {
+        Ok(column
+            .str()?
+            .into_no_null_iter()
+            .map(str::to_string)
+            .collect())
+    }
+}
+
+impl ColumnValue for Vec<f64> {
+    const TYPE: &'static str = "List(Float64)";
+    fn column<'a>(name: &str, values: impl ExactSizeIterator<Item = &'a Vec<f64>>) -> Column {
+        let lists: Vec<&Vec<f64>> = values.collect();
+        let total: usize = lists.iter().map(|l| l.len()).sum();
+        let mut builder = ListPrimitiveChunkedBuilder::<Float64Type>::new(
+            name.into(),
+            lists.len(),
+            total,
+            DataType::Float64,
+        );
+        for l in lists {
+            builder.append_slice(l);
+        }
+        builder.finish().into_series().into_column()
+    }
+    fn read(column: &Column) -> PolarsResult<Vec<Vec<f64>>> {
+        column
+            .list()?
+            .into_iter()
+            .map(|s| match s {
+                Some(s) => Ok(s.f64()?.into_no_null_iter().collect()),
+                None => Ok(Vec::new()),
+            })
+            .collect()
+    }
+}
+
+/// One result column as the docs describe it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub struct ColumnDoc {
+    pub name: &'static str,
+    /// The Parquet type ([`ColumnValue::TYPE`]).
+    pub kind: &'static str,
+    /// SI unit, `-` for none.
+    pub unit: &'static str,
+    pub doc: &'static str,
+}
+
+/// The one table of a run's reported quantities: it declares [`RunSummary`] (what
+/// `simulate --json` prints), [`SUMMARY_COLUMNS`] (what the docs list) and the Parquet
+/// writer and reader of these columns, so that a column is named, typed and documented once.
+macro_rules! summary_columns {
+    ($($(#[doc = $doc:literal])+ $field:ident: $ty:ty, $unit:literal;)*) => {
+        /// One run's reported quantities (docs/model.md §9), as `simulate --json` prints them
+        /// and as the result columns of a sweep hold them ([`SUMMARY_COLUMNS`]).
+        #[derive(Debug, Clone, PartialEq, Serialize)]
+        pub struct RunSummary {
+            $($(#[doc = $doc])+ #[doc = concat!("\n\nUnit: ", $unit, ".")] pub $field: $ty,)*
+        }
+
+        /// The columns of [`RunSummary`], in the order a result file holds them (`model` first,
+        /// before the swept keys; the others after them).
+        pub const SUMMARY_COLUMNS: &[ColumnDoc] = &[$(ColumnDoc {
+            name: stringify!($field),
+            kind: <$ty as ColumnValue>::TYPE,
+            unit: $unit,
+            doc: concat!($($doc),+),
+        }),*];
+
+        impl RunSummary {
+            /// The columns of `rows`, in [`SUMMARY_COLUMNS`]' order.
+            pub fn columns(rows: &[&RunSummary]) -> Vec<Column> {
+                vec![$(<$ty as ColumnValue>::column(
+                    stringify!($field),
+                    rows.iter().map(|r| &r.$field),
+                )),*]
+            }
+
+            /// The summaries of `df`'s rows, each value moved out of its column.
+            pub fn read_columns(df: &DataFrame) -> PolarsResult<Vec<RunSummary>> {
+                $(let mut $field = <$ty as ColumnValue>::read(df.column(stringify!($field))?)?
+                    .into_iter();)*
+                Ok((0..df.height())
+                    .map(|_| RunSummary {
+                        $($field: $field.next().expect("a column has a value per row"),)*
+                    })
+                    .collect())
+            }
+        }
+    };
+}
+
+summary_columns! {
     /// `linear` or `nonlinear`.
-    pub model: String,
-    /// Running speed, km/h.
-    pub speed_kmh: f64,
+    model: String, "-";
+    /// Running speed (swept or not).
+    speed_kmh: f64, "km/h";
     /// `ok` or `diverged`.
-    pub status: String,
+    status: String, "-";
     /// Samples in the evaluation window.
-    pub samples: u64,
-    /// F_m, N.
-    pub mean_n: f64,
-    /// σ, N.
-    pub std_n: f64,
-    pub max_n: f64,
-    pub min_n: f64,
-    /// F_m + 3σ and F_m − 3σ, N.
-    pub upper_extreme_n: f64,
-    pub lower_extreme_n: f64,
-    /// Share of the window without contact, %.
-    pub contact_loss_pct: f64,
+    samples: u64, "-";
+    /// F_m, the mean contact force.
+    mean_n: f64, "N";
+    /// σ, the standard deviation of the contact force.
+    std_n: f64, "N";
+    /// The largest contact force.
+    max_n: f64, "N";
+    /// The smallest contact force.
+    min_n: f64, "N";
+    /// F_m + 3σ.
+    upper_extreme_n: f64, "N";
+    /// F_m − 3σ.
+    lower_extreme_n: f64, "N";
+    /// Share of the window without contact.
+    contact_loss_pct: f64, "%";
     /// Separate losses of contact.
-    pub contact_losses: u64,
-    /// EN 50367-style checks: σ ≤ 0.3 F_m; F_m − 3σ > 0.
-    pub std_check_ok: bool,
-    pub min_check_ok: bool,
-    /// Strongest spectral peaks of F_c − F_m, Hz, strongest first, and their amplitudes, N.
-    pub peaks_hz: Vec<f64>,
-    pub peak_amplitudes_n: Vec<f64>,
-    /// Modal frequencies of the linear(ised) system in contact with K0, Hz.
-    pub modes_hz: Vec<f64>,
+    contact_losses: u64, "-";
+    /// EN 50367-style check σ ≤ 0.3 F_m.
+    std_check_ok: bool, "-";
+    /// EN 50367-style check F_m − 3σ > 0.
+    min_check_ok: bool, "-";
+    /// Strongest spectral peaks of F_c − F_m, strongest first.
+    peaks_hz: Vec<f64>, "Hz";
+    /// Their amplitudes, paired with `peaks_hz`.
+    peak_amplitudes_n: Vec<f64>, "N";
+    /// Modal frequencies of the linear(ised) system in contact with K0.
+    modes_hz: Vec<f64>, "Hz";
 }
 
 impl RunSummary {

@@ -2,7 +2,7 @@
 //! key checked as it is set (known key, type) and the whole checked by [`ParamsBuilder::build`].
 
 use super::validate::validate;
-use super::{Params, DEFAULT_COLLECTOR_TOML, DEFAULT_ORIGIN, DYNAMIC_RAIL_KEYS, RAIL_KEYS};
+use super::{Params, DEFAULT_COLLECTOR_TOML, DEFAULT_ORIGIN};
 use crate::error::ParamError;
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -29,7 +29,8 @@ impl ParamsBuilder {
         }
     }
 
-    /// A parameter file. Only MODEL.md's keys are required; extension keys default.
+    /// A parameter file. Only the keys of the table in docs/model.md §10 are required; extension
+    /// keys default.
     pub fn from_file(path: &Path) -> Result<Self, ParamError> {
         let text = std::fs::read_to_string(path).map_err(|source| ParamError::Io {
             path: path.to_path_buf(),
@@ -175,22 +176,24 @@ impl ParamsBuilder {
             }
         }
         default_excitation_mass(&mut table);
-        for (section, key, value) in default_keys() {
+        for k in super::keys::keys() {
+            let Some(value) = &k.default else { continue };
             let body = table
-                .entry(section.clone())
+                .entry(k.section)
                 .or_insert_with(|| toml::Value::Table(toml::Table::new()))
                 .as_table_mut()
                 .expect("sections are tables");
-            if !body.contains_key(key) {
-                if !is_extension_key(&format!("{section}.{key}")) {
+            if !body.contains_key(k.name) {
+                if !k.extension {
                     return Err(ParamError::Invalid {
                         origin: self.origin.clone(),
-                        key: format!("{section}.{key}"),
+                        key: k.dotted(),
                         value: "(missing)".into(),
-                        reason: "this key is required (MODEL.md, parameter table)".into(),
+                        reason: "this key is required (docs/model.md §10, the parameter file)"
+                            .into(),
                     });
                 }
-                body.insert(key.clone(), value.clone());
+                body.insert(k.name.to_string(), value.clone());
             }
         }
         toml::Value::Table(table)
@@ -271,85 +274,36 @@ fn default_excitation_mass(table: &mut toml::Table) {
     }
 }
 
-/// Keys that extensions add: they may be left out of a file. Every `frame.*` key is one (the
-/// `[frame]` section is needed by the nonlinear model only).
+/// Keys that extensions add: they may be left out of a file (the key table's `extension` mark,
+/// [`super::keys`]). Every `frame.*` key is one (the `[frame]` section is needed by the nonlinear
+/// model only).
 pub fn is_extension_key(dotted: &str) -> bool {
-    matches!(
-        dotted,
-        "bogie.dynamic"
-            | "pantograph.frame_excitation_mass"
-            | "pantograph.model"
-            | "pantograph.masses"
-            | "pantograph.stiffnesses"
-            | "pantograph.dampings"
-            | "catenary.model"
-            | "catenary.c_support"
-            | "catenary.joint_mass"
-            | "catenary.joint_spacing"
-            | "catenary.rayleigh_alpha"
-            | "catenary.rayleigh_beta"
-            | "catenary.gravity"
-            | "catenary.elements_per_span"
-            | "simulation.lowpass_hz"
-            | "simulation.lowpass_order"
-            | "simulation.skip_spans"
-            | "simulation.end_skip_spans"
-            | "simulation.full_base_excitation"
-            | "simulation.spectrum_max_hz"
-            | "catenary.profile"
-    ) || dotted.starts_with("frame.")
+    super::keys::key(dotted).is_some_and(|k| k.extension)
 }
 
-/// Every key of the default collector as (section, key, value), in file order; parsed once
-/// (every [`ParamsBuilder::build`] fills the keys a file leaves out from it).
-pub fn default_keys() -> &'static [(String, String, toml::Value)] {
-    use std::sync::OnceLock;
-    static KEYS: OnceLock<Vec<(String, String, toml::Value)>> = OnceLock::new();
-    KEYS.get_or_init(|| {
-        let table = DEFAULT_COLLECTOR_TOML
-            .parse::<toml::Table>()
-            .expect("built-in defaults parse");
-        let mut out = Vec::new();
-        for (section, body) in table {
-            for (key, value) in body.as_table().expect("sections are tables") {
-                out.push((section.clone(), key.clone(), value.clone()));
-            }
-        }
-        out
+/// The default of `dotted` from the key table, or a value of its type where it has none; `None`
+/// for a key a file does not accept.
+fn lookup_default(dotted: &str) -> Option<&'static toml::Value> {
+    static NUMBER: toml::Value = toml::Value::Float(0.0);
+    static COUNT: toml::Value = toml::Value::Integer(0);
+    let key = super::keys::key(dotted)?;
+    Some(match (&key.default, key.kind) {
+        (Some(value), _) => value,
+        (None, "integer") => &COUNT,
+        (None, _) => &NUMBER,
     })
 }
 
-fn lookup_default(dotted: &str) -> Option<&'static toml::Value> {
-    use std::sync::OnceLock;
-    static DEFAULTS: OnceLock<toml::Table> = OnceLock::new();
-    let table = DEFAULTS.get_or_init(|| {
-        DEFAULT_COLLECTOR_TOML
-            .parse::<toml::Table>()
-            .expect("built-in defaults parse")
-    });
-    static RAIL_TYPE: toml::Value = toml::Value::Float(0.0);
-    static COUNT_TYPE: toml::Value = toml::Value::Integer(0);
-    if RAIL_KEYS.contains(&dotted) {
-        return Some(&RAIL_TYPE);
-    }
-    if let Some((_, integer)) = DYNAMIC_RAIL_KEYS.iter().find(|(k, _)| *k == dotted) {
-        return Some(if *integer { &COUNT_TYPE } else { &RAIL_TYPE });
-    }
-    let (section, key) = dotted.split_once('.')?;
-    table.get(section)?.as_table()?.get(key)
-}
-
+/// The keys of `dotted`'s section, or the sections where there is none of that name.
 fn known_keys_near(dotted: &str) -> String {
     let section = dotted.split_once('.').map(|(s, _)| s).unwrap_or(dotted);
-    let keys: Vec<String> = default_keys()
+    let keys: Vec<String> = super::keys::keys()
         .iter()
-        .filter(|(s, _, _)| s == section)
-        .map(|(s, k, _)| format!("{s}.{k}"))
+        .filter(|k| k.section == section)
+        .map(|k| k.dotted())
         .collect();
     if keys.is_empty() {
-        let mut sections: Vec<String> = default_keys().iter().map(|(s, _, _)| s.clone()).collect();
-        sections.dedup();
-        format!("sections are [{}]", sections.join("], ["))
+        format!("sections are [{}]", super::keys::sections().join("], ["))
     } else {
         keys.join(", ")
     }

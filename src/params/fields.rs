@@ -5,7 +5,7 @@
 //! This is what lets a sweep compute instance i's parameters from its index in well under a
 //! microsecond (`crate::sweep::plan`): the builder's route (clone the table, insert, fill the
 //! extension keys, deserialise) costs tens of microseconds. The builder stays the reference:
-//! `tests/plan_lazy.rs` sets every key of this table both ways and compares the results, and a
+//! `tests/it/plan_lazy.rs` sets every key of this table both ways and compares the results, and a
 //! plan takes this route only for keys [`super::ParamsBuilder::is_plain_key`] accepts.
 //!
 //! The `[frame]` keys and the array-valued keys are not here; a sweep over them takes the

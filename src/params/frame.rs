@@ -1,11 +1,10 @@
-//! The `[frame]` section: the nonlinear multibody frame's parameters as read (MODEL.md,
-//! "Nonlinear frame"). What they mean for the linkage (its kinematics, equation of motion,
-//! preload calibration and linearisation) is [`crate::model::frame`]'s business; this module holds
-//! the values only.
+//! The `[frame]` section: the nonlinear multibody frame's parameters as read (docs/model.md
+//! §5). What they mean for the linkage (its kinematics, equation of motion, preload calibration
+//! and linearisation) is [`crate::model::frame`]'s business; this module holds the values only.
 
 use serde::{Deserialize, Serialize};
 
-/// The default static force the default frame is calibrated for, N (MODEL.md's F_s).
+/// The default static force the default frame is calibrated for, N (F_s of docs/model.md §1).
 pub const DEFAULT_STATIC_FORCE: f64 = 59.2;
 
 /// The frame linkage: geometry, spring, inertia, hinge damping and friction.

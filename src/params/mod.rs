@@ -1,4 +1,4 @@
-//! Parameter sets: the TOML file of MODEL.md's "Parameter file" table, with units.
+//! Parameter sets: the TOML file of docs/model.md §10 (the parameter file), with units.
 //!
 //! One mechanism serves the user's file, `--set section.key=VALUE` on the command line and the
 //! axes of a sweep: a [`ParamsBuilder`] holds the TOML table and where each key came from, and
@@ -15,10 +15,11 @@
 mod builder;
 pub mod fields;
 pub mod frame;
+pub mod keys;
 pub mod rail;
 mod validate;
 
-pub use builder::{default_keys, is_extension_key, parse_value, ParamsBuilder};
+pub use builder::{is_extension_key, parse_value, ParamsBuilder};
 pub use frame::FrameParams;
 pub use rail::RailSpec;
 
@@ -31,7 +32,7 @@ pub const DEFAULT_COLLECTOR_TOML: &str = include_str!("../../sweeps/collector.to
 /// The origin named in messages about the built-in defaults.
 pub const DEFAULT_ORIGIN: &str = "sweeps/collector.toml (built-in defaults)";
 
-/// The lumped, linearised 2-DOF pantograph (MODEL.md, "Linear pantograph").
+/// The lumped, linearised 2-DOF pantograph (docs/model.md §4).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PantographParams {
@@ -95,7 +96,7 @@ pub enum RailModel {
     Dynamic,
 }
 
-/// The rigid catenary as a spring of periodic stiffness (MODEL.md, Eq. 12–13).
+/// The rigid catenary as a spring of periodic stiffness (docs/model.md §2, paper Eq. 12–13).
 ///
 /// Either K_max and K_min are given, or the rail is given physically (`ei` and `k_support`,
 /// optionally `mass_per_m` and `m_support`): then [`ParamsBuilder::build`] leaves K_max and
@@ -179,22 +180,6 @@ impl CatenaryParams {
     }
 }
 
-/// The `[catenary]` keys of the physical rail: optional, no default.
-pub const RAIL_KEYS: [&str; 4] = [
-    "catenary.ei",
-    "catenary.mass_per_m",
-    "catenary.k_support",
-    "catenary.m_support",
-];
-
-/// The `[catenary]` keys of the dynamic rail with no default (required with
-/// `catenary.model = "dynamic"`), and whether each is an integer.
-pub const DYNAMIC_RAIL_KEYS: [(&str, bool); 3] = [
-    ("catenary.spans", true),
-    ("catenary.contact_stiffness", false),
-    ("catenary.modes", true),
-];
-
 /// The law of K(x) along a span.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -206,7 +191,7 @@ pub enum StiffnessLaw {
     Fem,
 }
 
-/// Track beams and their finger plates (MODEL.md, "Track excitation").
+/// Track beams and their finger plates (docs/model.md §3).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct TrackParams {
@@ -218,7 +203,7 @@ pub struct TrackParams {
     pub plate_length: f64,
 }
 
-/// The bogie's lateral suspension (MODEL.md, Eq. 15–18).
+/// The bogie's lateral suspension (docs/model.md §3, paper Eq. 15–18).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct BogieParams {

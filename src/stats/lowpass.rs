@@ -1,5 +1,5 @@
 //! Signal conditioning of the contact force as a line test's measurement chain applies it
-//! (MODEL.md, "Statistics as a line test takes them"; EN 50317/50318 practice).
+//! (docs/model.md §9; EN 50317/50318 practice).
 //!
 //! # The low-pass: causal digital Butterworth
 //!
@@ -37,7 +37,7 @@
 //!
 //! With f_c ≪ f_s the poles sit close to z = 1 and the registers' rounding is amplified by about
 //! 1/4K² per section (K = tan(π f_c/f_s); 4K² = 1.6e-4 for 20 Hz at Δt = 1e-4 s). In f64 that
-//! floor is ~1e-12 of the signal (tests/lowpass.rs measures 5e-12 for N = 10); in f32 it is ~1e-4
+//! floor is ~1e-12 of the signal (tests/it/lowpass.rs measures 5e-12 for N = 10); in f32 it is ~1e-4
 //! (2.4e-4 measured for N = 6 holding a constant), and the coefficients' rounding moves the
 //! response's shape by about as much. So run the filter in f64 (five sections a step at most,
 //! cheap beside the step), or in f32 only on the deviation F_c − F_s, where the floor applies to

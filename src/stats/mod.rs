@@ -1,4 +1,4 @@
-//! Contact-force statistics and spectra (MODEL.md, "What a run reports"; the seed's §3).
+//! Contact-force statistics and spectra (docs/model.md §9; the seed's §3).
 //!
 //! Statistics are taken over the contact force at every step n with n·Δt ≥ `skip` up to
 //! `duration`, with the population standard deviation. Engines accumulate sums of the deviation

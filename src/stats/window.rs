@@ -1,5 +1,4 @@
-//! The statistics window of a run as step indices (MODEL.md, "Statistics as a line test takes
-//! them").
+//! The statistics window of a run as step indices (docs/model.md §9).
 //!
 //! Step n is counted when the collector, at x = V n Δt, is inside the window in spans of the
 //! line and the start-up time is over:
@@ -230,7 +229,7 @@ fn empty(key: &'static str, value: String, reason: String) -> WindowError {
 mod tests {
     use super::*;
 
-    /// The metro case of issue 11: L = 8 m, 30 spans, 8 skipped at each end.
+    /// The metro line case (docs/line-models.md): L = 8 m, 30 spans, 8 skipped at each end.
     fn metro(speed_kmh: f64) -> WindowSpec {
         let speed = speed_kmh / 3.6;
         let dt = 1e-4;

@@ -9,7 +9,7 @@
 //!    [`COARSE_STEP_KMH`] apart), and the speeds the modes predict: V = f_i L (V/L = f_i),
 //!    V = f_i L / 2 (2V/L = f_i), V = 2 f_i L (V/L = 2 f_i, the parametric band of the
 //!    periodic stiffness) and V = f_i L_b (the finger plates) for each coupled mode f_i of the
-//!    design in contact with K0 (`sweep::run::modes_hz`).
+//!    design in contact with K0 (`model::modes_hz`).
 //! 2. **Rounds.** Among everything evaluated for a design, take the [`REFINE_TOP`] best local
 //!    maxima of the objective (a point no worse than both neighbours in speed); bracket each by
 //!    its neighbours and evaluate [`REFINE_POINTS`] evenly spaced speeds inside every bracket
@@ -22,9 +22,13 @@
 //! bracketed maxima at some round. All designs advance together: each round is one batch on the
 //! engine, so a hunt over 10 000 designs is a handful of batched runs.
 
+mod job;
+
+pub use job::{BatchDone, HuntJob, HuntOutcome};
+
 use super::plan::{Instance, SweepPlan};
 use super::SweepError;
-use crate::engine::{LinearEngine, RunResult};
+use crate::engine::{Engine, RunResult};
 use crate::params::Params;
 
 /// The fewest coarse grid points over the speed range.
@@ -38,13 +42,16 @@ pub const REFINE_TOP: usize = 3;
 pub const REFINE_POINTS: usize = 8;
 
 /// What a hunt maximises.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum Objective {
     /// The largest σ of F_c (`std`).
+    #[value(name = "std")]
     MaxStd,
     /// The smallest F_m − 3σ (`lower-extreme`): the speed closest to losing contact.
+    #[value(name = "lower-extreme")]
     MinLowerExtreme,
     /// The largest share of the window without contact (`loss`).
+    #[value(name = "loss")]
     MaxLoss,
 }
 
@@ -214,7 +221,7 @@ fn top_brackets(points: &[(f64, f64)], lo: f64, hi: f64) -> Vec<(f64, f64)> {
 /// V/L = f_i, 2V/L = f_i, V/L = 2 f_i and V/L_b = f_i.
 pub fn mode_seeds(p: &Params) -> Vec<f64> {
     let (l, lb) = (p.catenary.span, p.track.beam_length);
-    super::run::modes_hz(p)
+    crate::model::modes_hz(p)
         .into_iter()
         .flat_map(|f| [f * l, 0.5 * f * l, 2.0 * f * l, f * lb])
         .map(|v_mps| v_mps * 3.6)
@@ -233,7 +240,7 @@ pub fn matching_excitation(p: &Params, speed_kmh: f64) -> String {
         ("V/L = 2 f_i: V/L", v / p.catenary.span, 2.0),
         ("V/L_b", v / p.track.beam_length, 1.0),
     ];
-    let modes = super::run::modes_hz(p);
+    let modes = crate::model::modes_hz(p);
     let mut best: Option<(f64, String)> = None;
     for (name, f, times) in excitations {
         for (i, m) in modes.iter().enumerate() {
@@ -296,7 +303,7 @@ pub struct HuntRow {
 /// runs done so far.
 pub fn hunt(
     plan: &SweepPlan,
-    engine: &LinearEngine,
+    engine: &Engine,
     spec: &HuntSpec,
     progress: &(dyn Fn(u64) + Sync),
 ) -> Result<Vec<HuntRow>, SweepError> {
@@ -308,7 +315,7 @@ pub fn hunt(
 pub fn hunt_designs(
     plan: &SweepPlan,
     instances: &[Instance],
-    engine: &LinearEngine,
+    engine: &Engine,
     spec: &HuntSpec,
     progress: &(dyn Fn(u64) + Sync),
 ) -> Result<Vec<HuntRow>, SweepError> {

@@ -8,15 +8,12 @@
 use super::plan::{Instance, Model, SweepPlan};
 use super::shard::Shard;
 use super::SweepError;
-use crate::engine::LinearEngine;
-use crate::model::catenary::Catenary;
-use crate::model::chain::ChainSpec;
-use crate::model::pantograph::LinearPantograph;
+use crate::engine::Engine;
+use crate::model::modes_hz;
 use crate::output::parquet::{meta, ResultRow};
 use crate::output::store::{Layout, Store, StoreSpec};
 use crate::output::summary::RunSummary;
 use crate::params::Params;
-use crate::params::{CollectorModel, RailModel};
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 
@@ -64,7 +61,7 @@ pub fn git_revision() -> String {
 }
 
 /// The metadata every file of this plan carries.
-pub fn plan_metadata(plan: &SweepPlan, engine: &LinearEngine) -> BTreeMap<String, String> {
+pub fn plan_metadata(plan: &SweepPlan, engine: &Engine) -> BTreeMap<String, String> {
     let models: Vec<&str> = plan.models.iter().map(|m| m.name()).collect();
     let dt = if plan.axes.iter().any(|a| a == "simulation.dt") {
         "swept".to_string()
@@ -106,27 +103,9 @@ pub fn plan_metadata(plan: &SweepPlan, engine: &LinearEngine) -> BTreeMap<String
     ])
 }
 
-/// Modal frequencies of the collector in contact, Hz: the 2-DOF's or the chain's
-/// ([`ChainSpec::modes_hz`]) against K0; on the dynamic rail, the chain's against K0 (the FE
-/// rail's mean point stiffness) in series with the contact stiffness k_c (the rail's own modes
-/// are not in the list).
-pub fn modes_hz(p: &Params) -> Vec<f64> {
-    let k0 = Catenary::new(&p.catenary).k0;
-    match (p.catenary.model, p.pantograph.model) {
-        (RailModel::Stiffness, CollectorModel::TwoMass) => {
-            LinearPantograph::new(&p.pantograph).modes_hz(k0).to_vec()
-        }
-        (RailModel::Stiffness, CollectorModel::Chain) => ChainSpec::of(&p.pantograph).modes_hz(k0),
-        (RailModel::Dynamic, _) => {
-            let kc = p.catenary.contact_stiffness.unwrap_or(f64::INFINITY);
-            ChainSpec::of(&p.pantograph).modes_hz(1.0 / (1.0 / k0 + 1.0 / kc))
-        }
-    }
-}
-
 /// The coupled modes of `model` on `p`, Hz: [`modes_hz`] for the linear model; for the
-/// nonlinear model, those of its frame linearised at its working angle (MODEL.md Eq. 6), which
-/// follow `frame.*` (empty when the frame cannot be built: that run is diverged).
+/// nonlinear model, those of its frame linearised at its working angle (docs/model.md §5, paper
+/// Eq. 6), which follow `frame.*` (empty when the frame cannot be built: that run is diverged).
 pub fn model_modes_hz(model: Model, p: &Params) -> Vec<f64> {
     match model {
         Model::Linear => modes_hz(p),
@@ -140,7 +119,7 @@ pub fn model_modes_hz(model: Model, p: &Params) -> Vec<f64> {
 /// `progress` receives the number of rows finished in this call.
 pub fn run_instances(
     plan: &SweepPlan,
-    engine: &LinearEngine,
+    engine: &Engine,
     instances: &[Instance],
     progress: &(dyn Fn(usize) + Sync),
 ) -> Result<Vec<ResultRow>, SweepError> {
@@ -180,11 +159,7 @@ pub fn run_instances(
 /// Runs this shard of `plan` on `engine`, writing part files (and, unsharded in `.parquet`
 /// mode, the merged file) through the results store. All checks on existing output happen
 /// before anything is written ([`Store::open`]).
-pub fn run(
-    plan: &SweepPlan,
-    engine: &LinearEngine,
-    opts: &RunOptions,
-) -> Result<RunOutcome, SweepError> {
+pub fn run(plan: &SweepPlan, engine: &Engine, opts: &RunOptions) -> Result<RunOutcome, SweepError> {
     let models = plan.models.len();
     let mine = opts.shard.ids(plan.len());
     // Every instance this shard writes is checked before anything is written.
@@ -248,15 +223,12 @@ pub fn run(
 /// dynamic rail) is f64 only; the GPU kernel runs either precision.
 fn engine_can_run(
     plan: &SweepPlan,
-    engine: &LinearEngine,
+    engine: &Engine,
     instance: &Instance,
 ) -> Result<(), SweepError> {
     let coupled =
         crate::engine::StepperKind::of(&instance.params) == crate::engine::StepperKind::Coupled;
-    if coupled
-        && plan.precision == crate::engine::Precision::F32
-        && matches!(engine, LinearEngine::Cpu)
-    {
+    if coupled && plan.precision == crate::engine::Precision::F32 && matches!(engine, Engine::Cpu) {
         return Err(SweepError::Invalid {
             file: plan.source.clone(),
             line: None,

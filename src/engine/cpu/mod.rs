@@ -9,15 +9,15 @@
 //! Every level computes bitwise the same results (the vector types do exactly the scalar IEEE
 //! operations; `tests` below check each against the portable path), so a binary built without
 //! `target-cpu=native` is both portable and fast. Groups are independent and each is computed in
-//! a fixed order, so results do not depend on the number of threads (`tests/engine_cpu.rs`).
+//! a fixed order, so results do not depend on the number of threads (`tests/it/engine_cpu.rs`).
 //!
 //! The nonlinear frame ([`run_nonlinear`]) runs on the same lanes in f64
 //! ([`NonlinearLanes`]); its scalar f64 reference, one instance per rayon task, is
 //! [`run_nonlinear_reference`].
 //!
 //! Note on throughput: the machines this project is built on have 2 cores, said to share
-//! roughly one core's floating-point throughput; the SIMD lanes are where the speed is. README
-//! "Performance" gives the measured figures against the machine's peak and against JAX and
+//! roughly one core's floating-point throughput; the SIMD lanes are where the speed is.
+//! docs/performance.md gives the measured figures against the machine's peak and against JAX and
 //! NumPy peers (`benches/peers/run.sh`).
 
 #[cfg(target_arch = "x86_64")]
@@ -322,7 +322,7 @@ fn run_group_at<M: LaneModel>(
     match (level, precision) {
         #[cfg(target_arch = "x86_64")]
         // f64 at AVX-512: the portable lanes under pulp's dispatch, vectorised by the compiler,
-        // measured 1.6× faster than the hand-written vector types (README "Performance"); both
+        // measured 1.6× faster than the hand-written vector types (docs/performance.md); both
         // bitwise equal.
         (SimdLevel::Avx512, Precision::F64) => x86::autovec_avx512_f64(model, params, timing),
         #[cfg(target_arch = "x86_64")]

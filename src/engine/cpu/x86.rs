@@ -51,15 +51,10 @@ pub(super) fn avx2_f32<M: LaneModel>(m: &M, p: &[&Params], timing: Timing) -> Ve
 
 /// Lane group of 16 f64 instances on the portable [`Lanes`](crate::real::Lanes), run under
 /// `pulp`'s runtime dispatch (its V4 token: AVX-512F/BW/CD/DQ/VL) and left to the compiler's
-/// vectoriser. Issue 10's crate trial, measured in one session (`pantosweep bench
-/// --autovectorised` / `--hand-vectorised`, best of 3 per CPU-second, 2-core AVX-512 build
-/// machine): the linear 2-DOF (4 096 × 2 s) 2.28e8 against 1.39e8 for the hand-written vector
-/// types, the nonlinear frame (1 024 × 1 s) 3.94e7 against 2.50e7, and exactly this module's own
-/// `#[target_feature(enable = "avx512f")]` entry point over the same lanes (2.28e8, 3.94e7),
-/// whose results were bit for bit the same. So the crate's dispatch replaces that entry point
-/// here. In f32 the compiler's version is 8× slower ([`autovec_avx512_f32`]) and the
-/// hand-written types stay. On an AVX-512F processor without pulp's V4 set, the hand-written
-/// types run.
+/// vectoriser, which at f64 is faster than the hand-written vector types and gives the same
+/// results bit for bit (docs/performance.md has the measurements). In f32 the compiler's version
+/// is slower ([`autovec_avx512_f32`]) and the hand-written types stay. On an AVX-512F processor
+/// without pulp's V4 set, the hand-written types run.
 pub(super) fn autovec_avx512_f64<M: LaneModel>(
     m: &M,
     p: &[&Params],

@@ -93,10 +93,14 @@ struct BatchPlan {
     instance_bytes: u64,
     state_bytes: u64,
     rail_bytes: u64,
+    /// Bytes between two slots' chunk uniforms (the adapter's uniform offset alignment).
+    chunk_align: u64,
+    /// Steps per spectrum sample.
+    decimation: u32,
 }
 
 impl BatchPlan {
-    fn sizes(&self, chunk_align: u64) -> BufferSizes {
+    fn sizes(&self) -> BufferSizes {
         let (n, r, s) = (
             self.instances as u64,
             self.slots as u64,
@@ -113,7 +117,7 @@ impl BatchPlan {
             rail: self.rail_bytes,
             blocks,
             series,
-            chunks: r * chunk_align,
+            chunks: r * self.chunk_align,
             readback: blocks + series,
         }
     }
@@ -202,7 +206,8 @@ impl GpuEngine {
 
     /// Runs one batch of `kernel`'s instances that share `timing`'s decimation and filter order
     /// (their windows, [`Timing::steps`] and [`Timing::first_counted`], may differ: the batch runs
-    /// to the longest), all chunks, and finishes their results.
+    /// to the longest), all chunks, and finishes their results: the batch is sized, its model
+    /// uploaded, then each round of dispatches encoded, read back and folded into the results.
     pub(super) fn run_batch(
         &self,
         kernel: Kernel,
@@ -210,21 +215,57 @@ impl GpuEngine {
         timing: Timing,
         precision: Precision,
     ) -> Result<Vec<RunResult>, SimError> {
-        let n = params.len();
-        let real = real_bytes(precision);
-        let stride = series_stride(timing.decimation);
         let model = ModelData::new(kernel, params, precision)?;
         // Each instance's own window (a batch may mix run lengths: instances on a line at
         // different speeds); the batch runs to the longest.
         let windows: Vec<Timing> = params.iter().map(|p| Timing::of(p)).collect();
         let last_step = windows.iter().map(|w| w.steps).max().unwrap_or(0);
-        let chunk_count = last_step / self.dispatch_steps(kernel, model.state_reals) + 1;
+        // Steps per dispatch: a chunk, or less on a software adapter (see `dispatch_steps`).
+        let span = self.dispatch_steps(kernel, model.state_reals);
+        let plan = self.size_batch(
+            &model,
+            params.len(),
+            timing,
+            last_step / span + 1,
+            precision,
+        )?;
+        let rates: Vec<PhaseRates> = params.iter().map(|p| PhaseRates::of(p)).collect();
+        let clocks: Vec<LaneClock> = params.iter().map(|p| LaneClock::of(p)).collect();
+
+        let mut guard = self.buffers.lock().unwrap_or_else(|p| p.into_inner());
+        let buffers = self.ensure_buffers(&mut guard, plan.sizes());
+        let pipeline = self.pipeline(kernel, precision)?;
+        self.upload(buffers, &model, params, &windows, &plan, precision);
+
+        let mut fold = BatchFold::new(&clocks, &windows, timing);
+        let mut step = 0u64;
+        while step <= last_step {
+            let round = Round::from(step, last_step, span, plan.slots);
+            step = round.dispatches.last().map_or(last_step, |&(_, end)| end) + 1;
+            self.encode_round(buffers, pipeline, kernel, &round, &rates, &plan, precision);
+            let values = self.read_round(buffers, &round, &plan, precision)?;
+            fold.add(&round, &values, &plan);
+        }
+        Ok(fold.finish())
+    }
+
+    /// The batch's layout on the device: slots per round within the readback budget and one
+    /// binding, and the model's byte sizes; an error when its rail tables exceed a binding.
+    fn size_batch(
+        &self,
+        model: &ModelData,
+        n: usize,
+        timing: Timing,
+        dispatches: u64,
+        precision: Precision,
+    ) -> Result<BatchPlan, SimError> {
+        let real = real_bytes(precision);
+        let stride = series_stride(timing.decimation);
         let per_slot = n as u64 * (BLOCK_REALS as usize + stride) as u64 * real;
         let binding = self.binding_limit();
         let slots = (ROUND_READBACK_BUDGET.min(binding) / per_slot.max(1))
             .clamp(1, MAX_SLOTS as u64)
-            .min(chunk_count) as usize;
-        let state_bytes = n as u64 * model.state_reals * real;
+            .min(dispatches) as usize;
         if model.rail.len() as u64 > binding {
             return Err(SimError::Gpu(format!(
                 "adapter {}: the rail tables of one batch take {} bytes, more than one storage \
@@ -233,30 +274,36 @@ impl GpuEngine {
                 model.rail.len()
             )));
         }
-        let plan = BatchPlan {
+        Ok(BatchPlan {
             real,
             instances: n,
             series_stride: stride,
             slots,
             instance_bytes: model.instances.len() as u64,
-            state_bytes,
+            state_bytes: n as u64 * model.state_reals * real,
             rail_bytes: model.rail.len() as u64,
-        };
-        let chunk_align = (std::mem::size_of::<ChunkUniform>() as u64)
-            .next_multiple_of(self.limits.min_uniform_buffer_offset_alignment.max(1) as u64);
-        let sizes = plan.sizes(chunk_align);
+            chunk_align: (std::mem::size_of::<ChunkUniform>() as u64)
+                .next_multiple_of(self.limits.min_uniform_buffer_offset_alignment.max(1) as u64),
+            decimation: timing.decimation,
+        })
+    }
 
-        let rates: Vec<PhaseRates> = params.iter().map(|p| PhaseRates::of(p)).collect();
-        let clocks: Vec<LaneClock> = params.iter().map(|p| LaneClock::of(p)).collect();
+    /// Writes the model's instances, clocks and rail tables, and zeroes the states and carries:
+    /// every model starts from a zero state and carry (its equilibrium, set at step 0).
+    fn upload(
+        &self,
+        buffers: &Buffers,
+        model: &ModelData,
+        params: &[&Params],
+        windows: &[Timing],
+        plan: &BatchPlan,
+        precision: Precision,
+    ) {
         let kernel_clocks: Vec<Clock<f64>> = params
             .iter()
-            .zip(&windows)
+            .zip(windows)
             .map(|(p, &w)| Clock::new(p, w, precision))
             .collect();
-
-        let mut guard = self.buffers.lock().unwrap_or_else(|p| p.into_inner());
-        let buffers = self.ensure_buffers(&mut guard, sizes);
-        let pipeline = self.pipeline(kernel, precision)?;
         self.queue
             .write_buffer(&buffers.instances, 0, &model.instances);
         self.queue
@@ -264,152 +311,226 @@ impl GpuEngine {
         if !model.rail.is_empty() {
             self.queue.write_buffer(&buffers.rail, 0, &model.rail);
         }
-        {
-            // Every model starts from a zero state and carry (its equilibrium, set at step 0).
-            let mut encoder = self
-                .device
-                .create_command_encoder(&wgpu::CommandEncoderDescriptor {
-                    label: Some("clear"),
-                });
-            encoder.clear_buffer(&buffers.states, 0, Some(sizes.states.next_multiple_of(4)));
-            encoder.clear_buffer(&buffers.carries, 0, Some(sizes.carries.next_multiple_of(4)));
-            self.queue.submit(Some(encoder.finish()));
-        }
-
-        let mut acc: Vec<StatsAccumulator> = clocks
-            .iter()
-            .map(|c| StatsAccumulator::new(c.static_force))
-            .collect();
-        let mut series: Vec<Vec<f64>> = windows
-            .iter()
-            .map(|w| Vec::with_capacity((w.counted() / timing.decimation as u64) as usize + 1))
-            .collect();
-        let mut diverged = vec![false; n];
-        // Counted steps in each instance's open spectrum sample (the kernel keeps its own in
-        // `Carry`; the host follows it to know how many samples each dispatch emits).
-        let mut decimated_count = vec![0u64; n];
-        let workgroups = (n as u32).div_ceil(self.workgroup_size);
-
-        // Steps per dispatch: a chunk, or less on a software adapter (see `dispatch_steps`).
-        let span = self.dispatch_steps(kernel, model.state_reals);
-        let mut step = 0u64;
-        while step <= last_step {
-            // One round: up to `slots` dispatches in one submission.
-            let mut round: Vec<(u64, u64)> = Vec::with_capacity(slots); // (first step, last step)
-            let mut phase_reals = Vec::with_capacity(slots * n * PHASE_REALS as usize);
-            let mut chunk_bytes = vec![0u8; (slots as u64 * chunk_align) as usize];
-            while round.len() < slots && step <= last_step {
-                // The chunk (as the CPU's) that holds `step`, and this dispatch's part of it.
-                let chunk_start = step / CHUNK_STEPS as u64 * CHUNK_STEPS as u64;
-                let chunk_end = (chunk_start + CHUNK_STEPS as u64 - 1).min(last_step);
-                let end = (step + span - 1).min(chunk_end);
-                let uniform = ChunkUniform {
-                    first_step: step as u32,
-                    steps: (end - step + 1) as u32,
-                    decimation: timing.decimation,
-                    slot: round.len() as u32,
-                    instances: n as u32,
-                    series_stride: stride as u32,
-                    anchor_offset: (step - chunk_start) as u32,
-                    pad: [0; 5],
-                };
-                let at = round.len() * chunk_align as usize;
-                chunk_bytes[at..at + std::mem::size_of::<ChunkUniform>()]
-                    .copy_from_slice(bytemuck::bytes_of(&uniform));
-                for r in &rates {
-                    let (span_cycles, beam_cycles) = r.at(chunk_start);
-                    phase_reals.push(span_cycles);
-                    phase_reals.push(beam_cycles);
-                }
-                round.push((step, end));
-                step = end + 1;
-            }
-            self.queue.write_buffer(&buffers.chunks, 0, &chunk_bytes);
-            self.queue.write_buffer(
-                &buffers.phases,
-                0,
-                &layout::reals_to_bytes(&phase_reals, precision),
-            );
-
-            let mut encoder = self
-                .device
-                .create_command_encoder(&wgpu::CommandEncoderDescriptor {
-                    label: Some(kernel.file()),
-                });
-            {
-                let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
-                    label: Some("chunks"),
-                    timestamp_writes: None,
-                });
-                pass.set_pipeline(pipeline);
-                for slot in 0..round.len() {
-                    pass.set_bind_group(
-                        0,
-                        &buffers.bind_group,
-                        &[(slot as u64 * chunk_align) as u32],
-                    );
-                    pass.dispatch_workgroups(workgroups, 1, 1);
-                }
-            }
-            let used = round.len() as u64;
-            let block_bytes = used * n as u64 * BLOCK_REALS * real;
-            let series_bytes = used * n as u64 * stride as u64 * real;
-            encoder.copy_buffer_to_buffer(&buffers.blocks, 0, &buffers.readback, 0, block_bytes);
-            encoder.copy_buffer_to_buffer(
-                &buffers.series,
-                0,
-                &buffers.readback,
-                block_bytes,
-                series_bytes,
-            );
-            self.queue.submit(Some(encoder.finish()));
-
-            let slice = buffers.readback.slice(0..block_bytes + series_bytes);
-            let (tx, rx) = mpsc::channel();
-            slice.map_async(wgpu::MapMode::Read, move |r| {
-                let _ = tx.send(r);
+        let sizes = plan.sizes();
+        let mut encoder = self
+            .device
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                label: Some("clear"),
             });
-            self.device
-                .poll(wgpu::PollType::wait_indefinitely())
-                .map_err(|e| SimError::Gpu(format!("adapter {}: {e}", self.info.name)))?;
-            self.device_error()?;
-            rx.recv()
-                .map_err(|_| SimError::Gpu("readback was never mapped".into()))?
-                .map_err(|e| SimError::Gpu(format!("adapter {}: readback: {e}", self.info.name)))?;
-            {
-                let view = slice.get_mapped_range().map_err(|e| {
-                    SimError::Gpu(format!("adapter {}: readback: {e:?}", self.info.name))
-                })?;
-                let values = layout::reals_from_bytes(&view, precision);
-                let (block_values, series_values) = values.split_at((block_bytes / real) as usize);
-                let blocks = layout::blocks_from_reals(block_values);
-                let d = timing.decimation as u64;
-                for (slot, &(first, end)) in round.iter().enumerate() {
-                    for i in 0..n {
-                        // This dispatch's counted steps of instance i: [first, end] within its
-                        // window [first_counted, steps].
-                        let w = &windows[i];
-                        let (lo, hi) = (first.max(w.first_counted), end.min(w.steps));
-                        let samples = if hi >= lo { hi + 1 - lo } else { 0 };
-                        let emitted = (decimated_count[i] + samples) / d;
-                        decimated_count[i] = (decimated_count[i] + samples) % d;
-                        let b = &blocks[slot * n + i];
-                        acc[i].merge(&b.sums(samples));
-                        diverged[i] |= b.diverged();
-                        let s = &series_values[(slot * n + i) * stride..][..emitted as usize];
-                        series[i].extend_from_slice(s);
-                    }
-                }
-            }
-            buffers.readback.unmap();
-        }
+        encoder.clear_buffer(&buffers.states, 0, Some(sizes.states.next_multiple_of(4)));
+        encoder.clear_buffer(&buffers.carries, 0, Some(sizes.carries.next_multiple_of(4)));
+        self.queue.submit(Some(encoder.finish()));
+    }
 
-        Ok((0..n)
+    /// Writes the round's chunk uniforms and phases, and submits its dispatches (one per slot)
+    /// with the copies of their blocks and series into the readback buffer.
+    fn encode_round(
+        &self,
+        buffers: &Buffers,
+        pipeline: &wgpu::ComputePipeline,
+        kernel: Kernel,
+        round: &Round,
+        rates: &[PhaseRates],
+        plan: &BatchPlan,
+        precision: Precision,
+    ) {
+        let n = plan.instances;
+        let align = plan.chunk_align as usize;
+        let mut phase_reals = Vec::with_capacity(round.dispatches.len() * n * PHASE_REALS as usize);
+        let mut chunk_bytes = vec![0u8; plan.slots * align];
+        for (slot, &(first, end)) in round.dispatches.iter().enumerate() {
+            // The chunk (as the CPU's) that holds `first`.
+            let chunk_start = first / CHUNK_STEPS as u64 * CHUNK_STEPS as u64;
+            let uniform = ChunkUniform {
+                first_step: first as u32,
+                steps: (end - first + 1) as u32,
+                decimation: plan.decimation,
+                slot: slot as u32,
+                instances: n as u32,
+                series_stride: plan.series_stride as u32,
+                anchor_offset: (first - chunk_start) as u32,
+                pad: [0; 5],
+            };
+            chunk_bytes[slot * align..slot * align + std::mem::size_of::<ChunkUniform>()]
+                .copy_from_slice(bytemuck::bytes_of(&uniform));
+            for r in rates {
+                let (span_cycles, beam_cycles) = r.at(chunk_start);
+                phase_reals.push(span_cycles);
+                phase_reals.push(beam_cycles);
+            }
+        }
+        self.queue.write_buffer(&buffers.chunks, 0, &chunk_bytes);
+        self.queue.write_buffer(
+            &buffers.phases,
+            0,
+            &layout::reals_to_bytes(&phase_reals, precision),
+        );
+
+        let mut encoder = self
+            .device
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                label: Some(kernel.file()),
+            });
+        {
+            let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                label: Some("chunks"),
+                timestamp_writes: None,
+            });
+            pass.set_pipeline(pipeline);
+            let workgroups = (n as u32).div_ceil(self.workgroup_size);
+            for slot in 0..round.dispatches.len() {
+                pass.set_bind_group(0, &buffers.bind_group, &[(slot * align) as u32]);
+                pass.dispatch_workgroups(workgroups, 1, 1);
+            }
+        }
+        let (block_bytes, series_bytes) = round.readback_bytes(plan);
+        encoder.copy_buffer_to_buffer(&buffers.blocks, 0, &buffers.readback, 0, block_bytes);
+        encoder.copy_buffer_to_buffer(
+            &buffers.series,
+            0,
+            &buffers.readback,
+            block_bytes,
+            series_bytes,
+        );
+        self.queue.submit(Some(encoder.finish()));
+    }
+
+    /// Waits for the round and reads its blocks and series back, as f64.
+    fn read_round(
+        &self,
+        buffers: &Buffers,
+        round: &Round,
+        plan: &BatchPlan,
+        precision: Precision,
+    ) -> Result<Vec<f64>, SimError> {
+        let (block_bytes, series_bytes) = round.readback_bytes(plan);
+        let slice = buffers.readback.slice(0..block_bytes + series_bytes);
+        let (tx, rx) = mpsc::channel();
+        slice.map_async(wgpu::MapMode::Read, move |r| {
+            let _ = tx.send(r);
+        });
+        self.device
+            .poll(wgpu::PollType::wait_indefinitely())
+            .map_err(|e| SimError::Gpu(format!("adapter {}: {e}", self.info.name)))?;
+        self.device_error()?;
+        rx.recv()
+            .map_err(|_| SimError::Gpu("readback was never mapped".into()))?
+            .map_err(|e| SimError::Gpu(format!("adapter {}: readback: {e}", self.info.name)))?;
+        let values = {
+            let view = slice.get_mapped_range().map_err(|e| {
+                SimError::Gpu(format!("adapter {}: readback: {e:?}", self.info.name))
+            })?;
+            layout::reals_from_bytes(&view, precision)
+        };
+        buffers.readback.unmap();
+        Ok(values)
+    }
+}
+
+/// One submission: up to `slots` dispatches, each `(first step, last step)` inside one chunk.
+struct Round {
+    dispatches: Vec<(u64, u64)>,
+}
+
+impl Round {
+    /// The dispatches from `step` on: `span` steps each, none crossing a chunk's end or
+    /// `last_step`.
+    fn from(mut step: u64, last_step: u64, span: u64, slots: usize) -> Round {
+        let mut dispatches = Vec::with_capacity(slots);
+        while dispatches.len() < slots && step <= last_step {
+            let chunk_start = step / CHUNK_STEPS as u64 * CHUNK_STEPS as u64;
+            let chunk_end = (chunk_start + CHUNK_STEPS as u64 - 1).min(last_step);
+            let end = (step + span - 1).min(chunk_end);
+            dispatches.push((step, end));
+            step = end + 1;
+        }
+        Round { dispatches }
+    }
+
+    /// Bytes of the round's blocks and of its series in the readback buffer.
+    fn readback_bytes(&self, plan: &BatchPlan) -> (u64, u64) {
+        let used = self.dispatches.len() as u64 * plan.instances as u64;
+        (
+            used * BLOCK_REALS * plan.real,
+            used * plan.series_stride as u64 * plan.real,
+        )
+    }
+}
+
+/// The host's side of a batch: each instance's statistics merged in f64 and its spectrum
+/// samples, as the CPU's time loop keeps them.
+struct BatchFold {
+    acc: Vec<StatsAccumulator>,
+    series: Vec<Vec<f64>>,
+    diverged: Vec<bool>,
+    /// Counted steps in each instance's open spectrum sample (the kernel keeps its own in
+    /// `Carry`; the host follows it to know how many samples each dispatch emits).
+    decimated_count: Vec<u64>,
+    windows: Vec<Timing>,
+    /// Seconds per spectrum sample of each instance.
+    sample_s: Vec<f64>,
+    decimation: u64,
+}
+
+impl BatchFold {
+    fn new(clocks: &[LaneClock], windows: &[Timing], timing: Timing) -> BatchFold {
+        BatchFold {
+            acc: clocks
+                .iter()
+                .map(|c| StatsAccumulator::new(c.static_force))
+                .collect(),
+            series: windows
+                .iter()
+                .map(|w| Vec::with_capacity((w.counted() / timing.decimation as u64) as usize + 1))
+                .collect(),
+            diverged: vec![false; windows.len()],
+            decimated_count: vec![0; windows.len()],
+            windows: windows.to_vec(),
+            sample_s: clocks
+                .iter()
+                .map(|c| timing.decimation as f64 * c.dt)
+                .collect(),
+            decimation: timing.decimation as u64,
+        }
+    }
+
+    /// Merges one round's read-back `values` (its blocks, then its series).
+    fn add(&mut self, round: &Round, values: &[f64], plan: &BatchPlan) {
+        let n = plan.instances;
+        let stride = plan.series_stride;
+        let (block_bytes, _) = round.readback_bytes(plan);
+        let (block_values, series_values) = values.split_at((block_bytes / plan.real) as usize);
+        let blocks = layout::blocks_from_reals(block_values);
+        let d = self.decimation;
+        for (slot, &(first, end)) in round.dispatches.iter().enumerate() {
+            for i in 0..n {
+                // This dispatch's counted steps of instance i: [first, end] within its window
+                // [first_counted, steps].
+                let w = &self.windows[i];
+                let (lo, hi) = (first.max(w.first_counted), end.min(w.steps));
+                let samples = if hi >= lo { hi + 1 - lo } else { 0 };
+                let emitted = (self.decimated_count[i] + samples) / d;
+                self.decimated_count[i] = (self.decimated_count[i] + samples) % d;
+                let b = &blocks[slot * n + i];
+                self.acc[i].merge(&b.sums(samples));
+                self.diverged[i] |= b.diverged();
+                let s = &series_values[(slot * n + i) * stride..][..emitted as usize];
+                self.series[i].extend_from_slice(s);
+            }
+        }
+    }
+
+    fn finish(self) -> Vec<RunResult> {
+        (0..self.acc.len())
             .map(|i| {
-                let rate = 1.0 / (timing.decimation as f64 * clocks[i].dt);
-                RunResult::from_window(diverged[i], &acc[i], &series[i], rate)
+                RunResult::from_window(
+                    self.diverged[i],
+                    &self.acc[i],
+                    &self.series[i],
+                    1.0 / self.sample_s[i],
+                )
             })
-            .collect())
+            .collect()
     }
 }
 

@@ -1,7 +1,7 @@
 //! The GPU buffers' element types that every model shares (`shaders/common.wgsl`):
 //! `#[repr(C)]` structs of reals ([`Reals`]), written once and uploaded as they are at f32 or
 //! f64. The models' own coefficient structs live with their steps (`LinearCoefficients`,
-//! `ChainConstants`, `CoupledConstants`). `tests/shaders.rs` checks every member's name and
+//! `ChainConstants`, `CoupledConstants`). `tests/it/shaders.rs` checks every member's name and
 //! offset against the shaders' structs.
 
 use crate::engine::timing::{PhaseRates, Timing};

@@ -287,7 +287,7 @@ impl GpuEngine {
     }
 
     /// The same engine with at most `n` instances per batch (n ≥ 1); the adapter's limits still
-    /// apply. Results do not depend on it (`tests/gpu_parity.rs`).
+    /// apply. Results do not depend on it (`tests/it/gpu_parity.rs`).
     pub fn with_max_batch(mut self, n: usize) -> Self {
         self.max_batch = n.max(1);
         self
@@ -309,7 +309,7 @@ impl GpuEngine {
     }
 
     /// The same engine using storage bindings of at most `bytes` (≥ 1 KiB), as if the adapter's
-    /// limit were lower: batches shrink to fit, results do not change (`tests/gpu_parity.rs`).
+    /// limit were lower: batches shrink to fit, results do not change (`tests/it/gpu_parity.rs`).
     pub fn with_binding_limit(mut self, bytes: u64) -> Self {
         self.binding_cap = Some(bytes.max(1024));
         self

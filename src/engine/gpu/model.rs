@@ -269,7 +269,7 @@ fn append_rail(rail: &mut Vec<f64>, stepper: &CoupledStepper) -> RailRef<f64> {
 mod tests {
     use super::*;
 
-    /// The side rail of `tests/gpu_models.rs` with `modes` modes.
+    /// The side rail of `tests/it/gpu_models.rs` with `modes` modes.
     fn side_rail(modes: u32) -> Params {
         let mut b = crate::params::ParamsBuilder::defaults();
         for a in [

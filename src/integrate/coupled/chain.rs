@@ -21,7 +21,7 @@ pub enum BaseExcitation {
 /// (`lower`, `inv_d`), and `gc = K̂⁻¹ e_1`.
 ///
 /// A `#[repr(C)]` struct of reals ([`Reals`]): the GPU uploads it as is inside
-/// [`super::CoupledConstants`] (`shaders/coupled.wgsl`, checked by `tests/shaders.rs`).
+/// [`super::CoupledConstants`] (`shaders/coupled.wgsl`, checked by `tests/it/shaders.rs`).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 #[repr(C)]
 pub struct NewmarkChainConstants<T> {

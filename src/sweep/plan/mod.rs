@@ -56,11 +56,11 @@ use std::path::{Path, PathBuf};
 pub const MAX_INSTANCES: u64 = 50_000_000;
 
 /// A pantograph model a sweep can run.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, clap::ValueEnum)]
 #[serde(rename_all = "lowercase")]
 pub enum Model {
     /// The lumped, linearised 2-DOF pantograph (paper Eq. 1 and 6), on the selected
-    /// [`crate::engine::LinearEngine`].
+    /// [`crate::engine::Engine`].
     Linear,
     /// The multibody frame in the lift angle α (paper Eq. 2–11), on the rayon engine.
     Nonlinear,
@@ -179,7 +179,7 @@ impl SweepPlan {
     }
 
     /// Instance `id` made through the builder's route whatever [`SweepPlan::is_typed`] says:
-    /// the reference the typed route is tested against (`tests/plan_lazy.rs`).
+    /// the reference the typed route is tested against (`tests/it/plan_lazy.rs`).
     pub fn instance_by_builder(&self, id: u64) -> Result<Instance, SweepError> {
         self.make(id, true)
     }

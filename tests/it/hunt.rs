@@ -1,0 +1,342 @@
+//! `pantosweep hunt` (src/sweep/hunt.rs) against the fixed grid it replaces: the same critical
+//! speeds on the default collector at three tolerances, in a tenth of the runs; its file read
+//! back with polars; bad ranges and objectives exit 2.
+
+use crate::common;
+
+use common::{pantosweep, scratch};
+
+use pantosweep::engine::cpu::run_linear;
+use pantosweep::engine::{Engine, Precision};
+use pantosweep::sweep::hunt::{hunt, HuntSpec, Objective};
+use pantosweep::sweep::plan::SweepPlan;
+use polars::prelude::*;
+
+/// The designs: the default collector at three finger-plate tolerances, 8 s runs.
+const SWEEP: &str = r#"
+models = ["linear"]
+duration = 8.0
+skip = 1.0
+
+[[axis]]
+key = "track.tolerance"
+values = [0.002, 0.003, 0.005]
+"#;
+
+#[test]
+fn hunt_finds_the_fine_grids_critical_speed_in_a_tenth_of_its_runs() {
+    let dir = scratch("grid");
+    let file = dir.join("tolerances.toml");
+    std::fs::write(&file, SWEEP).unwrap();
+    let plan = SweepPlan::from_file(&file).unwrap();
+    let spec = HuntSpec {
+        min_kmh: 36.0,
+        max_kmh: 50.0,
+        tolerance_kmh: 0.01,
+        objective: Objective::MaxStd,
+    };
+    let found = hunt(&plan, &Engine::Cpu, &spec, &|_| {}).unwrap();
+    // The grid it replaces: every 0.01 km/h over 36–50 km/h (1 401 speeds per design).
+    let grid: Vec<f64> = (0..=1400).map(|i| 36.0 + 0.01 * i as f64).collect();
+    for (design, row) in plan.all_instances().unwrap().iter().zip(&found) {
+        let params: Vec<_> = grid
+            .iter()
+            .map(|&v| {
+                let mut p = design.params.clone();
+                p.simulation.speed_kmh = v;
+                p
+            })
+            .collect();
+        let out = run_linear(&params, Precision::F64, &|_| {});
+        let (best, sigma) = grid
+            .iter()
+            .zip(&out)
+            .map(|(v, r)| (*v, r.stats.std_n))
+            .max_by(|a, b| a.1.total_cmp(&b.1))
+            .unwrap();
+        println!(
+            "tolerance {:?}: hunt {:.3} km/h (σ {:.4} N, {} runs, {}); grid {best:.2} km/h (σ {sigma:.4} N, {} runs)",
+            design.values,
+            row.found.speed_kmh,
+            row.result.stats.std_n,
+            row.found.runs,
+            row.excitation,
+            grid.len()
+        );
+        assert!(
+            (row.found.speed_kmh - best).abs() <= 0.02,
+            "{:?}: hunt {} vs grid {best}",
+            design.values,
+            row.found.speed_kmh
+        );
+        assert!(
+            row.result.stats.std_n >= sigma - 1e-9,
+            "the hunt's σ is the grid's best or above"
+        );
+        assert!(
+            row.found.runs * 10 <= grid.len() as u64,
+            "{} runs",
+            row.found.runs
+        );
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn the_hunt_file_has_one_row_per_design_and_bad_options_exit_2() {
+    let dir = scratch("cli");
+    let file = dir.join("tolerances.toml");
+    std::fs::write(&file, SWEEP.replace("duration = 8.0", "duration = 3.0")).unwrap();
+    let out = dir.join("hunt.parquet");
+    let (file_s, out_s) = (file.to_str().unwrap(), out.to_str().unwrap());
+    let run = pantosweep(
+        &[
+            "hunt",
+            file_s,
+            "--speed",
+            "36..50",
+            "--tolerance",
+            "0.05",
+            "--engine",
+            "cpu",
+            "--out",
+            out_s,
+        ],
+        &[],
+    );
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let df = ParquetReader::new(std::fs::File::open(&out).unwrap())
+        .finish()
+        .unwrap();
+    println!("{df}");
+    assert_eq!(df.height(), 3);
+    for column in [
+        "track.tolerance",
+        "critical_speed_kmh",
+        "std_n",
+        "runs",
+        "excitation",
+        "objective",
+    ] {
+        assert!(df.column(column).is_ok(), "column {column}");
+    }
+    let speeds = df
+        .column("critical_speed_kmh")
+        .unwrap()
+        .f64()
+        .unwrap()
+        .clone();
+    assert!(speeds
+        .into_iter()
+        .all(|v| v.is_some_and(|v| (36.0..=50.0).contains(&v))));
+    // `report` knows a hunt file.
+    let report = pantosweep(&["report", out_s], &[]);
+    let text = String::from_utf8_lossy(&report.stdout);
+    assert!(report.status.success());
+    assert!(text.contains("critical speed over 3 designs"), "{text}");
+    let plots = dir.join("plots");
+    let drawn = pantosweep(&["report", out_s, "--plot", plots.to_str().unwrap()], &[]);
+    assert!(
+        drawn.status.success(),
+        "{}",
+        String::from_utf8_lossy(&drawn.stderr)
+    );
+    let png = plots.join("critical_speed.png");
+    assert!(
+        std::fs::read(&png).unwrap().starts_with(b"\x89PNG"),
+        "{}",
+        png.display()
+    );
+    // The file is not overwritten.
+    let again = pantosweep(&["hunt", file_s, "--speed", "36..50", "--out", out_s], &[]);
+    assert_eq!(again.status.code(), Some(2));
+
+    for (args, word) in [
+        (vec!["--speed", "50..36"], "--speed"),
+        (vec!["--speed", "fast"], "--speed"),
+        (vec!["--speed", "36..50", "--tolerance", "0"], "--tolerance"),
+        (
+            vec!["--speed", "36..50", "--objective", "sigma"],
+            "--objective",
+        ),
+    ] {
+        let other = dir.join("other.parquet");
+        let mut full = vec!["hunt", file_s, "--out", other.to_str().unwrap()];
+        full.extend(args.iter().copied());
+        let bad = pantosweep(&full, &[]);
+        let err = String::from_utf8_lossy(&bad.stderr);
+        assert_eq!(bad.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(word), "{args:?}: {err}");
+        assert!(!other.exists());
+    }
+    // A sweep of the speed itself is refused.
+    let speed_sweep = dir.join("speeds.toml");
+    std::fs::write(
+        &speed_sweep,
+        "models = [\"linear\"]\n[[axis]]\nkey = \"simulation.speed_kmh\"\nvalues = [30.0, 40.0]\n",
+    )
+    .unwrap();
+    let other = dir.join("other.parquet");
+    let bad = pantosweep(
+        &[
+            "hunt",
+            speed_sweep.to_str().unwrap(),
+            "--speed",
+            "36..50",
+            "--out",
+            other.to_str().unwrap(),
+        ],
+        &[],
+    );
+    let err = String::from_utf8_lossy(&bad.stderr);
+    assert_eq!(bad.status.code(), Some(2), "{err}");
+    assert!(err.contains("simulation.speed_kmh"), "{err}");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn the_gpu_engine_hunts_the_same_critical_speeds() {
+    // f32 on the GPU (every adapter has it): the search sees σ to ~1e-4 relative, so it may take
+    // another of two near-equal maxima; the critical speed must agree with the CPU's f32 hunt.
+    let Some(gpu) = common::gpu_or_skip() else {
+        return;
+    };
+    let dir = scratch("gpu");
+    let file = dir.join("tolerances.toml");
+    std::fs::write(&file, SWEEP.replace("duration = 8.0", "duration = 3.0")).unwrap();
+    let mut plan = SweepPlan::from_file(&file).unwrap();
+    plan.set_precision(Precision::F32);
+    let spec = HuntSpec {
+        min_kmh: 36.0,
+        max_kmh: 50.0,
+        tolerance_kmh: 0.01,
+        objective: Objective::MaxStd,
+    };
+    let on_cpu = hunt(&plan, &Engine::Cpu, &spec, &|_| {}).unwrap();
+    let on_gpu = hunt(&plan, &Engine::Gpu(Box::new(gpu)), &spec, &|_| {}).unwrap();
+    for (c, g) in on_cpu.iter().zip(&on_gpu) {
+        println!(
+            "CPU {:.3} km/h σ {:.5} N; GPU {:.3} km/h σ {:.5} N",
+            c.found.speed_kmh, c.result.stats.std_n, g.found.speed_kmh, g.result.stats.std_n
+        );
+        assert!((c.found.speed_kmh - g.found.speed_kmh).abs() <= 0.02);
+        assert!((c.result.stats.std_n - g.result.stats.std_n).abs() <= 1e-3 * c.result.stats.std_n);
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// The critical speeds and σ of a hunt file, in row order.
+fn speeds_and_sigmas(path: &std::path::Path) -> Vec<(f64, f64)> {
+    let df = ParquetReader::new(std::fs::File::open(path).unwrap())
+        .finish()
+        .unwrap();
+    let v = df
+        .column("critical_speed_kmh")
+        .unwrap()
+        .f64()
+        .unwrap()
+        .clone();
+    let s = df.column("std_n").unwrap().f64().unwrap().clone();
+    v.into_iter()
+        .zip(&s)
+        .map(|(a, b)| (a.unwrap(), b.unwrap()))
+        .collect()
+}
+
+#[test]
+fn a_killed_hunt_resumes_from_its_complete_batches() {
+    let dir = scratch("resume");
+    let file = dir.join("tolerances.toml");
+    // Long enough runs that the hunt is still on batch 2 or 3 when batch 1's part appears.
+    std::fs::write(&file, SWEEP.replace("duration = 8.0", "duration = 40.0")).unwrap();
+    let file_s = file.to_str().unwrap();
+    let whole = dir.join("whole.parquet");
+    let args = |out: &std::path::Path| -> Vec<String> {
+        [
+            "hunt",
+            file_s,
+            "--speed",
+            "36..50",
+            "--tolerance",
+            "0.05",
+            "--engine",
+            "cpu",
+            "--batch",
+            "1",
+            "--out",
+            out.to_str().unwrap(),
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .collect()
+    };
+    let run = crate::common::command()
+        .args(args(&whole))
+        .output()
+        .unwrap();
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+
+    let out = dir.join("killed.parquet");
+    let mut child = crate::common::command()
+        .args(args(&out))
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let parts = std::path::PathBuf::from(format!("{}.parts", out.display()));
+    let first_part = || {
+        std::fs::read_dir(&parts)
+            .ok()
+            .and_then(|mut d| d.next())
+            .and_then(|e| {
+                let p = e.ok()?.path().join("part-00000.parquet");
+                p.exists().then_some(p)
+            })
+    };
+    let started = std::time::Instant::now();
+    let part = loop {
+        if let Some(p) = first_part() {
+            break p;
+        }
+        assert!(started.elapsed().as_secs() < 120, "no part file appeared");
+        assert!(
+            child.try_wait().unwrap().is_none(),
+            "the hunt ended before it could be killed"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    };
+    child.kill().unwrap();
+    child.wait().unwrap();
+    assert!(!out.exists(), "a killed hunt leaves no result file");
+    assert!(part.exists());
+
+    // Without --resume the leftover parts are an error, not silently redone or mixed in.
+    let refused = pantosweep(
+        &args(&out).iter().map(String::as_str).collect::<Vec<_>>(),
+        &[],
+    );
+    assert_eq!(refused.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&refused.stderr).contains("--resume"));
+
+    let mut resume = args(&out);
+    resume.push("--resume".into());
+    let resumed = pantosweep(&resume.iter().map(String::as_str).collect::<Vec<_>>(), &[]);
+    let err = String::from_utf8_lossy(&resumed.stderr);
+    assert!(resumed.status.success(), "{err}");
+    println!("{err}");
+    assert!(err.contains("batches resumed"), "{err}");
+    assert!(
+        !err.contains("0 of 3 batches resumed"),
+        "batch 1 must be kept: {err}"
+    );
+    assert_eq!(speeds_and_sigmas(&out), speeds_and_sigmas(&whole));
+    assert!(!parts.exists(), "the parts are removed after the merge");
+    std::fs::remove_dir_all(&dir).ok();
+}
