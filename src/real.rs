@@ -158,6 +158,7 @@ impl<T: Scalar, const W: usize> Lanes<T, W> {
         Lanes(out)
     }
     #[inline(always)]
+    #[allow(clippy::needless_range_loop)] // two arrays indexed alike
     fn zip(self, other: Self, f: impl Fn(T, T) -> T) -> Self {
         let mut out = self.0;
         for i in 0..W {
@@ -552,6 +553,7 @@ mod lane_tests {
     use super::*;
 
     #[test]
+    #[allow(clippy::needless_range_loop)] // lanes and inputs indexed alike
     fn lanes_agree_with_scalars_elementwise() {
         let xs = [-3.7_f64, -0.5, 0.25, 0.49, 0.5, 1.5, 2.5, 11.3];
         let lanes = Lanes(xs);

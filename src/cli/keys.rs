@@ -24,7 +24,7 @@ pub fn keys_command(args: KeysArgs) -> Result<()> {
         .filter(|k| args.section.as_deref().is_none_or(|s| s == k.section))
         .collect();
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&chosen)?);
+        super::print_out(&format!("{}\n", serde_json::to_string_pretty(&chosen)?))?;
         return Ok(());
     }
     let default_text = |k: &Key| match &k.default {
@@ -42,24 +42,28 @@ pub fn keys_command(args: KeysArgs) -> Result<()> {
         .map(|k| k.unit.chars().count())
         .max()
         .unwrap_or(0);
+    let mut text = String::new();
     let mut section = "";
     for k in &chosen {
         if k.section != section {
             if !section.is_empty() {
-                println!();
+                text.push('\n');
             }
             section = k.section;
-            println!("[{section}]");
+            text.push_str(&format!("[{section}]\n"));
         }
         let mark = if k.extension { '*' } else { ' ' };
         let default = default_text(k);
         let unit_pad = unit_width - k.unit.chars().count();
         let default_pad = default_width.saturating_sub(default.chars().count());
-        println!(
-            "{mark} {:name_width$}  {default}{:default_pad$}  {}{:unit_pad$}  {}",
+        text.push_str(&format!(
+            "{mark} {:name_width$}  {default}{:default_pad$}  {}{:unit_pad$}  {}\n",
             k.name, "", k.unit, "", k.doc
-        );
+        ));
     }
-    println!("\n* an extension key: a file may leave it out (it then takes the default shown).");
+    text.push_str(
+        "\n* an extension key: a file may leave it out (it then takes the default shown).\n",
+    );
+    super::print_out(&text)?;
     Ok(())
 }

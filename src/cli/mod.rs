@@ -193,6 +193,16 @@ pub fn engine_for(
     Ok((engine, precision))
 }
 
+/// Writes `text` to stdout; `false` where the reader closed the pipe (`pantosweep report … |
+/// head`), which ends the output quietly instead of failing.
+pub(crate) fn print_out(text: &str) -> std::io::Result<bool> {
+    match std::io::Write::write_all(&mut std::io::stdout().lock(), text.as_bytes()) {
+        Ok(()) => Ok(true),
+        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Ok(false),
+        Err(e) => Err(e),
+    }
+}
+
 /// Bad input from the user that is not a parameter error: exit status 2.
 #[derive(Debug, thiserror::Error)]
 #[error("{0}")]

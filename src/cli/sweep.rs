@@ -167,11 +167,7 @@ pub fn report(args: ReportArgs) -> Result<()> {
     }
     let table = store::read_results(&args.result).map_err(lift)?;
     let text = report::render(&table, &args.result.display().to_string());
-    // A closed pipe (`report … | head`) is not an error.
-    if let Err(e) = std::io::Write::write_all(&mut std::io::stdout().lock(), text.as_bytes()) {
-        if e.kind() != std::io::ErrorKind::BrokenPipe {
-            return Err(e.into());
-        }
+    if !super::print_out(&text)? {
         return Ok(());
     }
     if let Some(dir) = &args.plot {

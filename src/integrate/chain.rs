@@ -84,9 +84,9 @@ pub struct ChainConstants<T> {
     /// The mass that multiplies ζ in each body's inertial load, kg: m_1 on the head, χ m_i on the
     /// others (0 beyond the chain).
     pub load: [T; MAX_MASSES],
-    /// The Thomas factors of A = M + ½ Δt C: lower[i] = A_{i,i−1} (lower[0] = 0), kg;
+    /// The Thomas factors of A = M + ½ Δt C: `lower[i]` = A_{i,i−1} (`lower[0]` = 0), kg;
     pub lower: [T; MAX_MASSES],
-    /// upper[i] = A_{i,i+1} / p_i, dimensionless (0 for the last mass);
+    /// `upper[i]` = A_{i,i+1} / p_i, dimensionless (0 for the last mass);
     pub upper: [T; MAX_MASSES],
     /// 1 / p_i, 1/kg, with the pivots p_0 = A_00, p_i = A_ii − A_{i,i−1} upper[i−1]
     /// (0 beyond the chain: a fixed body).

@@ -5,7 +5,7 @@
 //! # Equations (deviations from the static equilibrium)
 //!
 //! The chain has masses m_1 (head) … m_n, a spring/damper (k_i, c_i) between m_i and m_{i+1} and
-//! (k_n, c_n) from m_n to the vehicle; u_i [m] are the masses' deviations (+z, towards the rail)
+//! (k_n, c_n) from m_n to the vehicle; u_i \[m\] are the masses' deviations (+z, towards the rail)
 //! from their static positions. With the tridiagonal chain matrices M_c, C_c, K_c:
 //!
 //! ```text
@@ -17,7 +17,7 @@
 //! x_c = V t is the contact point, ζ(t) the bogie's lateral acceleration [m/s²] supplied by the
 //! caller (b = m_1 e_1 in paper mode, b = (m_1 … m_n) with full base excitation), w_g the rail's
 //! static sag and b(x_c) the element's bubble compliance in series with the contact spring (see
-//! [`crate::model::rail_dynamic`]). z_H0 [m] is the head's static position from the rail's design
+//! [`crate::model::rail_dynamic`]). z_H0 \[m\] is the head's static position from the rail's design
 //! line, where the contact force is F_s (the uplift on m_n, whose spring's reference length is set
 //! so: in deviations the constant forces cancel except F_s against F_c). [`head_static_height`]
 //! computes it by the definition of docs/model.md §6.
@@ -89,7 +89,7 @@ pub enum CoupledError {
 /// The state of one instance: chain deviations and modal coordinates with their rates.
 #[derive(Debug, Clone, PartialEq)]
 pub struct CoupledState {
-    /// Chain deviations u_i [m], velocities [m/s], accelerations [m/s²], head first.
+    /// Chain deviations u_i \[m\], velocities [m/s], accelerations [m/s²], head first.
     pub u: Vec<f64>,
     pub v: Vec<f64>,
     pub a: Vec<f64>,
@@ -100,7 +100,7 @@ pub struct CoupledState {
 /// What one step reports.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StepOutput {
-    /// F_c [N] at the end of the step (0 when separated).
+    /// F_c \[N\] at the end of the step (0 when separated).
     pub contact_force: f64,
     /// Whether the head presses on the rail.
     pub in_contact: bool,
@@ -117,7 +117,7 @@ pub struct CoupledCoefficients {
     head_static: f64,
 }
 
-/// The head's static position z_H0 [m] from the rail's design line, by the definition of F_s in
+/// The head's static position z_H0 \[m\] from the rail's design line, by the definition of F_s in
 /// docs/model.md §6: the contact force in static equilibrium at the rail's mean static height
 /// over the window [x0, x1]. The rail's static height under the collector is its sag plus its
 /// deflection under F_s, so z_H0 = mean(w_g) + F_s · (mean(c) + 1/k_c), c(x) the reduced rail's
@@ -134,8 +134,8 @@ pub fn head_static_height(
 }
 
 impl CoupledCoefficients {
-    /// Coefficients for time step `dt` [s], contact stiffness `contact_stiffness` k_c [N/m] and
-    /// the head's static position `head_static` z_H0 [m] (see [`head_static_height`]).
+    /// Coefficients for time step `dt` \[s\], contact stiffness `contact_stiffness` k_c [N/m] and
+    /// the head's static position `head_static` z_H0 \[m\] (see [`head_static_height`]).
     pub fn new(
         chain: &ChainSpec,
         base: BaseExcitation,
@@ -205,7 +205,7 @@ impl CoupledCoefficients {
         self.chain.len()
     }
 
-    /// The static equilibrium with the contact at `x_c` [m] (velocities 0; accelerations those of
+    /// The static equilibrium with the contact at `x_c` \[m\] (velocities 0; accelerations those of
     /// the base excitation `zeta` [m/s²] at this instant), and its contact force. The rail's
     /// deflection under the contact is the reduced model's static one.
     pub fn initial(&self, x_c: f64, zeta: f64) -> (CoupledState, StepOutput) {
@@ -247,7 +247,7 @@ impl CoupledCoefficients {
         (state, out)
     }
 
-    /// One Newmark step to t_{n+1}: `x_c` [m] is the contact point and `zeta` [m/s²] the base
+    /// One Newmark step to t_{n+1}: `x_c` \[m\] is the contact point and `zeta` [m/s²] the base
     /// acceleration at t_{n+1}. Allocation-free, O(modes + n).
     pub fn step(&self, s: &mut CoupledState, x_c: f64, zeta: f64) -> StepOutput {
         let rail = self.modal.rail();
@@ -269,7 +269,7 @@ impl CoupledCoefficients {
         }
     }
 
-    /// The rail's total position w_g(x) + Σ φ_j(x) q_j [m] at x in state `s`.
+    /// The rail's total position w_g(x) + Σ φ_j(x) q_j \[m\] at x in state `s`.
     pub fn rail_position(&self, s: &CoupledState, x: f64) -> f64 {
         self.modal.rail().static_sag(x) + self.modal.deflection(&s.rail, x)
     }

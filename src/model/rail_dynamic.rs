@@ -6,7 +6,7 @@
 //! The rail (EI, ρA = `mass_per_m`) runs over x ∈ [0, N·L], N = `spans`, discretised with
 //! two-node Hermite (cubic) beam elements, `elements_per_span` per span of length h, dofs
 //! `(w, θ)` per node; the element matrices are those of [`crate::model::rail_fem`] (stiffness and
-//! consistent mass). `w(x, t)` [m] is the deflection in +z, the direction the collector pushes.
+//! consistent mass). `w(x, t)` \[m\] is the deflection in +z, the direction the collector pushes.
 //!
 //! - **Brackets** at x = j·L, j = 0 … N (both ends included: the end conditions are brackets like
 //!   every other support) are a spring `k_support` and a damper `c_support` from the rail's `w`
@@ -268,7 +268,7 @@ impl DynamicRailSpec {
     }
 }
 
-/// (mean sag [m], mean compliance [m/N]) by the window's (x0, x1) bits.
+/// (mean sag \[m\], mean compliance [m/N]) by the window's (x0, x1) bits.
 type WindowMeans = std::collections::HashMap<(u64, u64), (f64, f64)>;
 
 /// A dynamic rail reduced to its lowest modes, with its static sag. Build it once per distinct
@@ -367,7 +367,7 @@ impl DynamicRail {
         &self.table[e * m4..(e + 1) * m4]
     }
 
-    /// Element index and local coordinate ξ ∈ [0, 1] of position x [m]; x is clamped to the rail
+    /// Element index and local coordinate ξ ∈ [0, 1] of position x \[m\]; x is clamped to the rail
     /// [0, N·L] (callers keep the collector on the rail).
     #[inline]
     pub fn shape_at(&self, x: f64) -> (usize, f64) {
@@ -422,7 +422,7 @@ impl DynamicRail {
             .sum()
     }
 
-    /// The static sag w_g(x) [m] of the rail under its weight (≤ 0 for gravity > 0: towards the
+    /// The static sag w_g(x) \[m\] of the rail under its weight (≤ 0 for gravity > 0: towards the
     /// collector), brackets at the design height; exact for the Euler–Bernoulli beam.
     pub fn static_sag(&self, x: f64) -> f64 {
         let (e, xi) = self.shape_at(x);
@@ -471,7 +471,7 @@ impl DynamicRail {
         Ok(m)
     }
 
-    /// Mean static sag over [x0, x1] [m] (exact Gauss quadrature of the piecewise polynomial).
+    /// Mean static sag over [x0, x1] \[m\] (exact Gauss quadrature of the piecewise polynomial).
     pub fn mean_static_sag(&self, x0: f64, x1: f64) -> Result<f64, DynamicRailError> {
         self.check_window(x0, x1)?;
         Ok(gauss_mean(&self.mesh, x0, x1, |x| self.static_sag(x)))
@@ -505,7 +505,7 @@ pub struct RailTables<'a> {
     pub sag_bubble: f64,
     /// Scale of a joint's point-load sag bubble, m.
     pub joint_sag_scale: f64,
-    /// Static sag per node (w [m], θ [rad]), node-major.
+    /// Static sag per node (w \[m\], θ \[rad\]), node-major.
     pub sag: &'a [f64],
     /// The joints strictly inside element e are `joints[joint_start[e]..joint_start[e + 1]]`.
     pub joint_start: &'a [usize],

@@ -4,7 +4,7 @@
 //!
 //! The conductor rail (aluminium profile with its clamped contact strip) is a straight,
 //! continuous Euler–Bernoulli beam of bending stiffness `EI` [N·m²] running over `spans` equal
-//! spans of length `L` [m]. At every support (insulator bracket), including the two outer ends,
+//! spans of length `L` \[m\]. At every support (insulator bracket), including the two outer ends,
 //! the rail rests on a lateral spring of stiffness `k_support` [N/m]; the rail is continuous over
 //! the supports and free to rotate there (the brackets carry no moment). The outer ends are
 //! therefore *pinned onto springs*: simply supported when `k_support = ∞`. The middle span (the
@@ -12,8 +12,8 @@
 //! representative of a long rail, free of end effects.
 //!
 //! The beam is discretised with two-node Hermite (cubic) elements, two degrees of freedom per
-//! node: the deflection `w` [m] in the direction of the contact force and the rotation `θ`
-//! [rad]. The global stiffness matrix is assembled densely (a few hundred dofs), the support
+//! node: the deflection `w` \[m\] in the direction of the contact force and the rotation `θ`
+//! \[rad\]. The global stiffness matrix is assembled densely (a few hundred dofs), the support
 //! springs are added on the support nodes' `w` dofs, and the matrix is factorised once
 //! (Cholesky). A unit contact force `F` at position `x` within the middle span is then applied as
 //! the consistent nodal load vector of the Hermite shape functions of the element containing it
@@ -378,7 +378,7 @@ impl RailFem {
         Ok((u, e, n, xi))
     }
 
-    /// Deflection `w` [m] of global dof `d` from a reduced solution.
+    /// Deflection `w` \[m\] of global dof `d` from a reduced solution.
     fn dof(&self, u: &DVector<f64>, d: usize) -> f64 {
         self.free[d].map_or(0.0, |r| u[r])
     }
@@ -402,7 +402,7 @@ impl RailFem {
     }
 
     /// Deflection curve of the middle span under a unit load (1 N) at `load_x` ∈ [0, L]: node
-    /// positions [m from the left support] and nodal deflections [m] (exact at the nodes for an
+    /// positions [m from the left support] and nodal deflections \[m\] (exact at the nodes for an
     /// Euler–Bernoulli beam). Multiply by the force for other loads (linear model).
     pub fn deflection_curve(&self, load_x: f64) -> Result<(Vec<f64>, Vec<f64>), FemError> {
         let (u, _, _, _) = self.solve_unit(load_x)?;
@@ -501,7 +501,7 @@ pub fn point_stiffness(rail: &RailSpec, opts: &FemOptions, x: f64) -> Result<f64
 }
 
 /// Deflection curve of the middle span under a unit load (1 N) at `load_x` ∈ [0, L] (m from its
-/// left support): node positions [m] and nodal deflections [m]; see
+/// left support): node positions \[m\] and nodal deflections \[m\]; see
 /// [`RailFem::deflection_curve`]. For `spans = 1` this is the whole rail.
 pub fn deflection_curve(
     rail: &RailSpec,
@@ -511,7 +511,7 @@ pub fn deflection_curve(
     RailFem::new(rail, opts)?.deflection_curve(load_x)
 }
 
-/// Lowest natural frequency [Hz] of the same FE model: consistent beam mass matrix from
+/// Lowest natural frequency \[Hz\] of the same FE model: consistent beam mass matrix from
 /// `mass_per_m`, the bracket masses `m_support` lumped on the support nodes (elastic supports
 /// only; a rigid support does not move). For rigid supports this is the simply supported span
 /// mode `π/(2L²) √(EI/m)`; elastic brackets and bracket masses lower it. Requires

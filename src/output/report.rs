@@ -256,7 +256,7 @@ fn median(mut v: Vec<f64>) -> f64 {
     }
 }
 
-/// The whole report; a hunt file ([`super::hunt`]) gets [`hunt_summary`] instead of the
+/// The whole report; a hunt file ([`super::hunt`]) gets `hunt_summary` instead of the
 /// by-speed tables.
 pub fn render(table: &ResultTable, source: &str) -> String {
     let mut s = String::new();

@@ -18,7 +18,8 @@ pub const ROWS_PER_GROUP: usize = 65_536;
 enum Sink {
     Csv(BufWriter<File>),
     Parquet {
-        writer: polars::io::parquet::write::BatchedWriter<File>,
+        /// Boxed: the batched writer is large beside the CSV writer.
+        writer: Box<polars::io::parquet::write::BatchedWriter<File>>,
         buffer: Vec<Sample>,
     },
 }
@@ -78,7 +79,7 @@ impl SeriesWriter {
                 .batched(&schema)
                 .map_err(|e| e.to_string())?;
             Sink::Parquet {
-                writer,
+                writer: Box::new(writer),
                 buffer: Vec::with_capacity(ROWS_PER_GROUP),
             }
         };

@@ -226,11 +226,14 @@ pub struct Peak {
     pub amplitude_n: f64,
 }
 
+/// An FFT of one length, its Hann window and the window's gain.
+type FftPlan = (Arc<dyn Fft<f64>>, Arc<Vec<f64>>, f64);
+
 /// The FFT plan, Hann window and window gain for `n` samples, made once per thread and length:
 /// every instance of a sweep has a series of the same length.
-fn plan(n: usize) -> (Arc<dyn Fft<f64>>, Arc<Vec<f64>>, f64) {
+fn plan(n: usize) -> FftPlan {
     thread_local! {
-        static PLANS: RefCell<(FftPlanner<f64>, HashMap<usize, (Arc<dyn Fft<f64>>, Arc<Vec<f64>>, f64)>)> =
+        static PLANS: RefCell<(FftPlanner<f64>, HashMap<usize, FftPlan>)> =
             RefCell::new((FftPlanner::new(), HashMap::new()));
     }
     PLANS.with(|cell| {

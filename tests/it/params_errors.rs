@@ -40,11 +40,14 @@ fn with_line(key: &str, line: &str) -> String {
         .join("\n")
 }
 
+/// A bad-file case: its name, the file text (None for a missing file), extra arguments, and
+/// what the message must name.
+type Case<'a> = (&'a str, Option<String>, Vec<&'a str>, Vec<&'a str>);
+
 #[test]
 fn bad_parameter_files_give_one_clear_message_and_status_2() {
     let dir = tempfile::tempdir().unwrap();
-    // (case, file text or None for a missing file, extra args, what the message must name)
-    let cases: Vec<(&str, Option<String>, Vec<&str>, Vec<&str>)> = vec![
+    let cases: Vec<Case> = vec![
         (
             "unknown key",
             Some(GOOD.replace("[catenary]\n", "[catenary]\nk_maxx = 1.0\n")),

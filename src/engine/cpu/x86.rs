@@ -529,6 +529,7 @@ impl<V: Real, const K: usize> Real for Wide<V, K> {
         Wide(r)
     }
     #[inline(always)]
+    #[allow(clippy::needless_range_loop)] // three arrays indexed alike, without a closure
     fn mul_add(self, a: Self, b: Self) -> Self {
         // A loop, not `from_fn`'s closure: a closure is compiled without the entry point's
         // target features, and the fused multiply-add intrinsic would not inline into it.
@@ -607,6 +608,18 @@ mod tests {
         a.to_f64().to_bits() == b.to_f64().to_bits() || (a.to_f64().is_nan() && b.to_f64().is_nan())
     }
 
+    /// An operation's name, its result on the lanes and the scalar operation.
+    type Unary<V> = (
+        &'static str,
+        V,
+        fn(<V as LaneBundle>::Elem) -> <V as LaneBundle>::Elem,
+    );
+    type Binary<V> = (
+        &'static str,
+        V,
+        fn(<V as LaneBundle>::Elem, <V as LaneBundle>::Elem) -> <V as LaneBundle>::Elem,
+    );
+
     /// Every `Real` operation of `V`, lane by lane, against the scalar's.
     fn check_against_scalar<V: LaneBundle>() {
         let xs = inputs::<V::Elem>();
@@ -614,7 +627,7 @@ mod tests {
         for shift in 0..xs.len() {
             let a = V::from_fn(|i| xs[(i + shift) % xs.len()]);
             let b = V::from_fn(|i| xs[(i * 7 + shift + 3) % xs.len()]);
-            let unary: [(&str, V, fn(V::Elem) -> V::Elem); 7] = [
+            let unary: [Unary<V>; 7] = [
                 ("sqrt", a.sqrt(), |x| x.sqrt()),
                 ("round", a.round(), |x| x.round()),
                 ("abs", a.abs(), |x| x.abs()),
@@ -643,7 +656,7 @@ mod tests {
                     );
                 }
             }
-            let binary: [(&str, V, fn(V::Elem, V::Elem) -> V::Elem); 7] = [
+            let binary: [Binary<V>; 7] = [
                 ("add", a + b, |x, y| x + y),
                 ("sub", a - b, |x, y| x - y),
                 ("mul", a * b, |x, y| x * y),

@@ -97,6 +97,7 @@ struct BatchPlan {
     chunk_align: u64,
     /// Steps per spectrum sample.
     decimation: u32,
+    precision: Precision,
 }
 
 impl BatchPlan {
@@ -235,15 +236,15 @@ impl GpuEngine {
         let mut guard = self.buffers.lock().unwrap_or_else(|p| p.into_inner());
         let buffers = self.ensure_buffers(&mut guard, plan.sizes());
         let pipeline = self.pipeline(kernel, precision)?;
-        self.upload(buffers, &model, params, &windows, &plan, precision);
+        self.upload(buffers, &model, params, &windows, &plan);
 
         let mut fold = BatchFold::new(&clocks, &windows, timing);
         let mut step = 0u64;
         while step <= last_step {
             let round = Round::from(step, last_step, span, plan.slots);
             step = round.dispatches.last().map_or(last_step, |&(_, end)| end) + 1;
-            self.encode_round(buffers, pipeline, kernel, &round, &rates, &plan, precision);
-            let values = self.read_round(buffers, &round, &plan, precision)?;
+            self.encode_round(buffers, pipeline, kernel, &round, &rates, &plan);
+            let values = self.read_round(buffers, &round, &plan)?;
             fold.add(&round, &values, &plan);
         }
         Ok(fold.finish())
@@ -285,6 +286,7 @@ impl GpuEngine {
             chunk_align: (std::mem::size_of::<ChunkUniform>() as u64)
                 .next_multiple_of(self.limits.min_uniform_buffer_offset_alignment.max(1) as u64),
             decimation: timing.decimation,
+            precision,
         })
     }
 
@@ -297,17 +299,19 @@ impl GpuEngine {
         params: &[&Params],
         windows: &[Timing],
         plan: &BatchPlan,
-        precision: Precision,
     ) {
         let kernel_clocks: Vec<Clock<f64>> = params
             .iter()
             .zip(windows)
-            .map(|(p, &w)| Clock::new(p, w, precision))
+            .map(|(p, &w)| Clock::new(p, w, plan.precision))
             .collect();
         self.queue
             .write_buffer(&buffers.instances, 0, &model.instances);
-        self.queue
-            .write_buffer(&buffers.clocks, 0, &buffer_bytes(&kernel_clocks, precision));
+        self.queue.write_buffer(
+            &buffers.clocks,
+            0,
+            &buffer_bytes(&kernel_clocks, plan.precision),
+        );
         if !model.rail.is_empty() {
             self.queue.write_buffer(&buffers.rail, 0, &model.rail);
         }
@@ -332,7 +336,6 @@ impl GpuEngine {
         round: &Round,
         rates: &[PhaseRates],
         plan: &BatchPlan,
-        precision: Precision,
     ) {
         let n = plan.instances;
         let align = plan.chunk_align as usize;
@@ -363,7 +366,7 @@ impl GpuEngine {
         self.queue.write_buffer(
             &buffers.phases,
             0,
-            &layout::reals_to_bytes(&phase_reals, precision),
+            &layout::reals_to_bytes(&phase_reals, plan.precision),
         );
 
         let mut encoder = self
@@ -401,7 +404,6 @@ impl GpuEngine {
         buffers: &Buffers,
         round: &Round,
         plan: &BatchPlan,
-        precision: Precision,
     ) -> Result<Vec<f64>, SimError> {
         let (block_bytes, series_bytes) = round.readback_bytes(plan);
         let slice = buffers.readback.slice(0..block_bytes + series_bytes);
@@ -420,7 +422,7 @@ impl GpuEngine {
             let view = slice.get_mapped_range().map_err(|e| {
                 SimError::Gpu(format!("adapter {}: readback: {e:?}", self.info.name))
             })?;
-            layout::reals_from_bytes(&view, precision)
+            layout::reals_from_bytes(&view, plan.precision)
         };
         buffers.readback.unmap();
         Ok(values)

@@ -12,7 +12,7 @@ use crate::stats::lowpass::{Butterworth, SectionState, MAX_SECTIONS};
 use crate::stats::Block;
 
 /// The low-pass of one instance as the kernel runs it (`shaders/common.wgsl` `Lowpass`): the
-/// sections' coefficients of [`ButterworthState`], identity sections beyond `sections`.
+/// sections' coefficients of [`ButterworthState`](crate::stats::lowpass::ButterworthState), identity sections beyond `sections`.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 #[repr(C)]
 pub struct Lowpass<T> {
@@ -75,7 +75,7 @@ impl Clock<f64> {
     /// The clock of `p`, whose own window is `window` ([`Timing::of`]), run in `precision`: its
     /// phase rates, its statistics window and, when `window` filters, its Butterworth cascade
     /// with each section's numerator formed again in `precision` (unit DC gain in the kernel's
-    /// own rounding, as [`ButterworthState`] does).
+    /// own rounding, as [`ButterworthState`](crate::stats::lowpass::ButterworthState) does).
     pub fn new(p: &Params, window: Timing, precision: Precision) -> Self {
         let rates = PhaseRates::of(p);
         let mut lowpass = Lowpass {

@@ -48,7 +48,7 @@ pub struct ModalNewmark {
 }
 
 impl ModalNewmark {
-    /// Coefficients for `rail` at time step `dt` [s] (positive, finite).
+    /// Coefficients for `rail` at time step `dt` \[s\] (positive, finite).
     pub fn new(rail: Arc<DynamicRail>, dt: f64) -> Result<Self, CoupledError> {
         if !(dt.is_finite() && dt > 0.0) {
             return Err(CoupledError::Invalid {
@@ -97,7 +97,7 @@ impl ModalNewmark {
     }
 
     /// The predictor of a step loaded on element `e` with shape functions `n`: returns
-    /// `Σ_j φ_j y_j` [m] (the rail's deflection at the load without the new load; y the free
+    /// `Σ_j φ_j y_j` \[m\] (the rail's deflection at the load without the new load; y the free
     /// solution) and `Σ_j φ_j² C_j` [m/N] (its compliance to the new load).
     #[inline]
     pub(crate) fn predict(&self, s: &ModalState, e: usize, n: &[f64; 4]) -> (f64, f64) {
@@ -114,7 +114,7 @@ impl ModalNewmark {
         (phi_y, compliance)
     }
 
-    /// The corrector: advances `s` to t_{n+1} under the force `force` [N] on element `e` at the
+    /// The corrector: advances `s` to t_{n+1} under the force `force` \[N\] on element `e` at the
     /// shape functions `n`.
     #[inline]
     pub(crate) fn correct(&self, s: &mut ModalState, e: usize, n: &[f64; 4], force: f64) {
@@ -131,7 +131,7 @@ impl ModalNewmark {
         }
     }
 
-    /// One step of the rail alone under a prescribed force `force` [N] at `x` [m] at t_{n+1}: the
+    /// One step of the rail alone under a prescribed force `force` \[N\] at `x` \[m\] at t_{n+1}: the
     /// same corrector as the coupled step (a moving load with no collector).
     pub fn step_force(&self, s: &mut ModalState, x: f64, force: f64) {
         let (e, xi) = self.rail.shape_at(x);
@@ -139,7 +139,7 @@ impl ModalNewmark {
         self.correct(s, e, &n, force);
     }
 
-    /// The rail's deviation Σ_j φ_j(x) q_j [m] at `x` in state `s`.
+    /// The rail's deviation Σ_j φ_j(x) q_j \[m\] at `x` in state `s`.
     pub fn deflection(&self, s: &ModalState, x: f64) -> f64 {
         let (e, xi) = self.rail.shape_at(x);
         let n = self.rail.shape_functions(xi);

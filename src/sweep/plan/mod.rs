@@ -4,7 +4,7 @@
 //! instances costs O(axes × values) memory, and a shard works on its own slice only.
 //!
 //! [`SweepPlan::from_file`] finds every fault of the sweep file itself before any simulation
-//! starts: unknown keys and wrong types (through [`ParamsBuilder`], so the message names the key
+//! starts: unknown keys and wrong types (through [`ParamsBuilder`](crate::params::ParamsBuilder), so the message names the key
 //! and value), empty axes, zip axes of unequal length, bad ranges, unknown or unavailable models.
 //! Whether each instance is a valid parameter set (each key, and what the model derives from
 //! them: [`crate::model::build()`]) is checked by [`SweepPlan::check`] over the ids a run will
