@@ -14,11 +14,13 @@ pub enum ParamError {
     },
     #[error("{origin}: {message}")]
     Parse { origin: String, message: String },
-    #[error("{origin}: unknown key `{key}` (value {value}); known keys: {known}")]
+    /// A key no parameter file accepts; `hint` is "did you mean `…`? " for a near one, or empty.
+    #[error("{origin}: unknown key `{key}` (value {value}); {hint}known keys: {known}")]
     UnknownKey {
         origin: String,
         key: String,
         value: String,
+        hint: String,
         known: String,
     },
     #[error("{origin}: key `{key}` = {value}: {reason}")]

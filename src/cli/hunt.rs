@@ -113,7 +113,7 @@ pub fn hunt(args: HuntArgs) -> Result<()> {
         outcome.batches
     );
     eprintln!(
-        "pantosweep: pantosweep report {} lists them by critical speed",
+        "pantosweep: `pantosweep report {}` lists them by critical speed",
         out.display()
     );
     Ok(())

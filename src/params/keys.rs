@@ -68,6 +68,36 @@ pub fn key(dotted: &str) -> Option<&'static Key> {
     index.get(dotted).map(|&i| &keys()[i])
 }
 
+/// The key nearest to `dotted` by edit distance (a typo of a key: at most 2 edits, and fewer
+/// than half its length), if there is one.
+pub fn nearest(dotted: &str) -> Option<String> {
+    keys()
+        .iter()
+        .map(|k| {
+            let name = k.dotted();
+            (edit_distance(dotted, &name), name)
+        })
+        .filter(|(d, name)| *d <= 2 && 2 * d < name.chars().count())
+        .min_by_key(|(d, _)| *d)
+        .map(|(_, name)| name)
+}
+
+/// Levenshtein distance between `a` and `b`, in characters.
+fn edit_distance(a: &str, b: &str) -> usize {
+    let b: Vec<char> = b.chars().collect();
+    let mut row: Vec<usize> = (0..=b.len()).collect();
+    for (i, ca) in a.chars().enumerate() {
+        let mut diagonal = row[0];
+        row[0] = i + 1;
+        for (j, &cb) in b.iter().enumerate() {
+            let above = row[j + 1];
+            row[j + 1] = (above + 1).min(row[j] + 1).min(diagonal + usize::from(ca != cb));
+            diagonal = above;
+        }
+    }
+    row[b.len()]
+}
+
 /// The sections, in file order.
 pub fn sections() -> Vec<&'static str> {
     let mut out: Vec<&'static str> = Vec::new();
@@ -202,6 +232,15 @@ mod tests {
         assert_eq!(keys[1].default, None);
         assert!(keys[1].extension);
         assert_eq!(keys[2].kind, "string");
+    }
+
+    #[test]
+    fn a_typo_finds_its_key_and_a_stranger_finds_none() {
+        assert_eq!(edit_distance("kitten", "sitting"), 3);
+        assert_eq!(edit_distance("", "ab"), 2);
+        assert_eq!(nearest("catenary.k_supprt").as_deref(), Some("catenary.k_support"));
+        assert_eq!(nearest("bogie.mas").as_deref(), Some("bogie.mass"));
+        assert_eq!(nearest("catenary.stiffness"), None);
     }
 
     #[test]

@@ -90,6 +90,20 @@ fn a_key_outside_the_table_is_refused() {
         .unwrap_err()
         .to_string();
     assert!(err.contains("unknown key `catenary.k_maxx`"), "{err}");
+    let err = b
+        .set_assignment("catenary.k_supprt=1e5", "--set")
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("did you mean `catenary.k_support`?"), "{err}");
+    // Every key of the section is listed, those without a default too.
+    for key in ["k_support", "ei", "mass_per_m", "spans", "modes", "contact_stiffness"] {
+        assert!(err.contains(&format!("catenary.{key}")), "{key} not listed: {err}");
+    }
+    let err = b
+        .set_assignment("catenary.stiffness=1e5", "--set")
+        .unwrap_err()
+        .to_string();
+    assert!(!err.contains("did you mean"), "no key is near: {err}");
 }
 
 #[test]
