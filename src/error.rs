@@ -14,13 +14,13 @@ pub enum ParamError {
     },
     #[error("{origin}: {message}")]
     Parse { origin: String, message: String },
-    /// A key no parameter file accepts; `hint` is "did you mean `…`? " for a near one, or empty.
-    #[error("{origin}: unknown key `{key}` (value {value}); {hint}known keys: {known}")]
+    /// A key no parameter file accepts; `known` suggests the nearest key, if one is near, and
+    /// lists the keys of its section.
+    #[error("{origin}: unknown key `{key}` (value {value}); {known}")]
     UnknownKey {
         origin: String,
         key: String,
         value: String,
-        hint: String,
         known: String,
     },
     #[error("{origin}: key `{key}` = {value}: {reason}")]

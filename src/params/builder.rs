@@ -99,10 +99,13 @@ impl ParamsBuilder {
             origin: origin.to_string(),
             key: dotted.to_string(),
             value: value.to_string(),
-            hint: super::keys::nearest(dotted)
-                .map(|k| format!("did you mean `{k}`? "))
-                .unwrap_or_default(),
-            known: known_keys_near(dotted),
+            known: format!(
+                "{}known keys: {}",
+                super::keys::nearest(dotted)
+                    .map(|k| format!("did you mean `{k}`? "))
+                    .unwrap_or_default(),
+                known_keys_near(dotted)
+            ),
         })?;
         // An integer where the default is a float is that float (TOML `k_max = 140000`).
         let value = match (&value, default_value) {

@@ -91,7 +91,9 @@ fn edit_distance(a: &str, b: &str) -> usize {
         row[0] = i + 1;
         for (j, &cb) in b.iter().enumerate() {
             let above = row[j + 1];
-            row[j + 1] = (above + 1).min(row[j] + 1).min(diagonal + usize::from(ca != cb));
+            row[j + 1] = (above + 1)
+                .min(row[j] + 1)
+                .min(diagonal + usize::from(ca != cb));
             diagonal = above;
         }
     }
@@ -238,7 +240,10 @@ mod tests {
     fn a_typo_finds_its_key_and_a_stranger_finds_none() {
         assert_eq!(edit_distance("kitten", "sitting"), 3);
         assert_eq!(edit_distance("", "ab"), 2);
-        assert_eq!(nearest("catenary.k_supprt").as_deref(), Some("catenary.k_support"));
+        assert_eq!(
+            nearest("catenary.k_supprt").as_deref(),
+            Some("catenary.k_support")
+        );
         assert_eq!(nearest("bogie.mas").as_deref(), Some("bogie.mass"));
         assert_eq!(nearest("catenary.stiffness"), None);
     }

@@ -121,6 +121,22 @@ pub fn pantosweep(args: &[&str], env: &[(&str, &str)]) -> std::process::Output {
     c.output().expect("the binary runs")
 }
 
+/// `pantosweep simulate ARGS --json`, which must succeed: the object it prints.
+pub fn simulate_json(args: &[&str]) -> serde_json::Value {
+    let out = command()
+        .arg("simulate")
+        .args(args)
+        .arg("--json")
+        .output()
+        .expect("the binary runs");
+    assert!(
+        out.status.success(),
+        "simulate {args:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).expect("simulate --json prints one JSON object")
+}
+
 /// `pantosweep run SWEEP --engine cpu --out OUT` with `extra` arguments.
 pub fn run_sweep(
     sweep: &std::path::Path,

@@ -96,8 +96,18 @@ fn a_key_outside_the_table_is_refused() {
         .to_string();
     assert!(err.contains("did you mean `catenary.k_support`?"), "{err}");
     // Every key of the section is listed, those without a default too.
-    for key in ["k_support", "ei", "mass_per_m", "spans", "modes", "contact_stiffness"] {
-        assert!(err.contains(&format!("catenary.{key}")), "{key} not listed: {err}");
+    for key in [
+        "k_support",
+        "ei",
+        "mass_per_m",
+        "spans",
+        "modes",
+        "contact_stiffness",
+    ] {
+        assert!(
+            err.contains(&format!("catenary.{key}")),
+            "{key} not listed: {err}"
+        );
     }
     let err = b
         .set_assignment("catenary.stiffness=1e5", "--set")

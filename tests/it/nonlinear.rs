@@ -592,27 +592,15 @@ fn a_failing_linkage_is_a_diverged_run() {
 
 #[test]
 fn simulate_nonlinear_json_has_the_linear_keys() {
-    let bin = env!("CARGO_BIN_EXE_pantosweep");
     let keys = |model: &str| {
-        let out = std::process::Command::new(bin)
-            .args([
-                "simulate",
-                "--model",
-                model,
-                "--speed-kmh",
-                "40",
-                "--json",
-                "--set",
-                "simulation.duration=2.5",
-            ])
-            .output()
-            .unwrap();
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-        let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        let v = crate::common::simulate_json(&[
+            "--model",
+            model,
+            "--speed-kmh",
+            "40",
+            "--set",
+            "simulation.duration=2.5",
+        ]);
         println!("{model}: {v}");
         let mut k: Vec<String> = v.as_object().unwrap().keys().cloned().collect();
         k.sort();

@@ -160,16 +160,7 @@ fn a_file_with_only_the_model_keys_runs_the_paper_mode() {
         "paper.toml",
         &paper_only.replace("duration = 20.0", "duration = 2.0"),
     );
-    let out = crate::common::command()
-        .args(["simulate", "--params", &path, "--json"])
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let v = crate::common::simulate_json(&["--params", &path]);
     for key in [
         "mean_n",
         "std_n",
