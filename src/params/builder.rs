@@ -280,13 +280,6 @@ fn default_excitation_mass(table: &mut toml::Table) {
     }
 }
 
-/// Keys that extensions add: they may be left out of a file (the key table's `extension` mark,
-/// [`super::keys`]). Every `frame.*` key is one (the `[frame]` section is needed by the nonlinear
-/// model only).
-pub fn is_extension_key(dotted: &str) -> bool {
-    super::keys::key(dotted).is_some_and(|k| k.extension)
-}
-
 /// The default of `dotted` from the key table, or a value of its type where it has none; `None`
 /// for a key a file does not accept.
 fn lookup_default(dotted: &str) -> Option<&'static toml::Value> {

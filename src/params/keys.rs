@@ -14,8 +14,8 @@
 //! indented under a key's comment continues its meaning. Every key of `[frame]` is an extension
 //! key (the section is needed by the nonlinear model only).
 //!
-//! `pantosweep keys` prints this table; the builder's required-key check
-//! ([`super::is_extension_key`]) reads it.
+//! `pantosweep keys` prints this table; the builder's required-key check, type lookup and
+//! unknown-key message read it ([`super::ParamsBuilder`]).
 
 use super::DEFAULT_COLLECTOR_TOML;
 use std::collections::HashMap;

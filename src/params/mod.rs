@@ -19,7 +19,7 @@ pub mod keys;
 pub mod rail;
 mod validate;
 
-pub use builder::{is_extension_key, parse_value, ParamsBuilder};
+pub use builder::{parse_value, ParamsBuilder};
 pub use frame::FrameParams;
 pub use rail::RailSpec;
 

@@ -182,16 +182,7 @@ fn a_result_file() -> PathBuf {
             "models = [\"linear\"]\nduration = 0.1\nskip = 0.0\n\n[[axis]]\nkey = \"simulation.speed_kmh\"\nvalues = [30.0, 40.0]\n",
         )
         .unwrap();
-        let run = crate::common::command()
-            .args(["run", sweep.to_str().unwrap(), "--engine", "cpu", "--out"])
-            .arg(&out)
-            .output()
-            .unwrap();
-        assert!(
-            run.status.success(),
-            "{}",
-            String::from_utf8_lossy(&run.stderr)
-        );
+        crate::common::run_sweep_ok(&sweep, &out, &[]);
     }
     out
 }

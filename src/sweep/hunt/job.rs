@@ -89,7 +89,11 @@ impl HuntJob<'_> {
 
     /// `OUT.parts/hunt=<key>`, this hunt's parts.
     pub fn parts_dir(&self) -> PathBuf {
-        self.parts_root().join(format!("hunt={}", self.key()))
+        self.parts_dir_of(&self.key())
+    }
+
+    fn parts_dir_of(&self, key: &str) -> PathBuf {
+        self.parts_root().join(format!("hunt={key}"))
     }
 
     /// Runs the hunt: every batch not kept from an earlier run, then the merge into OUT.
@@ -97,7 +101,7 @@ impl HuntJob<'_> {
     pub fn run(&self, done: &dyn Fn(BatchDone)) -> Result<HuntOutcome, SweepError> {
         refuse_existing(&self.out)?;
         let key = self.key();
-        let parts_dir = self.parts_dir();
+        let parts_dir = self.parts_dir_of(&key);
         if parts_dir.exists() && !self.resume {
             return Err(OutputError::Results {
                 path: parts_dir,
