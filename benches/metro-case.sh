@@ -1,4 +1,5 @@
-# The metro case of sweeps/metro-rigid-ocs.toml as `--set` arguments (sourced by the bench
+# The metro case of sweeps/metro-rigid-ocs.toml at 100 rail modes (the figures of docs/performance.md
+# were measured so; the sweep itself now keeps its default 200) as `--set` arguments (sourced by the bench
 # scripts): the 3-mass chain on the dynamic rail, 30 spans of 8 m, 100 modes, Δt 0.1 ms, the
 # 20 Hz filter, the window without 8 spans at either end.
 metro=(

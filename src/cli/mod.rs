@@ -4,6 +4,7 @@
 
 mod bench;
 mod catenary;
+mod converge;
 mod gpu;
 mod hunt;
 mod keys;
@@ -51,6 +52,9 @@ pub enum Command {
     Simulate(simulate::SimulateArgs),
     /// Print the modal frequencies of the linear system in contact with the rail.
     Modes(ParamArgs),
+    /// Run a case and its refinements (rail modes ×2, elements per span ×2, Δt/2) in one batch:
+    /// each statistic's relative change, and whether it is converged.
+    Converge(converge::ConvergeArgs),
     /// A Table-1-style summary (the seed's Table 1) at several speeds.
     Table(simulate::TableArgs),
     /// The rail's stiffness profile along a span (finite-element model of a physical rail).
@@ -79,6 +83,7 @@ impl Command {
         match self {
             Command::Simulate(a) => simulate::simulate(a),
             Command::Modes(a) => simulate::modes(a),
+            Command::Converge(a) => converge::converge(a),
             Command::Table(a) => simulate::table(a),
             Command::Run(a) => sweep::run(a),
             Command::Plan(a) => plan::plan(a),
@@ -203,6 +208,29 @@ pub(crate) fn print_out(text: &str) -> std::io::Result<bool> {
         Ok(()) => Ok(true),
         Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Ok(false),
         Err(e) => Err(e),
+    }
+}
+
+/// Prints on stderr, once each, the resolution warnings of `runs`
+/// ([`pantosweep::model::resolution::warnings`]): the first run's message for each key, with the
+/// number of runs it applies to.
+pub(crate) fn warn_resolution(runs: &[Params]) {
+    let mut first: Vec<(&'static str, String, usize)> = Vec::new();
+    for p in runs {
+        for w in pantosweep::model::resolution::warnings(p) {
+            match first.iter_mut().find(|(k, _, _)| *k == w.key) {
+                Some(entry) => entry.2 += 1,
+                None => first.push((w.key, w.message, 1)),
+            }
+        }
+    }
+    for (_, message, n) in first {
+        let of = if n > 1 && runs.len() > 1 {
+            format!(" ({n} of {} runs; the first shown)", runs.len())
+        } else {
+            String::new()
+        };
+        eprintln!("pantosweep: warning: {message}{of}");
     }
 }
 

@@ -98,6 +98,7 @@ fn check_series_path(path: &std::path::Path) -> Result<()> {
 
 pub fn simulate(args: SimulateArgs) -> Result<()> {
     let params = args.params.build_at_speed(args.speed_kmh)?;
+    super::warn_resolution(std::slice::from_ref(&params));
     // The time series is streamed to its file as the run goes (memory stays bounded).
     let mut series = match &args.timeseries {
         Some(path) => {
@@ -157,6 +158,7 @@ pub fn table(args: TableArgs) -> Result<()> {
         .iter()
         .map(|&v| args.params.build_at_speed(Some(v)))
         .collect::<Result<_, _>>()?;
+    super::warn_resolution(&runs);
     let (engine, precision) = super::engine_for(args.engine, args.precision.requested())?;
     let results = engine.run_linear(&runs, precision, &|_| {})?;
     // The nonlinear model on the CPU (each speed one rayon task), beside the linear one.
@@ -232,11 +234,15 @@ pub fn modes(args: ParamArgs) -> Result<()> {
                 .take(8)
                 .map(|m| format!("{:.3} Hz ({:.0} %)", m.hz, 100.0 * m.collector_share))
                 .collect();
+            let hz = |w: f64| w / std::f64::consts::TAU;
             println!(
-                "coupled with the dynamic rail ({} rail modes from {:.3} Hz), contact at x = \
-                 {x:.3} m (the statistics window's middle):",
+                "coupled with the dynamic rail ({} of its {} rail modes, {:.3} to {:.3} Hz; the \
+                 run's band {:.1} Hz), contact at x = {x:.3} m (the statistics window's middle):",
                 rail.modes(),
-                rail.omegas()[0] / std::f64::consts::TAU,
+                spec.free_dofs(),
+                hz(rail.omegas()[0]),
+                hz(rail.omegas()[rail.modes() - 1]),
+                pantosweep::model::resolution::band_hz(&p),
             );
             println!(
                 "  lowest modes: {}",

@@ -96,6 +96,13 @@ pub fn run(args: RunArgs) -> Result<()> {
     );
     // SIGTERM or Ctrl-C stops the run after the part being written; a second one ends it at
     // once (its parts are still whole).
+    // The resolution warnings of the extreme instances (those of a speed or filter sweep's
+    // ends, where a too-coarse mesh or mode set shows first).
+    let extremes = plan.instances(pantosweep::sweep::plan::ids_of(&plan.extreme_ids()));
+    if let Ok(extremes) = extremes {
+        let params: Vec<_> = extremes.into_iter().map(|i| i.params).collect();
+        super::warn_resolution(&params);
+    }
     let signals = super::stop::StopSignals::install()?;
     let stop = std::sync::Arc::clone(&signals.stop);
     let opts = RunOptions {
@@ -147,6 +154,9 @@ pub fn run(args: RunArgs) -> Result<()> {
                 m.display()
             );
         }
+    }
+    if plan.check_convergence && !outcome.already_complete {
+        super::converge::check_sweep(&plan, &engine)?;
     }
     Ok(())
 }

@@ -197,6 +197,7 @@ pub fn build(p: &Params) -> Result<BuiltModel, ModelError> {
         None => None,
     };
     let catenary = Catenary::with_rail(&params.catenary, rail.as_ref());
+    resolve_default_modes(&mut params);
     check_extensions(&params)?;
     let limit = stability_limit(&params);
     if params.simulation.dt > limit {
@@ -212,6 +213,25 @@ pub fn build(p: &Params) -> Result<BuiltModel, ModelError> {
         rail,
         stability_limit: limit,
     })
+}
+
+/// A dynamic rail without `catenary.modes` gets the default count
+/// ([`super::resolution::default_modes`]). Where the count cannot be made (a faulty collector
+/// or rail), the checks after this name the fault.
+fn resolve_default_modes(p: &mut Params) {
+    use super::resolution::{default_modes, DefaultModesError};
+    if p.catenary.model != RailModel::Dynamic || p.catenary.modes.is_some() {
+        return;
+    }
+    if ChainSpec::of(&p.pantograph).validate().is_err() {
+        return;
+    }
+    match default_modes(p) {
+        Ok(n) => p.catenary.modes = Some(n as u32),
+        // The rail's own check reports its fault (any count would do to reach it).
+        Err(DefaultModesError::Rail(_)) => p.catenary.modes = Some(1),
+        Err(DefaultModesError::Missing(_)) => {}
+    }
 }
 
 fn rail_error(spec: &RailSpec, fault: FemError) -> ModelError {
@@ -295,8 +315,8 @@ pub fn check_nonlinear(p: &Params) -> Result<(), ModelError> {
 }
 
 fn check_dynamic_rail(p: &Params) -> Result<(), ModelError> {
-    let needs = "catenary.model = \"dynamic\" needs it (ei, mass_per_m, k_support, spans, \
-                 contact_stiffness and modes have no default)";
+    let needs = "catenary.model = \"dynamic\" needs it (ei, mass_per_m, k_support, spans and \
+                 contact_stiffness have no default)";
     let spec = DynamicRailSpec::of(&p.catenary)
         .map_err(|key| ModelError::invalid(key, "(missing)", needs))?;
     let ph = &p.pantograph;

@@ -10,6 +10,7 @@
 //! - [`frame`]: the nonlinear multibody frame, its kinematics and linearisation;
 //! - [`modes`]: the coupled modes of a linear collector in contact with the rail;
 //! - [`rail_dynamic`]: the rail as a beam on mass–spring–damper brackets, reduced to its modes;
+//! - [`resolution`]: a dynamic-rail run's default mode count and its too-coarse warnings;
 
 pub mod build;
 pub mod catenary;
@@ -21,6 +22,7 @@ pub mod modes;
 pub mod pantograph;
 pub mod rail_dynamic;
 pub mod rail_fem;
+pub mod resolution;
 pub mod track;
 
 pub use build::{build, validated, BuiltModel, ModelError};

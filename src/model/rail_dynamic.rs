@@ -141,7 +141,8 @@ pub fn key_of(field: &str) -> String {
 impl DynamicRailSpec {
     /// The dynamic rail `c` describes (`catenary.model = "dynamic"`), or the first key it
     /// lacks: `ei`, `mass_per_m`, `k_support`, `spans`, `contact_stiffness` (checked here though
-    /// not a field: the coupled model needs it) and `modes` have no default.
+    /// not a field: the coupled model needs it) and `modes` have no default here (building the
+    /// model puts [`crate::model::resolution::default_modes`] in place of a missing count).
     pub fn of(c: &crate::params::CatenaryParams) -> Result<Self, &'static str> {
         let ei = c.ei.ok_or("catenary.ei")?;
         let mass_per_m = c.mass_per_m.ok_or("catenary.mass_per_m")?;
@@ -573,6 +574,29 @@ impl DynamicRail {
             joints: &self.mesh.inside,
         }
     }
+}
+
+/// Every natural frequency of the FE rail of `spec`, Hz, ascending (all its free dofs, whatever
+/// `spec.modes`), computed once per rail (the eigenvalues alone, no reduction) and shared: the
+/// default mode count ([`crate::model::resolution::default_modes`]) reads them.
+pub fn natural_frequencies_hz(spec: &DynamicRailSpec) -> Result<Arc<Vec<f64>>, DynamicRailError> {
+    use std::collections::HashMap;
+    use std::sync::{Mutex, OnceLock};
+    type Cache = Mutex<HashMap<[u64; 14], Arc<Vec<f64>>>>;
+    static CACHE: OnceLock<Cache> = OnceLock::new();
+    let cache = CACHE.get_or_init(|| Mutex::new(HashMap::new()));
+    let unreduced = DynamicRailSpec { modes: 1, ..*spec };
+    unreduced.validate()?;
+    let key = unreduced.key();
+    if let Some(hit) = cache.lock().expect("cache lock").get(&key) {
+        return Ok(Arc::clone(hit));
+    }
+    let hz = Arc::new(assembly::frequencies_hz(
+        &unreduced,
+        &Mesh::new(&unreduced),
+    )?);
+    let mut guard = cache.lock().expect("cache lock");
+    Ok(Arc::clone(guard.entry(key).or_insert(hz)))
 }
 
 /// The reduced rail of `spec`, built once per distinct spec (keyed by the bits of every field)

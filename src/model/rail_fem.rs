@@ -551,16 +551,7 @@ pub(crate) fn generalized_eigen(
     kmat: &DMatrix<f64>,
     mmat: DMatrix<f64>,
 ) -> Result<(Vec<f64>, DMatrix<f64>), FemError> {
-    let l = Cholesky::new(mmat)
-        .ok_or(FemError::NotPositiveDefinite("mass"))?
-        .unpack();
-    let x = l
-        .solve_lower_triangular(kmat)
-        .ok_or(FemError::NotPositiveDefinite("mass"))?; // L⁻¹ K
-    let mut a = l
-        .solve_lower_triangular(&x.transpose())
-        .ok_or(FemError::NotPositiveDefinite("mass"))?; // L⁻¹ K L⁻ᵀ
-    a = (&a + a.transpose()) * 0.5;
+    let (l, a) = standard_form(kmat, mmat)?;
     let eig = SymmetricEigen::new(a);
     let mut order: Vec<usize> = (0..eig.eigenvalues.len()).collect();
     order.sort_by(|&i, &j| eig.eigenvalues[i].total_cmp(&eig.eigenvalues[j]));
@@ -571,6 +562,35 @@ pub(crate) fn generalized_eigen(
         .solve_upper_triangular(&psi)
         .ok_or(FemError::NotPositiveDefinite("mass"))?; // L⁻ᵀ Ψ
     Ok((values, phi))
+}
+
+/// The eigenvalues `ω²` [rad²/s²] of [`generalized_eigen`] alone, ascending (no eigenvectors:
+/// several times cheaper).
+pub(crate) fn generalized_eigenvalues(
+    kmat: &DMatrix<f64>,
+    mmat: DMatrix<f64>,
+) -> Result<Vec<f64>, FemError> {
+    let (_, a) = standard_form(kmat, mmat)?;
+    let mut values: Vec<f64> = a.symmetric_eigenvalues().iter().copied().collect();
+    values.sort_by(f64::total_cmp);
+    Ok(values)
+}
+
+/// The Cholesky factor L of `M = L Lᵀ` and the symmetric `L⁻¹ K L⁻ᵀ`.
+fn standard_form(
+    kmat: &DMatrix<f64>,
+    mmat: DMatrix<f64>,
+) -> Result<(DMatrix<f64>, DMatrix<f64>), FemError> {
+    let l = Cholesky::new(mmat)
+        .ok_or(FemError::NotPositiveDefinite("mass"))?
+        .unpack();
+    let x = l
+        .solve_lower_triangular(kmat)
+        .ok_or(FemError::NotPositiveDefinite("mass"))?; // L⁻¹ K
+    let a = l
+        .solve_lower_triangular(&x.transpose())
+        .ok_or(FemError::NotPositiveDefinite("mass"))?; // L⁻¹ K L⁻ᵀ
+    Ok((l, (&a + a.transpose()) * 0.5))
 }
 
 /// A physically plausible aluminium conductor rail for a monorail, tuned to the default

@@ -138,7 +138,8 @@ pub struct CatenaryParams {
     /// Extension, dynamic: k_c, penalty stiffness between head and rail, N/m.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub contact_stiffness: Option<f64>,
-    /// Extension, dynamic: rail modes retained.
+    /// Extension, dynamic: rail modes retained; `None`: building the model puts the default
+    /// count in place ([`crate::model::resolution::default_modes`]).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub modes: Option<u32>,
     /// Extension, dynamic: damper of one bracket to ground, N·s/m.
@@ -194,7 +195,7 @@ fn is_zero_count(v: &u32) -> bool {
 }
 
 fn default_elements_per_span() -> u32 {
-    4
+    8
 }
 
 impl CatenaryParams {

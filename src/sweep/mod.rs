@@ -9,6 +9,7 @@
 //! [`plan::SweepPlan::check`] before a run writes anything; each names the file, the line or
 //! key, and the value.
 
+pub mod converge;
 pub mod hunt;
 pub mod plan;
 pub mod run;

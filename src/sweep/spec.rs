@@ -79,6 +79,9 @@ pub struct SweepSpec {
     pub skip: Option<Spanned<f64>>,
     /// Instances per part file; default [`DEFAULT_CHUNK_SIZE`].
     pub chunk_size: Option<Spanned<i64>>,
+    /// After the run, check the convergence of the extreme instances (`pantosweep converge` at
+    /// 1 %), warning for each one that is not converged; default false.
+    pub check_convergence: Option<bool>,
 }
 
 /// Instances per part file when the sweep file does not say.

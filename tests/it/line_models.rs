@@ -270,7 +270,6 @@ fn every_new_key_rejects_its_bad_values_by_name() {
             without("catenary.contact_stiffness"),
             "catenary.contact_stiffness",
         ),
-        (without("catenary.modes"), "catenary.modes"),
         (without("catenary.mass_per_m"), "catenary.mass_per_m"),
         (with(&["catenary.spans=0"]), "catenary.spans"),
         (with(&["catenary.modes=100000"]), "catenary.modes"),

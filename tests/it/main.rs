@@ -4,6 +4,7 @@
 mod chain;
 mod commands;
 mod common;
+mod converge;
 mod engine_cpu;
 mod excitation_mass;
 mod frame;

@@ -1,7 +1,9 @@
 //! Mesh, FE assembly, modal reduction and static sag of [`super::DynamicRail`].
 
 use super::{DynamicRailError, DynamicRailSpec};
-use crate::model::rail_fem::{element_mass, element_stiffness, generalized_eigen, hermite};
+use crate::model::rail_fem::{
+    element_mass, element_stiffness, generalized_eigen, generalized_eigenvalues, hermite,
+};
 use nalgebra::{Cholesky, DMatrix, DVector, Dyn};
 
 /// A joint closer than this (relative to the element length) to a node sits on the node.
@@ -262,6 +264,21 @@ pub(super) struct Modal {
     pub zetas: Vec<f64>,
     pub coupling: f64,
     pub table: Vec<f64>,
+}
+
+/// Every natural frequency of the FE rail, Hz, ascending (`spec.modes` plays no part).
+pub(super) fn frequencies_hz(
+    spec: &DynamicRailSpec,
+    mesh: &Mesh,
+) -> Result<Vec<f64>, DynamicRailError> {
+    let (free, n) = mesh.dof_map(mesh.rigid);
+    let [k, m, _] = assemble(spec, mesh, &free, n);
+    let values = generalized_eigenvalues(&k, m)
+        .map_err(|_| DynamicRailError::NotPositiveDefinite("mass"))?;
+    Ok(values
+        .into_iter()
+        .map(|w2| w2.max(0.0).sqrt() / std::f64::consts::TAU)
+        .collect())
 }
 
 /// Modal reduction: the lowest `spec.modes` modes, mass-normalised, ω² as Rayleigh quotients,

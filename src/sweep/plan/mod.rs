@@ -112,6 +112,9 @@ pub struct SweepPlan {
     pub precision: Precision,
     /// Instances per part file.
     pub chunk_size: usize,
+    /// `check_convergence = true`: the run checks its extreme instances' convergence. Not part
+    /// of the hash (the results do not depend on it).
+    pub check_convergence: bool,
     space: Space,
     generator: Generator,
     hash: String,
@@ -235,6 +238,14 @@ impl SweepPlan {
             .unwrap_or(Ok(()))
     }
 
+    /// The ids of the plan's extreme instances, ascending: a product's corners (each axis at its
+    /// first or last value; the first six axes' corners at most, the others at their first
+    /// value), a zip's first and last instance, and for a hypercube the samples in the lowest
+    /// and the highest stratum of each axis.
+    pub fn extreme_ids(&self) -> Vec<u64> {
+        self.space.extreme_ids()
+    }
+
     /// The canonical text the hash is taken over (format 2: the module doc).
     pub fn canonical(&self) -> String {
         let models: Vec<&str> = self.models.iter().map(|m| m.name()).collect();
@@ -266,6 +277,11 @@ pub fn ids(range: std::ops::Range<u64>) -> impl IndexedParallelIterator<Item = u
     (range.start as usize..range.end as usize)
         .into_par_iter()
         .map(|k| k as u64)
+}
+
+/// The ids in `list`, as a parallel iterator for [`SweepPlan::instances`].
+pub fn ids_of(list: &[u64]) -> impl IndexedParallelIterator<Item = u64> + '_ {
+    list.par_iter().copied()
 }
 
 fn hash_hex(text: &str) -> String {

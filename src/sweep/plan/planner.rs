@@ -192,6 +192,7 @@ impl Planner<'_> {
             engine,
             precision,
             chunk_size,
+            check_convergence: spec.check_convergence.unwrap_or(false),
             space,
             generator,
             hash: String::new(),

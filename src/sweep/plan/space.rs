@@ -45,6 +45,39 @@ impl Space {
         }
     }
 
+    /// The extreme instances, ascending: a product's corners (each axis at its first or last
+    /// value; at most 2⁶ of them, the first six axes' corners with the others at their first
+    /// value), a zip's first and last instance, and for a hypercube the samples in the lowest
+    /// and the highest stratum of each axis.
+    pub(super) fn extreme_ids(&self) -> Vec<u64> {
+        let mut ids: Vec<u64> = match self {
+            Space::Product(lists) => {
+                let lens: Vec<u64> = lists.iter().map(|l| l.len() as u64).collect();
+                let free = lens.len().min(6);
+                (0..1u64 << free)
+                    .map(|corner| {
+                        lens.iter().enumerate().fold(0u64, |id, (j, &n)| {
+                            let last = j < free && corner >> j & 1 == 1;
+                            id * n + if last { n - 1 } else { 0 }
+                        })
+                    })
+                    .collect()
+            }
+            Space::Zip(_) => vec![0, self.len().saturating_sub(1)],
+            Space::Lhs(h) => h
+                .strata
+                .iter()
+                .flat_map(|s| {
+                    let at = |k: u32| s.iter().position(|&v| v == k).unwrap_or(0) as u64;
+                    [at(0), at(h.samples as u32 - 1)]
+                })
+                .collect(),
+        };
+        ids.sort_unstable();
+        ids.dedup();
+        ids
+    }
+
     /// Appends the axes' lines of the canonical text: per axis its key and values as JSON (for
     /// the hypercube its range, after a line with the sample count and seed).
     pub(super) fn canonical(&self, keys: &[String], s: &mut String) {

@@ -1,0 +1,152 @@
+//! The numerical resolution of a dynamic-rail run (docs/model.md §6, "Numerical resolution"):
+//! how many rail modes it keeps by default, and when its modes or its mesh are too coarse for the
+//! band the run excites and measures. `pantosweep converge` measures what these rules estimate.
+//!
+//! # The band
+//!
+//! A run's band f_b \[Hz\] is the larger of the low-pass cut-off (`simulation.lowpass_hz`, 0 when
+//! off) and the collector's highest mode in contact with the rail ([`super::modes_hz`]): the
+//! statistics see the force up to the cut-off, and the collector's modes are what the contact
+//! excites whatever the filter.
+//!
+//! # The rules
+//!
+//! - **Modes.** Without `catenary.modes` the rail keeps every mode up to [`MODES_BAND_FACTOR`] ×
+//!   f_b, the count rounded up to a multiple of [`MODES_ROUNDING`] (so that a sweep of collectors
+//!   shares few distinct rails: each is one FE reduction) and at most the FE model's free dofs.
+//!   The factor is large because the retained modes also carry the rail's *static* compliance
+//!   at the moving contact, which converges slowly with the count (the dropped modes' share,
+//!   Σ φ_j(x)² / ω_j², falls off as 1/ω²).
+//! - **Warning, modes.** A run whose highest retained mode lies below [`MODES_WARN_FACTOR`] × f_b
+//!   (and that does not keep every mode) is warned about: on the shipped metro rail that is
+//!   where σ moves by more than 1 % when the modes are doubled.
+//! - **Warning, mesh.** The collector passes the rail's elements at V/h (h the element length).
+//!   The Hermite interpolation of the moving contact repeats at that frequency, a parasitic
+//!   excitation; a run with V/h below [`MESH_WARN_FACTOR`] × f_b is warned about, with the
+//!   `elements_per_span` that would lift it out of the band.
+
+use super::modes_hz;
+use super::rail_dynamic::{natural_frequencies_hz, shared_rail, DynamicRailError, DynamicRailSpec};
+use crate::params::{Params, RailModel};
+
+/// The default keeps the rail modes up to this multiple of the band.
+pub const MODES_BAND_FACTOR: f64 = 10.0;
+
+/// The default mode count is rounded up to a multiple of this.
+pub const MODES_ROUNDING: usize = 10;
+
+/// A run whose highest retained rail mode is below this multiple of the band is warned about.
+pub const MODES_WARN_FACTOR: f64 = 5.0;
+
+/// A run whose element-passing frequency V/h is below this multiple of the band is warned about.
+pub const MESH_WARN_FACTOR: f64 = 0.5;
+
+/// The run's band f_b, Hz (the module doc): max(low-pass cut-off, the collector's highest mode).
+pub fn band_hz(p: &Params) -> f64 {
+    modes_hz(p)
+        .into_iter()
+        .filter(|f| f.is_finite())
+        .fold(p.simulation.lowpass_hz.max(0.0), f64::max)
+}
+
+/// The default number of rail modes of `p`'s dynamic rail (the module doc), whatever
+/// `catenary.modes` says: the modes up to [`MODES_BAND_FACTOR`] × [`band_hz`], rounded up to a
+/// multiple of [`MODES_ROUNDING`], between 1 and the free dofs. `p` needs its rail's keys (the
+/// mode count aside) and K_max, K_min in place.
+pub fn default_modes(p: &Params) -> Result<usize, DefaultModesError> {
+    let mut c = p.catenary.clone();
+    c.modes = Some(1);
+    let spec = DynamicRailSpec::of(&c).map_err(DefaultModesError::Missing)?;
+    let hz = natural_frequencies_hz(&spec).map_err(DefaultModesError::Rail)?;
+    Ok(modes_up_to(&hz, MODES_BAND_FACTOR * band_hz(p)))
+}
+
+/// The count of `hz` (ascending) at or below `cut_hz`, rounded up to a multiple of
+/// [`MODES_ROUNDING`], between 1 and `hz.len()`.
+fn modes_up_to(hz: &[f64], cut_hz: f64) -> usize {
+    let below = hz.partition_point(|&f| f <= cut_hz);
+    below
+        .div_ceil(MODES_ROUNDING)
+        .saturating_mul(MODES_ROUNDING)
+        .clamp(1, hz.len())
+}
+
+/// Why [`default_modes`] could not count.
+#[derive(Debug, Clone, PartialEq)]
+pub enum DefaultModesError {
+    /// A key the dynamic rail needs (its name).
+    Missing(&'static str),
+    /// The rail's FE model is not valid.
+    Rail(DynamicRailError),
+}
+
+/// A numerical choice of a run that is too coarse for its band (the module doc).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ResolutionWarning {
+    /// The key to raise: `catenary.modes` or `catenary.elements_per_span`.
+    pub key: &'static str,
+    /// What is wrong and what to do, one line.
+    pub message: String,
+}
+
+/// The [`ResolutionWarning`]s of `p` (a built parameter set; none off the dynamic rail).
+pub fn warnings(p: &Params) -> Vec<ResolutionWarning> {
+    if p.catenary.model != RailModel::Dynamic {
+        return Vec::new();
+    }
+    let Ok(spec) = DynamicRailSpec::of(&p.catenary) else {
+        return Vec::new();
+    };
+    let Ok(rail) = shared_rail(&spec) else {
+        return Vec::new();
+    };
+    let band = band_hz(p);
+    let mut out = Vec::new();
+    let top = rail.omegas().last().copied().unwrap_or(0.0) / std::f64::consts::TAU;
+    if rail.modes() < spec.free_dofs() && top < MODES_WARN_FACTOR * band {
+        out.push(ResolutionWarning {
+            key: "catenary.modes",
+            message: format!(
+                "catenary.modes = {}: the highest retained rail mode, {top:.1} Hz, is below \
+                 {MODES_WARN_FACTOR} × the run's band of {band:.1} Hz (the low-pass cut-off or \
+                 the collector's highest mode); the statistics may be off by several %. Raise \
+                 it, or leave it out (the default keeps the modes up to {MODES_BAND_FACTOR} × \
+                 the band), and check with `pantosweep converge`",
+                rail.modes()
+            ),
+        });
+    }
+    let v = p.simulation.speed_kmh / 3.6;
+    let h = rail.element_length();
+    let passing = v / h;
+    if passing < MESH_WARN_FACTOR * band {
+        let needed = (MESH_WARN_FACTOR * band * spec.span / v).ceil().max(1.0);
+        out.push(ResolutionWarning {
+            key: "catenary.elements_per_span",
+            message: format!(
+                "catenary.elements_per_span = {}: at {} km/h the collector passes the {h:.3} m \
+                 elements at {passing:.1} Hz, inside the run's band of {band:.1} Hz, where the \
+                 mesh's parasitic excitation counts; use at least {needed} elements per span \
+                 and check with `pantosweep converge`",
+                spec.elements_per_span, p.simulation.speed_kmh
+            ),
+        });
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_default_count_rounds_up_to_whole_tens_within_the_dofs() {
+        let hz: Vec<f64> = (1..=95).map(f64::from).collect();
+        assert_eq!(modes_up_to(&hz, 0.5), 1);
+        assert_eq!(modes_up_to(&hz, 10.0), 10);
+        assert_eq!(modes_up_to(&hz, 10.5), 10);
+        assert_eq!(modes_up_to(&hz, 11.0), 20);
+        assert_eq!(modes_up_to(&hz, 91.0), 95);
+        assert_eq!(modes_up_to(&hz, 1e9), 95);
+    }
+}
