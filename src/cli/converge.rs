@@ -68,7 +68,7 @@ pub fn converge(args: ConvergeArgs) -> Result<()> {
         pantosweep::model::build::check_nonlinear(&base).map_err(|e| InputError(e.to_string()))?;
     }
     let study = Study::plan(&base, &choices, args.levels).map_err(|e| InputError(e.to_string()))?;
-    super::warn_resolution(std::slice::from_ref(&base));
+    super::warn_about(std::slice::from_ref(&base));
     let runs = study.runs();
     let started = Instant::now();
     let (results, engine_name) = match args.model {
@@ -194,7 +194,8 @@ fn label(name: &str) -> &'static str {
 
 /// One line: converged to the tolerance, or the choices to raise.
 pub(crate) fn verdict(r: &Report) -> String {
-    let pct = 100.0 * r.tolerance;
+    // 0.07 prints as 7, not 7.000000000000001.
+    let pct = (100.0 * r.tolerance * 1e9).round() / 1e9;
     if r.converged {
         return format!("converged to {pct} %: no statistic changed by more under any refinement");
     }
@@ -231,15 +232,21 @@ pub(crate) fn verdict(r: &Report) -> String {
     format!("not converged to {pct} %: {}", raise.join("; "))
 }
 
-/// A sweep's `check_convergence`: every extreme instance of `plan` ([`SweepPlan::extreme_ids`])
-/// studied at 1 % with each model of the plan, all in one batch per model on `engine`; a warning
-/// on stderr for each instance that is not converged, and a summary line.
+/// A sweep's `check_convergence`: every extreme instance of `plan` that `shard` owns
+/// ([`SweepPlan::extreme_ids`]; the shards of a job array share the corners out) studied at 1 %
+/// with each model of the plan, all in one batch per model on `engine`; a warning on stderr for
+/// each instance that is not converged, and a summary line.
 pub(crate) fn check_sweep(
     plan: &pantosweep::sweep::plan::SweepPlan,
     engine: &pantosweep::engine::Engine,
+    shard: &pantosweep::sweep::shard::Shard,
 ) -> Result<()> {
     const TOLERANCE: f64 = 0.01;
-    let ids = plan.extreme_ids();
+    let mut ids = plan.extreme_ids();
+    ids.retain(|&id| shard.owns(id));
+    if ids.is_empty() {
+        return Ok(());
+    }
     let instances = plan.instances(pantosweep::sweep::plan::ids_of(&ids))?;
     let started = Instant::now();
     let mut checked = 0;

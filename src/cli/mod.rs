@@ -211,16 +211,23 @@ pub(crate) fn print_out(text: &str) -> std::io::Result<bool> {
     }
 }
 
-/// Prints on stderr, once each, the resolution warnings of `runs`
-/// ([`pantosweep::model::resolution::warnings`]): the first run's message for each key, with the
+/// Prints on stderr, once each, the warnings about `runs`: values outside their usual range
+/// ([`pantosweep::params::plausible`]) and a too-coarse dynamic rail
+/// ([`pantosweep::model::resolution::warnings`]); the first run's message for each key, with the
 /// number of runs it applies to.
-pub(crate) fn warn_resolution(runs: &[Params]) {
+pub(crate) fn warn_about(runs: &[Params]) {
     let mut first: Vec<(&'static str, String, usize)> = Vec::new();
     for p in runs {
-        for w in pantosweep::model::resolution::warnings(p) {
-            match first.iter_mut().find(|(k, _, _)| *k == w.key) {
+        let implausible = pantosweep::params::plausible::implausible(p)
+            .into_iter()
+            .map(|i| (i.usual.key, i.to_string()));
+        let coarse = pantosweep::model::resolution::warnings(p)
+            .into_iter()
+            .map(|w| (w.key, w.message));
+        for (key, message) in implausible.chain(coarse) {
+            match first.iter_mut().find(|(k, _, _)| *k == key) {
                 Some(entry) => entry.2 += 1,
-                None => first.push((w.key, w.message, 1)),
+                None => first.push((key, message, 1)),
             }
         }
     }

@@ -98,7 +98,7 @@ fn check_series_path(path: &std::path::Path) -> Result<()> {
 
 pub fn simulate(args: SimulateArgs) -> Result<()> {
     let params = args.params.build_at_speed(args.speed_kmh)?;
-    super::warn_resolution(std::slice::from_ref(&params));
+    super::warn_about(std::slice::from_ref(&params));
     // The time series is streamed to its file as the run goes (memory stays bounded).
     let mut series = match &args.timeseries {
         Some(path) => {
@@ -158,7 +158,7 @@ pub fn table(args: TableArgs) -> Result<()> {
         .iter()
         .map(|&v| args.params.build_at_speed(Some(v)))
         .collect::<Result<_, _>>()?;
-    super::warn_resolution(&runs);
+    super::warn_about(&runs);
     let (engine, precision) = super::engine_for(args.engine, args.precision.requested())?;
     let results = engine.run_linear(&runs, precision, &|_| {})?;
     // The nonlinear model on the CPU (each speed one rayon task), beside the linear one.

@@ -101,7 +101,7 @@ pub fn run(args: RunArgs) -> Result<()> {
     let extremes = plan.instances(pantosweep::sweep::plan::ids_of(&plan.extreme_ids()));
     if let Ok(extremes) = extremes {
         let params: Vec<_> = extremes.into_iter().map(|i| i.params).collect();
-        super::warn_resolution(&params);
+        super::warn_about(&params);
     }
     let signals = super::stop::StopSignals::install()?;
     let stop = std::sync::Arc::clone(&signals.stop);
@@ -156,7 +156,7 @@ pub fn run(args: RunArgs) -> Result<()> {
         }
     }
     if plan.check_convergence && !outcome.already_complete {
-        super::converge::check_sweep(&plan, &engine)?;
+        super::converge::check_sweep(&plan, &engine, &opts.shard)?;
     }
     Ok(())
 }

@@ -71,7 +71,11 @@ pub enum ModelError {
 }
 
 impl ModelError {
-    fn invalid(key: impl Into<String>, value: impl ToString, reason: impl Into<String>) -> Self {
+    pub(crate) fn invalid(
+        key: impl Into<String>,
+        value: impl ToString,
+        reason: impl Into<String>,
+    ) -> Self {
         ModelError::Invalid {
             key: key.into(),
             value: value.to_string(),

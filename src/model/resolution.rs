@@ -18,12 +18,15 @@
 //!   at the moving contact, which converges slowly with the count (the dropped modes' share,
 //!   Σ φ_j(x)² / ω_j², falls off as 1/ω²).
 //! - **Warning, modes.** A run whose highest retained mode lies below [`MODES_WARN_FACTOR`] × f_b
-//!   (and that does not keep every mode) is warned about: on the shipped metro rail that is
-//!   where σ moves by more than 1 % when the modes are doubled.
-//! - **Warning, mesh.** The collector passes the rail's elements at V/h (h the element length).
-//!   The Hermite interpolation of the moving contact repeats at that frequency, a parasitic
-//!   excitation; a run with V/h below [`MESH_WARN_FACTOR`] × f_b is warned about, with the
-//!   `elements_per_span` that would lift it out of the band.
+//!   (and that does not keep every mode) is warned about: on the shipped metro rail the error of
+//!   σ falls off roughly as f_top^−1.5 (6 % at 2.4 f_b, 0.7 % at 10 f_b) and crosses 1 % near
+//!   8 f_b.
+//! - **Warning, mesh.** Elements longer than [`MESH_WARN_FACTOR`] × the bending wavelength
+//!   λ = 2π (EI / (ρA ω²))^¼ (the free beam's flexural wave, brackets and joints left out) at
+//!   f = min(f_top, [`MODES_BAND_FACTOR`] × f_b), the highest frequency the run resolves, cannot
+//!   follow the mode shapes it relies on; such a run is warned about, with the
+//!   `elements_per_span` that resolves them. (Modes kept above 10 f_b, e.g. for the impacts of a
+//!   loss of contact, carry static compliance more than shape.)
 
 use super::modes_hz;
 use super::rail_dynamic::{natural_frequencies_hz, shared_rail, DynamicRailError, DynamicRailSpec};
@@ -36,9 +39,10 @@ pub const MODES_BAND_FACTOR: f64 = 10.0;
 pub const MODES_ROUNDING: usize = 10;
 
 /// A run whose highest retained rail mode is below this multiple of the band is warned about.
-pub const MODES_WARN_FACTOR: f64 = 5.0;
+pub const MODES_WARN_FACTOR: f64 = 8.0;
 
-/// A run whose element-passing frequency V/h is below this multiple of the band is warned about.
+/// A run whose elements are longer than this fraction of the bending wavelength at the highest
+/// frequency it resolves is warned about (one element per half wave).
 pub const MESH_WARN_FACTOR: f64 = 0.5;
 
 /// The run's band f_b, Hz (the module doc): max(low-pass cut-off, the collector's highest mode).
@@ -116,19 +120,21 @@ pub fn warnings(p: &Params) -> Vec<ResolutionWarning> {
             ),
         });
     }
-    let v = p.simulation.speed_kmh / 3.6;
     let h = rail.element_length();
-    let passing = v / h;
-    if passing < MESH_WARN_FACTOR * band {
-        let needed = (MESH_WARN_FACTOR * band * spec.span / v).ceil().max(1.0);
+    let resolved = top.min(MODES_BAND_FACTOR * band);
+    let omega = std::f64::consts::TAU * resolved;
+    let wavelength =
+        std::f64::consts::TAU * (spec.ei / (spec.mass_per_m * omega * omega)).powf(0.25);
+    if h > MESH_WARN_FACTOR * wavelength {
+        let needed = (spec.span / (MESH_WARN_FACTOR * wavelength)).ceil();
         out.push(ResolutionWarning {
             key: "catenary.elements_per_span",
             message: format!(
-                "catenary.elements_per_span = {}: at {} km/h the collector passes the {h:.3} m \
-                 elements at {passing:.1} Hz, inside the run's band of {band:.1} Hz, where the \
-                 mesh's parasitic excitation counts; use at least {needed} elements per span \
-                 and check with `pantosweep converge`",
-                spec.elements_per_span, p.simulation.speed_kmh
+                "catenary.elements_per_span = {}: the {h:.3} m elements are longer than half \
+                 the rail's {wavelength:.3} m bending wavelength at {resolved:.1} Hz (the \
+                 highest frequency the run resolves), whose mode shapes they cannot follow; use \
+                 at least {needed} elements per span and check with `pantosweep converge`",
+                spec.elements_per_span
             ),
         });
     }

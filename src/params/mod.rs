@@ -16,6 +16,7 @@ mod builder;
 pub mod fields;
 pub mod frame;
 pub mod keys;
+pub mod plausible;
 pub mod profile;
 pub mod rail;
 mod validate;

@@ -6,8 +6,9 @@
 //! The choices ([`Choice`]):
 //!
 //! - `modes`: the dynamic rail's retained modes × 2 (at most the FE model's free dofs);
-//! - `elements_per_span`: the dynamic rail's mesh × 2, the modes scaled with the free dofs (so
-//!   that a run keeping a fraction of them keeps the same fraction);
+//! - `elements_per_span`: the dynamic rail's mesh × 2, keeping the modes up to the base's highest
+//!   retained frequency (every mode where the base keeps every one), so that the mesh alone
+//!   changes;
 //! - `dt`: the time step / 2 (every model).
 //!
 //! A ladder of `levels` runs per choice (the base and `levels − 1` refinements) also gives the
@@ -18,7 +19,7 @@
 //! minimum's at least 10 % of F_m (it reaches 0 at a loss of contact).
 
 use crate::engine::{RunResult, RunStatus};
-use crate::model::rail_dynamic::{DynamicRailSpec, MAX_ELEMENTS};
+use crate::model::rail_dynamic::{natural_frequencies_hz, DynamicRailSpec, MAX_ELEMENTS};
 use crate::params::{Params, RailModel};
 
 /// A numerical choice a study refines.
@@ -99,7 +100,24 @@ impl Choice {
                     return Ok(None);
                 }
                 let finer_dofs = finer.free_dofs();
-                let modes = (spec.modes * finer_dofs).div_ceil(dofs).min(finer_dofs);
+                let modes = if spec.modes >= dofs {
+                    finer_dofs
+                } else {
+                    let hz = |s: &DynamicRailSpec| {
+                        natural_frequencies_hz(s).map_err(|e| {
+                            crate::model::ModelError::invalid(
+                                "catenary.elements_per_span",
+                                s.elements_per_span,
+                                e.to_string(),
+                            )
+                        })
+                    };
+                    let f_top = hz(&spec)?[spec.modes - 1];
+                    hz(&finer)?
+                        .partition_point(|&f| f <= f_top * (1.0 + 1e-9))
+                        .max(spec.modes)
+                        .min(finer_dofs)
+                };
                 q.catenary.elements_per_span = finer.elements_per_span as u32;
                 q.catenary.modes = Some(modes as u32);
             }
@@ -325,11 +343,18 @@ pub struct Refinement {
 
 impl Refinement {
     /// The statistic that changed most, and its change.
+    /// (A NaN change, 0/0 of a force that is 0 throughout, comes first.)
     pub fn largest(&self) -> (&'static str, f64) {
-        self.changes.iter().copied().fold(
-            ("", f64::NEG_INFINITY),
-            |a, b| if b.1 > a.1 { b } else { a },
-        )
+        self.changes
+            .iter()
+            .copied()
+            .fold(("", f64::NEG_INFINITY), |a, b| {
+                if b.1.is_nan() || (!a.1.is_nan() && b.1 > a.1) {
+                    b
+                } else {
+                    a
+                }
+            })
     }
 }
 
@@ -357,7 +382,7 @@ impl Report {
                 continue;
             }
             seen.push(r.what);
-            if !r.ok || r.largest().1 > self.tolerance {
+            if !r.ok || r.changes.iter().any(|(_, c)| !(*c <= self.tolerance)) {
                 out.push(r);
             }
         }

@@ -118,10 +118,12 @@ fn a_truncated_rail_is_not_converged_and_the_modes_are_named() {
     );
 }
 
-/// The shipped dynamic-rail cases at their own settings, at both ends of their speed ranges
-/// (and the irregular line's hardest corner): converged to 1 %, and no warning.
+/// The shipped dynamic-rail cases at their shipped settings (the metro's default modes and mesh;
+/// the monorail's default modes on 4 elements per span; the irregular line's 400 modes), at
+/// both ends of their speed ranges and the irregular line's hardest corner: converged to 1 %,
+/// and no warning.
 #[test]
-fn the_shipped_cases_are_converged_at_their_defaults() {
+fn the_shipped_cases_are_converged_at_their_settings() {
     let monorail = |v: f64| {
         let mut a = shipped_set("monorail-dynamic-rail.toml");
         a.extend(strings(&[
@@ -192,21 +194,21 @@ fn the_default_mode_count_reaches_ten_times_the_band_in_whole_tens() {
     assert!(n < hz.len(), "not every mode: {n} of {}", hz.len());
 }
 
-/// Elements passed below half the band are warned about, naming the count that lifts them out.
+/// Elements longer than half the bending wavelength at 10 × the band (2.45 m on the metro rail
+/// at 200 Hz) are warned about, naming the count that resolves it, and `converge` finds the
+/// mesh unconverged there.
 #[test]
-fn a_coarse_mesh_at_low_speed_is_warned_about() {
-    let mut args = vec!["simulate".to_string()];
-    args.extend(metro(30.0, &["catenary.elements_per_span=2"]));
-    let argv: Vec<&str> = args.iter().map(String::as_str).collect();
-    let out = pantosweep(&argv, &[]);
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(out.status.success(), "{stderr}");
-    // 30 km/h past 4 m elements: 2.1 Hz, below 10 Hz; 8.33 m/s over 8 m spans needs 10/span.
+fn a_coarse_mesh_is_warned_about_and_found_unconverged() {
+    let (j, stderr) = converge_json(&metro(60.0, &["catenary.elements_per_span=4"]));
     assert!(
-        stderr.contains("warning: catenary.elements_per_span = 2")
-            && stderr.contains("use at least 10 elements per span"),
+        stderr.contains("warning: catenary.elements_per_span = 4: the 2.000 m elements")
+            && stderr.contains("use at least"),
         "{stderr}"
     );
+    assert_eq!(j["converged"], false, "{j}");
+    let mesh = &j["refinements"][1];
+    assert_eq!(mesh["what"], "elements_per_span");
+    assert!(change(mesh, "std_n") > 0.02, "{j}");
 }
 
 #[test]

@@ -429,3 +429,52 @@ fn a_design_sweep_at_one_speed_lists_its_designs_with_verdicts() {
         assert_eq!(l[7], if pass { "pass" } else { "fail" }, "{l:?}");
     }
 }
+
+/// A value outside its key's usual range (millimetres written as metres) runs, warned about
+/// once with the key, its unit and the range; the defaults are not warned about.
+#[test]
+fn a_value_outside_its_usual_range_is_warned_about_once() {
+    let slip = common::pantosweep(
+        &[
+            "simulate",
+            "--set",
+            "track.tolerance=3",
+            "--set",
+            "simulation.duration=2",
+        ],
+        &[],
+    );
+    let stderr = stderr_of(&slip);
+    assert!(slip.status.success(), "{stderr}");
+    let warning = "warning: track.tolerance = 3 m is outside its usual range 0 … 0.02 m";
+    assert_eq!(stderr.matches(warning).count(), 1, "{stderr}");
+    let table = common::pantosweep(
+        &[
+            "table",
+            "--engine",
+            "cpu",
+            "--set",
+            "catenary.span=850",
+            "--set",
+            "simulation.duration=2",
+        ],
+        &[],
+    );
+    let stderr = stderr_of(&table);
+    assert!(table.status.success(), "{stderr}");
+    assert_eq!(
+        stderr.matches("warning: catenary.span = 850 m").count(),
+        1,
+        "once for the 4 speeds: {stderr}"
+    );
+    assert!(
+        stderr.contains("(4 of 4 runs; the first shown)"),
+        "{stderr}"
+    );
+    let plain = common::pantosweep(&["simulate", "--set", "simulation.duration=2"], &[]);
+    assert!(
+        !stderr_of(&plain).contains("warning"),
+        "{}",
+        stderr_of(&plain)
+    );
+}

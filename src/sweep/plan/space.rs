@@ -46,18 +46,23 @@ impl Space {
     }
 
     /// The extreme instances, ascending: a product's corners (each axis at its first or last
-    /// value; at most 2⁶ of them, the first six axes' corners with the others at their first
-    /// value), a zip's first and last instance, and for a hypercube the samples in the lowest
-    /// and the highest stratum of each axis.
+    /// value; at most 2⁶ of them: the corners of the first six axes of more than one value, the
+    /// others at their first value), a zip's first and last instance, and for a hypercube the
+    /// samples in the lowest and the highest stratum of each axis.
     pub(super) fn extreme_ids(&self) -> Vec<u64> {
         let mut ids: Vec<u64> = match self {
             Space::Product(lists) => {
                 let lens: Vec<u64> = lists.iter().map(|l| l.len() as u64).collect();
-                let free = lens.len().min(6);
-                (0..1u64 << free)
+                // Bit b of a corner puts the b-th varying axis at its last value.
+                let varying: Vec<usize> =
+                    (0..lens.len()).filter(|&j| lens[j] > 1).take(6).collect();
+                (0..1u64 << varying.len())
                     .map(|corner| {
                         lens.iter().enumerate().fold(0u64, |id, (j, &n)| {
-                            let last = j < free && corner >> j & 1 == 1;
+                            let last = varying
+                                .iter()
+                                .position(|&v| v == j)
+                                .is_some_and(|b| corner >> b & 1 == 1);
                             id * n + if last { n - 1 } else { 0 }
                         })
                     })
