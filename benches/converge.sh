@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # What `pantosweep converge` costs (README, "Are the numbers converged?"): the metro case of
 # sweeps/metro-rigid-ocs.toml at its default 200 rail modes, 60 km/h, run once with `simulate`
-# and once with `converge` (the case, 400 modes, 16 elements per span, Δt/2 in one batch), each
+# and once with `converge` (the case and its three refinements in one batch), each
 # the best wall time of REPEATS, and their ratio. The times include building each rail (its FE
 # reduction), which `converge` does for three rails and `simulate` for one.
 #

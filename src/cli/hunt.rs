@@ -77,6 +77,7 @@ pub fn hunt(args: HuntArgs) -> Result<()> {
     pantosweep::sweep::hunt::check_plan(&plan).map_err(super::sweep::lift)?;
     // Every design is checked before the first batch's part is written.
     plan.check_all().map_err(super::sweep::lift)?;
+    super::sweep::warn_about_extremes(&plan);
     let engine = args.engine.select(&mut plan)?;
     let started = Instant::now();
     eprintln!(

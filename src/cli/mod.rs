@@ -36,7 +36,9 @@ pub(crate) fn default_out(sweep: &std::path::Path, suffix: &str) -> PathBuf {
 #[command(
     name = "pantosweep",
     version,
-    about = "Monorail pantograph–rigid catenary dynamics and parameter sweeps",
+    about = "Pantograph–rigid catenary dynamics (the side conductor rail of straddle monorails, \
+             the overhead conductor rail of metros) and GPU-parallel parameter sweeps of its \
+             contact-force statistics",
     after_help = "Exit status: 0 done; 1 the run failed (a device, a full disk, …); 2 bad \
                   input (the message names the file, key and value); 143 stopped by SIGTERM \
                   (a sweep keeps its complete parts: rerun with --resume)."

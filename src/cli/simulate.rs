@@ -45,6 +45,14 @@ pub struct TableArgs {
         allow_hyphen_values = true
     )]
     speeds: Vec<f64>,
+    /// Models, comma-separated.
+    #[arg(
+        long,
+        value_enum,
+        value_delimiter = ',',
+        default_value = "linear,nonlinear"
+    )]
+    models: Vec<Model>,
     /// Engine: `auto` takes a GPU adapter when there is one, else the CPU (saying which).
     #[arg(long, value_enum, default_value = "auto")]
     engine: EngineChoice,
@@ -160,23 +168,32 @@ pub fn table(args: TableArgs) -> Result<()> {
         .collect::<Result<_, _>>()?;
     super::warn_about(&runs);
     let (engine, precision) = super::engine_for(args.engine, args.precision.requested())?;
-    let results = engine.run_linear(&runs, precision, &|_| {})?;
+    let wants = |m: Model| args.models.contains(&m);
+    if wants(Model::Nonlinear) {
+        if let Some(p) = runs.first() {
+            nonlinear_model(p)?;
+        }
+    }
+    let linear = if wants(Model::Linear) {
+        engine.run_linear(&runs, precision, &|_| {})?
+    } else {
+        Vec::new()
+    };
     // The nonlinear model on the CPU (each speed one rayon task), beside the linear one.
-    let nonlinear = cpu::run_nonlinear(&runs, &|_| {});
+    let nonlinear = if wants(Model::Nonlinear) {
+        cpu::run_nonlinear(&runs, &|_| {})
+    } else {
+        Vec::new()
+    };
     let mut rows: Vec<RunSummary> = Vec::with_capacity(2 * runs.len());
-    for ((p, r), rn) in runs.iter().zip(&results).zip(&nonlinear) {
-        rows.push(RunSummary::new(
-            "linear",
-            p.simulation.speed_kmh,
-            r,
-            &modes_hz(p),
-        ));
-        rows.push(RunSummary::new(
-            "nonlinear",
-            p.simulation.speed_kmh,
-            rn,
-            &nonlinear_modes_hz(p)?,
-        ));
+    for (k, p) in runs.iter().enumerate() {
+        let v = p.simulation.speed_kmh;
+        if let Some(r) = linear.get(k) {
+            rows.push(RunSummary::new("linear", v, r, &modes_hz(p)));
+        }
+        if let Some(rn) = nonlinear.get(k) {
+            rows.push(RunSummary::new("nonlinear", v, rn, &nonlinear_modes_hz(p)?));
+        }
     }
     print_table(&rows);
     Ok(())

@@ -63,6 +63,16 @@ pub(super) fn lift(e: impl Into<SweepError>) -> anyhow::Error {
     e.into().into()
 }
 
+/// The warnings ([`super::warn_about`]) of the plan's extreme instances: those at a speed or
+/// filter sweep's ends, where a too-coarse mesh or mode set or a unit slip shows first.
+pub(super) fn warn_about_extremes(plan: &SweepPlan) {
+    let extremes = plan.instances(pantosweep::sweep::plan::ids_of(&plan.extreme_ids()));
+    if let Ok(extremes) = extremes {
+        let params: Vec<_> = extremes.into_iter().map(|i| i.params).collect();
+        super::warn_about(&params);
+    }
+}
+
 pub fn run(args: RunArgs) -> Result<()> {
     // Everything that can be wrong with the input is checked before anything is written.
     let planning = Instant::now();
@@ -96,13 +106,7 @@ pub fn run(args: RunArgs) -> Result<()> {
     );
     // SIGTERM or Ctrl-C stops the run after the part being written; a second one ends it at
     // once (its parts are still whole).
-    // The resolution warnings of the extreme instances (those of a speed or filter sweep's
-    // ends, where a too-coarse mesh or mode set shows first).
-    let extremes = plan.instances(pantosweep::sweep::plan::ids_of(&plan.extreme_ids()));
-    if let Ok(extremes) = extremes {
-        let params: Vec<_> = extremes.into_iter().map(|i| i.params).collect();
-        super::warn_about(&params);
-    }
+    warn_about_extremes(&plan);
     let signals = super::stop::StopSignals::install()?;
     let stop = std::sync::Arc::clone(&signals.stop);
     let opts = RunOptions {

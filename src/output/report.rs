@@ -1,8 +1,8 @@
 //! `pantosweep report RESULT`: what a sweep found, as text.
 //!
-//! - a Table-1-style summary (the seed's Table 1) per model and speed; where the plan varies
-//!   other axes, one table per group of their values (or, for many groups, σ aggregated over
-//!   the groups at each speed);
+//! - the contact force per model and speed, in the columns of the seed's Table 1; where the plan
+//!   varies other axes, one table per group of their values (or, for many groups, σ aggregated
+//!   over the groups at each speed);
 //! - the resonance: per model and group of the other axes, the speed of maximal σ, with the
 //!   excitation frequencies at that speed (beam joints V/L_b and catenary spans V/L, L_b and L
 //!   read from their columns where swept, else from the base parameters in the file metadata)
@@ -430,7 +430,8 @@ fn summary_tables(s: &mut String, table: &ResultTable, by_model: &[(String, Grou
     let n_groups = by_model.iter().map(|(_, g)| g.len()).max().unwrap_or(0);
     let head = crate::output::summary::RunSummary::table_header();
     if n_groups <= MAX_GROUP_TABLES {
-        let _ = writeln!(s, "Contact force by model and speed (the seed's Table 1)");
+        // The columns of the seed's Table 1, whatever the line: not "Table 1" unless it is.
+        let _ = writeln!(s, "Contact force by model and speed");
         for g in 0..n_groups {
             if n_groups > 1
                 || !by_model

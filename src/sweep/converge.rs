@@ -382,7 +382,11 @@ impl Report {
                 continue;
             }
             seen.push(r.what);
-            if !r.ok || r.changes.iter().any(|(_, c)| !(*c <= self.tolerance)) {
+            if !r.ok
+                || r.changes
+                    .iter()
+                    .any(|(_, c)| c.is_nan() || *c > self.tolerance)
+            {
                 out.push(r);
             }
         }

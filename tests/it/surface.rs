@@ -478,3 +478,59 @@ fn a_value_outside_its_usual_range_is_warned_about_once() {
         stderr_of(&plain)
     );
 }
+
+/// `table --models` runs the models asked for only (the chain collector, which the nonlinear
+/// frame cannot carry, then tabulates), and the report does not call a metro line "Table 1".
+#[test]
+fn table_runs_the_models_it_is_asked_for() {
+    let out = common::pantosweep(
+        &[
+            "table",
+            "--engine",
+            "cpu",
+            "--models",
+            "linear",
+            "--speeds",
+            "20,40",
+            "--set",
+            "simulation.duration=2",
+            "--set",
+            "pantograph.model=\"chain\"",
+            "--set",
+            "pantograph.masses=[3.0,8.5]",
+            "--set",
+            "pantograph.stiffnesses=[150000.0,2000.0]",
+            "--set",
+            "pantograph.dampings=[30.0,40.0]",
+        ],
+        &[],
+    );
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{}", stderr_of(&out));
+    assert_eq!(
+        stdout
+            .lines()
+            .filter(|l| l.trim_start().starts_with("linear"))
+            .count(),
+        2,
+        "{stdout}"
+    );
+    assert!(!stdout.contains("nonlinear"), "{stdout}");
+    let both = common::pantosweep(
+        &[
+            "table",
+            "--engine",
+            "cpu",
+            "--speeds",
+            "20",
+            "--set",
+            "simulation.duration=2",
+        ],
+        &[],
+    );
+    let stdout = String::from_utf8_lossy(&both.stdout);
+    assert!(
+        stdout.contains("nonlinear") && stdout.contains(" linear"),
+        "{stdout}"
+    );
+}

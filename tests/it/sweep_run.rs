@@ -199,7 +199,10 @@ fn a_sweep_reads_back_with_its_columns_types_rows_and_metadata() {
     let rep = ok(&["report", s(&out), "--plot", s(&plots)]);
     let text = String::from_utf8_lossy(&rep.stdout);
     assert!(
-        text.contains("Table 1") && text.contains("Resonance") && text.contains("EN 50367"),
+        text.contains("Contact force by model and speed")
+            && !text.contains("Table 1")
+            && text.contains("Resonance")
+            && text.contains("EN 50367"),
         "{text}"
     );
     assert!(text.contains("track.tolerance = 0.003"), "{text}");
