@@ -1,7 +1,7 @@
 //! `converge`: a case and its refinements in one batch, and whether its statistics are
 //! converged ([`pantosweep::sweep::converge`]).
 
-use super::{InputError, ParamArgs};
+use super::InputError;
 use anyhow::Result;
 use clap::Args;
 use pantosweep::engine::{cpu, EngineChoice, Precision};
@@ -13,13 +13,7 @@ use std::time::Instant;
 #[derive(Args)]
 pub struct ConvergeArgs {
     #[command(flatten)]
-    params: ParamArgs,
-    /// Pantograph model.
-    #[arg(long, value_enum, default_value = "linear")]
-    model: Model,
-    /// Running speed, km/h (overrides simulation.speed_kmh).
-    #[arg(long, value_name = "V", allow_negative_numbers = true)]
-    speed_kmh: Option<f64>,
+    case: super::simulate::CaseArgs,
     /// Largest relative change of a statistic that counts as converged (0.01: 1 %).
     #[arg(
         long,
@@ -63,15 +57,15 @@ pub fn converge(args: ConvergeArgs) -> Result<()> {
             })
         })
         .collect::<Result<Vec<_>, _>>()?;
-    let base = args.params.build_at_speed(args.speed_kmh)?;
-    if args.model == Model::Nonlinear {
+    let base = args.case.build()?;
+    if args.case.model == Model::Nonlinear {
         pantosweep::model::build::check_nonlinear(&base).map_err(|e| InputError(e.to_string()))?;
     }
     let study = Study::plan(&base, &choices, args.levels).map_err(|e| InputError(e.to_string()))?;
     super::warn_about(std::slice::from_ref(&base));
     let runs = study.runs();
     let started = Instant::now();
-    let (results, engine_name) = match args.model {
+    let (results, engine_name) = match args.case.model {
         Model::Linear => {
             let (engine, precision) = super::engine_for(args.engine, Some(Precision::F64))?;
             (engine.run_linear(&runs, precision, &|_| {})?, engine.name())
@@ -86,7 +80,7 @@ pub fn converge(args: ConvergeArgs) -> Result<()> {
     }
     println!(
         "{} model at {} km/h on the {}; {} runs in one batch on engine {engine_name} in {secs:.2} s",
-        args.model.name(),
+        args.case.model.name(),
         base.simulation.speed_kmh,
         describe(&base),
         runs.len()

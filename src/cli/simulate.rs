@@ -15,16 +15,30 @@ use pantosweep::output::summary::RunSummary;
 use pantosweep::params::Params;
 use std::path::PathBuf;
 
+/// One case: its parameters, the model and the speed (`simulate`, `converge`).
+#[derive(Args)]
+pub struct CaseArgs {
+    #[command(flatten)]
+    pub params: ParamArgs,
+    /// Pantograph model.
+    #[arg(long, value_enum, default_value = "linear")]
+    pub model: Model,
+    /// Running speed, km/h (overrides simulation.speed_kmh).
+    #[arg(long, value_name = "V", allow_negative_numbers = true)]
+    pub speed_kmh: Option<f64>,
+}
+
+impl CaseArgs {
+    /// The case's validated parameters at its speed.
+    pub fn build(&self) -> Result<Params, pantosweep::error::ParamError> {
+        self.params.build_at_speed(self.speed_kmh)
+    }
+}
+
 #[derive(Args)]
 pub struct SimulateArgs {
     #[command(flatten)]
-    params: ParamArgs,
-    /// Pantograph model.
-    #[arg(long, value_enum, default_value = "linear")]
-    model: Model,
-    /// Running speed, km/h (overrides simulation.speed_kmh).
-    #[arg(long, value_name = "V", allow_negative_numbers = true)]
-    speed_kmh: Option<f64>,
+    case: CaseArgs,
     /// Print one JSON object instead of a table.
     #[arg(long)]
     json: bool,
@@ -105,7 +119,7 @@ fn check_series_path(path: &std::path::Path) -> Result<()> {
 }
 
 pub fn simulate(args: SimulateArgs) -> Result<()> {
-    let params = args.params.build_at_speed(args.speed_kmh)?;
+    let params = args.case.build()?;
     super::warn_about(std::slice::from_ref(&params));
     // The time series is streamed to its file as the run goes (memory stays bounded).
     let mut series = match &args.timeseries {
@@ -128,7 +142,7 @@ pub fn simulate(args: SimulateArgs) -> Result<()> {
     } else {
         None
     };
-    let (result, modes) = match args.model {
+    let (result, modes) = match args.case.model {
         Model::Linear => (cpu::run_single_into(&params, sink), modes_hz(&params)),
         Model::Nonlinear => {
             let modes = nonlinear_modes_hz(&params)?;
@@ -140,7 +154,7 @@ pub fn simulate(args: SimulateArgs) -> Result<()> {
             .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
     }
     let summary = RunSummary::new(
-        args.model.name(),
+        args.case.model.name(),
         params.simulation.speed_kmh,
         &result,
         &modes,

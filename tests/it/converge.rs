@@ -32,9 +32,9 @@ fn strings(args: &[&str]) -> Vec<String> {
     args.iter().map(|s| s.to_string()).collect()
 }
 
-/// The metro rail of `sweeps/metro-rigid-ocs.toml` on the dynamic rail, with `extra` after it.
-fn metro(speed: f64, extra: &[&str]) -> Vec<String> {
-    let mut a = shipped_set("metro-rigid-ocs.toml");
+/// The `[set]` of the shipped sweep `sweep` on the dynamic rail at `speed`, with `extra` after it.
+fn dynamic_case(sweep: &str, speed: f64, extra: &[&str]) -> Vec<String> {
+    let mut a = shipped_set(sweep);
     a.extend(strings(&[
         "--set",
         "catenary.model=\"dynamic\"",
@@ -49,6 +49,11 @@ fn metro(speed: f64, extra: &[&str]) -> Vec<String> {
             .flat_map(|s| ["--set".to_string(), s.to_string()]),
     );
     a
+}
+
+/// The metro rail of `sweeps/metro-rigid-ocs.toml` on the dynamic rail, with `extra` after it.
+fn metro(speed: f64, extra: &[&str]) -> Vec<String> {
+    dynamic_case("metro-rigid-ocs.toml", speed, extra)
 }
 
 fn change(r: &serde_json::Value, stat: &str) -> f64 {
@@ -124,18 +129,7 @@ fn a_truncated_rail_is_not_converged_and_the_modes_are_named() {
 /// and no warning.
 #[test]
 fn the_shipped_cases_are_converged_at_their_settings() {
-    let monorail = |v: f64| {
-        let mut a = shipped_set("monorail-dynamic-rail.toml");
-        a.extend(strings(&[
-            "--set",
-            "catenary.model=\"dynamic\"",
-            "--set",
-            "simulation.skip=0",
-            "--speed-kmh",
-            &v.to_string(),
-        ]));
-        a
-    };
+    let monorail = |v: f64| dynamic_case("monorail-dynamic-rail.toml", v, &[]);
     let mut irregular = shipped_set("metro-irregular-line.toml");
     irregular.extend(strings(&[
         "--set",
