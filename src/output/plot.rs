@@ -114,6 +114,41 @@ struct Line {
     points: Vec<(f64, f64)>,
 }
 
+/// How a line is stroked: series beyond the palette's colours, and the nonlinear model beside
+/// the linear one (equal on the stiffness rail, where one would hide the other), are told apart
+/// by their dashes as well as their colour.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Dash {
+    Solid,
+    Dashed,
+    Dotted,
+}
+
+impl Dash {
+    /// The dash of line `i`, labelled `label`.
+    fn of(i: usize, label: &str) -> Dash {
+        let k = i / PALETTE.len() + usize::from(label.starts_with("nonlinear"));
+        [Dash::Solid, Dash::Dashed, Dash::Dotted][k % 3]
+    }
+
+    /// (dash, gap) lengths in pixels; `None` for a solid line.
+    fn pattern(self) -> Option<(i32, i32)> {
+        match self {
+            Dash::Solid => None,
+            Dash::Dashed => Some((10, 6)),
+            Dash::Dotted => Some((3, 5)),
+        }
+    }
+
+    /// The legend's two strokes, relative to its anchor (one line where solid).
+    fn legend(self) -> [[(i32, i32); 2]; 2] {
+        match self.pattern() {
+            None => [[(0, 0), (20, 0)], [(0, 0), (20, 0)]],
+            Some((dash, gap)) => [[(0, 0), (dash, 0)], [(dash + gap, 0), (2 * dash + gap, 0)]],
+        }
+    }
+}
+
 fn padded(lo: f64, hi: f64) -> std::ops::Range<f64> {
     if !(lo.is_finite() && hi.is_finite()) {
         return 0.0..1.0;
@@ -201,15 +236,24 @@ fn draw_lines(
     }
     for (i, l) in lines.iter().enumerate() {
         let color = PALETTE[i % PALETTE.len()];
-        let series = chart
-            .draw_series(LineSeries::new(
-                l.points.iter().cloned(),
+        let dash = Dash::of(i, &l.label);
+        let points = l.points.iter().cloned();
+        let series = match dash.pattern() {
+            None => chart.draw_series(LineSeries::new(points, color.stroke_width(2))),
+            Some((size, spacing)) => chart.draw_series(DashedLineSeries::new(
+                points,
+                size,
+                spacing,
                 color.stroke_width(2),
-            ))
-            .map_err(|e| err(path, e))?;
+            )),
+        }
+        .map_err(|e| err(path, e))?;
         if text {
             series.label(l.label.clone()).legend(move |(x, y)| {
-                PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
+                let [a, b] = dash.legend();
+                EmptyElement::at((x, y))
+                    + PathElement::new(a.to_vec(), color.stroke_width(2))
+                    + PathElement::new(b.to_vec(), color.stroke_width(2))
             });
         }
         if l.points.len() <= 60 {

@@ -534,3 +534,54 @@ fn table_runs_the_models_it_is_asked_for() {
         "{stdout}"
     );
 }
+
+/// The pixels of `png` within 12 per channel of `rgb`.
+fn pixels_near(png: &std::path::Path, rgb: [u8; 3]) -> usize {
+    let decoder = png::Decoder::new(std::fs::File::open(png).unwrap());
+    let mut reader = decoder.read_info().unwrap();
+    let mut buf = vec![0; reader.output_buffer_size()];
+    let info = reader.next_frame(&mut buf).unwrap();
+    let samples = info.color_type.samples();
+    buf[..info.buffer_size()]
+        .chunks_exact(samples)
+        .filter(|p| (0..3).all(|c| p[c].abs_diff(rgb[c]) <= 12))
+        .count()
+}
+
+/// On the stiffness rail the linear and nonlinear models give the same σ: the nonlinear line is
+/// dashed, so the linear one still shows through its gaps (not only in the legend).
+#[test]
+fn equal_lines_of_two_models_both_show() {
+    let dir = scratch("dashes");
+    let sweep = dir.join("two-models.toml");
+    std::fs::write(
+        &sweep,
+        "models = [\"linear\", \"nonlinear\"]\nduration = 2.0\nskip = 0.5\n[[axis]]\n\
+         key = \"simulation.speed_kmh\"\nvalues = [20.0, 40.0, 60.0]\n",
+    )
+    .unwrap();
+    let out = dir.join("two.parquet");
+    common::run_sweep_ok(&sweep, &out, &[]);
+    let plots = dir.join("plots");
+    let report = common::pantosweep(
+        &[
+            "report",
+            out.to_str().unwrap(),
+            "--plot",
+            plots.to_str().unwrap(),
+        ],
+        &[],
+    );
+    assert!(report.status.success(), "{}", stderr_of(&report));
+    let png = plots.join("std_vs_speed.png");
+    let (linear, nonlinear) = (
+        pixels_near(&png, [31, 119, 180]),
+        pixels_near(&png, [214, 39, 40]),
+    );
+    // The legend's swatch alone is about 40 pixels.
+    assert!(
+        linear > 300 && nonlinear > 300,
+        "linear {linear} px, nonlinear {nonlinear} px"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
