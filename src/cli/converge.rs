@@ -258,7 +258,7 @@ pub(crate) fn check_sweep(
         };
         let mut at = 0;
         for (id, study) in &studies {
-            let n = study.runs().len();
+            let n = study.run_count();
             let report = study.evaluate(&results[at..at + n], TOLERANCE);
             at += n;
             checked += 1;

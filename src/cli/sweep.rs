@@ -104,9 +104,9 @@ pub fn run(args: RunArgs) -> Result<()> {
             .unwrap_or_default(),
         plan.precision.name(),
     );
+    warn_about_extremes(&plan);
     // SIGTERM or Ctrl-C stops the run after the part being written; a second one ends it at
     // once (its parts are still whole).
-    warn_about_extremes(&plan);
     let signals = super::stop::StopSignals::install()?;
     let stop = std::sync::Arc::clone(&signals.stop);
     let opts = RunOptions {

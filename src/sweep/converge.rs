@@ -254,6 +254,11 @@ impl Study {
         })
     }
 
+    /// The number of [`Study::runs`]: the base and every ladder's levels.
+    pub fn run_count(&self) -> usize {
+        1 + self.ladders.iter().map(|l| l.levels.len()).sum::<usize>()
+    }
+
     /// Every run of the study, the base first, then each ladder's levels in order.
     pub fn runs(&self) -> Vec<Params> {
         std::iter::once(self.base.clone())
@@ -267,7 +272,7 @@ impl Study {
     ///
     /// If `results` does not hold one result per run.
     pub fn evaluate(&self, results: &[RunResult], tolerance: f64) -> Report {
-        assert_eq!(results.len(), self.runs().len(), "one result per run");
+        assert_eq!(results.len(), self.run_count(), "one result per run");
         let base = &results[0];
         let mut refinements = Vec::new();
         let mut next = 1;
