@@ -80,7 +80,7 @@ fn accelerations(at: TrackPhase) -> StepOutput {
         next = forward[i] - c.upper[i] * next;
         s.a[i] = next;
     }
-    return StepOutput(contact.force, contact.in_contact);
+    return StepOutput(contact.force, contact.in_contact, contact.deflection, real(NO_SUPPORT));
 }
 
 // `step`: the state from step n − 1 to step n at the track position of step n.

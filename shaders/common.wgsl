@@ -73,6 +73,9 @@ struct Block {
     min_n: real,        // min F_c, N
     loss_samples: real, // steps with F_c = 0
     loss_events: real,  // contact → no-contact transitions
+    uplift_max: real,   // max of the rail's displacement at the contact point, m
+    uplift_min: real,   // min of it, m
+    support_max: real,  // max of the nearest bracket's displacement, m (NO_SUPPORT: none)
     excursion: real,    // the state's excursion at the chunk's end, m
 }
 
@@ -96,9 +99,15 @@ struct Chunk {
 
 // What a model's step returns (src/integrate/stepper.rs `StepOutput`).
 struct StepOutput {
-    contact_force: real, // F_c, N
+    contact_force: real,  // F_c, N
     in_contact: bool,
+    rail_uplift: real,    // the rail's displacement at the contact point from design height, m
+    support_uplift: real, // the nearest bracket's displacement, m; NO_SUPPORT without brackets
 }
+
+// `stepper::NO_SUPPORT` (−∞ on the CPU): a rail without brackets; the host reads a window
+// maximum at or below −1e29 as "no bracket" (`StatsAccumulator::finish`).
+const NO_SUPPORT = -1.0e30;
 
 @group(0) @binding(0) var<uniform> chunk: Chunk;
 @group(0) @binding(1) var<storage, read> clocks: array<Clock>;            // [instance]
@@ -239,7 +248,8 @@ fn positive_part(x: real) -> real {
 }
 
 struct Contact {
-    force: real,     // F_c, N
+    force: real,      // F_c, N
+    deflection: real, // max(z_H,s + u_H, 0) = F_c / K, m: the spring's deflection
     in_contact: bool,
     excess: real,    // F_s − F_c in deviation form, N
 }
@@ -249,9 +259,10 @@ fn penalty_contact(k0: real, variation: real, z_head_static: real, static_force:
     let k = k0 + k0 * variation;
     let penetration = z_head_static + u_head;
     let in_contact = penetration > real(0.0);
-    let force = k * positive_part(penetration);
+    let deflection = positive_part(penetration);
+    let force = k * deflection;
     let excess = select(static_force, -(variation * static_force) - k * u_head, in_contact);
-    return Contact(force, in_contact, excess);
+    return Contact(force, deflection, in_contact, excess);
 }
 
 // ---- src/stats/lowpass.rs: ButterworthState ------------------------------------------------
@@ -309,6 +320,9 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     var min_n = real(1.0e30);
     var losses = real(0.0);
     var events = real(0.0);
+    var uplift_max = real(-1.0e30);
+    var uplift_min = real(1.0e30);
+    var support_max = real(NO_SUPPORT);
     var prev_contact = carry.prev_contact;
     var decimated_sum = carry.decimated_sum;
     var decimated_count = u32(carry.decimated_count);
@@ -342,6 +356,9 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
             force = lowpass(clock.lowpass, force);
         }
         if (n >= first_counted) {
+            uplift_max = select(out.rail_uplift, uplift_max, uplift_max > out.rail_uplift);
+            uplift_min = select(out.rail_uplift, uplift_min, uplift_min < out.rail_uplift);
+            support_max = select(out.support_uplift, support_max, support_max > out.support_uplift);
             let dev = force - clock.static_force;
             sum += dev;
             sum2 = fma(dev, dev, sum2);
@@ -363,5 +380,5 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
 
     carries[i] = Carry(prev_contact, decimated_sum, real(decimated_count), filter_s1, filter_s2);
     let excursion = model_store(i);
-    blocks[out_block] = Block(sum, sum2, max_n, min_n, losses, events, excursion);
+    blocks[out_block] = Block(sum, sum2, max_n, min_n, losses, events, uplift_max, uplift_min, support_max, excursion);
 }

@@ -55,6 +55,7 @@ struct RailRef {
     sag: real,                // offset of the nodal sag (w, θ) per node
     joint_start: real,        // offset of the joints' CSR starts per element
     joints: real,             // offset of the joints' ξ
+    elements_per_span: real,  // a bracket at every such node
 }
 
 // `CoupledConstants` (src/integrate/coupled.rs), member for member.
@@ -143,6 +144,30 @@ fn static_sag_local(e: u32, xi: real, n: vec4<real>) -> real {
     return nodal + s * s * c.rail.sag_bubble + w * c.rail.joint_sag_scale;
 }
 
+// `nearest_bracket`: bracket j = round(s / e_s) (ties to even) at node k = j e_s, as the mode
+// table's element and dof (w1 of element k, or w2 of the last element).
+struct Bracket {
+    node: u32,
+    e: u32,
+    dof: u32,
+}
+
+fn nearest_bracket(x: real) -> Bracket {
+    let sc = clamp(x * c.rail.inv_h, real(0.0), c.rail.elements);
+    let ne = u32(c.rail.elements_per_span);
+    let node = u32(round(sc / c.rail.elements_per_span)) * ne;
+    let last = u32(c.rail.elements);
+    if (node < last) {
+        return Bracket(node, node, 0u);
+    }
+    return Bracket(node, last - 1u, 2u);
+}
+
+// φ_j at the bracket b.
+fn bracket_mode(b: Bracket, j: u32) -> real {
+    return rail[u32(c.rail.table) + (b.e * n_modes + j) * 4u + b.dof];
+}
+
 // φ_j at the shape functions `n` of element e.
 fn mode_value(e: u32, j: u32, n: vec4<real>) -> real {
     let b = u32(c.rail.table) + (e * n_modes + j) * 4u;
@@ -220,9 +245,11 @@ fn modal_predict(i: u32, e: u32, n: vec4<real>) -> ModalPrediction {
     return ModalPrediction(phi_y, compliance);
 }
 
-fn modal_correct(i: u32, e: u32, n: vec4<real>, force: real) {
+// Returns Σ φ_j(x_b) q_j at the bracket b after the step, m.
+fn modal_correct(i: u32, e: u32, n: vec4<real>, force: real, b: Bracket) -> real {
     let k = c.chain;
     let coefs = u32(c.rail.coefficients);
+    var support = real(0.0);
     for (var j = 0u; j < n_modes; j++) {
         let p = mode_value(e, j, n);
         let iq = slot(SLOT_MODES + 3u * j, i);
@@ -237,9 +264,12 @@ fn modal_correct(i: u32, e: u32, n: vec4<real>, force: real) {
         let dq = ca * q + cb * qd + cc * (qdd + p * force);
         let a_new = k.a0 * dq - k.a1 * qd - qdd;
         states[iqd] = qd + k.half_dt * (qdd + a_new);
-        states[iq] = q + dq;
+        let q_new = q + dq;
+        states[iq] = q_new;
         states[iqdd] = a_new;
+        support += bracket_mode(b, j) * q_new;
     }
+    return support;
 }
 
 // ---- the model's hooks for the chunk loop (shaders/common.wgsl) ---------------------------
@@ -273,13 +303,18 @@ fn model_initial(i: u32, at: TrackPhase) -> StepOutput {
     }
     let k = c.chain;
     let s0 = k.statics[0];
-    let g_free = c.head_static - static_sag_local(loc.e, loc.xi, n) + k.f_s * s0;
+    let static_height = static_sag_local(loc.e, loc.xi, n);
+    let g_free = c.head_static - static_height + k.f_s * s0;
     let kc = c.contact_stiffness;
     let force = kc * positive_part(g_free) / (real(1.0) + kc * (s0 + c_rail));
+    let b = nearest_bracket(at.beam_cycles * c.beam_length);
+    var support = real(0.0);
     for (var j = 0u; j < n_modes; j++) {
         let p = mode_value(loc.e, j, n);
         let w = rail[coefs + 4u * j + 3u];
-        states[slot(SLOT_MODES + 3u * j, i)] = p * force / (w * w);
+        let q = p * force / (w * w);
+        support += bracket_mode(b, j) * q;
+        states[slot(SLOT_MODES + 3u * j, i)] = q;
         states[slot(SLOT_MODES + 3u * j + 1u, i)] = real(0.0);
         states[slot(SLOT_MODES + 3u * j + 2u, i)] = real(0.0);
     }
@@ -291,7 +326,7 @@ fn model_initial(i: u32, at: TrackPhase) -> StepOutput {
     y_bogie = real(0.0);
     v_bogie = real(0.0);
     a_bogie = zeta;
-    return StepOutput(force, g_free > real(0.0));
+    return StepOutput(force, g_free > real(0.0), static_height + force * c_rail, support);
 }
 
 // `CoupledStepper::step`: the bogie explicitly, then one Newmark step of chain and rail with the
@@ -309,13 +344,18 @@ fn model_step(i: u32, at: TrackPhase) -> StepOutput {
     let modal = modal_predict(i, loc.e, n);
     let y = chain_predict(zeta);
     let s_chain = c.chain.gc[0];
-    let g_free = c.head_static - static_sag_local(loc.e, loc.xi, n) + (u[0] + y[0]) - modal.phi_y;
+    let static_height = static_sag_local(loc.e, loc.xi, n);
+    let g_free = c.head_static - static_height + (u[0] + y[0]) - modal.phi_y;
     let kc = c.contact_stiffness;
-    let total = s_chain + modal.compliance + bubble_at(loc.xi);
+    let bubble = bubble_at(loc.xi);
+    let total = s_chain + modal.compliance + bubble;
     let force = kc * positive_part(g_free) / (real(1.0) + kc * total);
     chain_correct(y, force);
-    modal_correct(i, loc.e, n, force);
-    return StepOutput(force, g_free > real(0.0));
+    let b = nearest_bracket(at.beam_cycles * c.beam_length);
+    let support = modal_correct(i, loc.e, n, force, b);
+    // Σ φ q after the step is φ·y + F Σ φ² C (the corrector's increment).
+    let rail_uplift = static_height + fma(force, modal.compliance + bubble, modal.phi_y);
+    return StepOutput(force, g_free > real(0.0), rail_uplift, support);
 }
 
 // Stores the chain and the bogie; the excursion max |u_i| (m).

@@ -74,7 +74,7 @@ fn accelerations(at: TrackPhase) -> StepOutput {
     let inv_det = real(1.0) / fma(a_frame, c.a_head, -(c.a_coupling * c.a_coupling));
     s.a_frame = fma(c.a_head, r_frame, -(c.a_coupling * r_head)) * inv_det;
     s.a_head = fma(a_frame, r_head, -(c.a_coupling * r_frame)) * inv_det;
-    return StepOutput(contact.force, contact.in_contact);
+    return StepOutput(contact.force, contact.in_contact, contact.deflection, real(NO_SUPPORT));
 }
 
 // `advance`: the state from step n − 1 to step n at the track position of step n.

@@ -52,7 +52,8 @@ impl std::fmt::Display for SweptValue {
     }
 }
 
-/// One sample of a time series: t (s), x (m), z_H and z_F (m, from the unloaded rail), F_c (N).
+/// One sample of a time series: t (s), x (m), z_H and z_F (m, from the unloaded rail), F_c (N),
+/// and what a run adds where it has it (the filtered force, the rail's uplift, a chain's masses).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Sample {
     /// Time since the start of the run, s.
@@ -66,7 +67,18 @@ pub struct Sample {
     pub z_frame: f64,
     /// Contact force F_c, N.
     pub contact_force: f64,
+    /// F_c through the run's low-pass, N (NaN where no filter is set).
+    pub filtered_force: f64,
+    /// The rail's displacement at the contact point from its design height, m, + away from the
+    /// collector (the statistics' rail uplift at this step).
+    pub rail_uplift: f64,
+    /// z_1 … z_n of a chain collector, m, head first (NaN beyond its masses, and for the other
+    /// collectors, whose masses are z_head and z_frame).
+    pub masses: [f64; SAMPLE_MASSES],
 }
+
+/// The most chain masses a [`Sample`] holds (the chain collector's limit).
+pub const SAMPLE_MASSES: usize = 4;
 
 /// The first 8 characters of a plan hash as written in a folder or message (`plan=<hash8>`).
 /// Safe on any text: a hash read from a foreign file's metadata need not be ASCII.

@@ -180,6 +180,7 @@ pub fn simulate(args: SimulateArgs) -> Result<()> {
             Some(
                 pantosweep::output::timeseries::SeriesWriter::create_with_metadata(
                     path,
+                    pantosweep::output::timeseries::SeriesLayout::of(&params),
                     &series_metadata(&params, args.case.model),
                 )
                 .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?,

@@ -79,7 +79,13 @@ impl<V: LaneBundle> Window<V> {
     fn fold(&mut self, b: &mut Block<V>, out: &StepOutput<V>) {
         let contact = V::select(out.in_contact, V::ONE, V::ZERO);
         let force = self.conditioned(out.contact_force);
-        self.decimated_sum += b.fold(force, contact, self.prev_contact, self.static_force);
+        self.decimated_sum += b.fold(
+            force,
+            contact,
+            self.prev_contact,
+            self.static_force,
+            (out.rail_uplift, out.support_uplift),
+        );
         self.prev_contact = contact;
     }
 }
@@ -270,6 +276,9 @@ pub fn run_group<V: LaneBundle, S: Stepper<V>, O: Observer<V, S>>(
                 min_n: b.min_n.lane(i).to_f64(),
                 loss_samples: b.loss_samples.lane(i).to_f64(),
                 loss_events: b.loss_events.lane(i).to_f64(),
+                uplift_max: b.uplift_max.lane(i).to_f64(),
+                uplift_min: b.uplift_min.lane(i).to_f64(),
+                support_max: b.support_max.lane(i).to_f64(),
                 excursion: b.excursion.lane(i).to_f64(),
             };
             win.acc[i].merge(&lane_block.sums(samples));

@@ -33,7 +33,7 @@
 //! ω_b Δt ≤ 2. [`stability_limit`] is the smaller of these.
 
 use super::base_motion::BaseMotion;
-use super::stepper::{Positions, StepOutput, Stepper, TrackPhase};
+use super::stepper::{Positions, StepOutput, Stepper, TrackPhase, NO_SUPPORT};
 use crate::model::catenary::{penalty_contact, profile_variation, Catenary, PROFILE_TERMS};
 use crate::model::chain::{ChainError, ChainSpec, MAX_MASSES};
 use crate::model::track::Bogie;
@@ -364,6 +364,8 @@ pub fn accelerations<T: Real>(
     StepOutput {
         contact_force: contact.force,
         in_contact: contact.in_contact,
+        rail_uplift: contact.deflection,
+        support_uplift: T::of(NO_SUPPORT),
     }
 }
 
@@ -390,5 +392,18 @@ impl<T: Real> Stepper<T> for ChainCoefficients<T> {
             z_head: self.k.z_head_static + s.u[0],
             z_frame: self.k.z_last_static + s.u[last],
         }
+    }
+
+    /// z_i = z_1,s + F_s Σ_{l<i} 1/k_l + u_i ([`ChainSpec::static_offset`]).
+    fn chain_positions(&self, s: &ChainState<T>, out: &mut [T; MAX_MASSES]) -> usize {
+        let n = self.len.clamp(1, MAX_MASSES);
+        let mut offset = T::ZERO;
+        for i in 0..n {
+            if i > 0 {
+                offset += self.k.static_force / self.k.stiffness[i - 1];
+            }
+            out[i] = self.k.z_head_static + offset + s.u[i];
+        }
+        n
     }
 }

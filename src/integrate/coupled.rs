@@ -107,6 +107,14 @@ pub struct StepOutput {
     pub contact_force: f64,
     /// Whether the head presses on the rail.
     pub in_contact: bool,
+    /// The rail's displacement w(x_c) at the contact point \[m\] from its design height (+ away
+    /// from the collector): its static sag, the brackets' displacement, the modes and the
+    /// bubble under F_c.
+    pub rail_uplift: f64,
+    /// The uplift of the bracket nearest the contact point \[m\]: its displacement from its
+    /// static position (the rail at rest under its weight, brackets at their installed heights),
+    /// Σ_j φ_j(x_b) q_j.
+    pub support_uplift: f64,
 }
 
 /// The per-instance coefficients of the coupled step, all in f64.
@@ -248,18 +256,26 @@ impl CoupledCoefficients {
         }
         let s0 = self.chain.static_head_compliance();
         let f_s = self.chain.static_force();
-        let g_free = self.head_static - self.static_height(e, xi, &n) - face + f_s * s0;
+        let static_height = self.static_height(e, xi, &n);
+        let g_free = self.head_static - static_height - face + f_s * s0;
         let kc = self.contact_stiffness;
         let force = kc * positive_part(g_free) / (1.0 + kc * (s0 + c_rail));
+        let bracket = rail.nearest_bracket(x_c);
+        let at_bracket = rail.element_modes(bracket.element)[bracket.dof..]
+            .iter()
+            .step_by(4);
+        let mut support = 0.0;
         let mut rail_state = ModalState::rest(rail.modes());
-        for ((q, b), w) in rail_state
+        for (((q, b), w), pb) in rail_state
             .q
             .iter_mut()
             .zip(block.chunks_exact(4))
             .zip(rail.omegas())
+            .zip(at_bracket)
         {
             let p = n[0] * b[0] + n[1] * b[1] + n[2] * b[2] + n[3] * b[3];
             *q = p * force / (w * w);
+            support += pb * *q;
         }
         let (u, a) = self.chain.static_state(force, zeta);
         let state = CoupledState {
@@ -271,6 +287,8 @@ impl CoupledCoefficients {
         let out = StepOutput {
             contact_force: force,
             in_contact: g_free > 0.0,
+            rail_uplift: static_height + force * c_rail,
+            support_uplift: support,
         };
         (state, out)
     }
@@ -285,17 +303,22 @@ impl CoupledCoefficients {
         let (phi_y, s_rail) = self.modal.predict(&s.rail, e, &n);
         let mut delta = [0.0; MAX_CHAIN];
         let s_chain = self.chain.predict(&s.u, &s.v, &s.a, zeta, &mut delta);
-        let g_free =
-            self.head_static - self.static_height(e, xi, &n) - face + (s.u[0] + delta[0]) - phi_y;
+        let static_height = self.static_height(e, xi, &n);
+        let g_free = self.head_static - static_height - face + (s.u[0] + delta[0]) - phi_y;
         let kc = self.contact_stiffness;
-        let total = s_chain + s_rail + rail.bubble_at(xi);
+        let bubble = rail.bubble_at(xi);
+        let total = s_chain + s_rail + bubble;
         let force = kc * positive_part(g_free) / (1.0 + kc * total);
         self.chain
             .correct(&mut s.u, &mut s.v, &mut s.a, &delta, force);
-        self.modal.correct(&mut s.rail, e, &n, force);
+        let bracket = rail.nearest_bracket(x_c);
+        let support = self.modal.correct(&mut s.rail, e, &n, force, bracket);
         StepOutput {
             contact_force: force,
             in_contact: g_free > 0.0,
+            // Σ φ q after the step is φ·y + F Σ φ² C (the corrector's increment).
+            rail_uplift: static_height + force.mul_add(s_rail + bubble, phi_y),
+            support_uplift: support,
         }
     }
 
@@ -320,6 +343,8 @@ pub struct CoupledStepper {
     beam_length: f64,
     /// z_n,s − z_1,s, m.
     last_offset: f64,
+    /// z_i,s − z_1,s of every mass, m ([`ChainSpec::static_offset`]).
+    offsets: [f64; MAX_CHAIN],
 }
 
 /// The state of a [`CoupledStepper`]: the coupled state and the bogie's.
@@ -364,6 +389,10 @@ impl CoupledStepper {
             (true, crate::params::CollectorModel::Chain) => BaseExcitation::AllMasses,
         };
         let last_offset = chain.static_offset(chain.len().max(1) - 1);
+        let mut offsets = [0.0; MAX_CHAIN];
+        for (i, o) in offsets.iter_mut().enumerate().take(chain.len()) {
+            *o = chain.static_offset(i);
+        }
         let mut c = CoupledCoefficients::new(&chain, base, rail, kc, s.dt, z0)?;
         let cat = &p.catenary;
         if cat.bracket_height_std > 0.0 {
@@ -379,6 +408,7 @@ impl CoupledStepper {
             base: BaseMotion::new(&p.track, &Bogie::new(&p.bogie), s.dt, s.speed_mps()),
             beam_length: p.track.beam_length,
             last_offset,
+            offsets,
         })
     }
 
@@ -392,6 +422,8 @@ fn output(out: StepOutput) -> stepping::StepOutput<f64> {
     stepping::StepOutput {
         contact_force: out.contact_force,
         in_contact: out.in_contact,
+        rail_uplift: out.rail_uplift,
+        support_uplift: out.support_uplift,
     }
 }
 
@@ -420,6 +452,8 @@ pub struct RailRef<T> {
     pub sag: T,
     pub joint_start: T,
     pub joints: T,
+    /// Elements per span, as a real: a bracket at every such node.
+    pub elements_per_span: T,
 }
 
 /// The per-instance constants of the coupled step as the GPU uploads them (`#[repr(C)]`, reals;
@@ -507,5 +541,13 @@ impl Stepper<f64> for CoupledStepper {
             z_head: self.c.head_static() + u[0],
             z_frame: self.c.head_static() + self.last_offset + u[u.len() - 1],
         }
+    }
+
+    fn chain_positions(&self, s: &CoupledRun, out: &mut [f64; MAX_CHAIN]) -> usize {
+        let u = &s.coupled.u;
+        for (i, (o, u)) in out.iter_mut().zip(u).enumerate() {
+            *o = self.c.head_static() + self.offsets[i] + u;
+        }
+        u.len().min(MAX_CHAIN)
     }
 }

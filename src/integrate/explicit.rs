@@ -29,7 +29,7 @@
 //! [`crate::model::build::stability_limit`].
 
 use super::base_motion::{half_plates, plates_may_be_active, BaseMotion};
-use super::stepper::{ChunkSpan, Positions, StepOutput, Stepper, TrackPhase};
+use super::stepper::{ChunkSpan, Positions, StepOutput, Stepper, TrackPhase, NO_SUPPORT};
 use crate::model::catenary::{penalty_contact, profile_variation, Catenary, PROFILE_TERMS};
 use crate::model::pantograph::LinearPantograph;
 use crate::model::track::Bogie;
@@ -281,6 +281,8 @@ fn accelerations<T: Real>(
     StepOutput {
         contact_force: contact.force,
         in_contact: contact.in_contact,
+        rail_uplift: contact.deflection,
+        support_uplift: T::of(NO_SUPPORT),
     }
 }
 

@@ -62,7 +62,7 @@
 //!
 //! [`FrameParams::calibrate_preload`]: crate::model::frame::FrameParams::calibrate_preload
 
-use super::stepper::{Positions, StepOutput, Stepper, TrackPhase};
+use super::stepper::{Positions, StepOutput, Stepper, TrackPhase, NO_SUPPORT};
 use crate::model::catenary::{penalty_contact, Catenary};
 use crate::model::frame::{FrameCoefficients, FrameError, FrameParams, LinearFrame};
 use crate::model::track::{Bogie, FingerPlates};
@@ -162,20 +162,19 @@ impl NonlinearModel {
         (z, self.speed * slope)
     }
 
-    /// F_c (N), whether in contact, and F_s − F_c formed from the deviation u_H (as the linear
-    /// step does: exactly 0 at rest).
+    /// The contact of the head at deviation u_H: F_c (N), whether in contact, F_s − F_c formed
+    /// from the deviation (as the linear step does: exactly 0 at rest) and the deflection (m).
     #[inline]
-    fn contact(&self, at: TrackPhase<f64>, u_head: f64) -> (f64, bool, f64) {
+    fn contact(&self, at: TrackPhase<f64>, u_head: f64) -> crate::model::catenary::Contact<f64> {
         let variation = self.catenary.variation(at.span_cycles);
-        let c = penalty_contact(
+        penalty_contact(
             self.k0,
             variation,
             self.z_head_static,
             self.static_force,
             u_head,
             at.gap,
-        );
-        (c.force, c.in_contact, c.excess)
+        )
     }
 
     /// χ ζ: the bogie acceleration felt by the frame bodies.
@@ -232,6 +231,8 @@ pub struct NonlinearOutput {
     pub contact_force: f64,
     /// Whether the head touches the rail.
     pub in_contact: bool,
+    /// The stiffness rail's deflection F_c / K(x) at the contact point, m.
+    pub rail_uplift: f64,
 }
 
 /// The root of `a x² + b x + c = 0` continuous with `previous`: of the two real roots the one
@@ -298,6 +299,7 @@ pub fn state_from_ode(
         NonlinearOutput {
             contact_force: f_c,
             in_contact: m.z_head_static + y.u_head > 0.0,
+            rail_uplift: (m.z_head_static + y.u_head).max(0.0),
         },
     ))
 }
@@ -350,10 +352,10 @@ fn accelerations(
     };
     let zeta = s.a_bogie;
     // Contact at the explicit head position.
-    let (f_contact, in_contact, excess) = m.contact(at, s.u_head);
+    let contact = m.contact(at, s.u_head);
     // Head: (M_H + h C_H) ü = R_H + C_H h k α̈ (Eq. 10).
     let spring = m.k_head * (s.u_frame - s.u_head) + m.c_head * (k * s.alpha_dot - s.v_head);
-    let r_head = spring + excess - m.m_head * zeta;
+    let r_head = spring + contact.excess - m.m_head * zeta;
     let m_head_t = m.m_head + h * m.c_head;
     // F_h = F_e + D α̈.
     let f_e = m.head_static_force + spring - m.c_head * h * r_head / m_head_t;
@@ -369,8 +371,9 @@ fn accelerations(
     s.alpha_ddot = continuous_root(qa, qb, qc, s.alpha_ddot);
     s.a_head = (r_head + m.c_head * h * k * s.alpha_ddot) / m_head_t;
     Ok(NonlinearOutput {
-        contact_force: f_contact,
-        in_contact,
+        contact_force: contact.force,
+        in_contact: contact.in_contact,
+        rail_uplift: contact.deflection,
     })
 }
 
@@ -434,6 +437,8 @@ fn output(out: NonlinearOutput) -> StepOutput<f64> {
     StepOutput {
         contact_force: out.contact_force,
         in_contact: out.in_contact,
+        rail_uplift: out.rail_uplift,
+        support_uplift: NO_SUPPORT,
     }
 }
 
@@ -441,6 +446,8 @@ fn failed_output() -> StepOutput<f64> {
     StepOutput {
         contact_force: f64::NAN,
         in_contact: false,
+        rail_uplift: f64::NAN,
+        support_uplift: NO_SUPPORT,
     }
 }
 
@@ -507,9 +514,9 @@ pub fn derivatives(
     } else {
         m.bogie.zeta_paper(bump, bump_rate)
     };
-    let (f_contact, _, excess) = m.contact(at, y.u_head);
+    let contact = m.contact(at, y.u_head);
     let spring = m.k_head * (u_frame - y.u_head) + m.c_head * (k * y.alpha_dot - y.v_head);
-    let a_head = (spring + excess - m.m_head * zeta) / m.m_head;
+    let a_head = (spring + contact.excess - m.m_head * zeta) / m.m_head;
     let a_alpha = co.acceleration(
         y.alpha_dot,
         m.head_static_force + spring,
@@ -524,7 +531,7 @@ pub fn derivatives(
             y_bogie: y.v_bogie,
             v_bogie: zeta,
         },
-        f_contact,
+        contact.force,
     ))
 }
 
@@ -550,5 +557,5 @@ pub fn rk4_step(
 
 /// F_c (N) of an ODE state at time `t`.
 pub fn contact_force_at(m: &NonlinearModel, y: &OdeState, t: f64) -> f64 {
-    m.contact(m.phase_at(t), y.u_head).0
+    m.contact(m.phase_at(t), y.u_head).force
 }

@@ -18,7 +18,7 @@
 
 use super::base_motion::{half_plates, plates_may_be_active, BaseMotion};
 use super::nonlinear::NonlinearModel;
-use super::stepper::{ChunkSpan, Positions, StepOutput, Stepper, TrackPhase};
+use super::stepper::{ChunkSpan, Positions, StepOutput, Stepper, TrackPhase, NO_SUPPORT};
 use crate::model::catenary::{penalty_contact, profile_variation, PROFILE_TERMS};
 use crate::model::frame::FrameError;
 use crate::model::frame_lanes::{step_terms, FrameLanes};
@@ -272,6 +272,8 @@ fn accelerations<T: Real>(
     StepOutput {
         contact_force: T::select(ok, contact.force, T::of(f64::NAN)),
         in_contact: T::and(contact.in_contact, ok),
+        rail_uplift: T::select(ok, contact.deflection, T::of(f64::NAN)),
+        support_uplift: T::of(NO_SUPPORT),
     }
 }
 

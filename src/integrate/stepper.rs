@@ -14,6 +14,9 @@
 
 use crate::real::Real;
 
+/// The most masses a chain collector has ([`crate::model::chain::MAX_MASSES`]).
+pub const CHAIN_MASSES: usize = crate::model::chain::MAX_MASSES;
+
 /// The position of step n along the track, as phases.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TrackPhase<T> {
@@ -33,7 +36,20 @@ pub struct StepOutput<T: Real> {
     pub contact_force: T,
     /// Whether the head touches the rail (per element).
     pub in_contact: T::Mask,
+    /// The rail's displacement at the contact point from its design height, m, + away from
+    /// the collector (docs/model.md §9): on the stiffness rail the spring's deflection
+    /// F_c / K(x) (0 out of contact), on the dynamic rail w(x_c), its static sag and the
+    /// brackets' installation displacement included.
+    pub rail_uplift: T,
+    /// The uplift of the bracket nearest the contact point, m, + away from the collector: its
+    /// displacement from its static position, which the collector causes (the dynamic rail);
+    /// −∞ on the stiffness rail, which has no brackets ([`NO_SUPPORT`]).
+    pub support_uplift: T,
 }
+
+/// [`StepOutput::support_uplift`] of a rail without brackets: −∞, which leaves the window's
+/// maximum untouched.
+pub const NO_SUPPORT: f64 = f64::NEG_INFINITY;
 
 /// Positions a time series records, m, measured like the z of docs/model.md §1 (towards the rail).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -77,6 +93,13 @@ pub trait Stepper<T: Real> {
 
     /// The positions a time series records.
     fn positions(&self, state: &Self::State) -> Positions<T>;
+
+    /// Every mass's position z_i (m, measured like z_H; head first) of a chain collector, into
+    /// `out`; returns how many. 0 (the default) for a model whose time series records z_H and
+    /// z_F alone.
+    fn chain_positions(&self, _state: &Self::State, _out: &mut [T; CHAIN_MASSES]) -> usize {
+        0
+    }
 
     /// Called before each chunk with the beam phases each lane covers in it: a model may skip
     /// work that is zero for every lane throughout the chunk (the finger-plate bumps). The

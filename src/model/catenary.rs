@@ -189,6 +189,9 @@ pub fn rail_stiffness(rail: &RailSpec) -> Result<RailStiffness, FemError> {
 pub struct Contact<T: Real> {
     /// F_c = K · max(z_H,s + u_H, 0), N.
     pub force: T,
+    /// The spring's deflection max(z_H,s + u_H − h, 0) = F_c / K, m: the stiffness rail's
+    /// displacement at the contact point.
+    pub deflection: T,
     /// Whether the head touches the rail (per element).
     pub in_contact: T::Mask,
     /// F_s − F_c, N, written −variation · F_s − K u_H in contact so that it is exactly 0 at
@@ -216,6 +219,7 @@ pub fn penalty_contact<T: Real>(
     let in_contact = penetration.gt(T::ZERO);
     Contact {
         force: contact_force(k, penetration),
+        deflection: positive_part(penetration),
         in_contact,
         excess: T::select(
             in_contact,

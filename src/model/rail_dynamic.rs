@@ -275,6 +275,15 @@ impl DynamicRailSpec {
 /// (mean sag \[m\], mean compliance [m/N]) by the window's (x0, x1) bits.
 type WindowMeans = std::collections::HashMap<(u64, u64), (f64, f64)>;
 
+/// A bracket's node and where its w dof sits in the mode table: entry `dof` (0: w1, 2: w2) of
+/// each mode's four on element `element` ([`DynamicRail::nearest_bracket`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct BracketRef {
+    pub node: usize,
+    pub element: usize,
+    pub dof: usize,
+}
+
 /// A dynamic rail reduced to its lowest modes, with its static sag. Build it once per distinct
 /// rail ([`shared_rail`]) and share it between instances.
 #[derive(Debug, Clone)]
@@ -397,6 +406,22 @@ impl DynamicRail {
         for (o, b) in out.iter_mut().zip(self.element_modes(e).chunks_exact(4)) {
             *o = n[0] * b[0] + n[1] * b[1] + n[2] * b[2] + n[3] * b[3];
         }
+    }
+
+    /// The bracket nearest x: bracket j = round(s / e_s) (ties to even) at node k = j e_s, with
+    /// s = x / h clamped to the rail as [`DynamicRail::shape_at`] clamps it and e_s the elements
+    /// per span (the GPU twin rounds the same way).
+    #[inline]
+    pub fn nearest_bracket(&self, x: f64) -> BracketRef {
+        let ne = self.mesh.ne as f64;
+        let s = (x * self.mesh.inv_h).clamp(0.0, self.mesh.n_el as f64);
+        let node = (s / ne).round_ties_even() as usize * self.mesh.ne;
+        let (element, dof) = if node < self.mesh.n_el {
+            (node, 0)
+        } else {
+            (self.mesh.n_el - 1, 2)
+        };
+        BracketRef { node, element, dof }
     }
 
     /// The element's clamped–clamped point compliance at x, `ξ³(1−ξ)³ h³ / (3 EI)` [m/N]: the
@@ -543,8 +568,10 @@ impl DynamicRail {
 /// values and the joints inside elements. Units as in [`DynamicRail`].
 #[derive(Debug, Clone, Copy)]
 pub struct RailTables<'a> {
-    /// Number of elements.
+    /// Number of elements, and elements per span (a bracket at every `elements_per_span`-th
+    /// node).
     pub elements: usize,
+    pub elements_per_span: usize,
     /// Element length h, m, and 1/h, 1/m.
     pub h: f64,
     pub inv_h: f64,
@@ -567,6 +594,7 @@ impl DynamicRail {
     pub fn tables(&self) -> RailTables<'_> {
         RailTables {
             elements: self.mesh.n_el,
+            elements_per_span: self.mesh.ne,
             h: self.mesh.h,
             inv_h: self.mesh.inv_h,
             bubble_scale: self.mesh.bubble_scale,

@@ -151,7 +151,7 @@ fn write_error(path: &Path, message: String) -> OutputError {
 }
 
 /// Writes `df` with the file metadata `metadata` to `path`, atomically (every Parquet file of
-/// results goes through here).
+/// results but the merged one goes through here: parts, hunts, single tables).
 pub fn write_frame(
     path: &Path,
     df: &mut DataFrame,
@@ -161,14 +161,16 @@ pub fn write_frame(
         .iter()
         .map(|(k, v)| (k.clone(), v.clone()))
         .collect();
-    write_atomically(path, |file| {
-        ParquetWriter::new(file)
-            .with_key_value_metadata(Some(KeyValueMetadata::from_static(kv)))
-            .finish(df)
-            .map(|_| ())
-            .map_err(std::io::Error::other)
-    })
-    .map_err(|e| write_error(path, e.to_string()))
+    // Encoded in memory, then written with `write_all`: the writer's own buffered writes can
+    // lose a full disk's error on a last flush (a tmpfs filled mid-part left a truncated part
+    // that was renamed into place), while `write_all` reports every short write.
+    let mut bytes = Vec::new();
+    ParquetWriter::new(&mut bytes)
+        .with_key_value_metadata(Some(KeyValueMetadata::from_static(kv)))
+        .finish(df)
+        .map_err(|e| write_error(path, e.to_string()))?;
+    write_atomically(path, |file| std::io::Write::write_all(file, &bytes))
+        .map_err(|e| write_error(path, e.to_string()))
 }
 
 /// The file metadata of a Parquet file, without reading its data.

@@ -13,7 +13,7 @@ pub trait ColumnValue: Sized {
     fn column<'a>(name: &str, values: impl ExactSizeIterator<Item = &'a Self>) -> Column
     where
         Self: 'a;
-    /// The values of `column` (no nulls: pantosweep writes none).
+    /// The values of `column` (nulls only in an `Option` column).
     fn read(column: &Column) -> PolarsResult<Vec<Self>>;
 }
 
@@ -24,6 +24,17 @@ impl ColumnValue for f64 {
     }
     fn read(column: &Column) -> PolarsResult<Vec<f64>> {
         Ok(column.f64()?.into_no_null_iter().collect())
+    }
+}
+
+/// A value that a run may not have (the bracket uplift of a rail without brackets): a null.
+impl ColumnValue for Option<f64> {
+    const TYPE: &'static str = "Float64 or null";
+    fn column<'a>(name: &str, values: impl ExactSizeIterator<Item = &'a Option<f64>>) -> Column {
+        Column::new(name.into(), values.copied().collect::<Vec<Option<f64>>>())
+    }
+    fn read(column: &Column) -> PolarsResult<Vec<Option<f64>>> {
+        Ok(column.f64()?.into_iter().collect())
     }
 }
 
@@ -172,6 +183,17 @@ summary_columns! {
     contact_loss_pct: f64, "%";
     /// Separate losses of contact.
     contact_losses: u64, "-";
+    /// The rail's largest displacement at the contact point from its design height over the
+    /// window, + away from the collector: on the stiffness rail the spring's deflection F_c / K(x),
+    /// on the dynamic rail w(x_c) with its static sag and the brackets' installation displacement.
+    rail_uplift_max_m: f64, "m";
+    /// The rail's smallest displacement at the contact point over the window (as
+    /// `rail_uplift_max_m`; below 0 where the rail sags towards the collector).
+    rail_uplift_min_m: f64, "m";
+    /// The largest uplift of a bracket over the window, + away from the collector: at each step
+    /// the displacement of the bracket nearest the contact point from its static position (the
+    /// dynamic rail); null on the stiffness rail, which has no brackets.
+    support_uplift_max_m: Option<f64>, "m";
     /// EN 50367-style check σ ≤ 0.3 F_m.
     std_check_ok: bool, "-";
     /// EN 50367-style check F_m − 3σ > 0.
@@ -201,6 +223,9 @@ impl RunSummary {
             lower_extreme_n: s.lower_extreme_n(),
             contact_loss_pct: s.contact_loss_pct,
             contact_losses: s.contact_losses,
+            rail_uplift_max_m: s.rail_uplift_max_m,
+            rail_uplift_min_m: s.rail_uplift_min_m,
+            support_uplift_max_m: s.support_uplift_max_m,
             std_check_ok: s.std_check_ok(),
             min_check_ok: s.min_check_ok(),
             peaks_hz: result.peaks.iter().map(|p| p.freq_hz).collect(),
@@ -214,7 +239,7 @@ impl RunSummary {
     /// The header of the Table-1-style listing that `table` and `report` print.
     pub fn table_header() -> String {
         format!(
-            "{:>10} {:>8} {:>9} {:>8} {:>9} {:>9} {:>9} {:>9} {:>7} {:>6}  {}",
+            "{:>10} {:>8} {:>9} {:>8} {:>9} {:>9} {:>9} {:>9} {:>7} {:>6} {:>8} {:>8} {:>8}  {}",
             "model",
             "V km/h",
             "mean N",
@@ -225,16 +250,21 @@ impl RunSummary {
             "Fm−3σ N",
             "loss %",
             "losses",
+            "w max mm",
+            "w min mm",
+            "w_b mm",
             "peaks Hz"
         )
     }
 
-    /// This run as one line of that listing (peaks in Hz, strongest first; a status other than
-    /// `ok` in brackets).
+    /// This run as one line of that listing (the rail's uplift at the contact, max and min, and
+    /// at the nearest bracket in mm, `–` without brackets; peaks in Hz, strongest first; a
+    /// status other than `ok` in brackets).
     pub fn table_line(&self) -> String {
         let peaks: Vec<String> = self.peaks_hz.iter().map(|f| format!("{f:.2}")).collect();
+        let mm = |m: Option<f64>| m.map_or("–".to_string(), |m| format!("{:.3}", m * 1e3));
         format!(
-            "{:>10} {:>8.2} {:>9.3} {:>8.3} {:>9.3} {:>9.3} {:>9.3} {:>9.3} {:>7.3} {:>6}  {}{}",
+            "{:>10} {:>8.2} {:>9.3} {:>8.3} {:>9.3} {:>9.3} {:>9.3} {:>9.3} {:>7.3} {:>6} {:>8} {:>8} {:>8}  {}{}",
             self.model,
             self.speed_kmh,
             self.mean_n,
@@ -245,6 +275,9 @@ impl RunSummary {
             self.lower_extreme_n,
             self.contact_loss_pct,
             self.contact_losses,
+            mm(Some(self.rail_uplift_max_m)),
+            mm(Some(self.rail_uplift_min_m)),
+            mm(self.support_uplift_max_m),
             peaks.join(", "),
             if self.status == "ok" {
                 String::new()

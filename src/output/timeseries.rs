@@ -1,4 +1,6 @@
-//! Time series of one run: t (s), x (m), z_H (m), z_F (m), F_c (N), as Parquet or CSV, streamed.
+//! Time series of one run: t (s), x (m), z_H (m), z_F (m), F_c (N), the rail's uplift (m), and
+//! where the run has them the filtered force (N) and a chain's masses (m); Parquet or CSV,
+//! streamed.
 //!
 //! [`SeriesWriter`] takes the samples as the run makes them (`engine::cpu::run_single_into`):
 //! CSV line by line, Parquet in row groups of [`ROWS_PER_GROUP`] samples, so memory stays
@@ -32,45 +34,97 @@ pub struct SeriesWriter {
     path: PathBuf,
     tmp: PathBuf,
     sink: Option<Sink>,
+    /// The columns written, in order.
+    columns: Vec<SeriesColumn>,
     /// The first write error: later samples are dropped, [`SeriesWriter::finish`] reports it.
     fault: Option<String>,
 }
 
-fn frame(samples: &[Sample]) -> PolarsResult<DataFrame> {
-    DataFrame::new_infer_height(vec![
-        Column::new(
-            "t_s".into(),
-            samples.iter().map(|s| s.t).collect::<Vec<_>>(),
-        ),
-        Column::new(
-            "x_m".into(),
-            samples.iter().map(|s| s.x).collect::<Vec<_>>(),
-        ),
-        Column::new(
-            "z_head_m".into(),
-            samples.iter().map(|s| s.z_head).collect::<Vec<_>>(),
-        ),
-        Column::new(
-            "z_frame_m".into(),
-            samples.iter().map(|s| s.z_frame).collect::<Vec<_>>(),
-        ),
-        Column::new(
-            "contact_force_n".into(),
-            samples.iter().map(|s| s.contact_force).collect::<Vec<_>>(),
-        ),
-    ])
+/// Which columns a series holds beyond `t_s, x_m, z_head_m, z_frame_m, contact_force_n,
+/// rail_uplift_m`, which every series has.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct SeriesLayout {
+    /// `z_mass_1_m` … `z_mass_n_m`: every mass of a chain collector (0: none).
+    pub masses: usize,
+    /// `contact_force_filtered_n`: F_c through the run's low-pass.
+    pub filtered: bool,
+}
+
+/// A column of a series: its name and a sample's value.
+type SeriesColumn = (String, Box<dyn Fn(&Sample) -> f64>);
+
+impl SeriesLayout {
+    /// The layout of a run of `p`: the chain collector's masses, the filtered force where a
+    /// low-pass is set.
+    pub fn of(p: &crate::params::Params) -> SeriesLayout {
+        let chain = p.pantograph.model == crate::params::CollectorModel::Chain;
+        SeriesLayout {
+            masses: if chain {
+                crate::model::chain::ChainSpec::of(&p.pantograph)
+                    .len()
+                    .min(crate::record::SAMPLE_MASSES)
+            } else {
+                0
+            },
+            filtered: p.simulation.lowpass_hz > 0.0,
+        }
+    }
+
+    /// The columns, in the order a file holds them (docs/reliability.md lists them with units).
+    fn columns(&self) -> Vec<SeriesColumn> {
+        let mut c: Vec<SeriesColumn> = vec![
+            ("t_s".into(), Box::new(|s: &Sample| s.t)),
+            ("x_m".into(), Box::new(|s: &Sample| s.x)),
+            ("z_head_m".into(), Box::new(|s: &Sample| s.z_head)),
+            ("z_frame_m".into(), Box::new(|s: &Sample| s.z_frame)),
+            (
+                "contact_force_n".into(),
+                Box::new(|s: &Sample| s.contact_force),
+            ),
+        ];
+        if self.filtered {
+            c.push((
+                "contact_force_filtered_n".into(),
+                Box::new(|s: &Sample| s.filtered_force),
+            ));
+        }
+        c.push(("rail_uplift_m".into(), Box::new(|s: &Sample| s.rail_uplift)));
+        for i in 0..self.masses {
+            c.push((
+                format!("z_mass_{}_m", i + 1),
+                Box::new(move |s: &Sample| s.masses[i]),
+            ));
+        }
+        c
+    }
+}
+
+fn frame(columns: &[SeriesColumn], samples: &[Sample]) -> PolarsResult<DataFrame> {
+    DataFrame::new_infer_height(
+        columns
+            .iter()
+            .map(|(name, value)| {
+                Column::new(
+                    name.as_str().into(),
+                    samples.iter().map(value).collect::<Vec<f64>>(),
+                )
+            })
+            .collect(),
+    )
 }
 
 impl SeriesWriter {
-    /// Starts the series `path`: Parquet for `.parquet`, CSV for `.csv`.
-    pub fn create(path: &Path) -> Result<SeriesWriter, String> {
-        Self::create_with_metadata(path, &BTreeMap::new())
+    /// Starts the series `path` with the columns of `layout`: Parquet for `.parquet`, CSV for
+    /// `.csv`.
+    pub fn create(path: &Path, layout: SeriesLayout) -> Result<SeriesWriter, String> {
+        Self::create_with_metadata(path, layout, &BTreeMap::new())
     }
 
     /// [`SeriesWriter::create`], the Parquet file carrying `metadata` as its key-value metadata
     /// (a CSV file carries none: it stays plain columns for any reader).
     pub fn create_with_metadata(
         path: &Path,
+        layout: SeriesLayout,
         metadata: &BTreeMap<String, String>,
     ) -> Result<SeriesWriter, String> {
         let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("");
@@ -81,12 +135,14 @@ impl SeriesWriter {
         }
         let tmp = temporary_path(path);
         let file = File::create(&tmp).map_err(|e| e.to_string())?;
+        let columns = layout.columns();
         let sink = if ext == "csv" {
             let mut w = BufWriter::new(file);
-            writeln!(w, "t_s,x_m,z_head_m,z_frame_m,contact_force_n").map_err(|e| e.to_string())?;
+            let names: Vec<&str> = columns.iter().map(|(n, _)| n.as_str()).collect();
+            writeln!(w, "{}", names.join(",")).map_err(|e| e.to_string())?;
             Sink::Csv(w)
         } else {
-            let schema = frame(&[])
+            let schema = frame(&columns, &[])
                 .map_err(|e| e.to_string())?
                 .schema()
                 .as_ref()
@@ -107,6 +163,7 @@ impl SeriesWriter {
         Ok(SeriesWriter {
             path: path.to_path_buf(),
             tmp,
+            columns,
             sink: Some(sink),
             fault: None,
         })
@@ -118,16 +175,18 @@ impl SeriesWriter {
             return;
         }
         let result = match self.sink.as_mut() {
-            Some(Sink::Csv(w)) => writeln!(
-                w,
-                "{},{},{},{},{}",
-                s.t, s.x, s.z_head, s.z_frame, s.contact_force
-            )
-            .map_err(|e| e.to_string()),
+            Some(Sink::Csv(w)) => {
+                let line: Vec<String> = self
+                    .columns
+                    .iter()
+                    .map(|(_, v)| v(&s).to_string())
+                    .collect();
+                writeln!(w, "{}", line.join(",")).map_err(|e| e.to_string())
+            }
             Some(Sink::Parquet { writer, buffer }) => {
                 buffer.push(s);
                 if buffer.len() == ROWS_PER_GROUP {
-                    let r = frame(buffer).and_then(|df| writer.write_batch(&df));
+                    let r = frame(&self.columns, buffer).and_then(|df| writer.write_batch(&df));
                     buffer.clear();
                     r.map_err(|e| e.to_string())
                 } else {
@@ -150,7 +209,7 @@ impl SeriesWriter {
             Some(Sink::Csv(w)) => w.into_inner().map_err(|e| e.to_string())?,
             Some(Sink::Parquet { mut writer, buffer }) => {
                 if !buffer.is_empty() {
-                    let df = frame(&buffer).map_err(|e| e.to_string())?;
+                    let df = frame(&self.columns, &buffer).map_err(|e| e.to_string())?;
                     writer.write_batch(&df).map_err(|e| e.to_string())?;
                 }
                 writer.finish().map_err(|e| e.to_string())?;
@@ -172,9 +231,10 @@ impl Drop for SeriesWriter {
     }
 }
 
-/// Writes `samples` to `path` at once (a [`SeriesWriter`] fed from a slice).
-pub fn write(path: &Path, samples: &[Sample]) -> Result<(), String> {
-    let mut w = SeriesWriter::create(path)?;
+/// Writes `samples` to `path` at once, with the columns of `layout` (a [`SeriesWriter`] fed
+/// from a slice).
+pub fn write(path: &Path, layout: SeriesLayout, samples: &[Sample]) -> Result<(), String> {
+    let mut w = SeriesWriter::create(path, layout)?;
     for s in samples {
         w.push(*s);
     }

@@ -33,6 +33,11 @@ pub struct StatsAccumulator {
     /// Separate losses: contact → no contact transitions (a window that starts without contact
     /// counts as one).
     pub loss_events: u64,
+    /// max and min of the rail's displacement at the contact point, m.
+    pub uplift_max: f64,
+    pub uplift_min: f64,
+    /// max of the nearest bracket's displacement, m (−∞ without brackets).
+    pub support_max: f64,
 }
 
 /// One engine block's partial sums, in the engine's precision, converted to f64.
@@ -45,6 +50,11 @@ pub struct BlockSums {
     pub min_n: f64,
     pub loss_samples: u64,
     pub loss_events: u64,
+    /// max and min of the rail's displacement at the contact point, m ([`Block::uplift_max`]).
+    pub uplift_max: f64,
+    pub uplift_min: f64,
+    /// max of the nearest bracket's displacement, m; −∞ where the rail has no brackets.
+    pub support_max: f64,
 }
 
 /// One chunk's statistics sums of one instance, in the engine's working precision: the block
@@ -64,6 +74,13 @@ pub struct Block<T> {
     pub loss_samples: T,
     /// Contact → no-contact transitions.
     pub loss_events: T,
+    /// max and min of the rail's displacement at the contact point from its design height, m
+    /// (+ away from the collector; [`crate::integrate::stepper::StepOutput::rail_uplift`]).
+    pub uplift_max: T,
+    pub uplift_min: T,
+    /// max of the uplift of the bracket nearest the contact point (from its static position), m;
+    /// stays −∞ on the stiffness rail, which has no brackets.
+    pub support_max: T,
     /// The state's excursion from equilibrium at the chunk's end, m (`Stepper::excursion`).
     pub excursion: T,
 }
@@ -83,14 +100,29 @@ impl<T: Real> Block<T> {
             min_n: T::of(f64::INFINITY),
             loss_samples: T::ZERO,
             loss_events: T::ZERO,
+            uplift_max: T::of(f64::NEG_INFINITY),
+            uplift_min: T::of(f64::INFINITY),
+            support_max: T::of(f64::NEG_INFINITY),
             excursion: T::ZERO,
         }
     }
 
     /// Folds one counted step: `force` F_c (N), `contact` 1 or 0 at this step and
-    /// `prev_contact` at the step before, about `static_force` F_s (N). Returns F_c − F_s.
+    /// `prev_contact` at the step before, about `static_force` F_s (N), and the rail's
+    /// displacements `uplift` (at the contact) and `support` (at the nearest bracket), m.
+    /// Returns F_c − F_s.
     #[inline(always)]
-    pub fn fold(&mut self, force: T, contact: T, prev_contact: T, static_force: T) -> T {
+    pub fn fold(
+        &mut self,
+        force: T,
+        contact: T,
+        prev_contact: T,
+        static_force: T,
+        (uplift, support): (T, T),
+    ) -> T {
+        self.uplift_max = self.uplift_max.max(uplift);
+        self.uplift_min = self.uplift_min.min(uplift);
+        self.support_max = self.support_max.max(support);
         let dev = force - static_force;
         self.sum_dev += dev;
         self.sum_dev2 = dev.mul_add(dev, self.sum_dev2);
@@ -113,6 +145,9 @@ impl Block<f64> {
             min_n: self.min_n,
             loss_samples: self.loss_samples.round() as u64,
             loss_events: self.loss_events.round() as u64,
+            uplift_max: self.uplift_max,
+            uplift_min: self.uplift_min,
+            support_max: self.support_max,
         }
     }
 
@@ -134,11 +169,15 @@ impl StatsAccumulator {
             min_n: f64::INFINITY,
             loss_samples: 0,
             loss_events: 0,
+            uplift_max: f64::NEG_INFINITY,
+            uplift_min: f64::INFINITY,
+            support_max: f64::NEG_INFINITY,
         }
     }
 
-    /// Adds one sample F_c (N); `previous_in_contact` is the contact state before it.
-    pub fn push(&mut self, force_n: f64, previous_in_contact: bool) {
+    /// Adds one sample F_c (N) with the rail's displacements `uplift` at the contact and
+    /// `support` at the nearest bracket (m); `previous_in_contact` is the contact state before it.
+    pub fn push(&mut self, force_n: f64, previous_in_contact: bool, (uplift, support): (f64, f64)) {
         let dev = force_n - self.reference_n;
         self.merge(&BlockSums {
             samples: 1,
@@ -148,6 +187,9 @@ impl StatsAccumulator {
             min_n: force_n,
             loss_samples: (force_n <= 0.0) as u64,
             loss_events: (force_n <= 0.0 && previous_in_contact) as u64,
+            uplift_max: uplift,
+            uplift_min: uplift,
+            support_max: support,
         });
     }
 
@@ -162,6 +204,9 @@ impl StatsAccumulator {
         self.min_n = self.min_n.min(b.min_n);
         self.loss_samples += b.loss_samples;
         self.loss_events += b.loss_events;
+        self.uplift_max = self.uplift_max.max(b.uplift_max);
+        self.uplift_min = self.uplift_min.min(b.uplift_min);
+        self.support_max = self.support_max.max(b.support_max);
     }
 
     pub fn finish(&self) -> ContactStats {
@@ -176,6 +221,10 @@ impl StatsAccumulator {
             min_n: self.min_n,
             contact_loss_pct: 100.0 * self.loss_samples as f64 / n,
             contact_losses: self.loss_events,
+            rail_uplift_max_m: self.uplift_max,
+            rail_uplift_min_m: self.uplift_min,
+            // The GPU kernels start the block's max at −1e30 in place of −∞.
+            support_uplift_max_m: (self.support_max > -1.0e29).then_some(self.support_max),
         }
     }
 }
@@ -196,6 +245,15 @@ pub struct ContactStats {
     pub contact_loss_pct: f64,
     /// Number of separate losses of contact.
     pub contact_losses: u64,
+    /// Largest and smallest displacement of the rail at the contact point from its design
+    /// height over the window, m, + away from the collector (docs/model.md §9): on the stiffness
+    /// rail the spring's deflection F_c / K(x), on the dynamic rail w(x_c).
+    pub rail_uplift_max_m: f64,
+    pub rail_uplift_min_m: f64,
+    /// Largest uplift of a bracket over the window, m: the displacement from its static position
+    /// of the bracket nearest the contact point at each step (the dynamic rail); NaN on the
+    /// stiffness rail, which has no brackets (`None`).
+    pub support_uplift_max_m: Option<f64>,
 }
 
 impl ContactStats {
@@ -346,9 +404,18 @@ mod tests {
     fn population_statistics_of_known_samples() {
         let mut acc = StatsAccumulator::new(10.0);
         for (i, f) in [8.0, 12.0, 0.0, 0.0, 10.0].iter().enumerate() {
-            acc.push(*f, i == 0 || *f > 0.0 || i != 3);
+            acc.push(
+                *f,
+                i == 0 || *f > 0.0 || i != 3,
+                (*f * 1e-5, f64::NEG_INFINITY),
+            );
         }
         let s = acc.finish();
+        assert_eq!(
+            (s.rail_uplift_max_m, s.rail_uplift_min_m),
+            (12.0 * 1e-5, 0.0)
+        );
+        assert_eq!(s.support_uplift_max_m, None, "no brackets");
         assert_eq!(s.mean_n, 6.0);
         assert!((s.std_n - (25.6_f64).sqrt()).abs() < 1e-12);
         assert_eq!(s.contact_loss_pct, 40.0);

@@ -145,7 +145,7 @@ fn mixed_batch() -> Vec<Params> {
 }
 
 /// The largest relative deviation of `got` from `reference` over F_m, σ, max and min (min
-/// relative to max F_c), asserting equal sample counts and, when `exact_losses`, equal loss
+/// relative to max F_c) and the rail's uplift (relative to its largest magnitude), asserting equal sample counts and, when `exact_losses`, equal loss
 /// counts; the number of reference instances that lose contact.
 fn deviation(
     what: &str,
@@ -171,10 +171,23 @@ fn deviation(
         // min against the force's scale, max F_c: a filtered force that overshoots below 0 has a
         // min near zero, where a relative error says nothing.
         let min = (g.min_n - r.min_n).abs() / r.max_n.abs();
+        // The rail's uplift against its scale, the largest |uplift| (the minimum may sit near 0);
+        // the bracket's maximum absent on both engines on the stiffness rail.
+        let scale = r.rail_uplift_max_m.abs().max(r.rail_uplift_min_m.abs());
+        let uplift = ((g.rail_uplift_max_m - r.rail_uplift_max_m).abs()
+            + (g.rail_uplift_min_m - r.rail_uplift_min_m).abs())
+            / scale;
+        let support = match (g.support_uplift_max_m, r.support_uplift_max_m) {
+            (None, None) => 0.0,
+            (Some(g), Some(r)) => (g - r).abs() / scale,
+            (g, r) => panic!("bracket uplift {g:?} against {r:?}: {}", ctx()),
+        };
         let d = rel(g.mean_n, r.mean_n)
             .max(rel(g.std_n, r.std_n))
             .max(rel(g.max_n, r.max_n))
-            .max(min);
+            .max(min)
+            .max(uplift)
+            .max(support);
         assert!(d.is_finite(), "{}", ctx());
         if exact_losses {
             assert_eq!(g.contact_loss_pct, r.contact_loss_pct, "{}", ctx());

@@ -339,7 +339,7 @@ fn the_time_series_is_streamed_in_row_groups_and_equals_the_run() {
     assert_eq!(text.lines().count(), 150_002);
     assert_eq!(
         text.lines().next(),
-        Some("t_s,x_m,z_head_m,z_frame_m,contact_force_n")
+        Some("t_s,x_m,z_head_m,z_frame_m,contact_force_n,rail_uplift_m")
     );
     // A series that cannot be written leaves nothing and names the path.
     let bad = dir.join("missing-folder").join("s.parquet");
@@ -547,7 +547,7 @@ fn a_nan_state_is_a_nan_force_not_a_loss_of_contact() {
     assert!(c.force.is_nan(), "{:?}", c.force);
     // Folded into a statistics block, it makes the chunk diverged.
     let mut b = Block::<f64>::empty();
-    b.fold(c.force, 0.0, 1.0, 60.0);
+    b.fold(c.force, 0.0, 1.0, 60.0, (c.deflection, f64::NEG_INFINITY));
     assert!(b.diverged());
 }
 

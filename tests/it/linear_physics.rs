@@ -195,7 +195,7 @@ fn contact_force_statistics_converge_at_second_order() {
         let stride = (coarse_dt / dt).round() as usize;
         let mut acc = StatsAccumulator::new(p.pantograph.static_force);
         for s in samples.iter().step_by(stride).filter(|s| s.t >= 1.0 - 1e-9) {
-            acc.push(s.contact_force, true);
+            acc.push(s.contact_force, true, (s.rail_uplift, f64::NEG_INFINITY));
         }
         acc.finish()
     };

@@ -34,3 +34,4 @@ mod store;
 mod surface;
 mod sweep_plan;
 mod sweep_run;
+mod uplift;

@@ -7,6 +7,7 @@ use common::{metro, metro_chain};
 use pantosweep::integrate::coupled::*;
 use pantosweep::model::chain::ChainSpec;
 use pantosweep::model::rail_dynamic::*;
+use pantosweep::model::rail_fem::{FemOptions, RailFem, RailSpec};
 use std::f64::consts::PI;
 
 const KC: f64 = 82_300.0;
@@ -252,4 +253,100 @@ fn coupled_response_converges_in_modes() {
     }
     println!("{all:5}  {:14.6}  {:19.6e}", sigma(&reference), 0.0);
     assert!(last < 0.02 * sigma(&reference));
+}
+
+#[test]
+fn a_static_rail_lifts_by_the_fe_deflection_under_the_contact_force() {
+    // The rail of rail_dynamic.rs's `all_modes_static_compliance_equals_the_static_fe_rail`,
+    // without gravity and with every mode: at rest the rail's displacement at the contact point
+    // is F_c times the static FE rail's compliance there, and the nearest bracket's is F_c times
+    // the FE deflection at that bracket under a unit load at the contact point.
+    let fem = RailFem::new(
+        &RailSpec {
+            ei: 2.69e5,
+            mass_per_m: 7.25,
+            span: 8.0,
+            k_support: 6e4,
+            m_support: 7.0,
+        },
+        &FemOptions {
+            spans: 7,
+            elements_per_span: 8,
+            samples_per_span: 8,
+        },
+    )
+    .unwrap();
+    let mut spec = DynamicRailSpec {
+        gravity: 0.0,
+        ..metro(7, 8, 0)
+    };
+    spec.modes = spec.free_dofs();
+    let c = coefficients(&spec, &metro_chain(), 5e-4);
+    let x0 = 3.0 * spec.span;
+    println!("x in span [m]  F_c [N]  uplift [mm]  F_c c_FE [mm]  bracket [mm]  FE [mm]");
+    for frac in [0.1, 0.25, 0.37, 0.62, 0.81] {
+        let x = frac * spec.span;
+        let out = c.initial(x0 + x, 0.0, 0.0).1;
+        let f = out.contact_force;
+        let want = f * fem.compliance_at(x).unwrap();
+        let (_, ws) = fem.deflection_curve(x).unwrap();
+        let bracket = f * if frac < 0.5 { ws[0] } else { ws[ws.len() - 1] };
+        println!(
+            "{x:13.3}  {f:7.3}  {:11.6}  {:13.6}  {:12.6}  {:7.6}",
+            out.rail_uplift * 1e3,
+            want * 1e3,
+            out.support_uplift * 1e3,
+            bracket * 1e3
+        );
+        assert!((out.rail_uplift - want).abs() <= 1e-6 * want, "at x = {x}");
+        assert!(
+            (out.support_uplift - bracket).abs() <= 1e-6 * want,
+            "bracket, load at x = {x}"
+        );
+    }
+}
+
+#[test]
+fn each_step_reports_the_rails_displacement_at_the_contact_and_at_the_nearest_bracket() {
+    // Moving, with gravity and displaced brackets: the step's O(1) uplift (from the predictor
+    // and the corrector's increment) equals the rail's position evaluated from the new state,
+    // and the bracket's equals the modal deflection at the bracket nearest the contact point.
+    // Over the run that nearest bracket's largest uplift is every bracket's.
+    let spec = metro(6, 8, 60);
+    let heights = [0.0, 1e-3, -2e-3, 0.5e-3, 0.0, -1e-3, 2e-3];
+    let c = coefficients(&spec, &metro_chain(), 2e-4)
+        .with_bracket_heights(&heights)
+        .unwrap();
+    let (speed, x0) = (100.0 / 3.6, spec.span);
+    let (mut s, _) = c.initial(x0, 0.0, 0.0);
+    let steps = ((3.5 * spec.span / speed) / c.dt()) as usize;
+    let (mut nearest_max, mut all_max) = (f64::NEG_INFINITY, f64::NEG_INFINITY);
+    let mut worst = 0.0f64;
+    for k in 1..=steps {
+        let t = k as f64 * c.dt();
+        let x = x0 + speed * t;
+        let zeta = 2.0 * (2.0 * PI * 4.0 * t).sin();
+        let o = c.step(&mut s, x, zeta, 0.0);
+        let at_contact = c.rail_position(&s, x) + c.rail().bubble_compliance(x) * o.contact_force;
+        // Mid-span (x = 20 m here) is a tie: the rail takes the even bracket.
+        let bracket_x = (x / spec.span).round_ties_even() * spec.span;
+        let at_bracket = c.modal().deflection(&s.rail, bracket_x);
+        worst = worst
+            .max((o.rail_uplift - at_contact).abs())
+            .max((o.support_uplift - at_bracket).abs());
+        nearest_max = nearest_max.max(o.support_uplift);
+        for j in 0..=spec.spans {
+            all_max = all_max.max(c.modal().deflection(&s.rail, j as f64 * spec.span));
+        }
+    }
+    println!(
+        "largest difference {worst:.2e} m; nearest bracket's max {:.4} mm, every bracket's {:.4} mm",
+        nearest_max * 1e3,
+        all_max * 1e3
+    );
+    assert!(worst <= 1e-15, "{worst:e} m");
+    assert!(
+        nearest_max == all_max,
+        "{nearest_max} m: a bracket away from the collector rose higher, {all_max} m"
+    );
 }

@@ -98,6 +98,9 @@ fn a_sweep_reads_back_with_its_columns_types_rows_and_metadata() {
         ("lower_extreme_n", DataType::Float64),
         ("contact_loss_pct", DataType::Float64),
         ("contact_losses", DataType::UInt64),
+        ("rail_uplift_max_m", DataType::Float64),
+        ("rail_uplift_min_m", DataType::Float64),
+        ("support_uplift_max_m", DataType::Float64),
         ("std_check_ok", DataType::Boolean),
         ("min_check_ok", DataType::Boolean),
         ("peaks_hz", list.clone()),
@@ -142,6 +145,8 @@ fn a_sweep_reads_back_with_its_columns_types_rows_and_metadata() {
         "upper_extreme_n",
         "lower_extreme_n",
         "contact_loss_pct",
+        "rail_uplift_max_m",
+        "rail_uplift_min_m",
     ] {
         let parquet = df.column(key).unwrap().f64().unwrap().get(3).unwrap();
         let single = summary[key].as_f64().unwrap();
@@ -150,6 +155,10 @@ fn a_sweep_reads_back_with_its_columns_types_rows_and_metadata() {
             "{key}: {parquet} vs {single}"
         );
     }
+    // The stiffness rail has no brackets: a null in the Parquet, in the JSON and in the row.
+    assert_eq!(df.column("support_uplift_max_m").unwrap().null_count(), 6);
+    assert!(summary["support_uplift_max_m"].is_null(), "{summary}");
+    assert_eq!(row.summary.support_uplift_max_m, None);
     assert_eq!(row.summary.model, "linear");
     assert_eq!(row.summary.status, "ok");
     assert_eq!(row.summary.modes_hz.len(), 2);

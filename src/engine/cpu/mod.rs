@@ -32,9 +32,11 @@ use crate::integrate::coupled::CoupledStepper;
 use crate::integrate::explicit::LinearStepper;
 use crate::integrate::nonlinear::NonlinearModel;
 use crate::integrate::nonlinear_lanes::NonlinearLanes;
-use crate::integrate::stepper::{StepOutput, Stepper};
+use crate::integrate::stepper::{StepOutput, Stepper, CHAIN_MASSES};
 use crate::params::Params;
 use crate::real::{LaneBundle, Lanes, Scalar};
+use crate::record::SAMPLE_MASSES;
+use crate::stats::lowpass::{Butterworth, ButterworthState};
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
@@ -388,6 +390,11 @@ fn run_avx512_variant<M: LaneModel>(
     None
 }
 
+const _: () = assert!(
+    SAMPLE_MASSES == CHAIN_MASSES,
+    "a sample holds every chain mass"
+);
+
 /// One sample of a time series (defined in [`crate::record`], which `output` reads too).
 pub use crate::record::Sample;
 
@@ -396,18 +403,36 @@ struct Recorder<'a> {
     dt: f64,
     /// V Δt, m: x_n = n V Δt, as the time loop evaluates the face's h(x_n).
     step_length: f64,
+    /// The run's low-pass, run over every step as the time loop runs its own (the same f64
+    /// arithmetic, so the series' filtered force is the one the statistics see); `None` when off.
+    filter: Option<ButterworthState<f64>>,
     sink: &'a mut dyn FnMut(Sample),
 }
 
 impl<S: Stepper<f64>> Observer<f64, S> for Recorder<'_> {
     fn observe(&mut self, n: u64, stepper: &S, s: &S::State, out: &StepOutput<f64>) {
         let z = stepper.positions(s);
+        let mut masses = [f64::NAN; SAMPLE_MASSES];
+        stepper.chain_positions(s, &mut masses);
+        // As the time loop: settled on step 0's force, then every step through it, step 0 too.
+        let filtered_force = match self.filter.as_mut() {
+            Some(f) => {
+                if n == 0 {
+                    f.steady_state(out.contact_force);
+                }
+                f.process(out.contact_force)
+            }
+            None => f64::NAN,
+        };
         (self.sink)(Sample {
             t: n as f64 * self.dt,
             x: n as f64 * self.step_length,
             z_head: z.z_head,
             z_frame: z.z_frame,
             contact_force: out.contact_force,
+            filtered_force,
+            rail_uplift: out.rail_uplift,
+            masses,
         });
     }
 }
@@ -422,9 +447,19 @@ fn run_scalar<S: Stepper<f64>>(
     let clock = [LaneClock::of(p)];
     let r = match sink {
         Some(sink) => {
+            let filter = (timing.lowpass_order > 0).then(|| {
+                Butterworth::new(
+                    timing.lowpass_order as usize,
+                    clock[0].lowpass_hz,
+                    1.0 / clock[0].dt,
+                )
+                .unwrap_or_else(|e| panic!("the low-pass of a built model: {e}"))
+                .state()
+            });
             let mut rec = Recorder {
                 dt: p.simulation.dt,
                 step_length: crate::engine::timing::PhaseRates::of(p).step_length,
+                filter,
                 sink,
             };
             run_group::<f64, _, _>(stepper, &clock, timing, &mut rec)
@@ -633,7 +668,11 @@ mod tests {
                     stepper.step(&mut s, at(n))
                 };
                 if n >= timing.first_counted {
-                    acc.push(out.contact_force, prev);
+                    acc.push(
+                        out.contact_force,
+                        prev,
+                        (out.rail_uplift, out.support_uplift),
+                    );
                 }
                 prev = out.in_contact;
             }
@@ -644,6 +683,11 @@ mod tests {
             assert_eq!(r.stats.min_n, want.min_n);
             assert_eq!(r.stats.contact_losses, want.contact_losses);
             assert_eq!(r.stats.contact_loss_pct, want.contact_loss_pct);
+            // The phases here are formed without the loop's fused multiply-add: the last bit
+            // of the deflection may differ.
+            let near = |a: f64, b: f64| (a - b).abs() <= 1e-12 * b.abs();
+            assert!(near(r.stats.rail_uplift_max_m, want.rail_uplift_max_m));
+            assert!(near(r.stats.rail_uplift_min_m, want.rail_uplift_min_m));
             assert!((r.stats.mean_n - want.mean_n).abs() < 1e-9 * want.mean_n);
             assert!((r.stats.std_n - want.std_n).abs() < 1e-6 * want.std_n.max(1e-9));
         }

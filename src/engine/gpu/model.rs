@@ -262,6 +262,7 @@ fn append_rail(rail: &mut Vec<f64>, stepper: &CoupledStepper) -> RailRef<f64> {
         sag,
         joint_start,
         joints,
+        elements_per_span: t.elements_per_span as f64,
     }
 }
 

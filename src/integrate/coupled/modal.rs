@@ -1,7 +1,7 @@
 //! The rail's modal coordinates under Newmark's average acceleration.
 
 use super::CoupledError;
-use crate::model::rail_dynamic::DynamicRail;
+use crate::model::rail_dynamic::{BracketRef, DynamicRail};
 use std::sync::Arc;
 
 /// The rail's modal coordinates q_j [√kg·m], q̇_j, q̈_j, one entry per retained mode.
@@ -115,20 +115,36 @@ impl ModalNewmark {
     }
 
     /// The corrector: advances `s` to t_{n+1} under the force `force` \[N\] on element `e` at the
-    /// shape functions `n`.
+    /// shape functions `n`. Returns the modal part Σ_j φ_j(x_b) q_j \[m\] of the displacement
+    /// at the bracket `bracket`, at t_{n+1}.
     #[inline]
-    pub(crate) fn correct(&self, s: &mut ModalState, e: usize, n: &[f64; 4], force: f64) {
+    pub(crate) fn correct(
+        &self,
+        s: &mut ModalState,
+        e: usize,
+        n: &[f64; 4],
+        force: f64,
+        bracket: BracketRef,
+    ) -> f64 {
         let block = self.rail.element_modes(e);
+        let at_bracket = self.rail.element_modes(bracket.element)[bracket.dof..]
+            .iter()
+            .step_by(4);
         let coefs = self.coef_a.iter().zip(&self.coef_b).zip(&self.coef_c);
         let states = s.q.iter_mut().zip(s.qd.iter_mut()).zip(s.qdd.iter_mut());
-        for ((((ca, cb), cc), ((q, qd), qdd)), b) in coefs.zip(states).zip(block.chunks_exact(4)) {
+        let mut support = 0.0;
+        for (((((ca, cb), cc), ((q, qd), qdd)), b), pb) in
+            coefs.zip(states).zip(block.chunks_exact(4)).zip(at_bracket)
+        {
             let p = n[0] * b[0] + n[1] * b[1] + n[2] * b[2] + n[3] * b[3];
             let dq = ca * *q + cb * *qd + cc * (*qdd + p * force);
             let a_new = self.a0 * dq - self.a1 * *qd - *qdd;
             *qd += self.half_dt * (*qdd + a_new);
             *q += dq;
             *qdd = a_new;
+            support += pb * *q;
         }
+        support
     }
 
     /// One step of the rail alone under a prescribed force `force` \[N\] at `x` \[m\] at t_{n+1}: the
@@ -136,7 +152,7 @@ impl ModalNewmark {
     pub fn step_force(&self, s: &mut ModalState, x: f64, force: f64) {
         let (e, xi) = self.rail.shape_at(x);
         let n = self.rail.shape_functions(xi);
-        self.correct(s, e, &n, force);
+        self.correct(s, e, &n, force, self.rail.nearest_bracket(x));
     }
 
     /// The rail's deviation Σ_j φ_j(x) q_j \[m\] at `x` in state `s`.

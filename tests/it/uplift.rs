@@ -1,0 +1,204 @@
+//! The rail's uplift (`rail_uplift_max_m`, `rail_uplift_min_m`, `support_uplift_max_m`) and
+//! the time series' extra columns, end to end through `simulate`.
+
+use crate::common::{pantosweep, scratch, simulate_json};
+use polars::prelude::*;
+
+/// The metro rail of `sweeps/metro-rigid-ocs.toml`, shortened to 10 spans, with its 3-mass
+/// collector and 20 Hz filter, at 100 km/h.
+const METRO: &[&str] = &[
+    "pantograph.model=\"chain\"",
+    "pantograph.masses=[10.31, 6.15, 15.30]",
+    "pantograph.stiffnesses=[53415.8, 6754.2, 40687.0]",
+    "pantograph.dampings=[29.6, 0.2, 1.14]",
+    "pantograph.static_force=110.0",
+    "catenary.model=\"dynamic\"",
+    "catenary.span=8.0",
+    "catenary.spans=10",
+    "catenary.ei=2.69e5",
+    "catenary.mass_per_m=7.25",
+    "catenary.k_support=6.0e4",
+    "catenary.m_support=7.0",
+    "catenary.joint_mass=2.84",
+    "catenary.joint_spacing=12.0",
+    "catenary.gravity=9.81",
+    "catenary.contact_stiffness=82300.0",
+    "catenary.modes=60",
+    "simulation.dt=2e-4",
+    "simulation.lowpass_hz=20.0",
+    "simulation.skip=0",
+    "simulation.skip_spans=3",
+    "simulation.end_skip_spans=3",
+    "simulation.speed_kmh=100",
+];
+
+fn set_args<'a>(assignments: &[&'a str]) -> Vec<&'a str> {
+    assignments.iter().flat_map(|a| ["--set", *a]).collect()
+}
+
+fn column(df: &DataFrame, name: &str) -> Vec<f64> {
+    df.column(name)
+        .unwrap_or_else(|e| panic!("{name}: {e}"))
+        .f64()
+        .unwrap()
+        .into_no_null_iter()
+        .collect()
+}
+
+/// The series `args` writes to `path`, read back.
+fn series(args: &[&str], path: &std::path::Path) -> DataFrame {
+    let mut a = vec!["simulate"];
+    a.extend_from_slice(args);
+    a.extend(["--timeseries", path.to_str().unwrap()]);
+    let run = pantosweep(&a, &[]);
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    ParquetReader::new(std::fs::File::open(path).unwrap())
+        .finish()
+        .unwrap()
+}
+
+#[test]
+fn on_the_stiffness_rail_the_uplift_is_the_springs_deflection() {
+    // The default collector on K(x): at every step rail_uplift_m · K(x) = F_c, and the window's
+    // extremes of that column are the run's rail_uplift_max_m / _min_m; no bracket: null.
+    let dir = scratch("uplift-stiffness");
+    let args = ["--set", "simulation.duration=3"];
+    let df = series(&args, &dir.join("s.parquet"));
+    let names: Vec<String> = df
+        .get_column_names()
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+    assert_eq!(
+        names,
+        [
+            "t_s",
+            "x_m",
+            "z_head_m",
+            "z_frame_m",
+            "contact_force_n",
+            "rail_uplift_m"
+        ],
+        "no filter, no chain: no extra column"
+    );
+    let p = crate::common::validated(&["simulation.duration=3"]);
+    let k = pantosweep::model::catenary::Catenary::new(&p.catenary);
+    let (x, f, w) = (
+        column(&df, "x_m"),
+        column(&df, "contact_force_n"),
+        column(&df, "rail_uplift_m"),
+    );
+    let worst = x
+        .iter()
+        .zip(&f)
+        .zip(&w)
+        .map(|((x, f), w)| (w * k.stiffness_at(*x) - f).abs() / p.pantograph.static_force)
+        .fold(0.0, f64::max);
+    println!("largest |w K(x) − F_c| / F_s: {worst:.2e}");
+    assert!(worst <= 1e-9, "{worst:e}");
+    let json = simulate_json(&args);
+    let t = column(&df, "t_s");
+    let in_window: Vec<f64> = t
+        .iter()
+        .zip(&w)
+        .filter(|(t, _)| **t >= p.simulation.skip - 1e-12)
+        .map(|(_, w)| *w)
+        .collect();
+    let max = in_window.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+    let min = in_window.iter().cloned().fold(f64::INFINITY, f64::min);
+    // JSON's decimal round trip is exact to the last bit or two.
+    let near = |key: &str, want: f64| {
+        let got = json[key]
+            .as_f64()
+            .unwrap_or_else(|| panic!("{key} in {json}"));
+        assert!(
+            (got - want).abs() <= 1e-15 * want.abs(),
+            "{key}: {got} ≠ {want}"
+        );
+    };
+    near("rail_uplift_max_m", max);
+    near("rail_uplift_min_m", min);
+    assert!(json["support_uplift_max_m"].is_null(), "{json}");
+    // F_s / K near 40 km/h on the default collector: a few millimetres.
+    assert!(max > 0.0 && max < 0.05, "{max}");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn a_chain_on_the_dynamic_rail_records_every_mass_the_filtered_force_and_the_rail() {
+    let dir = scratch("uplift-dynamic");
+    let args = set_args(METRO);
+    let df = series(&args, &dir.join("s.parquet"));
+    let names: Vec<String> = df
+        .get_column_names()
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+    for name in [
+        "contact_force_filtered_n",
+        "rail_uplift_m",
+        "z_mass_1_m",
+        "z_mass_2_m",
+        "z_mass_3_m",
+    ] {
+        assert!(names.iter().any(|n| n == name), "{name} in {names:?}");
+    }
+    assert!(
+        !names.iter().any(|n| n == "z_mass_4_m"),
+        "3 masses: {names:?}"
+    );
+    // The first and last masses are z_head and z_frame, bit for bit.
+    assert_eq!(column(&df, "z_mass_1_m"), column(&df, "z_head_m"));
+    assert_eq!(column(&df, "z_mass_3_m"), column(&df, "z_frame_m"));
+    // The statistics are those of the filtered column and the rail column over the window
+    // (x from 3 spans to 7), exactly.
+    let json = simulate_json(&args);
+    let x = column(&df, "x_m");
+    let in_window = |name: &str| -> Vec<f64> {
+        x.iter()
+            .zip(column(&df, name))
+            .filter(|(x, _)| **x >= 24.0 - 1e-9 && **x <= 56.0 + 1e-9)
+            .map(|(_, v)| v)
+            .collect()
+    };
+    let max = |v: &[f64]| v.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+    let min = |v: &[f64]| v.iter().cloned().fold(f64::INFINITY, f64::min);
+    let filtered = in_window("contact_force_filtered_n");
+    assert_eq!(
+        json["samples"].as_u64(),
+        Some(filtered.len() as u64),
+        "{json}"
+    );
+    assert_eq!(json["max_n"].as_f64(), Some(max(&filtered)), "{json}");
+    assert_eq!(json["min_n"].as_f64(), Some(min(&filtered)), "{json}");
+    let rail = in_window("rail_uplift_m");
+    assert_eq!(
+        json["rail_uplift_max_m"].as_f64(),
+        Some(max(&rail)),
+        "{json}"
+    );
+    assert_eq!(
+        json["rail_uplift_min_m"].as_f64(),
+        Some(min(&rail)),
+        "{json}"
+    );
+    // Physics: the collector holds the rail up over the whole window (its 110 N against the
+    // rail's own weight), and a bracket rises by about F_m / k_support (109 N / 6e4 N/m =
+    // 1.8 mm), the rail under the collector by as much again at most.
+    let support = json["support_uplift_max_m"].as_f64().unwrap();
+    let f_m = json["mean_n"].as_f64().unwrap();
+    println!(
+        "rail uplift {:.3} … {:.3} mm, bracket uplift {:.3} mm, F_m / k_support {:.3} mm",
+        min(&rail) * 1e3,
+        max(&rail) * 1e3,
+        support * 1e3,
+        f_m / 6e4 * 1e3
+    );
+    assert!(min(&rail) > 0.0 && max(&rail) < 2.0 * support, "{json}");
+    assert!((support / (f_m / 6e4) - 1.0).abs() < 0.3, "{json}");
+    std::fs::remove_dir_all(&dir).ok();
+}
