@@ -222,13 +222,17 @@ fn chain_correct(delta: array<real, 4>, force: real) {
 // ---- src/integrate/coupled/modal.rs ---------------------------------------------------------
 
 struct ModalPrediction {
-    phi_y: real,       // Σ φ_j y_j, m
-    compliance: real,  // Σ φ_j² C_j, m/N
+    phi_y: real,            // Σ φ_j y_j, m
+    compliance: real,       // Σ φ_j² C_j, m/N
+    bracket_y: real,        // Σ φ_j(x_b) y_j, m
+    bracket_coupling: real, // Σ φ_j(x_b) φ_j C_j, m/N
 }
 
-fn modal_predict(i: u32, e: u32, n: vec4<real>) -> ModalPrediction {
+fn modal_predict(i: u32, e: u32, n: vec4<real>, b: Bracket) -> ModalPrediction {
     var phi_y = real(0.0);
     var compliance = real(0.0);
+    var bracket_y = real(0.0);
+    var bracket_coupling = real(0.0);
     let coefs = u32(c.rail.coefficients);
     for (var j = 0u; j < n_modes; j++) {
         let p = mode_value(e, j, n);
@@ -239,17 +243,18 @@ fn modal_predict(i: u32, e: u32, n: vec4<real>) -> ModalPrediction {
         let cb = rail[coefs + 4u * j + 1u];
         let cc = rail[coefs + 4u * j + 2u];
         let y = q + (ca * q + cb * qd + cc * qdd);
+        let pb = bracket_mode(b, j);
         phi_y += p * y;
         compliance += p * p * cc;
+        bracket_y += pb * y;
+        bracket_coupling += pb * p * cc;
     }
-    return ModalPrediction(phi_y, compliance);
+    return ModalPrediction(phi_y, compliance, bracket_y, bracket_coupling);
 }
 
-// Returns Σ φ_j(x_b) q_j at the bracket b after the step, m.
-fn modal_correct(i: u32, e: u32, n: vec4<real>, force: real, b: Bracket) -> real {
+fn modal_correct(i: u32, e: u32, n: vec4<real>, force: real) {
     let k = c.chain;
     let coefs = u32(c.rail.coefficients);
-    var support = real(0.0);
     for (var j = 0u; j < n_modes; j++) {
         let p = mode_value(e, j, n);
         let iq = slot(SLOT_MODES + 3u * j, i);
@@ -264,12 +269,9 @@ fn modal_correct(i: u32, e: u32, n: vec4<real>, force: real, b: Bracket) -> real
         let dq = ca * q + cb * qd + cc * (qdd + p * force);
         let a_new = k.a0 * dq - k.a1 * qd - qdd;
         states[iqd] = qd + k.half_dt * (qdd + a_new);
-        let q_new = q + dq;
-        states[iq] = q_new;
+        states[iq] = q + dq;
         states[iqdd] = a_new;
-        support += bracket_mode(b, j) * q_new;
     }
-    return support;
 }
 
 // ---- the model's hooks for the chunk loop (shaders/common.wgsl) ---------------------------
@@ -341,7 +343,8 @@ fn model_step(i: u32, at: TrackPhase) -> StepOutput {
 
     let loc = locate(at.beam_cycles * c.beam_length);
     let n = hermite(loc.xi, c.rail.h);
-    let modal = modal_predict(i, loc.e, n);
+    let b = nearest_bracket(at.beam_cycles * c.beam_length);
+    let modal = modal_predict(i, loc.e, n, b);
     let y = chain_predict(zeta);
     let s_chain = c.chain.gc[0];
     let static_height = static_sag_local(loc.e, loc.xi, n);
@@ -351,10 +354,11 @@ fn model_step(i: u32, at: TrackPhase) -> StepOutput {
     let total = s_chain + modal.compliance + bubble;
     let force = kc * positive_part(g_free) / (real(1.0) + kc * total);
     chain_correct(y, force);
-    let b = nearest_bracket(at.beam_cycles * c.beam_length);
-    let support = modal_correct(i, loc.e, n, force, b);
-    // Σ φ q after the step is φ·y + F Σ φ² C (the corrector's increment).
+    modal_correct(i, loc.e, n, force);
+    // Σ φ q after the step is Σ φ y + F Σ φ φ C (the corrector's increment), at the contact
+    // point and at the bracket.
     let rail_uplift = static_height + fma(force, modal.compliance + bubble, modal.phi_y);
+    let support = fma(force, modal.bracket_coupling, modal.bracket_y);
     return StepOutput(force, g_free > real(0.0), rail_uplift, support);
 }
 

@@ -398,11 +398,11 @@ impl<T: Real> Stepper<T> for ChainCoefficients<T> {
     fn chain_positions(&self, s: &ChainState<T>, out: &mut [T; MAX_MASSES]) -> usize {
         let n = self.len.clamp(1, MAX_MASSES);
         let mut offset = T::ZERO;
-        for i in 0..n {
+        for (i, (z, u)) in out.iter_mut().zip(&s.u).take(n).enumerate() {
             if i > 0 {
                 offset += self.k.static_force / self.k.stiffness[i - 1];
             }
-            out[i] = self.k.z_head_static + offset + s.u[i];
+            *z = self.k.z_head_static + offset + *u;
         }
         n
     }

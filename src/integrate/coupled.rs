@@ -261,9 +261,7 @@ impl CoupledCoefficients {
         let kc = self.contact_stiffness;
         let force = kc * positive_part(g_free) / (1.0 + kc * (s0 + c_rail));
         let bracket = rail.nearest_bracket(x_c);
-        let at_bracket = rail.element_modes(bracket.element)[bracket.dof..]
-            .iter()
-            .step_by(4);
+        let at_bracket = rail.bracket_modes(bracket);
         let mut support = 0.0;
         let mut rail_state = ModalState::rest(rail.modes());
         for (((q, b), w), pb) in rail_state
@@ -300,7 +298,9 @@ impl CoupledCoefficients {
         let rail = self.modal.rail();
         let (e, xi) = rail.shape_at(x_c);
         let n = rail.shape_functions(xi);
-        let (phi_y, s_rail) = self.modal.predict(&s.rail, e, &n);
+        let bracket = rail.nearest_bracket(x_c);
+        let predicted = self.modal.predict(&s.rail, e, &n, bracket);
+        let (phi_y, s_rail) = (predicted.phi_y, predicted.compliance);
         let mut delta = [0.0; MAX_CHAIN];
         let s_chain = self.chain.predict(&s.u, &s.v, &s.a, zeta, &mut delta);
         let static_height = self.static_height(e, xi, &n);
@@ -311,14 +311,14 @@ impl CoupledCoefficients {
         let force = kc * positive_part(g_free) / (1.0 + kc * total);
         self.chain
             .correct(&mut s.u, &mut s.v, &mut s.a, &delta, force);
-        let bracket = rail.nearest_bracket(x_c);
-        let support = self.modal.correct(&mut s.rail, e, &n, force, bracket);
+        self.modal.correct(&mut s.rail, e, &n, force);
+        // Σ φ q after the step is Σ φ y + F Σ φ φ C (the corrector's increment), at the contact
+        // point and at the bracket.
         StepOutput {
             contact_force: force,
             in_contact: g_free > 0.0,
-            // Σ φ q after the step is φ·y + F Σ φ² C (the corrector's increment).
             rail_uplift: static_height + force.mul_add(s_rail + bubble, phi_y),
-            support_uplift: support,
+            support_uplift: force.mul_add(predicted.bracket_coupling, predicted.bracket_y),
         }
     }
 

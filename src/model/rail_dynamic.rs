@@ -279,9 +279,26 @@ type WindowMeans = std::collections::HashMap<(u64, u64), (f64, f64)>;
 /// each mode's four on element `element` ([`DynamicRail::nearest_bracket`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct BracketRef {
+    /// j: the bracket at x = j L.
+    pub index: usize,
     pub node: usize,
     pub element: usize,
     pub dof: usize,
+}
+
+/// Bracket `index` at mesh node `node`, as the mode table's element and dof.
+fn bracket_at_node(mesh: &Mesh, node: usize, index: usize) -> BracketRef {
+    let (element, dof) = if node < mesh.n_el {
+        (node, 0)
+    } else {
+        (mesh.n_el - 1, 2)
+    };
+    BracketRef {
+        index,
+        node,
+        element,
+        dof,
+    }
 }
 
 /// A dynamic rail reduced to its lowest modes, with its static sag. Build it once per distinct
@@ -298,6 +315,9 @@ pub struct DynamicRail {
     coupling: f64,
     /// `[element][mode][4]`: the mode's dof values (w1, θ1, w2, θ2) on each element.
     table: Vec<f64>,
+    /// `[bracket][mode]`: each mode's w at each bracket node (a copy of the table's entries, laid
+    /// out so that the corrector reads it at unit stride).
+    bracket_table: Vec<f64>,
     /// Static sag per node (w, θ), m and rad.
     sag: Vec<f64>,
     /// [`DynamicRail::window_means`] already computed, by the window's bits.
@@ -314,6 +334,18 @@ impl DynamicRail {
         let mesh = Mesh::new(spec);
         let modal = assembly::reduce(spec, &mesh)?;
         let sag = assembly::static_sag(spec, &mesh)?;
+        let modes = modal.omegas.len();
+        let bracket_table = (0..=spec.spans)
+            .flat_map(|j| {
+                let b = bracket_at_node(&mesh, j * mesh.ne, j);
+                let block = &modal.table[b.element * 4 * modes..(b.element + 1) * 4 * modes];
+                block[b.dof..]
+                    .iter()
+                    .step_by(4)
+                    .copied()
+                    .collect::<Vec<f64>>()
+            })
+            .collect();
         Ok(DynamicRail {
             spec: *spec,
             mesh,
@@ -321,6 +353,7 @@ impl DynamicRail {
             zetas: modal.zetas,
             coupling: modal.coupling,
             table: modal.table,
+            bracket_table,
             sag,
             means: Default::default(),
             bracket_factor: Default::default(),
@@ -415,13 +448,15 @@ impl DynamicRail {
     pub fn nearest_bracket(&self, x: f64) -> BracketRef {
         let ne = self.mesh.ne as f64;
         let s = (x * self.mesh.inv_h).clamp(0.0, self.mesh.n_el as f64);
-        let node = (s / ne).round_ties_even() as usize * self.mesh.ne;
-        let (element, dof) = if node < self.mesh.n_el {
-            (node, 0)
-        } else {
-            (self.mesh.n_el - 1, 2)
-        };
-        BracketRef { node, element, dof }
+        let j = (s / ne).round_ties_even() as usize;
+        bracket_at_node(&self.mesh, j * self.mesh.ne, j)
+    }
+
+    /// Every retained mode's value φ_j(x_b) at bracket `b` [m/√kg]: its w dof in the mode table.
+    #[inline]
+    pub fn bracket_modes(&self, b: BracketRef) -> &[f64] {
+        let m = self.omegas.len();
+        &self.bracket_table[b.index * m..(b.index + 1) * m]
     }
 
     /// The element's clamped–clamped point compliance at x, `ξ³(1−ξ)³ h³ / (3 EI)` [m/N]: the

@@ -346,7 +346,7 @@ fn each_step_reports_the_rails_displacement_at_the_contact_and_at_the_nearest_br
     );
     assert!(worst <= 1e-15, "{worst:e} m");
     assert!(
-        nearest_max == all_max,
+        (nearest_max - all_max).abs() <= 1e-15,
         "{nearest_max} m: a bracket away from the collector rose higher, {all_max} m"
     );
 }

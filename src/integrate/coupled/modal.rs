@@ -47,6 +47,22 @@ pub struct ModalNewmark {
     coef_c: Vec<f64>,
 }
 
+/// What the predictor of a step sums over the modes, y being the free solution (the step
+/// without the new load) and C_j the modal compliance coefficient: after the corrector under
+/// F_c the rail's modal deflection is `phi_y + F_c compliance` at the load and
+/// `bracket_y + F_c bracket_coupling` at the bracket.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub(crate) struct Prediction {
+    /// Σ_j φ_j(x_c) y_j, m.
+    pub phi_y: f64,
+    /// Σ_j φ_j(x_c)² C_j, m/N.
+    pub compliance: f64,
+    /// Σ_j φ_j(x_b) y_j, m.
+    pub bracket_y: f64,
+    /// Σ_j φ_j(x_b) φ_j(x_c) C_j, m/N.
+    pub bracket_coupling: f64,
+}
+
 impl ModalNewmark {
     /// Coefficients for `rail` at time step `dt` \[s\] (positive, finite).
     pub fn new(rail: Arc<DynamicRail>, dt: f64) -> Result<Self, CoupledError> {
@@ -96,55 +112,49 @@ impl ModalNewmark {
         (&self.coef_a, &self.coef_b, &self.coef_c)
     }
 
-    /// The predictor of a step loaded on element `e` with shape functions `n`: returns
-    /// `Σ_j φ_j y_j` \[m\] (the rail's deflection at the load without the new load; y the free
-    /// solution) and `Σ_j φ_j² C_j` [m/N] (its compliance to the new load).
+    /// The predictor of a step loaded on element `e` with shape functions `n`, watched at the
+    /// bracket `bracket` ([`Prediction`]).
     #[inline]
-    pub(crate) fn predict(&self, s: &ModalState, e: usize, n: &[f64; 4]) -> (f64, f64) {
-        let block = self.rail.element_modes(e);
-        let (mut phi_y, mut compliance) = (0.0, 0.0);
-        let coefs = self.coef_a.iter().zip(&self.coef_b).zip(&self.coef_c);
-        let states = s.q.iter().zip(&s.qd).zip(&s.qdd);
-        for ((((ca, cb), cc), ((q, qd), qdd)), b) in coefs.zip(states).zip(block.chunks_exact(4)) {
-            let p = n[0] * b[0] + n[1] * b[1] + n[2] * b[2] + n[3] * b[3];
-            let y = q + (ca * q + cb * qd + cc * qdd);
-            phi_y += p * y;
-            compliance += p * p * cc;
-        }
-        (phi_y, compliance)
-    }
-
-    /// The corrector: advances `s` to t_{n+1} under the force `force` \[N\] on element `e` at the
-    /// shape functions `n`. Returns the modal part Σ_j φ_j(x_b) q_j \[m\] of the displacement
-    /// at the bracket `bracket`, at t_{n+1}.
-    #[inline]
-    pub(crate) fn correct(
+    pub(crate) fn predict(
         &self,
-        s: &mut ModalState,
+        s: &ModalState,
         e: usize,
         n: &[f64; 4],
-        force: f64,
         bracket: BracketRef,
-    ) -> f64 {
+    ) -> Prediction {
         let block = self.rail.element_modes(e);
-        let at_bracket = self.rail.element_modes(bracket.element)[bracket.dof..]
-            .iter()
-            .step_by(4);
+        let at_bracket = self.rail.bracket_modes(bracket);
+        let mut out = Prediction::default();
         let coefs = self.coef_a.iter().zip(&self.coef_b).zip(&self.coef_c);
-        let states = s.q.iter_mut().zip(s.qd.iter_mut()).zip(s.qdd.iter_mut());
-        let mut support = 0.0;
+        let states = s.q.iter().zip(&s.qd).zip(&s.qdd);
         for (((((ca, cb), cc), ((q, qd), qdd)), b), pb) in
             coefs.zip(states).zip(block.chunks_exact(4)).zip(at_bracket)
         {
+            let p = n[0] * b[0] + n[1] * b[1] + n[2] * b[2] + n[3] * b[3];
+            let y = q + (ca * q + cb * qd + cc * qdd);
+            out.phi_y += p * y;
+            out.compliance += p * p * cc;
+            out.bracket_y += pb * y;
+            out.bracket_coupling += pb * p * cc;
+        }
+        out
+    }
+
+    /// The corrector: advances `s` to t_{n+1} under the force `force` \[N\] on element `e` at the
+    /// shape functions `n`.
+    #[inline]
+    pub(crate) fn correct(&self, s: &mut ModalState, e: usize, n: &[f64; 4], force: f64) {
+        let block = self.rail.element_modes(e);
+        let coefs = self.coef_a.iter().zip(&self.coef_b).zip(&self.coef_c);
+        let states = s.q.iter_mut().zip(s.qd.iter_mut()).zip(s.qdd.iter_mut());
+        for ((((ca, cb), cc), ((q, qd), qdd)), b) in coefs.zip(states).zip(block.chunks_exact(4)) {
             let p = n[0] * b[0] + n[1] * b[1] + n[2] * b[2] + n[3] * b[3];
             let dq = ca * *q + cb * *qd + cc * (*qdd + p * force);
             let a_new = self.a0 * dq - self.a1 * *qd - *qdd;
             *qd += self.half_dt * (*qdd + a_new);
             *q += dq;
             *qdd = a_new;
-            support += pb * *q;
         }
-        support
     }
 
     /// One step of the rail alone under a prescribed force `force` \[N\] at `x` \[m\] at t_{n+1}: the
@@ -152,7 +162,7 @@ impl ModalNewmark {
     pub fn step_force(&self, s: &mut ModalState, x: f64, force: f64) {
         let (e, xi) = self.rail.shape_at(x);
         let n = self.rail.shape_functions(xi);
-        self.correct(s, e, &n, force, self.rail.nearest_bracket(x));
+        self.correct(s, e, &n, force);
     }
 
     /// The rail's deviation Σ_j φ_j(x) q_j \[m\] at `x` in state `s`.
