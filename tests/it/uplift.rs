@@ -45,6 +45,24 @@ fn column(df: &DataFrame, name: &str) -> Vec<f64> {
         .collect()
 }
 
+fn column_names(df: &DataFrame) -> Vec<String> {
+    df.get_column_names()
+        .iter()
+        .map(|s| s.to_string())
+        .collect()
+}
+
+/// `json[key]` is `want` to the decimal round trip's last bit or two.
+fn near(json: &serde_json::Value, key: &str, want: f64) {
+    let got = json[key]
+        .as_f64()
+        .unwrap_or_else(|| panic!("{key} in {json}"));
+    assert!(
+        (got - want).abs() <= 1e-15 * want.abs(),
+        "{key}: {got} ≠ {want}"
+    );
+}
+
 /// The series `args` writes to `path`, read back.
 fn series(args: &[&str], path: &std::path::Path) -> DataFrame {
     let mut a = vec!["simulate"];
@@ -68,11 +86,7 @@ fn on_the_stiffness_rail_the_uplift_is_the_springs_deflection() {
     let dir = scratch("uplift-stiffness");
     let args = ["--set", "simulation.duration=3"];
     let df = series(&args, &dir.join("s.parquet"));
-    let names: Vec<String> = df
-        .get_column_names()
-        .iter()
-        .map(|s| s.to_string())
-        .collect();
+    let names = column_names(&df);
     assert_eq!(
         names,
         [
@@ -110,18 +124,8 @@ fn on_the_stiffness_rail_the_uplift_is_the_springs_deflection() {
         .collect();
     let max = in_window.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
     let min = in_window.iter().cloned().fold(f64::INFINITY, f64::min);
-    // JSON's decimal round trip is exact to the last bit or two.
-    let near = |key: &str, want: f64| {
-        let got = json[key]
-            .as_f64()
-            .unwrap_or_else(|| panic!("{key} in {json}"));
-        assert!(
-            (got - want).abs() <= 1e-15 * want.abs(),
-            "{key}: {got} ≠ {want}"
-        );
-    };
-    near("rail_uplift_max_m", max);
-    near("rail_uplift_min_m", min);
+    near(&json, "rail_uplift_max_m", max);
+    near(&json, "rail_uplift_min_m", min);
     assert!(json["support_uplift_max_m"].is_null(), "{json}");
     // F_s / K near 40 km/h on the default collector: a few millimetres.
     assert!(max > 0.0 && max < 0.05, "{max}");
@@ -133,11 +137,7 @@ fn a_chain_on_the_dynamic_rail_records_every_mass_the_filtered_force_and_the_rai
     let dir = scratch("uplift-dynamic");
     let args = set_args(METRO);
     let df = series(&args, &dir.join("s.parquet"));
-    let names: Vec<String> = df
-        .get_column_names()
-        .iter()
-        .map(|s| s.to_string())
-        .collect();
+    let names = column_names(&df);
     for name in [
         "contact_force_filtered_n",
         "rail_uplift_m",
@@ -173,19 +173,11 @@ fn a_chain_on_the_dynamic_rail_records_every_mass_the_filtered_force_and_the_rai
         Some(filtered.len() as u64),
         "{json}"
     );
-    assert_eq!(json["max_n"].as_f64(), Some(max(&filtered)), "{json}");
-    assert_eq!(json["min_n"].as_f64(), Some(min(&filtered)), "{json}");
+    near(&json, "max_n", max(&filtered));
+    near(&json, "min_n", min(&filtered));
     let rail = in_window("rail_uplift_m");
-    assert_eq!(
-        json["rail_uplift_max_m"].as_f64(),
-        Some(max(&rail)),
-        "{json}"
-    );
-    assert_eq!(
-        json["rail_uplift_min_m"].as_f64(),
-        Some(min(&rail)),
-        "{json}"
-    );
+    near(&json, "rail_uplift_max_m", max(&rail));
+    near(&json, "rail_uplift_min_m", min(&rail));
     // Physics: the collector holds the rail up over the whole window (its 110 N against the
     // rail's own weight), and a bracket rises by about F_m / k_support (109 N / 6e4 N/m =
     // 1.8 mm), the rail under the collector by as much again at most.
