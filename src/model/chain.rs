@@ -112,7 +112,18 @@ impl ChainSpec {
     /// dampings non-negative, all finite) and F_s (positive, finite).
     pub fn validate(&self) -> Result<(), ChainError> {
         let n = self.masses.len();
-        if n == 0 || n > MAX_MASSES {
+        if n == 0 {
+            return Err(invalid(
+                KEY_MASSES,
+                list(&self.masses),
+                format!(
+                    "pantograph.model = \"chain\" needs its masses: set {KEY_MASSES}, \
+                     {KEY_STIFFNESSES} and {KEY_DAMPINGS} (1 to {MAX_MASSES} of each, head \
+                     first; docs/collector-and-rail.md)"
+                ),
+            ));
+        }
+        if n > MAX_MASSES {
             return Err(invalid(
                 KEY_MASSES,
                 list(&self.masses),

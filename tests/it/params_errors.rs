@@ -175,3 +175,21 @@ fn a_file_with_only_the_model_keys_runs_the_paper_mode() {
     }
     assert!((v["mean_n"].as_f64().unwrap() - 59.2).abs() < 0.2);
 }
+
+#[test]
+fn a_chain_collector_without_masses_says_which_keys_to_set() {
+    // Only `pantograph.model = "chain"` set: the defaults hold no chain, and the message says
+    // what the model needs instead of only that the defaults' list is empty.
+    let run = crate::common::pantosweep(&["simulate", "--set", "pantograph.model=\"chain\""], &[]);
+    let err = String::from_utf8_lossy(&run.stderr);
+    assert_eq!(run.status.code(), Some(2), "{err}");
+    for needed in [
+        "pantograph.model = \"chain\"",
+        "pantograph.masses",
+        "pantograph.stiffnesses",
+        "pantograph.dampings",
+    ] {
+        assert!(err.contains(needed), "{needed}: {err}");
+    }
+    assert_eq!(err.trim().lines().count(), 1, "{err}");
+}
