@@ -161,9 +161,9 @@ pub fn write_frame(
         .iter()
         .map(|(k, v)| (k.clone(), v.clone()))
         .collect();
-    // Encoded in memory, then written with `write_all`: the writer's own buffered writes can
-    // lose a full disk's error on a last flush (a tmpfs filled mid-part left a truncated part
-    // that was renamed into place), while `write_all` reports every short write.
+    // Encoded in memory, then written with `write_all`, which reports every short write: written
+    // straight to the file, a part whose writing filled a tmpfs was renamed into place
+    // unreadable (tests/it/hardening.rs, the full disk).
     let mut bytes = Vec::new();
     ParquetWriter::new(&mut bytes)
         .with_key_value_metadata(Some(KeyValueMetadata::from_static(kv)))
