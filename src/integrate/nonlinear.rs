@@ -299,7 +299,7 @@ pub fn state_from_ode(
         NonlinearOutput {
             contact_force: f_c,
             in_contact: m.z_head_static + y.u_head > 0.0,
-            rail_uplift: (m.z_head_static + y.u_head).max(0.0),
+            rail_uplift: crate::model::catenary::positive_part(m.z_head_static + y.u_head),
         },
     ))
 }

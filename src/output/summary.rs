@@ -15,6 +15,11 @@ pub trait ColumnValue: Sized {
         Self: 'a;
     /// The values of `column` (nulls only in an `Option` column).
     fn read(column: &Column) -> PolarsResult<Vec<Self>>;
+    /// `rows` values of a column the file lacks ([`ADDED_LATER`]): NaN or null.
+    fn absent(rows: usize) -> Vec<Self> {
+        let _ = rows;
+        unreachable!("only the Float64 columns of ADDED_LATER are read as absent")
+    }
 }
 
 impl ColumnValue for f64 {
@@ -24,6 +29,9 @@ impl ColumnValue for f64 {
     }
     fn read(column: &Column) -> PolarsResult<Vec<f64>> {
         Ok(column.f64()?.into_no_null_iter().collect())
+    }
+    fn absent(rows: usize) -> Vec<f64> {
+        vec![f64::NAN; rows]
     }
 }
 
@@ -35,6 +43,9 @@ impl ColumnValue for Option<f64> {
     }
     fn read(column: &Column) -> PolarsResult<Vec<Option<f64>>> {
         Ok(column.f64()?.into_iter().collect())
+    }
+    fn absent(rows: usize) -> Vec<Option<f64>> {
+        vec![None; rows]
     }
 }
 
@@ -103,6 +114,14 @@ impl ColumnValue for Vec<f64> {
     }
 }
 
+/// Result columns added after files were first written: a file without them still reads (as
+/// NaN, or null for an optional value), so that `report` takes the results of earlier builds.
+pub const ADDED_LATER: &[&str] = &[
+    "rail_uplift_max_m",
+    "rail_uplift_min_m",
+    "support_uplift_max_m",
+];
+
 /// One result column as the docs describe it.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 pub struct ColumnDoc {
@@ -144,10 +163,17 @@ macro_rules! summary_columns {
                 )),*]
             }
 
-            /// The summaries of `df`'s rows, each value moved out of its column.
+            /// The summaries of `df`'s rows, each value moved out of its column; a column of
+            /// [`ADDED_LATER`] that a file written before it lacks reads as absent (NaN, null).
             pub fn read_columns(df: &DataFrame) -> PolarsResult<Vec<RunSummary>> {
-                $(let mut $field = <$ty as ColumnValue>::read(df.column(stringify!($field))?)?
-                    .into_iter();)*
+                $(let mut $field = match df.column(stringify!($field)) {
+                    Ok(c) => <$ty as ColumnValue>::read(c)?,
+                    Err(_) if ADDED_LATER.contains(&stringify!($field)) => {
+                        <$ty as ColumnValue>::absent(df.height())
+                    }
+                    Err(e) => return Err(e),
+                }
+                .into_iter();)*
                 Ok((0..df.height())
                     .map(|_| RunSummary {
                         $($field: $field.next().expect("a column has a value per row"),)*

@@ -79,7 +79,7 @@ pub struct Block<T> {
     pub uplift_max: T,
     pub uplift_min: T,
     /// max of the uplift of the bracket nearest the contact point (from its static position), m;
-    /// stays −∞ on the stiffness rail, which has no brackets.
+    /// stays −∞ on the stiffness rail, which has no brackets (−1e30 in the GPU kernels).
     pub support_max: T,
     /// The state's excursion from equilibrium at the chunk's end, m (`Stepper::excursion`).
     pub excursion: T,
@@ -251,8 +251,8 @@ pub struct ContactStats {
     pub rail_uplift_max_m: f64,
     pub rail_uplift_min_m: f64,
     /// Largest uplift of a bracket over the window, m: the displacement from its static position
-    /// of the bracket nearest the contact point at each step (the dynamic rail); NaN on the
-    /// stiffness rail, which has no brackets (`None`).
+    /// of the bracket nearest the contact point at each step (the dynamic rail); `None` on the
+    /// stiffness rail, which has no brackets.
     pub support_uplift_max_m: Option<f64>,
 }
 

@@ -370,3 +370,42 @@ fn a_merged_file_gathers_whole_windows_into_row_groups_of_at_least_65536_rows() 
         .collect();
     assert_eq!(ids, (0..instances).collect::<Vec<_>>());
 }
+
+#[test]
+fn a_results_file_from_before_the_uplift_columns_still_reads() {
+    // A file written by an earlier build has no rail_uplift_* / support_uplift_max_m columns:
+    // it reads, with those values absent (NaN, null), and every other value as written.
+    use polars::prelude::*;
+    let dir = crate::common::scratch("old-columns");
+    let path = dir.join("old.parquet");
+    let metadata: BTreeMap<String, String> = [
+        (meta::PLAN_HASH.to_string(), HASH_A.to_string()),
+        (
+            meta::AXES.to_string(),
+            "[\"simulation.speed_kmh\"]".to_string(),
+        ),
+    ]
+    .into();
+    let table = pantosweep::output::parquet::ResultTable {
+        axes: vec!["simulation.speed_kmh".into()],
+        rows: vec![row(0, 40.0), row(1, 60.0)],
+        metadata: metadata.clone(),
+    };
+    table.write(&path).unwrap();
+    let mut df = ParquetReader::new(std::fs::File::open(&path).unwrap())
+        .finish()
+        .unwrap();
+    for c in pantosweep::output::summary::ADDED_LATER {
+        df = df.drop(c).unwrap();
+    }
+    pantosweep::output::parquet::write_frame(&path, &mut df, &metadata).unwrap();
+    let back = read_file(&path).unwrap();
+    assert_eq!(back.rows.len(), 2);
+    for (got, want) in back.rows.iter().zip(&table.rows) {
+        assert_eq!(got.summary.mean_n, want.summary.mean_n);
+        assert!(got.summary.rail_uplift_max_m.is_nan());
+        assert!(got.summary.rail_uplift_min_m.is_nan());
+        assert_eq!(got.summary.support_uplift_max_m, None);
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
