@@ -482,11 +482,11 @@ fn summary_tables(s: &mut String, table: &ResultTable, by_model: &[(String, Grou
     } else {
         let _ = writeln!(
             s,
-            "Contact force by model and speed, over {n_groups} groups of the other axes (σ: min / median / max over the groups)"
+            "Contact force by model and speed, over {n_groups} groups of the other axes (σ: min / median / max over the groups; the rail's and the brackets' largest uplift)"
         );
         let _ = writeln!(
             s,
-            "{:>10} {:>8} {:>7} {:>9} {:>8} {:>8} {:>8} {:>9} {:>8}",
+            "{:>10} {:>8} {:>7} {:>9} {:>8} {:>8} {:>8} {:>9} {:>8} {:>9} {:>9}",
             "model",
             "V km/h",
             "designs",
@@ -495,7 +495,9 @@ fn summary_tables(s: &mut String, table: &ResultTable, by_model: &[(String, Grou
             "σ med",
             "σ max",
             "max loss%",
-            "failing"
+            "failing",
+            "w max mm",
+            "w_b max mm"
         );
         for m in &models {
             let mut rows: Vec<&ResultRow> = table
@@ -520,7 +522,7 @@ fn summary_tables(s: &mut String, table: &ResultTable, by_model: &[(String, Grou
                 let stds: Vec<f64> = rows.iter().map(|r| r.summary.std_n).collect();
                 let _ = writeln!(
                     s,
-                    "{:>10} {:>8.2} {:>7} {:>9.3} {:>8.3} {:>8.3} {:>8.3} {:>9.3} {:>8}",
+                    "{:>10} {:>8.2} {:>7} {:>9.3} {:>8.3} {:>8.3} {:>8.3} {:>9.3} {:>8} {:>9.3} {:>10}",
                     m,
                     v,
                     rows.len(),
@@ -532,6 +534,14 @@ fn summary_tables(s: &mut String, table: &ResultTable, by_model: &[(String, Grou
                         .map(|r| r.summary.contact_loss_pct)
                         .fold(0.0, f64::max),
                     rows.iter().filter(|r| fails(r)).count(),
+                    1e3 * rows
+                        .iter()
+                        .map(|r| r.summary.rail_uplift_max_m)
+                        .fold(f64::NEG_INFINITY, f64::max),
+                    rows.iter()
+                        .filter_map(|r| r.summary.support_uplift_max_m)
+                        .reduce(f64::max)
+                        .map_or("–".to_string(), |m| format!("{:.3}", 1e3 * m)),
                 );
             }
             thinned_note(s, shown.len(), speeds.len());

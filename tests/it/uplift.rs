@@ -194,3 +194,41 @@ fn a_chain_on_the_dynamic_rail_records_every_mass_the_filtered_force_and_the_rai
     assert!((support / (f_m / 6e4) - 1.0).abs() < 0.3, "{json}");
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn the_report_of_many_groups_gives_the_largest_uplift_per_speed() {
+    // 8 tolerances × 2 speeds: more groups than the report lists one by one, so it prints the
+    // aggregated table, whose uplift column is the largest rail_uplift_max_m over the groups.
+    let dir = scratch("uplift-report");
+    let sweep = dir.join("s.toml");
+    std::fs::write(
+        &sweep,
+        "models = [\"linear\"]\nduration = 0.3\nskip = 0.1\n\n[[axis]]\nkey = \"simulation.speed_kmh\"\nvalues = [30.0, 50.0]\n\n[[axis]]\nkey = \"track.tolerance\"\nvalues = [0.0, 0.001, 0.002, 0.003, 0.004, 0.005, 0.006, 0.007]\n",
+    )
+    .unwrap();
+    let out = dir.join("r.parquet");
+    crate::common::run_sweep_ok(&sweep, &out, &[]);
+    let report = pantosweep(&["report", out.to_str().unwrap()], &[]);
+    let text = String::from_utf8_lossy(&report.stdout);
+    assert!(report.status.success(), "{text}");
+    assert!(text.contains("w max mm"), "{text}");
+    let table = pantosweep::output::parquet::read_file(&out).unwrap();
+    let line = text
+        .lines()
+        .find(|l| l.trim_start().starts_with("linear") && l.contains("30.00"))
+        .unwrap_or_else(|| panic!("no 30 km/h line: {text}"));
+    let want = table
+        .rows
+        .iter()
+        .filter(|r| r.summary.speed_kmh == 30.0)
+        .map(|r| r.summary.rail_uplift_max_m)
+        .fold(f64::NEG_INFINITY, f64::max);
+    let fields: Vec<&str> = line.split_whitespace().collect();
+    assert_eq!(
+        fields[fields.len() - 2],
+        format!("{:.3}", want * 1e3),
+        "{line}"
+    );
+    assert_eq!(fields[fields.len() - 1], "–", "no brackets: {line}");
+    std::fs::remove_dir_all(&dir).ok();
+}
