@@ -108,6 +108,19 @@ fn compare(what: &str, got: &[RunResult], reference: &[RunResult], tol: Toleranc
         } else {
             rel(g.min_n, r.min_n)
         });
+        // The rail's uplift (the spring's deflection on these stiffness rails) against its
+        // largest magnitude, within the extremes' tolerance; no bracket on either side.
+        let scale = r.rail_uplift_max_m.abs().max(r.rail_uplift_min_m.abs());
+        let uplift = (g.rail_uplift_max_m - r.rail_uplift_max_m)
+            .abs()
+            .max((g.rail_uplift_min_m - r.rail_uplift_min_m).abs())
+            / scale;
+        assert!(
+            uplift <= tol.extreme,
+            "rail uplift off by {uplift:.2e} relative ({tol:?}): {}",
+            ctx()
+        );
+        assert_eq!(g.support_uplift_max_m, r.support_uplift_max_m, "{}", ctx());
         let loss = (g.contact_loss_pct - r.contact_loss_pct).abs() * r.samples as f64 / 100.0;
         assert!(
             mean <= tol.mean,
