@@ -147,7 +147,6 @@ fn static_sag_local(e: u32, xi: real, n: vec4<real>) -> real {
 // `nearest_bracket`: bracket j = round(s / e_s) (ties to even) at node k = j e_s, as the mode
 // table's element and dof (w1 of element k, or w2 of the last element).
 struct Bracket {
-    node: u32,
     e: u32,
     dof: u32,
 }
@@ -158,9 +157,9 @@ fn nearest_bracket(x: real) -> Bracket {
     let node = u32(round(sc / c.rail.elements_per_span)) * ne;
     let last = u32(c.rail.elements);
     if (node < last) {
-        return Bracket(node, node, 0u);
+        return Bracket(node, 0u);
     }
-    return Bracket(node, last - 1u, 2u);
+    return Bracket(last - 1u, 2u);
 }
 
 // φ_j at the bracket b.

@@ -275,29 +275,21 @@ impl DynamicRailSpec {
 /// (mean sag \[m\], mean compliance [m/N]) by the window's (x0, x1) bits.
 type WindowMeans = std::collections::HashMap<(u64, u64), (f64, f64)>;
 
-/// A bracket's node and where its w dof sits in the mode table: entry `dof` (0: w1, 2: w2) of
-/// each mode's four on element `element` ([`DynamicRail::nearest_bracket`]).
+/// A bracket: j, the one at x = j L ([`DynamicRail::nearest_bracket`], whose mode values
+/// [`DynamicRail::bracket_modes`] gives).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct BracketRef {
-    /// j: the bracket at x = j L.
     pub index: usize,
-    pub node: usize,
-    pub element: usize,
-    pub dof: usize,
 }
 
-/// Bracket `index` at mesh node `node`, as the mode table's element and dof.
-fn bracket_at_node(mesh: &Mesh, node: usize, index: usize) -> BracketRef {
-    let (element, dof) = if node < mesh.n_el {
+/// Where bracket j's w dof sits in the mode table: element and entry (0: w1, 2: w2) of each
+/// mode's four; bracket j is node j e_s, the last node being its element's second.
+fn bracket_dof(mesh: &Mesh, j: usize) -> (usize, usize) {
+    let node = j * mesh.ne;
+    if node < mesh.n_el {
         (node, 0)
     } else {
         (mesh.n_el - 1, 2)
-    };
-    BracketRef {
-        index,
-        node,
-        element,
-        dof,
     }
 }
 
@@ -337,9 +329,9 @@ impl DynamicRail {
         let modes = modal.omegas.len();
         let bracket_table = (0..=spec.spans)
             .flat_map(|j| {
-                let b = bracket_at_node(&mesh, j * mesh.ne, j);
-                let block = &modal.table[b.element * 4 * modes..(b.element + 1) * 4 * modes];
-                block[b.dof..]
+                let (element, dof) = bracket_dof(&mesh, j);
+                let block = &modal.table[element * 4 * modes..(element + 1) * 4 * modes];
+                block[dof..]
                     .iter()
                     .step_by(4)
                     .copied()
@@ -441,15 +433,16 @@ impl DynamicRail {
         }
     }
 
-    /// The bracket nearest x: bracket j = round(s / e_s) (ties to even) at node k = j e_s, with
+    /// The bracket nearest x: bracket j = round(s / e_s) (ties to even), at node j e_s, with
     /// s = x / h clamped to the rail as [`DynamicRail::shape_at`] clamps it and e_s the elements
     /// per span (the GPU twin rounds the same way).
     #[inline]
     pub fn nearest_bracket(&self, x: f64) -> BracketRef {
         let ne = self.mesh.ne as f64;
         let s = (x * self.mesh.inv_h).clamp(0.0, self.mesh.n_el as f64);
-        let j = (s / ne).round_ties_even() as usize;
-        bracket_at_node(&self.mesh, j * self.mesh.ne, j)
+        BracketRef {
+            index: (s / ne).round_ties_even() as usize,
+        }
     }
 
     /// Every retained mode's value φ_j(x_b) at bracket `b` [m/√kg]: its w dof in the mode table.
