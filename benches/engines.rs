@@ -150,8 +150,9 @@ fn cpu_nonlinear(c: &mut Criterion) {
 }
 
 /// The metro rigid-catenary case of `sweeps/metro-rigid-ocs.toml` on the dynamic rail: a 3-mass
-/// chain on a 30-span rail with 100 modes, f64, one instance per rayon task.
-fn dynamic_rail_batch(n: usize, spans: u32) -> Vec<Params> {
+/// chain on a 30-span rail with 100 modes, f64, one instance per rayon task; `extra`
+/// assignments after these.
+fn dynamic_rail_batch(n: usize, spans: u32, extra: &[&str]) -> Vec<Params> {
     let mut b = ParamsBuilder::defaults();
     for a in [
         "pantograph.model=\"chain\"",
@@ -184,6 +185,9 @@ fn dynamic_rail_batch(n: usize, spans: u32) -> Vec<Params> {
         .unwrap();
     b.set_assignment("simulation.speed_kmh=120", "bench")
         .unwrap();
+    for a in extra {
+        b.set_assignment(a, "bench").unwrap();
+    }
     let base = pantosweep::model::validated(&b).expect("dynamic rail bench batch");
     (0..n)
         .map(|i| {
@@ -199,7 +203,7 @@ fn cpu_dynamic_rail(c: &mut Criterion) {
     // would change the rail; keep 30 spans and few instances instead.
     let mut group = c.benchmark_group("cpu_dynamic_rail_f64_30spans_100modes");
     for n in if short_mode() { vec![2] } else { vec![16, 64] } {
-        let params = dynamic_rail_batch(n, 30);
+        let params = dynamic_rail_batch(n, 30, &[]);
         let steps: u64 = params
             .iter()
             .map(|p| pantosweep::engine::timing::Timing::of(p).steps + 1)
@@ -221,11 +225,42 @@ fn cpu_dynamic_rail(c: &mut Criterion) {
     group.finish();
 }
 
+/// One collector and a train of two 20 m apart on the 30-span, 100-mode metro rail: the
+/// throughput counts train steps (both collectors advance in each), so the ratio of the two is
+/// what a second collector costs.
+fn cpu_train(c: &mut Criterion) {
+    let mut group = c.benchmark_group("cpu_train_f64_30spans_100modes");
+    let n = if short_mode() { 2 } else { 16 };
+    for (name, offsets) in [("1_collector", "[0.0]"), ("2_collectors", "[0.0, 20.0]")] {
+        let train = format!("train.pantograph_offsets={offsets}");
+        let params = dynamic_rail_batch(n, 30, &[&train]);
+        let steps: u64 = params
+            .iter()
+            .map(|p| pantosweep::engine::timing::Timing::of(p).steps + 1)
+            .sum();
+        group.throughput(Throughput::Elements(steps));
+        group.sample_size(10);
+        group.warm_up_time(Duration::from_millis(300));
+        group.measurement_time(Duration::from_secs(4));
+        group.bench_with_input(BenchmarkId::from_parameter(name), &params, |b, params| {
+            b.iter(|| {
+                black_box(pantosweep::engine::cpu::run_linear(
+                    black_box(params),
+                    Precision::F64,
+                    &|_| {},
+                ))
+            })
+        });
+    }
+    group.finish();
+}
+
 criterion_group!(
     benches,
     cpu_linear,
     gpu_linear,
     cpu_nonlinear,
-    cpu_dynamic_rail
+    cpu_dynamic_rail,
+    cpu_train
 );
 criterion_main!(benches);

@@ -16,18 +16,23 @@ use serde::Serialize;
 pub enum SweptValue {
     Float(f64),
     Bool(bool),
-    /// A string-valued key (an option such as `catenary.profile`).
+    /// A string-valued key (an option such as `catenary.profile`), or an array of numbers
+    /// (such as `train.pantograph_offsets`) as its TOML text, e.g. `[0.0, 20.0]`.
     Str(String),
 }
 
 impl SweptValue {
-    /// The swept value of a parameter value; `None` for arrays and tables, which no axis sweeps.
+    /// The swept value of a parameter value; `None` for tables and for arrays of anything but
+    /// numbers, which no axis sweeps.
     pub fn of(v: &toml::Value) -> Option<SweptValue> {
         match v {
             toml::Value::Float(f) => Some(SweptValue::Float(*f)),
             toml::Value::Integer(i) => Some(SweptValue::Float(*i as f64)),
             toml::Value::Boolean(b) => Some(SweptValue::Bool(*b)),
             toml::Value::String(s) => Some(SweptValue::Str(s.clone())),
+            toml::Value::Array(items) if items.iter().all(|i| i.is_float() || i.is_integer()) => {
+                Some(SweptValue::Str(v.to_string()))
+            }
             _ => None,
         }
     }

@@ -219,16 +219,27 @@ pub fn simulate(args: SimulateArgs) -> Result<()> {
         w.finish()
             .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
     }
-    let summary = RunSummary::new(
+    let collectors = RunSummary::per_collector(
         args.case.model.name(),
         params.simulation.speed_kmh,
         &result,
         &modes,
     );
     if args.json {
-        println!("{}", serde_json::to_string(&summary)?);
+        /// The leading collector's statistics at the top level, and every collector's.
+        #[derive(serde::Serialize)]
+        struct Json<'a> {
+            #[serde(flatten)]
+            leading: &'a RunSummary,
+            collectors: &'a [RunSummary],
+        }
+        let json = Json {
+            leading: &collectors[0],
+            collectors: &collectors,
+        };
+        println!("{}", serde_json::to_string(&json)?);
     } else {
-        print_table(&[summary]);
+        print_table(&collectors);
     }
     Ok(())
 }
@@ -269,7 +280,7 @@ pub fn table(args: TableArgs) -> Result<()> {
     for (k, p) in runs.iter().enumerate() {
         let v = p.simulation.speed_kmh;
         if let Some(r) = linear.get(k) {
-            rows.push(RunSummary::new("linear", v, r, &modes_hz(p)));
+            rows.extend(RunSummary::per_collector("linear", v, r, &modes_hz(p)));
         }
         if let Some(rn) = nonlinear.get(k) {
             rows.push(RunSummary::new("nonlinear", v, rn, &nonlinear_modes_hz(p)?));

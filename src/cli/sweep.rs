@@ -121,7 +121,7 @@ pub fn run(args: RunArgs) -> Result<()> {
     let secs = started.elapsed().as_secs_f64();
     eprintln!(
         "pantosweep: planned in {planned_in:.3} s; this shard's {} checked in {:.3} s",
-        count_of(outcome.rows / plan.models.len() as u64, "instance"),
+        count_of(opts.shard.ids(plan.len()).len(), "instance"),
         outcome.checked_in.as_secs_f64()
     );
     if outcome.already_complete {

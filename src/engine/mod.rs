@@ -66,6 +66,11 @@ pub struct RunResult {
     pub stats: ContactStats,
     /// Strongest spectral peaks of F_c − F_m, strongest first.
     pub peaks: Vec<Peak>,
+    /// The results of the collectors behind the leading one (a train, docs/model.md §7, a train), the
+    /// nearest first, each with its own statistics and peaks (and none of its own behind it);
+    /// empty for one collector. `status` and `stats` above are the leading collector's.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub trailing: Vec<RunResult>,
 }
 
 impl RunResult {
@@ -76,6 +81,14 @@ impl RunResult {
             status: RunStatus::Diverged,
             stats: crate::stats::StatsAccumulator::new(p.pantograph.static_force).finish(),
             peaks: Vec::new(),
+            trailing: (1..p.train.collectors())
+                .map(|_| RunResult {
+                    status: RunStatus::Diverged,
+                    stats: crate::stats::StatsAccumulator::new(p.pantograph.static_force).finish(),
+                    peaks: Vec::new(),
+                    trailing: Vec::new(),
+                })
+                .collect(),
         }
     }
 
@@ -92,12 +105,14 @@ impl RunResult {
                 status: RunStatus::Diverged,
                 stats: stats.finish(),
                 peaks: Vec::new(),
+                trailing: Vec::new(),
             }
         } else {
             RunResult {
                 status: RunStatus::Ok,
                 stats: stats.finish(),
                 peaks: crate::stats::report_peaks(series, rate_hz),
+                trailing: Vec::new(),
             }
         }
     }

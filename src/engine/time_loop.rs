@@ -30,29 +30,25 @@ impl<V: Real, S: Stepper<V>> Observer<V, S> for NoObserver {
     fn observe(&mut self, _: u64, _: &S, _: &S::State, _: &StepOutput<V>) {}
 }
 
-/// The accumulators of a lane group across chunks.
-struct Window<V: LaneBundle> {
+/// The accumulators of one collector of a lane group across chunks (a train has one per
+/// collector, the leading one first).
+struct Track<V: LaneBundle> {
     acc: Vec<StatsAccumulator>,
     series: Vec<Vec<f64>>,
-    diverged: Vec<bool>,
-    static_force: V,
     prev_contact: V,
     decimated_sum: V,
-    decimated_count: u32,
-    inv_decimation: V::Elem,
     /// One low-pass per lane, in f64 whatever the working precision (its poles sit close to
     /// z = 1, where f32 registers lose ~1e-4 of the signal: `stats::lowpass`); empty when off.
     filters: Vec<ButterworthState<f64>>,
 }
 
-impl<V: LaneBundle> Window<V> {
+impl<V: LaneBundle> Track<V> {
     /// Pushes the finished spectrum sample of every lane.
-    fn emit_sample(&mut self) {
+    fn emit_sample(&mut self, inv_decimation: V::Elem) {
         for (i, lane) in self.series.iter_mut().enumerate() {
-            lane.push((self.decimated_sum.lane(i) * self.inv_decimation).to_f64());
+            lane.push((self.decimated_sum.lane(i) * inv_decimation).to_f64());
         }
         self.decimated_sum = V::ZERO;
-        self.decimated_count = 0;
     }
 
     /// The force the statistics see: F_c, or F_c through each lane's low-pass. Every step
@@ -76,17 +72,81 @@ impl<V: LaneBundle> Window<V> {
     /// Folds one counted step: the statistics of the conditioned force; loss of contact from
     /// the unfiltered contact state.
     #[inline(always)]
-    fn fold(&mut self, b: &mut Block<V>, out: &StepOutput<V>) {
+    fn fold(&mut self, b: &mut Block<V>, out: &StepOutput<V>, static_force: V) {
         let contact = V::select(out.in_contact, V::ONE, V::ZERO);
         let force = self.conditioned(out.contact_force);
         self.decimated_sum += b.fold(
             force,
             contact,
             self.prev_contact,
-            self.static_force,
+            static_force,
             (out.rail_uplift, out.support_uplift),
         );
         self.prev_contact = contact;
+    }
+
+    /// Merges the chunk's block `b` of `samples` steps into each lane's accumulator; whether
+    /// each lane diverged in it.
+    fn merge(&mut self, b: &Block<V>, samples: u64, diverged: &mut [bool]) {
+        for (i, d) in diverged.iter_mut().enumerate() {
+            let lane_block: Block<f64> = Block {
+                sum_dev: b.sum_dev.lane(i).to_f64(),
+                sum_dev2: b.sum_dev2.lane(i).to_f64(),
+                max_n: b.max_n.lane(i).to_f64(),
+                min_n: b.min_n.lane(i).to_f64(),
+                loss_samples: b.loss_samples.lane(i).to_f64(),
+                loss_events: b.loss_events.lane(i).to_f64(),
+                uplift_max: b.uplift_max.lane(i).to_f64(),
+                uplift_min: b.uplift_min.lane(i).to_f64(),
+                support_max: b.support_max.lane(i).to_f64(),
+                excursion: b.excursion.lane(i).to_f64(),
+            };
+            self.acc[i].merge(&lane_block.sums(samples));
+            *d |= lane_block.diverged();
+        }
+    }
+}
+
+/// The accumulators of a lane group across chunks: the leading collector's, and those of the
+/// collectors behind it (a train; none for one collector), with what they share.
+struct Window<V: LaneBundle> {
+    lead: Track<V>,
+    trailing: Vec<Track<V>>,
+    /// Each trailing collector's block of the current chunk.
+    trailing_blocks: Vec<Block<V>>,
+    diverged: Vec<bool>,
+    static_force: V,
+    decimated_count: u32,
+    inv_decimation: V::Elem,
+}
+
+impl<V: LaneBundle> Window<V> {
+    /// Pushes every collector's finished spectrum sample.
+    fn emit_sample(&mut self) {
+        self.lead.emit_sample(self.inv_decimation);
+        for t in &mut self.trailing {
+            t.emit_sample(self.inv_decimation);
+        }
+        self.decimated_count = 0;
+    }
+
+    /// A step before the window, of every collector.
+    #[inline(always)]
+    fn pass(&mut self, out: &StepOutput<V>, trailing: &[StepOutput<V>]) {
+        self.lead.pass(out);
+        for (t, out) in self.trailing.iter_mut().zip(trailing) {
+            t.pass(out);
+        }
+    }
+
+    /// Folds one counted step of every collector, the leading one's into `b`.
+    #[inline(always)]
+    fn fold(&mut self, b: &mut Block<V>, out: &StepOutput<V>, trailing: &[StepOutput<V>]) {
+        self.lead.fold(b, out, self.static_force);
+        let blocks = self.trailing_blocks.iter_mut();
+        for ((t, b), out) in self.trailing.iter_mut().zip(blocks).zip(trailing) {
+            t.fold(b, out, self.static_force);
+        }
     }
 }
 
@@ -140,7 +200,7 @@ pub fn run_group<V: LaneBundle, S: Stepper<V>, O: Observer<V, S>>(
         gap,
     };
     // The contact face's h(x_n) of every step of a chunk, per lane, evaluated in f64 at
-    // x_n = n V Δt before the chunk runs (only where some lane's face is irregular: the ideal
+    // x_n = x_0 + n V Δt before the chunk runs (only where some lane's face is irregular: the ideal
     // line's steps see an exact 0).
     let irregular = lanes.iter().any(|c| c.face.is_some());
     let mut cursors = vec![FaceCursor::default(); w];
@@ -150,7 +210,7 @@ pub fn run_group<V: LaneBundle, S: Stepper<V>, O: Observer<V, S>>(
         gaps.extend((first..=last).map(|n| {
             V::from_fn(|i| match &lanes[i].face {
                 Some(face) => {
-                    let x = n as f64 * lanes[i].rates.step_length;
+                    let x = lanes[i].rates.x_at(n);
                     <E<V>>::of(face.height_at(x, &mut cursors[i]))
                 }
                 None => <E<V>>::ZERO,
@@ -158,7 +218,7 @@ pub fn run_group<V: LaneBundle, S: Stepper<V>, O: Observer<V, S>>(
         }));
     };
     let per_lane_series = (timing.counted() / timing.decimation as u64) as usize + 1;
-    let mut win = Window::<V> {
+    let new_track = || Track::<V> {
         acc: lanes
             .iter()
             .map(|c| StatsAccumulator::new(c.static_force))
@@ -166,12 +226,8 @@ pub fn run_group<V: LaneBundle, S: Stepper<V>, O: Observer<V, S>>(
         series: (0..w)
             .map(|_| Vec::with_capacity(per_lane_series))
             .collect(),
-        diverged: vec![false; w],
-        static_force: lane(&|c| c.static_force),
         prev_contact: V::ZERO,
         decimated_sum: V::ZERO,
-        decimated_count: 0,
-        inv_decimation: <E<V>>::of(1.0 / timing.decimation as f64),
         filters: if timing.lowpass_order == 0 {
             Vec::new()
         } else {
@@ -184,6 +240,15 @@ pub fn run_group<V: LaneBundle, S: Stepper<V>, O: Observer<V, S>>(
                 })
                 .collect()
         },
+    };
+    let mut win = Window::<V> {
+        lead: new_track(),
+        trailing: Vec::new(),
+        trailing_blocks: Vec::new(),
+        diverged: vec![false; w],
+        static_force: lane(&|c| c.static_force),
+        decimated_count: 0,
+        inv_decimation: <E<V>>::of(1.0 / timing.decimation as f64),
     };
 
     let mut chunk_start = 0u64;
@@ -216,16 +281,22 @@ pub fn run_group<V: LaneBundle, S: Stepper<V>, O: Observer<V, S>>(
         let s = state.get_or_insert_with(|| {
             let (s, out0) = stepper.initial(base);
             observer.observe(0, stepper, &s, &out0);
-            for (i, f) in win.filters.iter_mut().enumerate() {
-                f.steady_state(out0.contact_force.lane(i).to_f64());
+            let trailing0 = stepper.trailing(&s);
+            win.trailing = trailing0.iter().map(|_| new_track()).collect();
+            win.trailing_blocks = vec![Block::<V>::empty(); trailing0.len()];
+            let tracks = std::iter::once(&mut win.lead).chain(win.trailing.iter_mut());
+            for (t, out) in tracks.zip(std::iter::once(&out0).chain(trailing0)) {
+                for (i, f) in t.filters.iter_mut().enumerate() {
+                    f.steady_state(out.contact_force.lane(i).to_f64());
+                }
+                t.prev_contact = V::select(out.in_contact, V::ONE, V::ZERO);
             }
             if timing.first_counted == 0 {
-                win.prev_contact = V::select(out0.in_contact, V::ONE, V::ZERO);
-                win.fold(&mut b, &out0);
+                win.fold(&mut b, &out0, trailing0);
                 samples += 1;
                 win.decimated_count += 1;
             } else {
-                win.pass(&out0);
+                win.pass(&out0, trailing0);
             }
             n = 1;
             s
@@ -242,7 +313,7 @@ pub fn run_group<V: LaneBundle, S: Stepper<V>, O: Observer<V, S>>(
                 n,
                 observer,
             );
-            win.pass(&out);
+            win.pass(&out, stepper.trailing(s));
             n += 1;
         }
         // Inside it, up to each spectrum sample.
@@ -261,28 +332,18 @@ pub fn run_group<V: LaneBundle, S: Stepper<V>, O: Observer<V, S>>(
                     m,
                     observer,
                 );
-                win.fold(&mut b, &out);
+                win.fold(&mut b, &out, stepper.trailing(s));
             }
             n += run;
             samples += run;
             win.decimated_count += run as u32;
         }
         b.excursion = stepper.excursion(s);
-        for i in 0..w {
-            let lane_block: Block<f64> = Block {
-                sum_dev: b.sum_dev.lane(i).to_f64(),
-                sum_dev2: b.sum_dev2.lane(i).to_f64(),
-                max_n: b.max_n.lane(i).to_f64(),
-                min_n: b.min_n.lane(i).to_f64(),
-                loss_samples: b.loss_samples.lane(i).to_f64(),
-                loss_events: b.loss_events.lane(i).to_f64(),
-                uplift_max: b.uplift_max.lane(i).to_f64(),
-                uplift_min: b.uplift_min.lane(i).to_f64(),
-                support_max: b.support_max.lane(i).to_f64(),
-                excursion: b.excursion.lane(i).to_f64(),
-            };
-            win.acc[i].merge(&lane_block.sums(samples));
-            win.diverged[i] |= lane_block.diverged();
+        win.lead.merge(&b, samples, &mut win.diverged);
+        for (t, tb) in win.trailing.iter_mut().zip(&mut win.trailing_blocks) {
+            tb.excursion = b.excursion;
+            t.merge(tb, samples, &mut win.diverged);
+            *tb = Block::empty();
         }
         chunk_start = chunk_end + 1;
         if win.diverged.iter().all(|d| *d) {
@@ -295,7 +356,13 @@ pub fn run_group<V: LaneBundle, S: Stepper<V>, O: Observer<V, S>>(
     (0..w)
         .map(|i| {
             let rate = 1.0 / (timing.decimation as f64 * lanes[i].dt);
-            RunResult::from_window(win.diverged[i], &win.acc[i], &win.series[i], rate)
+            let result = |t: &Track<V>| {
+                RunResult::from_window(win.diverged[i], &t.acc[i], &t.series[i], rate)
+            };
+            RunResult {
+                trailing: win.trailing.iter().map(result).collect(),
+                ..result(&win.lead)
+            }
         })
         .collect()
 }

@@ -51,25 +51,41 @@ pub struct PhaseRates {
     pub span: f64,
     /// V Δt / L_b.
     pub beam: f64,
-    /// V Δt, m: the contact point's advance per step (x_n = n V Δt).
+    /// V Δt, m: the contact point's advance per step (x_n = x_0 + n V Δt).
     pub step_length: f64,
+    /// x_0, m: the leading contact point at step 0, the train's length D
+    /// ([`crate::params::TrainParams::length`]; 0 for one collector).
+    pub start: f64,
+    /// x_0 / L and x_0 / L_b, cycles.
+    pub start_span: f64,
+    pub start_beam: f64,
 }
 
 impl PhaseRates {
     pub fn of(p: &Params) -> Self {
         let dx = p.simulation.speed_mps() * p.simulation.dt;
+        let start = p.train.length();
         PhaseRates {
             span: dx / p.catenary.span,
             beam: dx / p.track.beam_length,
             step_length: dx,
+            start,
+            start_span: start / p.catenary.span,
+            start_beam: start / p.track.beam_length,
         }
     }
 
-    /// The phases at step `n`, computed in f64: span cycles reduced to [0, 1) (K is periodic),
-    /// beam cycles kept whole (the first joint is at one beam).
+    /// The phases of the leading contact point at step `n`, computed in f64: span cycles
+    /// reduced to [0, 1) (K is periodic), beam cycles kept whole (the first joint is at one
+    /// beam).
     pub fn at(&self, n: u64) -> (f64, f64) {
-        let span = n as f64 * self.span;
-        (span - span.floor(), n as f64 * self.beam)
+        let span = n as f64 * self.span + self.start_span;
+        (span - span.floor(), n as f64 * self.beam + self.start_beam)
+    }
+
+    /// x_n, m: the leading contact point at step `n`.
+    pub fn x_at(&self, n: u64) -> f64 {
+        n as f64 * self.step_length + self.start
     }
 }
 

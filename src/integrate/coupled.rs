@@ -61,10 +61,12 @@ use std::sync::Arc;
 
 mod chain;
 mod modal;
+mod train;
 
 use crate::model::chain::{ChainError, ChainSpec, MAX_MASSES as MAX_CHAIN};
 pub use chain::{BaseExcitation, NewmarkChainConstants};
 pub use modal::{ModalNewmark, ModalState};
+pub use train::{contact_forces, TrailingRun};
 
 use chain::ChainNewmark;
 
@@ -345,16 +347,34 @@ pub struct CoupledStepper {
     last_offset: f64,
     /// z_i,s − z_1,s of every mass, m ([`ChainSpec::static_offset`]).
     offsets: [f64; MAX_CHAIN],
+    /// The collectors behind the leading one; `None` for one collector.
+    train: Option<Train>,
+}
+
+/// The collectors of a train behind the leading one (docs/model.md §7, a train), the nearest first.
+#[derive(Debug, Clone)]
+struct Train {
+    /// d_i, m behind the leading collector, and d_i / L_b, beams.
+    offsets: Vec<f64>,
+    beam_offsets: Vec<f64>,
+    /// z_H0 of each, m (over its own statistics window).
+    head_static: Vec<f64>,
+    /// The contact face's irregularity, read at each one's contact point.
+    face: Option<crate::model::irregularity::ContactFace>,
 }
 
 /// The state of a [`CoupledStepper`]: the coupled state and the bogie's.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone)]
 pub struct CoupledRun {
     pub coupled: CoupledState,
     /// Bogie lateral displacement y_b (m) and its rates (the dynamic bogie only).
     pub y_bogie: f64,
     pub v_bogie: f64,
     pub a_bogie: f64,
+    /// The collectors behind the leading one, the nearest first (empty for one collector), and
+    /// their outputs of the last step ([`Stepper::trailing`]).
+    pub trailing: Vec<TrailingRun>,
+    pub trailing_out: Vec<stepping::StepOutput<f64>>,
 }
 
 impl CoupledStepper {
@@ -371,12 +391,30 @@ impl CoupledStepper {
         let rail = shared_rail(&spec)?;
         let kc = p.catenary.contact_stiffness.unwrap_or(f64::NAN);
         let s = &p.simulation;
-        let window = (
-            s.skip_spans as f64 * spec.span,
-            (spec.spans as f64 - s.end_skip_spans as f64) * spec.span,
-        );
+        // Collector i's statistics window on its own path, from D − d_i to L − d_i (the train
+        // of length D; d = 0 for the leading collector).
+        let train_length = p.train.length();
+        let window = |behind: f64| {
+            (
+                s.skip_spans as f64 * spec.span + (train_length - behind),
+                (spec.spans as f64 - s.end_skip_spans as f64) * spec.span - behind,
+            )
+        };
         let chain = ChainSpec::of(&p.pantograph);
-        let z0 = head_static_height(&rail, chain.static_force, kc, window)?;
+        let z0 = head_static_height(&rail, chain.static_force, kc, window(0.0))?;
+        let behind = &p.train.pantograph_offsets[1..];
+        let train = match behind {
+            [] => None,
+            _ => Some(Train {
+                offsets: behind.to_vec(),
+                beam_offsets: behind.iter().map(|d| d / p.track.beam_length).collect(),
+                head_static: behind
+                    .iter()
+                    .map(|&d| head_static_height(&rail, chain.static_force, kc, window(d)))
+                    .collect::<Result<_, _>>()?,
+                face: crate::model::irregularity::ContactFace::of(p),
+            }),
+        };
         let base = match (s.full_base_excitation, p.pantograph.model) {
             (false, _) => BaseExcitation::Head,
             // The 2-DOF collector's frame takes −M_exc ζ, as in its own step.
@@ -409,7 +447,131 @@ impl CoupledStepper {
             beam_length: p.track.beam_length,
             last_offset,
             offsets,
+            train,
         })
+    }
+
+    /// How many collectors run: 1, or a train's.
+    pub fn collectors(&self) -> usize {
+        1 + self.train.as_ref().map_or(0, |t| t.offsets.len())
+    }
+
+    /// The loads of a train's K collectors at the leading one's track position `at`, their
+    /// bases' accelerations `zeta` given; the trailing ones' face cursors advance.
+    fn loads<const K: usize>(
+        &self,
+        train: &Train,
+        at: TrackPhase<f64>,
+        zeta: &[f64; K],
+        trailing: &mut [TrailingRun],
+    ) -> train::Loads<K> {
+        let lead = at.beam_cycles * self.beam_length;
+        let x = std::array::from_fn(|i| {
+            if i == 0 {
+                lead
+            } else {
+                lead - train.offsets[i - 1]
+            }
+        });
+        let face = std::array::from_fn(|i| match (i, &train.face) {
+            (0, _) => at.gap,
+            (_, Some(face)) => face.height_at(x[i], &mut trailing[i - 1].cursor),
+            (_, None) => 0.0,
+        });
+        train::Loads {
+            x,
+            zeta: *zeta,
+            face,
+            head_static: std::array::from_fn(|i| match i {
+                0 => self.c.head_static,
+                _ => train.head_static[i - 1],
+            }),
+        }
+    }
+
+    /// A train's initial state, K collectors.
+    fn initial_train<const K: usize>(
+        &self,
+        train: &Train,
+        at: TrackPhase<f64>,
+    ) -> (CoupledRun, stepping::StepOutput<f64>) {
+        let zeta: [f64; K] = std::array::from_fn(|i| {
+            let behind = if i == 0 {
+                0.0
+            } else {
+                train.beam_offsets[i - 1]
+            };
+            self.base.acceleration(at.beam_cycles - behind, 0.0, 0.0)
+        });
+        let mut trailing: Vec<TrailingRun> = (1..K)
+            .map(|i| TrailingRun {
+                u: Vec::new(),
+                v: Vec::new(),
+                a: Vec::new(),
+                y_bogie: 0.0,
+                v_bogie: 0.0,
+                a_bogie: zeta[i],
+                cursor: Default::default(),
+            })
+            .collect();
+        let loads = self.loads(train, at, &zeta, &mut trailing);
+        let train::StaticStart {
+            rail,
+            chains,
+            outputs: outs,
+        } = self.c.initial_many(&loads);
+        let mut chains = chains.into_iter();
+        let (u, a) = chains.next().expect("K ≥ 1");
+        for (t, (u, a)) in trailing.iter_mut().zip(chains) {
+            t.v = vec![0.0; u.len()];
+            (t.u, t.a) = (u, a);
+        }
+        let run = CoupledRun {
+            coupled: CoupledState {
+                v: vec![0.0; u.len()],
+                u,
+                a,
+                rail,
+            },
+            y_bogie: 0.0,
+            v_bogie: 0.0,
+            a_bogie: zeta[0],
+            trailing,
+            trailing_out: outs[1..].iter().map(|o| output(*o)).collect(),
+        };
+        (run, output(outs[0]))
+    }
+
+    /// One step of a train's K collectors.
+    fn step_train<const K: usize>(
+        &self,
+        train: &Train,
+        s: &mut CoupledRun,
+        at: TrackPhase<f64>,
+    ) -> stepping::StepOutput<f64> {
+        let dt = self.c.dt();
+        let mut zeta = [0.0; K];
+        for (i, z) in zeta.iter_mut().enumerate() {
+            let (behind, y, v, a) = match i {
+                0 => (0.0, &mut s.y_bogie, &mut s.v_bogie, &mut s.a_bogie),
+                _ => {
+                    let t = &mut s.trailing[i - 1];
+                    let behind = train.beam_offsets[i - 1];
+                    (behind, &mut t.y_bogie, &mut t.v_bogie, &mut t.a_bogie)
+                }
+            };
+            *y += dt * *v + 0.5 * dt * dt * *a;
+            *v += 0.5 * dt * *a;
+            *z = self.base.acceleration(at.beam_cycles - behind, *y, *v);
+            *a = *z;
+            *v += 0.5 * dt * *z;
+        }
+        let loads = self.loads(train, at, &zeta, &mut s.trailing);
+        let outs = self.c.step_many(&mut s.coupled, &mut s.trailing, &loads);
+        for (o, out) in s.trailing_out.iter_mut().zip(&outs[1..]) {
+            *o = output(*out);
+        }
+        output(outs[0])
     }
 
     /// The coupled coefficients.
@@ -503,6 +665,13 @@ impl Stepper<f64> for CoupledStepper {
     type State = CoupledRun;
 
     fn initial(&self, at: TrackPhase<f64>) -> (CoupledRun, stepping::StepOutput<f64>) {
+        if let Some(train) = &self.train {
+            return match self.collectors() {
+                2 => self.initial_train::<2>(train, at),
+                3 => self.initial_train::<3>(train, at),
+                _ => self.initial_train::<4>(train, at),
+            };
+        }
         let zeta = self.base.acceleration(at.beam_cycles, 0.0, 0.0);
         let (coupled, out) = self
             .c
@@ -512,11 +681,20 @@ impl Stepper<f64> for CoupledStepper {
             y_bogie: 0.0,
             v_bogie: 0.0,
             a_bogie: zeta,
+            trailing: Vec::new(),
+            trailing_out: Vec::new(),
         };
         (run, output(out))
     }
 
     fn step(&self, s: &mut CoupledRun, at: TrackPhase<f64>) -> stepping::StepOutput<f64> {
+        if let Some(train) = &self.train {
+            return match self.collectors() {
+                2 => self.step_train::<2>(train, s, at),
+                3 => self.step_train::<3>(train, s, at),
+                _ => self.step_train::<4>(train, s, at),
+            };
+        }
         let dt = self.c.dt();
         s.y_bogie += dt * s.v_bogie + 0.5 * dt * dt * s.a_bogie;
         s.v_bogie += 0.5 * dt * s.a_bogie;
@@ -532,7 +710,12 @@ impl Stepper<f64> for CoupledStepper {
     }
 
     fn excursion(&self, s: &CoupledRun) -> f64 {
-        s.coupled.u.iter().fold(0.0, |m, u| m.max(u.abs()))
+        let chains = std::iter::once(&s.coupled.u).chain(s.trailing.iter().map(|t| &t.u));
+        chains.flatten().fold(0.0, |m, u| m.max(u.abs()))
+    }
+
+    fn trailing<'s>(&self, s: &'s CoupledRun) -> &'s [stepping::StepOutput<f64>] {
+        &s.trailing_out
     }
 
     fn positions(&self, s: &CoupledRun) -> Positions<f64> {

@@ -101,6 +101,13 @@ pub trait Stepper<T: Real> {
         0
     }
 
+    /// The outputs of the collectors behind the leading one (a train, docs/model.md §7, a train) at the
+    /// last [`Stepper::initial`] or [`Stepper::step`], the nearest first; empty (the default)
+    /// for one collector. The time loop folds each into its own statistics.
+    fn trailing<'s>(&self, _state: &'s Self::State) -> &'s [StepOutput<T>] {
+        &[]
+    }
+
     /// Called before each chunk with the beam phases each lane covers in it: a model may skip
     /// work that is zero for every lane throughout the chunk (the finger-plate bumps). The
     /// results must not change by it, bit for bit.

@@ -41,7 +41,7 @@ pub struct ContactFace {
 
 /// Where a run reads its face: the segment of the profile last used (the contact point moves
 /// forward only).
-#[derive(Debug, Clone, Copy, Default)]
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct FaceCursor(usize);
 
 impl ContactFace {

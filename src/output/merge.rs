@@ -249,8 +249,14 @@ fn write_windows(
             );
         }
         rows.sort_by(|a, b| {
-            (a.instance_id, shape.model_order(&a.summary.model))
-                .cmp(&(b.instance_id, shape.model_order(&b.summary.model)))
+            let key = |r: &ResultRow| {
+                (
+                    r.instance_id,
+                    shape.model_order(&r.summary.model),
+                    r.summary.collector,
+                )
+            };
+            key(a).cmp(&key(b))
         });
         check_window(dir, &rows, start..end, shape, parts, total_rows)?;
         sink.append(ResultTable {
@@ -276,10 +282,11 @@ fn check_window(
         path: dir.to_path_buf(),
         reason,
     };
-    if let Some(w) = rows
-        .windows(2)
-        .find(|w| w[0].instance_id == w[1].instance_id && w[0].summary.model == w[1].summary.model)
-    {
+    if let Some(w) = rows.windows(2).find(|w| {
+        w[0].instance_id == w[1].instance_id
+            && w[0].summary.model == w[1].summary.model
+            && w[0].summary.collector == w[1].summary.collector
+    }) {
         let layouts = layouts(parts);
         return Err(refuse(format!(
             "instance {} ({}) appears more than once{}: merge one shard layout at a time",
@@ -292,10 +299,12 @@ fn check_window(
             }
         )));
     }
-    // No duplicates, every row one of the plan's pairs (the first pass): as many rows as the
-    // window's pairs means exactly those pairs.
+    // No duplicates, every row one of the plan's pairs (the first pass): as many leading
+    // collectors' rows as the window's pairs means exactly those pairs (a train's other
+    // collectors come with its leading one, in the same part).
     let expected = (ids.end - ids.start) as usize * shape.models.len();
-    if rows.len() != expected {
+    let leading = rows.iter().filter(|r| r.summary.collector == 0).count();
+    if leading != expected {
         let have: BTreeSet<u64> = rows.iter().map(|r| r.instance_id).collect();
         let missing: Vec<String> = ids
             .filter(|i| !have.contains(i))

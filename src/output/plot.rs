@@ -8,6 +8,9 @@
 //! - `std_heatmap_<model>.png`: σ over the first two swept axes (the largest σ over any further
 //!   axes), when the plan sweeps at least two axes on a grid.
 //!
+//! A train's collectors behind the leading one are series of their own, as models are
+//! (`linear #1`; `<model>` is then `linear-1` in a file name).
+//!
 //! Text needs a TrueType font, registered from its bytes (plotters' `ab_glyph` backend has no
 //! system font lookup): `PANTOSWEEP_FONT` (a path, or `none`) or the first of [`FONT_CANDIDATES`]
 //! that exists (Debian's `fonts-dejavu-core` gives the first). Without one the figures are drawn
@@ -425,16 +428,20 @@ fn plot_design_axis(
     };
     let mut files = Vec::new();
     for m in models(table) {
-        let rows: Vec<&crate::output::parquet::ResultRow> =
-            table.rows.iter().filter(|r| r.summary.model == m).collect();
+        let rows: Vec<&crate::output::parquet::ResultRow> = table
+            .rows
+            .iter()
+            .filter(|r| r.summary.label() == m)
+            .collect();
         let series_values: Vec<Option<&crate::record::SweptValue>> = match series {
             Some(j) => distinct(j).into_iter().map(Some).collect(),
             None => vec![None],
         };
         let averaged = rows.len() > distinct(ax).len() * series_values.len();
         let path = dir.join(format!(
-            "stats_vs_{}_{m}.png",
-            table.axes[ax].replace('.', "_")
+            "stats_vs_{}_{}.png",
+            table.axes[ax].replace('.', "_"),
+            file_part(&m)
         ));
         let root = BitMapBackend::new(&path, (960, 1200)).into_drawing_area();
         root.fill(&WHITE).map_err(|e| err(&path, e))?;
@@ -596,7 +603,7 @@ fn lines_of_at_most(
             }
         } else {
             let mut by_speed: std::collections::BTreeMap<u64, (f64, Vec<f64>)> = Default::default();
-            for r in table.rows.iter().filter(|r| r.summary.model == m) {
+            for r in table.rows.iter().filter(|r| r.summary.label() == m) {
                 by_speed
                     .entry(r.summary.speed_kmh.to_bits())
                     .or_insert((r.summary.speed_kmh, Vec::new()))
@@ -676,7 +683,7 @@ fn heatmap(
     let mut grid = vec![f64::NAN; xv.len() * yv.len()];
     // A cell fails where any of its rows fails the standard's checks (or diverged).
     let mut failed = vec![false; grid.len()];
-    for r in table.rows.iter().filter(|r| r.summary.model == model) {
+    for r in table.rows.iter().filter(|r| r.summary.label() == model) {
         let i = xv.partition_point(|&x| x < r.values[ax].as_f64());
         let k = yv.partition_point(|&y| y < r.values[ay].as_f64());
         let cell = &mut grid[k * xv.len() + i];
@@ -982,7 +989,7 @@ pub fn plot(table: &ResultTable, dir: &Path) -> Result<PlotOutcome, OutputError>
             None => (others[0], others[1]),
         };
         for m in models(table) {
-            let p = dir.join(format!("std_heatmap_{m}.png"));
+            let p = dir.join(format!("std_heatmap_{}.png", file_part(&m)));
             match heatmap(&p, table, &m, ax, ay, text, &STD)? {
                 Ok(()) => out.files.push(p),
                 Err(why) => out.skipped.push(format!("heat map ({m}): {why}")),
@@ -992,4 +999,10 @@ pub fn plot(table: &ResultTable, dir: &Path) -> Result<PlotOutcome, OutputError>
         out.skipped.push("heat map: needs two swept axes".into());
     }
     Ok(out)
+}
+
+/// A series label ([`models`]) as part of a file name: `linear`, or `linear-1` for collector 1
+/// of a train (`linear #1`).
+fn file_part(label: &str) -> String {
+    label.replace(" #", "-")
 }

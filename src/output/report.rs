@@ -31,13 +31,18 @@ pub fn base_params(table: &ResultTable) -> Option<Params> {
     toml::from_str(table.meta(meta::BASE_PARAMS)).ok()
 }
 
-/// The models in the order the plan lists them (else in order of appearance).
+/// The models in the order the plan lists them (else in order of appearance), each collector
+/// of a train behind the leading one as a model of its own ([`RunSummary::label`], after them):
+/// the report's and the plots' series.
+///
+/// [`RunSummary::label`]: crate::output::summary::RunSummary::label
 pub fn models(table: &ResultTable) -> Vec<String> {
     let mut models: Vec<String> =
         serde_json::from_str(table.meta(meta::MODELS)).unwrap_or_default();
     for r in &table.rows {
-        if !models.contains(&r.summary.model) {
-            models.push(r.summary.model.clone());
+        let label = r.summary.label();
+        if !models.contains(&label) {
+            models.push(label);
         }
     }
     models
@@ -130,7 +135,7 @@ pub fn groups<'a>(table: &'a ResultTable, model: &str) -> Groups<'a> {
     let rows: Vec<&ResultRow> = table
         .rows
         .iter()
-        .filter(|r| r.summary.model == model)
+        .filter(|r| r.summary.label() == model)
         .collect();
     let rows = sort_by_group(rows, &others);
     let same_group = |a: &ResultRow, b: &ResultRow| {
@@ -503,7 +508,7 @@ fn summary_tables(s: &mut String, table: &ResultTable, by_model: &[(String, Grou
             let mut rows: Vec<&ResultRow> = table
                 .rows
                 .iter()
-                .filter(|r| &r.summary.model == *m)
+                .filter(|r| r.summary.label() == **m)
                 .collect();
             rayon::slice::ParallelSliceMut::par_sort_unstable_by(&mut rows[..], |a, b| {
                 a.summary.speed_kmh.total_cmp(&b.summary.speed_kmh)

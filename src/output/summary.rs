@@ -18,7 +18,7 @@ pub trait ColumnValue: Sized {
     /// `rows` values of a column the file lacks ([`ADDED_LATER`]): NaN or null.
     fn absent(rows: usize) -> Vec<Self> {
         let _ = rows;
-        unreachable!("only the Float64 columns of ADDED_LATER are read as absent")
+        unreachable!("only the Float64 and collector columns of ADDED_LATER are read as absent")
     }
 }
 
@@ -56,6 +56,11 @@ impl ColumnValue for u64 {
     }
     fn read(column: &Column) -> PolarsResult<Vec<u64>> {
         Ok(column.u64()?.into_no_null_iter().collect())
+    }
+    /// The one counter of [`ADDED_LATER`] is `collector`: a file written before trains ran
+    /// one collector, 0.
+    fn absent(rows: usize) -> Vec<u64> {
+        vec![0; rows]
     }
 }
 
@@ -117,6 +122,7 @@ impl ColumnValue for Vec<f64> {
 /// Result columns added after files were first written: a file without them still reads (as
 /// NaN, or null for an optional value), so that `report` takes the results of earlier builds.
 pub const ADDED_LATER: &[&str] = &[
+    "collector",
     "rail_uplift_max_m",
     "rail_uplift_min_m",
     "support_uplift_max_m",
@@ -189,6 +195,9 @@ summary_columns! {
     model: String, "-";
     /// Running speed (swept or not).
     speed_kmh: f64, "km/h";
+    /// Which collector of the train the row is (`train.pantograph_offsets`): 0 the leading
+    /// one, 1 the next behind it, …; 0 for a single collector.
+    collector: u64, "-";
     /// `ok` or `diverged`.
     status: String, "-";
     /// Samples in the evaluation window.
@@ -234,11 +243,36 @@ summary_columns! {
 }
 
 impl RunSummary {
+    /// The summary of the leading collector's `result` (the only one of a single collector).
     pub fn new(model: &str, speed_kmh: f64, result: &RunResult, modes_hz: &[f64]) -> Self {
+        Self::of_collector(model, speed_kmh, 0, result, modes_hz)
+    }
+
+    /// One summary per collector of `result`, the leading one first ([`RunResult::trailing`]).
+    pub fn per_collector(
+        model: &str,
+        speed_kmh: f64,
+        result: &RunResult,
+        modes_hz: &[f64],
+    ) -> Vec<Self> {
+        let trailing = result.trailing.iter().enumerate();
+        std::iter::once(Self::new(model, speed_kmh, result, modes_hz))
+            .chain(trailing.map(|(i, r)| Self::of_collector(model, speed_kmh, i + 1, r, modes_hz)))
+            .collect()
+    }
+
+    fn of_collector(
+        model: &str,
+        speed_kmh: f64,
+        collector: usize,
+        result: &RunResult,
+        modes_hz: &[f64],
+    ) -> Self {
         let s = &result.stats;
         RunSummary {
             model: model.to_string(),
             speed_kmh,
+            collector: collector as u64,
             status: result.status.name().to_string(),
             samples: s.samples,
             mean_n: s.mean_n,
@@ -262,6 +296,16 @@ impl RunSummary {
 }
 
 impl RunSummary {
+    /// The model and collector the row is, as the report and the plots name it: the model
+    /// (`linear`) for the leading collector, followed by `#` and the number for one behind it
+    /// (`linear #1`).
+    pub fn label(&self) -> String {
+        match self.collector {
+            0 => self.model.clone(),
+            c => format!("{} #{c}", self.model),
+        }
+    }
+
     /// The header of the Table-1-style listing that `table` and `report` print.
     pub fn table_header() -> String {
         format!(
@@ -285,13 +329,14 @@ impl RunSummary {
 
     /// This run as one line of that listing (the rail's uplift at the contact, max and min, and
     /// at the nearest bracket in mm, `–` without brackets; peaks in Hz, strongest first; a
-    /// status other than `ok` in brackets).
+    /// status other than `ok` in brackets; the model column is [`RunSummary::label`]).
     pub fn table_line(&self) -> String {
+        let model = self.label();
         let peaks: Vec<String> = self.peaks_hz.iter().map(|f| format!("{f:.2}")).collect();
         let mm = |m: Option<f64>| m.map_or("–".to_string(), |m| format!("{:.3}", m * 1e3));
         format!(
             "{:>10} {:>8.2} {:>9.3} {:>8.3} {:>9.3} {:>9.3} {:>9.3} {:>9.3} {:>7.3} {:>6} {:>8} {:>8} {:>8}  {}{}",
-            self.model,
+            model,
             self.speed_kmh,
             self.mean_n,
             self.std_n,

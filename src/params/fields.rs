@@ -8,8 +8,8 @@
 //! `tests/it/plan_lazy.rs` sets every key of this table both ways and compares the results, and a
 //! plan takes this route only for keys [`super::ParamsBuilder::is_plain_key`] accepts.
 //!
-//! The `[frame]` keys and the array-valued keys are not here; a sweep over them takes the
-//! builder's route.
+//! The `[frame]` keys and the chain's array-valued keys are not here; a sweep over them takes
+//! the builder's route.
 
 use super::{CollectorModel, Params, RailModel, StiffnessLaw};
 use serde::de::IntoDeserializer;
@@ -33,6 +33,8 @@ enum FieldMut<'a> {
     Rail(&'a mut RailModel),
     /// `catenary.profile`.
     Law(&'a mut StiffnessLaw),
+    /// An array of numbers (`train.pantograph_offsets`).
+    Floats(&'a mut Vec<f64>),
 }
 
 macro_rules! fields {
@@ -109,6 +111,7 @@ fields! { p, dotted;
     "simulation.lowpass_order" => Count(simulation.lowpass_order),
     "simulation.skip_spans" => Count(simulation.skip_spans),
     "simulation.end_skip_spans" => Count(simulation.end_skip_spans),
+    "train.pantograph_offsets" => Floats(train.pantograph_offsets),
 }
 
 /// Whether [`set_field`] knows `dotted`.
@@ -143,6 +146,20 @@ pub fn set_field(p: &mut Params, dotted: &str, value: &toml::Value) -> bool {
         (FieldMut::Collector(m), _, _, V::String(s)) => return option(m, s),
         (FieldMut::Rail(m), _, _, V::String(s)) => return option(m, s),
         (FieldMut::Law(m), _, _, V::String(s)) => return option(m, s),
+        (FieldMut::Floats(f), _, _, V::Array(items)) => {
+            let numbers: Option<Vec<f64>> = items
+                .iter()
+                .map(|i| match i {
+                    V::Float(x) => Some(*x),
+                    V::Integer(n) => Some(*n as f64),
+                    _ => None,
+                })
+                .collect();
+            match numbers {
+                Some(numbers) => *f = numbers,
+                None => return false,
+            }
+        }
         _ => return false,
     }
     true

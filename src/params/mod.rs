@@ -308,6 +308,45 @@ pub struct SimulationParams {
     pub end_skip_spans: u32,
 }
 
+/// The most collectors a train carries.
+pub const MAX_COLLECTORS: usize = 4;
+
+/// The collectors of a train (docs/model.md §7, a train): identical collectors (the `[pantograph]`
+/// section), each with its own penalty contact, bogie and statistics, on one rail.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TrainParams {
+    /// Each collector's distance behind the leading one, m: sorted, the first 0 (the leading
+    /// collector), 1 to [`MAX_COLLECTORS`] values. Default `[0.0]`, one collector (the paper's).
+    #[serde(default = "default_offsets")]
+    pub pantograph_offsets: Vec<f64>,
+}
+
+impl Default for TrainParams {
+    fn default() -> Self {
+        TrainParams {
+            pantograph_offsets: default_offsets(),
+        }
+    }
+}
+
+fn default_offsets() -> Vec<f64> {
+    vec![0.0]
+}
+
+impl TrainParams {
+    /// How many collectors the train carries.
+    pub fn collectors(&self) -> usize {
+        self.pantograph_offsets.len()
+    }
+
+    /// D, m: the train's length from its leading to its last collector. At t = 0 the last one
+    /// is at the line's start and the leading one at x = D.
+    pub fn length(&self) -> f64 {
+        self.pantograph_offsets.last().copied().unwrap_or(0.0)
+    }
+}
+
 fn default_lowpass_order() -> u32 {
     6
 }
@@ -345,6 +384,9 @@ pub struct Params {
     pub track: TrackParams,
     pub bogie: BogieParams,
     pub simulation: SimulationParams,
+    /// The collectors of a train (`[train]`, every key an extension key): one by default.
+    #[serde(default)]
+    pub train: TrainParams,
     /// The nonlinear multibody frame (`[frame]`, every key an extension key): used by the
     /// nonlinear model only, which calibrates its spring preload to `pantograph.static_force`.
     #[serde(default)]

@@ -129,7 +129,65 @@ pub(super) fn validate(p: &Params) -> Result<(), Fault> {
         return Err(("simulation.duration", "more than 2³² steps".to_string()).into());
     }
     positive("simulation.spectrum_max_hz", s.spectrum_max_hz)?;
+    check_train(p)?;
     check_frame(&p.frame)
+}
+
+/// The train's collectors: 1 to [`super::MAX_COLLECTORS`] offsets, sorted, the first 0, all
+/// on the line; more than one only on the dynamic rail, where they interact through it.
+fn check_train(p: &Params) -> Result<(), Fault> {
+    const KEY: &str = "train.pantograph_offsets";
+    let offsets = &p.train.pantograph_offsets;
+    let fault = |reason: String| Err(Fault::from((KEY, reason)));
+    if offsets.is_empty() || offsets.len() > super::MAX_COLLECTORS {
+        return fault(format!(
+            "a train carries 1 to {} collectors, not {}",
+            super::MAX_COLLECTORS,
+            offsets.len()
+        ));
+    }
+    if let Some(bad) = offsets.iter().find(|d| !(d.is_finite() && **d >= 0.0)) {
+        return fault(format!(
+            "offsets are distances behind the leading collector, finite and ≥ 0 m, not {bad}"
+        ));
+    }
+    if offsets[0] != 0.0 {
+        return fault(format!(
+            "the first offset is the leading collector's own, 0 m, not {}",
+            offsets[0]
+        ));
+    }
+    if let Some(w) = offsets.windows(2).find(|w| w[1] <= w[0]) {
+        return fault(format!(
+            "offsets must increase from the leading collector back: {} is not behind {}",
+            w[1], w[0]
+        ));
+    }
+    if offsets.len() > 1 && p.catenary.model != super::RailModel::Dynamic {
+        return Err(relation(
+            KEY,
+            "several collectors need catenary.model = \"dynamic\", where they interact through \
+             the rail's modes (on the stiffness rail K(x) they would not: run each alone), not \
+             \"stiffness\""
+                .into(),
+            "catenary.model",
+            format!(
+                "must be \"dynamic\" for the {} collectors of train.pantograph_offsets",
+                offsets.len()
+            ),
+        ));
+    }
+    if let Some(n) = p.catenary.spans {
+        let line = n as f64 * p.catenary.span;
+        if p.train.length() >= line {
+            return fault(format!(
+                "the train ({} m from first to last collector) must be shorter than the \
+                 {line} m line (catenary.spans × catenary.span)",
+                p.train.length()
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// The contact face's irregularity (docs/model.md §7): the wear, the bracket heights, and a

@@ -36,6 +36,12 @@ pub struct WindowSpec {
     pub skip: f64,
     /// n_end, the run's last step (see the module doc).
     pub steps: u64,
+    /// D, m: a train's length from its leading to its last collector (0 for one collector).
+    /// Each collector's path is D shorter than the line (the last one starts at x = 0, the
+    /// leading one at D, and the run ends when the leading one reaches the line's end), and the
+    /// window leaves the skipped spans out of each path: in the leading collector's travel
+    /// V n Δt, skip_spans · L ≤ V n Δt ≤ (N − end_skip_spans) · L − D.
+    pub train_length: f64,
 }
 
 impl WindowSpec {
@@ -49,7 +55,7 @@ impl WindowSpec {
         let spans = c.spans;
         let steps = match spans {
             Some(n) if s.speed_mps() > 0.0 => {
-                let q = n as f64 * c.span / (s.speed_mps() * s.dt);
+                let q = (n as f64 * c.span - p.train.length()) / (s.speed_mps() * s.dt);
                 (q + STEP_TOLERANCE * q.max(1.0)).floor() as u64
             }
             _ => s.steps(),
@@ -63,6 +69,7 @@ impl WindowSpec {
             end_skip_spans: s.end_skip_spans,
             skip: s.skip,
             steps,
+            train_length: p.train.length(),
         }
     }
 }
@@ -113,8 +120,19 @@ pub fn span_window(w: &WindowSpec) -> Result<StepWindow, WindowError> {
     let lo = w.skip_spans as f64 * w.span; // m
     let hi = w
         .spans
-        .map(|n| (n as f64 - w.end_skip_spans as f64) * w.span);
+        .map(|n| (n as f64 - w.end_skip_spans as f64) * w.span - w.train_length);
     if let (Some(n), Some(hi)) = (w.spans, hi) {
+        if hi < lo && hi + w.train_length >= lo {
+            return Err(empty(
+                "train.pantograph_offsets",
+                format!("{} m from first to last collector", w.train_length),
+                format!(
+                    "skip_spans = {} and end_skip_spans = {} leave nothing of each collector's \
+                     path, the {n}-span line less the train",
+                    w.skip_spans, w.end_skip_spans
+                ),
+            ));
+        }
         if hi < lo {
             let (key, value) = if w.end_skip_spans > 0 {
                 ("simulation.end_skip_spans", w.end_skip_spans)
@@ -242,6 +260,7 @@ mod tests {
             end_skip_spans: 8,
             skip: 0.0,
             steps: (30.0 * 8.0 / (speed * dt)).round() as u64,
+            train_length: 0.0,
         }
     }
 
@@ -298,6 +317,7 @@ mod tests {
             end_skip_spans: 0,
             skip: sim.skip,
             steps: sim.steps(),
+            train_length: 0.0,
         };
         let w = span_window(&alone).unwrap();
         assert_eq!((w.first, w.last), (sim.first_counted_step(), sim.steps()));

@@ -74,16 +74,32 @@ impl Objective {
         Self::ALL.into_iter().find(|o| o.name() == name)
     }
 
-    /// The score the search maximises (a diverged run scores +∞: it is the worst case).
+    /// The score the search maximises: that of the worst collector ([`Objective::worst`]).
     pub fn score(self, r: &RunResult) -> f64 {
+        self.worst(r).1
+    }
+
+    /// The collector of `r` that scores highest (0 the leading one, [`RunResult::trailing`]
+    /// the others; the first of equals), and its score. A diverged run scores +∞: it is the
+    /// worst case.
+    pub fn worst(self, r: &RunResult) -> (usize, f64) {
         if r.status != crate::engine::RunStatus::Ok {
-            return f64::INFINITY;
+            return (0, f64::INFINITY);
         }
-        match self {
-            Objective::MaxStd => r.stats.std_n,
-            Objective::MinLowerExtreme => -r.stats.lower_extreme_n(),
-            Objective::MaxLoss => r.stats.contact_loss_pct,
-        }
+        let one = |c: &RunResult| match self {
+            Objective::MaxStd => c.stats.std_n,
+            Objective::MinLowerExtreme => -c.stats.lower_extreme_n(),
+            Objective::MaxLoss => c.stats.contact_loss_pct,
+        };
+        let trailing = r.trailing.iter().enumerate();
+        trailing.fold((0, one(r)), |best, (i, c)| {
+            let s = one(c);
+            if s > best.1 {
+                (i + 1, s)
+            } else {
+                best
+            }
+        })
     }
 }
 

@@ -38,7 +38,7 @@ pub struct RunOptions {
 /// What a run did.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct RunOutcome {
-    /// Rows (instances × models) of this shard.
+    /// Rows (instances × models × collectors) of this shard.
     pub rows: u64,
     pub parts_written: usize,
     pub parts_skipped: usize,
@@ -115,7 +115,8 @@ pub fn model_modes_hz(model: Model, p: &Params) -> Vec<f64> {
     }
 }
 
-/// Runs `instances` with every model of the plan: rows sorted by instance, then model.
+/// Runs `instances` with every model of the plan: rows sorted by instance, then model, then
+/// collector (a train has one row per collector, [`RunSummary::per_collector`]).
 /// `progress` receives the number of rows finished in this call.
 pub fn run_instances(
     plan: &SweepPlan,
@@ -141,16 +142,17 @@ pub fn run_instances(
     let mut rows = Vec::with_capacity(instances.len() * plan.models.len());
     for (k, inst) in instances.iter().enumerate() {
         for (m, model) in plan.models.iter().enumerate() {
-            rows.push(ResultRow {
+            let summaries = RunSummary::per_collector(
+                model.name(),
+                inst.params.simulation.speed_kmh,
+                &per_model[m][k],
+                &model_modes_hz(*model, &inst.params),
+            );
+            rows.extend(summaries.into_iter().map(|summary| ResultRow {
                 instance_id: inst.id,
                 values: inst.values.clone(),
-                summary: RunSummary::new(
-                    model.name(),
-                    inst.params.simulation.speed_kmh,
-                    &per_model[m][k],
-                    &model_modes_hz(*model, &inst.params),
-                ),
-            });
+                summary,
+            }));
         }
     }
     Ok(rows)
@@ -160,15 +162,14 @@ pub fn run_instances(
 /// mode, the merged file) through the results store. All checks on existing output happen
 /// before anything is written ([`Store::open`]).
 pub fn run(plan: &SweepPlan, engine: &Engine, opts: &RunOptions) -> Result<RunOutcome, SweepError> {
-    let models = plan.models.len();
     let mine = opts.shard.ids(plan.len());
     // Every instance this shard writes is checked before anything is written.
     let checking = std::time::Instant::now();
     plan.check(mine.par_iter(), |i| engine_can_run(plan, engine, i))?;
     let checked_in = checking.elapsed();
-    let rows = mine.len() * models as u64;
+    let rows = plan.rows_of(mine.iter());
     let chunks = mine.chunks(plan.chunk_size);
-    let chunk_rows = |c: usize| mine.chunk(c, plan.chunk_size).len() as usize * models;
+    let chunk_rows = |c: usize| plan.rows_of(mine.chunk(c, plan.chunk_size).iter()) as usize;
     let spec = StoreSpec {
         plan_hash: plan.hash().to_string(),
         shard: opts.shard.id(),

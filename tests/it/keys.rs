@@ -56,6 +56,7 @@ fn keys_json_lists_every_key_a_file_accepts_each_with_a_unit() {
         "track",
         "bogie",
         "simulation",
+        "train",
         "frame",
     ] {
         let err = toml::from_str::<Params>(&format!("[{section}]\nno_such_key = 1\n"))
@@ -63,6 +64,8 @@ fn keys_json_lists_every_key_a_file_accepts_each_with_a_unit() {
             .to_string();
         let fields = err
             .split_once("expected one of ")
+            // A section of one key: "expected `name`".
+            .or_else(|| err.split_once("expected "))
             .unwrap_or_else(|| panic!("serde's message lists the fields: {err}"))
             .1;
         for field in fields.split(',').map(|f| f.trim().trim_matches('`')) {

@@ -34,4 +34,5 @@ mod store;
 mod surface;
 mod sweep_plan;
 mod sweep_run;
+mod train;
 mod uplift;

@@ -88,6 +88,7 @@ fn probe_value(dotted: &str) -> toml::Value {
         ("catenary.model", _) => V::String("dynamic".into()),
         ("catenary.profile", _) => V::String("fem".into()),
         ("catenary.spans" | "catenary.modes", _) => V::Integer(7),
+        ("train.pantograph_offsets", _) => V::Array(vec![V::Float(0.0), V::Integer(20)]),
         (_, Some(V::Float(x))) => V::Float(x * 1.5 + 0.25),
         (_, Some(V::Integer(i))) => V::Integer(i + 2),
         (_, Some(V::Boolean(b))) => V::Boolean(!b),

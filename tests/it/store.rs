@@ -22,6 +22,7 @@ fn row(id: u64, speed: f64) -> ResultRow {
         summary: RunSummary {
             model: "linear".into(),
             speed_kmh: speed,
+            collector: 0,
             status: "ok".into(),
             samples: 100,
             mean_n: 70.0 + id as f64,

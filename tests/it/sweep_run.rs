@@ -88,6 +88,7 @@ fn a_sweep_reads_back_with_its_columns_types_rows_and_metadata() {
         ("simulation.speed_kmh", DataType::Float64),
         ("track.tolerance", DataType::Float64),
         ("speed_kmh", DataType::Float64),
+        ("collector", DataType::UInt64),
         ("status", DataType::String),
         ("samples", DataType::UInt64),
         ("mean_n", DataType::Float64),

@@ -1,40 +1,8 @@
 //! The rail's uplift (`rail_uplift_max_m`, `rail_uplift_min_m`, `support_uplift_max_m`) and
 //! the time series' extra columns, end to end through `simulate`.
 
-use crate::common::{pantosweep, scratch, simulate_json};
+use crate::common::{pantosweep, scratch, simulate_json, METRO};
 use polars::prelude::*;
-
-/// The metro rail of `sweeps/metro-rigid-ocs.toml`, shortened to 10 spans, with its 3-mass
-/// collector and 20 Hz filter, at 100 km/h.
-const METRO: &[&str] = &[
-    "pantograph.model=\"chain\"",
-    "pantograph.masses=[10.31, 6.15, 15.30]",
-    "pantograph.stiffnesses=[53415.8, 6754.2, 40687.0]",
-    "pantograph.dampings=[29.6, 0.2, 1.14]",
-    "pantograph.static_force=110.0",
-    "catenary.model=\"dynamic\"",
-    "catenary.span=8.0",
-    "catenary.spans=10",
-    "catenary.ei=2.69e5",
-    "catenary.mass_per_m=7.25",
-    "catenary.k_support=6.0e4",
-    "catenary.m_support=7.0",
-    "catenary.joint_mass=2.84",
-    "catenary.joint_spacing=12.0",
-    "catenary.gravity=9.81",
-    "catenary.contact_stiffness=82300.0",
-    "catenary.modes=60",
-    "simulation.dt=2e-4",
-    "simulation.lowpass_hz=20.0",
-    "simulation.skip=0",
-    "simulation.skip_spans=3",
-    "simulation.end_skip_spans=3",
-    "simulation.speed_kmh=100",
-];
-
-fn set_args<'a>(assignments: &[&'a str]) -> Vec<&'a str> {
-    assignments.iter().flat_map(|a| ["--set", *a]).collect()
-}
 
 fn column(df: &DataFrame, name: &str) -> Vec<f64> {
     df.column(name)
@@ -135,7 +103,7 @@ fn on_the_stiffness_rail_the_uplift_is_the_springs_deflection() {
 #[test]
 fn a_chain_on_the_dynamic_rail_records_every_mass_the_filtered_force_and_the_rail() {
     let dir = scratch("uplift-dynamic");
-    let args = set_args(METRO);
+    let args = crate::common::set_args(METRO);
     let df = series(&args, &dir.join("s.parquet"));
     let names = column_names(&df);
     for name in [

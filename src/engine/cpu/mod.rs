@@ -401,8 +401,9 @@ pub use crate::record::Sample;
 /// Hands every step of a single f64 instance to a sink, as it is computed.
 struct Recorder<'a> {
     dt: f64,
-    /// V Δt, m: x_n = n V Δt, as the time loop evaluates the face's h(x_n).
-    step_length: f64,
+    /// The track clock: x_n of the leading collector, as the time loop evaluates the face's
+    /// h(x_n).
+    rates: crate::engine::timing::PhaseRates,
     /// The run's low-pass, run over every step as the time loop runs its own (the same f64
     /// arithmetic, so the series' filtered force is the one the statistics see); `None` when off.
     filter: Option<ButterworthState<f64>>,
@@ -426,7 +427,7 @@ impl<S: Stepper<f64>> Observer<f64, S> for Recorder<'_> {
         };
         (self.sink)(Sample {
             t: n as f64 * self.dt,
-            x: n as f64 * self.step_length,
+            x: self.rates.x_at(n),
             z_head: z.z_head,
             z_frame: z.z_frame,
             contact_force: out.contact_force,
@@ -458,7 +459,7 @@ fn run_scalar<S: Stepper<f64>>(
             });
             let mut rec = Recorder {
                 dt: p.simulation.dt,
-                step_length: crate::engine::timing::PhaseRates::of(p).step_length,
+                rates: clock[0].rates,
                 filter,
                 sink,
             };

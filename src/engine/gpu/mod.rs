@@ -413,8 +413,8 @@ impl GpuEngine {
         progress: &(dyn Fn(usize) + Sync),
     ) -> Result<Vec<RunResult>, SimError> {
         self.check_precision(precision)?;
-        if params.iter().any(|p| p.catenary.is_irregular()) {
-            return self.run_with_irregular_on_cpu(params, precision, progress);
+        if params.iter().any(|p| cpu_only(p).is_some()) {
+            return self.run_some_on_cpu(params, precision, progress);
         }
         let mut slots: Vec<Option<RunResult>> = vec![None; params.len()];
         let mut done = 0usize;
@@ -433,31 +433,39 @@ impl GpuEngine {
             .collect())
     }
 
-    /// [`GpuEngine::run_linear`] where some instances have an irregular contact face, which the
-    /// kernels do not model yet: those run on the CPU engine (in f64 on the dynamic rail, in
-    /// `precision` on the stiffness rail, as `--engine cpu` would run them), the others on the
-    /// GPU. Says so once per process, on stderr.
-    fn run_with_irregular_on_cpu(
+    /// [`GpuEngine::run_linear`] where some instances need what the kernels do not model yet
+    /// ([`cpu_only`]): those run on the CPU engine (in f64 on the dynamic rail, in `precision`
+    /// on the stiffness rail, as `--engine cpu` would run them), the others on the GPU. Says so
+    /// once per process and reason, on stderr.
+    fn run_some_on_cpu(
         &self,
         params: &[Params],
         precision: Precision,
         progress: &(dyn Fn(usize) + Sync),
     ) -> Result<Vec<RunResult>, SimError> {
-        static SAID: std::sync::Once = std::sync::Once::new();
-        SAID.call_once(|| {
-            eprintln!(
-                "pantosweep: the GPU kernels do not model the contact face's irregularity \
-                 (catenary.wear_depth, profile_file, bracket_height_std) yet: those \
-                 instances run on the CPU engine"
-            )
-        });
+        static SAID_IRREGULAR: std::sync::Once = std::sync::Once::new();
+        static SAID_TRAIN: std::sync::Once = std::sync::Once::new();
+        for (reason, said) in [
+            (CpuOnly::Irregular, &SAID_IRREGULAR),
+            (CpuOnly::Train, &SAID_TRAIN),
+        ] {
+            if params.iter().any(|p| cpu_only(p) == Some(reason)) {
+                said.call_once(|| {
+                    eprintln!(
+                        "pantosweep: the GPU kernels do not model {} yet: those instances run \
+                         on the CPU engine",
+                        reason.what()
+                    )
+                });
+            }
+        }
         crate::engine::run_partitioned(
             params,
             progress,
             &[false, true],
-            |p| p.catenary.is_irregular(),
-            |irregular, part, progress| {
-                if irregular {
+            |p| cpu_only(p).is_some(),
+            |on_cpu, part, progress| {
+                if on_cpu {
                     Ok(crate::engine::cpu::run_linear(part, precision, progress))
                 } else {
                     self.run_linear(part, precision, progress)
@@ -570,5 +578,37 @@ impl GpuEngine {
             Some(e) => Err(SimError::Gpu(format!("adapter {}: {e}", self.info.name))),
             None => Ok(()),
         }
+    }
+}
+
+/// What an instance needs that the kernels do not model yet.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum CpuOnly {
+    /// An irregular contact face (docs/model.md §7).
+    Irregular,
+    /// A train of several collectors (docs/model.md §7, a train).
+    Train,
+}
+
+impl CpuOnly {
+    fn what(self) -> &'static str {
+        match self {
+            CpuOnly::Irregular => {
+                "the contact face's irregularity (catenary.wear_depth, profile_file, \
+                 bracket_height_std)"
+            }
+            CpuOnly::Train => "several collectors (train.pantograph_offsets)",
+        }
+    }
+}
+
+/// Why `p` runs on the CPU engine under the GPU engine, if it does.
+fn cpu_only(p: &Params) -> Option<CpuOnly> {
+    if p.train.collectors() > 1 {
+        Some(CpuOnly::Train)
+    } else if p.catenary.is_irregular() {
+        Some(CpuOnly::Irregular)
+    } else {
+        None
     }
 }

@@ -63,6 +63,29 @@ pub(crate) struct Prediction {
     pub bracket_coupling: f64,
 }
 
+/// Where a load of a train acts: the element `e` and its shape functions `n` at the load, and
+/// the bracket `bracket` watched for its uplift ([`ModalNewmark::predict_many`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct LoadPoint {
+    pub e: usize,
+    pub n: [f64; 4],
+    pub bracket: BracketRef,
+}
+
+/// [`Prediction`] of K loads at once: load i's sums, and the couplings between loads, for the
+/// rank-K contact solve.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Predictions<const K: usize> {
+    /// Σ_j φ_j(x_i) y_j, m.
+    pub phi_y: [f64; K],
+    /// Σ_j φ_j(x_i) φ_j(x_l) C_j, m/N (symmetric).
+    pub compliance: [[f64; K]; K],
+    /// Σ_j φ_j(x_b(i)) y_j at the bracket of load i, m.
+    pub bracket_y: [f64; K],
+    /// Σ_j φ_j(x_b(i)) φ_j(x_l) C_j, m/N: the bracket of load i under load l.
+    pub bracket_coupling: [[f64; K]; K],
+}
+
 impl ModalNewmark {
     /// Coefficients for `rail` at time step `dt` \[s\] (positive, finite).
     pub fn new(rail: Arc<DynamicRail>, dt: f64) -> Result<Self, CoupledError> {
@@ -138,6 +161,74 @@ impl ModalNewmark {
             out.bracket_coupling += pb * p * cc;
         }
         out
+    }
+
+    /// The predictor of a step loaded at K points `at` ([`Predictions`]): what [`Self::predict`]
+    /// sums for one load, for each, and the couplings between them.
+    #[inline]
+    pub(crate) fn predict_many<const K: usize>(
+        &self,
+        s: &ModalState,
+        at: &[LoadPoint; K],
+    ) -> Predictions<K> {
+        let blocks: [&[f64]; K] = std::array::from_fn(|i| self.rail.element_modes(at[i].e));
+        let brackets: [&[f64]; K] = std::array::from_fn(|i| self.rail.bracket_modes(at[i].bracket));
+        let mut out = Predictions {
+            phi_y: [0.0; K],
+            compliance: [[0.0; K]; K],
+            bracket_y: [0.0; K],
+            bracket_coupling: [[0.0; K]; K],
+        };
+        for j in 0..s.q.len() {
+            let (q, qd, qdd, cc) = (s.q[j], s.qd[j], s.qdd[j], self.coef_c[j]);
+            let y = q + (self.coef_a[j] * q + self.coef_b[j] * qd + cc * qdd);
+            let p: [f64; K] = std::array::from_fn(|i| {
+                let (b, n) = (&blocks[i][4 * j..4 * j + 4], &at[i].n);
+                n[0] * b[0] + n[1] * b[1] + n[2] * b[2] + n[3] * b[3]
+            });
+            for i in 0..K {
+                let pb = brackets[i][j];
+                out.phi_y[i] += p[i] * y;
+                out.bracket_y[i] += pb * y;
+                for (c, pl) in out.bracket_coupling[i].iter_mut().zip(&p) {
+                    *c += pb * pl * cc;
+                }
+                for (c, pl) in out.compliance[i].iter_mut().zip(&p).skip(i) {
+                    *c += p[i] * pl * cc;
+                }
+            }
+        }
+        for i in 0..K {
+            for l in 0..i {
+                out.compliance[i][l] = out.compliance[l][i];
+            }
+        }
+        out
+    }
+
+    /// The corrector of K loads: advances `s` to t_{n+1} under the forces `forces` \[N\] at the
+    /// points `at`.
+    #[inline]
+    pub(crate) fn correct_many<const K: usize>(
+        &self,
+        s: &mut ModalState,
+        at: &[LoadPoint; K],
+        forces: &[f64; K],
+    ) {
+        let blocks: [&[f64]; K] = std::array::from_fn(|i| self.rail.element_modes(at[i].e));
+        for j in 0..s.q.len() {
+            let mut load = 0.0;
+            for i in 0..K {
+                let (b, n) = (&blocks[i][4 * j..4 * j + 4], &at[i].n);
+                load += (n[0] * b[0] + n[1] * b[1] + n[2] * b[2] + n[3] * b[3]) * forces[i];
+            }
+            let (q, qd, qdd) = (&mut s.q[j], &mut s.qd[j], &mut s.qdd[j]);
+            let dq = self.coef_a[j] * *q + self.coef_b[j] * *qd + self.coef_c[j] * (*qdd + load);
+            let a_new = self.a0 * dq - self.a1 * *qd - *qdd;
+            *qd += self.half_dt * (*qdd + a_new);
+            *q += dq;
+            *qdd = a_new;
+        }
     }
 
     /// The corrector: advances `s` to t_{n+1} under the force `force` \[N\] on element `e` at the

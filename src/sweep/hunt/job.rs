@@ -189,12 +189,14 @@ impl HuntJob<'_> {
                     row: ResultRow {
                         instance_id: inst.id,
                         values: inst.values.clone(),
-                        summary: RunSummary::new(
+                        // The collector the hunt scored: the worst of a train.
+                        summary: RunSummary::per_collector(
                             "linear",
                             h.found.speed_kmh,
                             &h.result,
                             &modes_hz(&p),
-                        ),
+                        )
+                        .swap_remove(self.spec.objective.worst(&h.result).0),
                     },
                     objective: self.spec.objective.name().to_string(),
                     critical_speed_kmh: h.found.speed_kmh,

@@ -93,6 +93,9 @@ pub struct Instance {
     pub params: Params,
 }
 
+/// The key whose axis changes how many rows an instance has (one per collector).
+const TRAIN_AXIS: &str = "train.pantograph_offsets";
+
 /// A validated sweep: its instances are computed from their ids.
 #[derive(Debug, Clone)]
 pub struct SweepPlan {
@@ -162,9 +165,27 @@ impl SweepPlan {
         self.len() == 0
     }
 
-    /// Rows of results: instances × models.
+    /// Rows of results: instances × models × collectors (one row per collector of a train).
     pub fn rows(&self) -> u64 {
-        self.len() * self.models.len() as u64
+        self.rows_of(0..self.len())
+    }
+
+    /// Rows of results of the instances `ids`: models × collectors each.
+    pub fn rows_of(&self, ids: impl Iterator<Item = u64>) -> u64 {
+        let models = self.models.len() as u64;
+        if !self.axes.iter().any(|a| a == TRAIN_AXIS) {
+            return ids.count() as u64 * models * self.base.train.collectors() as u64;
+        }
+        ids.map(|id| models * self.collectors(id) as u64).sum()
+    }
+
+    /// The collectors of instance `id` (1 for one whose parameters fail: [`SweepPlan::check`]
+    /// reports it before anything runs).
+    pub fn collectors(&self, id: u64) -> usize {
+        if !self.axes.iter().any(|a| a == TRAIN_AXIS) {
+            return self.base.train.collectors();
+        }
+        self.instance(id).map_or(1, |i| i.params.train.collectors())
     }
 
     /// Whether instances are made by writing the swept values straight into the parameters

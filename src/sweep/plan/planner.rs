@@ -363,7 +363,7 @@ impl Planner<'_> {
                                 line,
                                 &key,
                                 v,
-                                "an axis sweeps numbers, booleans or strings, not arrays or tables",
+                                "an axis sweeps numbers, booleans, strings or arrays of numbers, not tables or other arrays",
                             ));
                         }
                         probe.set(&key, v.clone(), &origin)?;
