@@ -322,17 +322,35 @@ pub fn run_group<V: LaneBundle, S: Stepper<V>, O: Observer<V, S>>(
                 win.emit_sample();
             }
             let run = ((timing.decimation - win.decimated_count) as u64).min(chunk_end + 1 - n);
-            for m in n..n + run {
-                let out = advance(
-                    stepper,
-                    s,
-                    &base,
-                    &rates,
-                    (m - chunk_start, gap(m)),
-                    m,
-                    observer,
-                );
-                win.fold(&mut b, &out, stepper.trailing(s));
+            // The innermost loop, written twice: one collector's folds only its own force (the
+            // hot loop of every lane model, free of the train's bookkeeping), a train's every
+            // collector's.
+            if win.trailing.is_empty() {
+                for m in n..n + run {
+                    let out = advance(
+                        stepper,
+                        s,
+                        &base,
+                        &rates,
+                        (m - chunk_start, gap(m)),
+                        m,
+                        observer,
+                    );
+                    win.lead.fold(&mut b, &out, win.static_force);
+                }
+            } else {
+                for m in n..n + run {
+                    let out = advance(
+                        stepper,
+                        s,
+                        &base,
+                        &rates,
+                        (m - chunk_start, gap(m)),
+                        m,
+                        observer,
+                    );
+                    win.fold(&mut b, &out, stepper.trailing(s));
+                }
             }
             n += run;
             samples += run;

@@ -375,6 +375,9 @@ pub struct CoupledRun {
     /// their outputs of the last step ([`Stepper::trailing`]).
     pub trailing: Vec<TrailingRun>,
     pub trailing_out: Vec<stepping::StepOutput<f64>>,
+    /// A train's mode shapes at its contact points in the current step, the work space of its
+    /// step (empty for one collector).
+    pub shapes: Vec<f64>,
 }
 
 impl CoupledStepper {
@@ -538,6 +541,7 @@ impl CoupledStepper {
             a_bogie: zeta[0],
             trailing,
             trailing_out: outs[1..].iter().map(|o| output(*o)).collect(),
+            shapes: vec![0.0; K * self.c.rail().modes()],
         };
         (run, output(outs[0]))
     }
@@ -567,7 +571,9 @@ impl CoupledStepper {
             *v += 0.5 * dt * *z;
         }
         let loads = self.loads(train, at, &zeta, &mut s.trailing);
-        let outs = self.c.step_many(&mut s.coupled, &mut s.trailing, &loads);
+        let outs = self
+            .c
+            .step_many(&mut s.coupled, &mut s.trailing, &mut s.shapes, &loads);
         for (o, out) in s.trailing_out.iter_mut().zip(&outs[1..]) {
             *o = output(*out);
         }
@@ -683,6 +689,7 @@ impl Stepper<f64> for CoupledStepper {
             a_bogie: zeta,
             trailing: Vec::new(),
             trailing_out: Vec::new(),
+            shapes: Vec::new(),
         };
         (run, output(out))
     }

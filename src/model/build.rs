@@ -273,23 +273,23 @@ fn check_extensions(p: &Params) -> Result<(), ModelError> {
     Ok(())
 }
 
-/// A measured profile must cover the contact point's whole path, [0, run length] (it is not
-/// extrapolated). Part of [`build()`]; public for those who change the speed of a built set
+/// A measured profile must cover every contact point's whole path, [0, D + run length] for a
+/// train of length D (it is not extrapolated). Part of [`build()`]; public for those who change the speed of a built set
 /// (a hunt's search).
 pub fn check_profile_covers(p: &Params) -> Result<(), ModelError> {
     let Some(profile) = &p.catenary.profile_data else {
         return Ok(());
     };
     let (x0, x1) = profile.range();
-    let length = super::irregularity::run_length(p);
+    let length = super::irregularity::run_length(p) + p.train.length();
     let slack = 1e-9 * length.max(1.0);
     if x0 > slack || x1 < length - slack {
         return Err(ModelError::invalid(
             "catenary.profile_file",
             format!("{:?}", p.catenary.profile_file),
             format!(
-                "covers x from {x0} to {x1} m, but the contact point travels from 0 to {length} m \
-                 in this run (x = 0 is the collector's position at t = 0)"
+                "covers x from {x0} to {x1} m, but the contact points travel from 0 to {length} m \
+                 in this run (x = 0 is the last collector's position at t = 0)"
             ),
         ));
     }

@@ -299,6 +299,23 @@ fn check_window(
             }
         )));
     }
+    // A train's collectors follow their leading one, numbered on without a gap.
+    if let Some(w) = rows.windows(2).find(|w| {
+        let c = w[1].summary.collector;
+        let follows = w[0].instance_id == w[1].instance_id
+            && w[0].summary.model == w[1].summary.model
+            && w[0].summary.collector + 1 == c;
+        c > 0 && !follows
+    }) {
+        return Err(refuse(format!(
+            "instance {} ({}) has collector {} without collector {} before it: a part was \
+             written by another build or edited",
+            w[1].instance_id,
+            w[1].summary.model,
+            w[1].summary.collector,
+            w[1].summary.collector - 1
+        )));
+    }
     // No duplicates, every row one of the plan's pairs (the first pass): as many leading
     // collectors' rows as the window's pairs means exactly those pairs (a train's other
     // collectors come with its leading one, in the same part).
@@ -313,7 +330,7 @@ fn check_window(
             .collect();
         let all = shape.instances as usize * shape.models.len();
         return Err(refuse(format!(
-            "holds {total_rows} of the plan's {all} rows ({} instances × {} models); missing instances include {}: are shards still running, or did some fail? (rerun them with --resume)",
+            "holds {total_rows} rows, fewer than the plan's {all} runs ({} instances × {} models, a row per collector of each); missing instances include {}: are shards still running, or did some fail? (rerun them with --resume)",
             shape.instances,
             shape.models.len(),
             if missing.is_empty() { "(some models only)".to_string() } else { missing.join(", ") }

@@ -285,19 +285,25 @@ pub fn render(table: &ResultTable, source: &str) -> String {
     s
 }
 
-/// The plan's rows (its instances × its models, from the metadata), when the file holds fewer:
-/// a parts folder of an interrupted run, or one shard of several. `None` for a complete file,
-/// or one whose metadata does not say.
+/// The plan's (instance, model) pairs (from the metadata) and how many of them the file holds,
+/// counted by their leading collector's row (a train has one row per collector), when it holds
+/// fewer: a parts folder of an interrupted run, or one shard of several. `None` for a complete
+/// file, or one whose metadata does not say.
 pub fn incomplete(table: &ResultTable) -> Option<(usize, u64)> {
     let instances: u64 = table.meta(meta::INSTANCES).parse().ok()?;
     let models: Vec<String> = serde_json::from_str(table.meta(meta::MODELS)).ok()?;
     let planned = instances * models.len() as u64;
-    ((table.rows.len() as u64) < planned).then_some((table.rows.len(), planned))
+    let held = table
+        .rows
+        .iter()
+        .filter(|r| r.summary.collector == 0)
+        .count();
+    ((held as u64) < planned).then_some((held, planned))
 }
 
-/// "incomplete: N of M rows", the words the report puts wherever a verdict reads the rows.
+/// "incomplete: N of M runs", the words the report puts wherever a verdict reads the rows.
 fn incomplete_note(table: &ResultTable) -> Option<String> {
-    incomplete(table).map(|(n, m)| format!("incomplete: {n} of {m} rows"))
+    incomplete(table).map(|(n, m)| format!("incomplete: {n} of {m} runs"))
 }
 
 /// Whether `table` was read from a hunt file (its metadata has the search's settings).
@@ -598,7 +604,7 @@ fn design_table(s: &mut String, table: &ResultTable) {
         let _ = writeln!(
             s,
             "{:>10}  {}  {:7.3} {:8.3} {:8.3} {:8.3} {:7.3}  {}",
-            m.model,
+            m.label(),
             values.join("  "),
             m.std_n,
             m.mean_n,
@@ -810,7 +816,7 @@ fn checks(s: &mut String, table: &ResultTable) {
             s,
             "  instance {:>6} {:>9}: σ {:.3} N, F_m {:.3} N, F_m − 3σ {:.3} N, loss {:.3} %{}  [{}]",
             r.instance_id,
-            r.summary.model,
+            r.summary.label(),
             r.summary.std_n,
             r.summary.mean_n,
             r.summary.lower_extreme_n,

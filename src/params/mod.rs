@@ -335,6 +335,11 @@ fn default_offsets() -> Vec<f64> {
 }
 
 impl TrainParams {
+    /// Whether this is the default, one collector.
+    pub fn is_single(&self) -> bool {
+        *self == TrainParams::default()
+    }
+
     /// How many collectors the train carries.
     pub fn collectors(&self) -> usize {
         self.pantograph_offsets.len()
@@ -384,8 +389,9 @@ pub struct Params {
     pub track: TrackParams,
     pub bogie: BogieParams,
     pub simulation: SimulationParams,
-    /// The collectors of a train (`[train]`, every key an extension key): one by default.
-    #[serde(default)]
+    /// The collectors of a train (`[train]`, every key an extension key): one by default, and
+    /// then left out of the serialised set (a plan's hash stays that of before the section).
+    #[serde(default, skip_serializing_if = "TrainParams::is_single")]
     pub train: TrainParams,
     /// The nonlinear multibody frame (`[frame]`, every key an extension key): used by the
     /// nonlinear model only, which calibrates its spring preload to `pantograph.static_force`.

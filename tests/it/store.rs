@@ -327,7 +327,8 @@ fn merge_streams_window_by_window_and_checks_each_window() {
     let partial = dir.path().join("partial.parquet");
     let e = err_text(store::merge(&plan_dir, &partial).unwrap_err());
     assert!(
-        e.contains("holds 22 of the plan's 23 rows") && e.contains("missing instances include 20"),
+        e.contains("holds 22 rows, fewer than the plan's 23 runs")
+            && e.contains("missing instances include 20"),
         "{e}"
     );
     assert!(!partial.exists());

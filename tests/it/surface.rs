@@ -166,7 +166,7 @@ fn a_report_of_part_of_a_plan_says_it_is_incomplete_at_the_top_and_in_its_verdic
         String::from_utf8_lossy(&r.stdout).into_owned()
     };
     let text = report(&dir.join("r.parts"));
-    let note = "incomplete: 2 of 6 rows";
+    let note = "incomplete: 2 of 6 runs";
     let lines: Vec<&str> = text.lines().collect();
     assert!(lines[1].starts_with(note), "at the top: {text}");
     for verdict in ["Resonance:", "EN 50367-style checks"] {

@@ -82,15 +82,15 @@ fn a_collector_far_behind_leaves_the_leading_ones_statistics() {
 
 #[test]
 fn collectors_at_rest_stand_on_the_fe_rails_static_solution_under_their_forces() {
-    // 7 spans of 8 elements, every mode and no gravity: the reduced rail's statics are the FE
-    // rail's. Three collectors at nodes of the middle span, x = 31, 28 and 26 m: the rail's
-    // displacement at every node of that span is Σ_l F_l G(x, x_l), G the FE rail's deflection
-    // under a unit load, and each collector's uplift is that at its own contact point.
+    // 7 spans of 8 elements and every mode: the reduced rail's statics are the FE rail's. Three
+    // collectors at nodes of the middle span, x = 31, 28 and 26 m, the rail under gravity: its
+    // displacement from the static sag at every node of that span is Σ_l F_l G(x, x_l), G the
+    // FE rail's deflection under a unit load, and each collector's uplift is the sag and that
+    // at its own contact point.
     let p = validated(&metro_with(&[
         "catenary.spans=7",
         "catenary.elements_per_span=8",
         "catenary.modes=114",
-        "catenary.gravity=0.0",
         "simulation.skip_spans=3",
         "simulation.end_skip_spans=3",
         "train.pantograph_offsets=[0.0, 3.0, 5.0]",
@@ -135,7 +135,8 @@ fn collectors_at_rest_stand_on_the_fe_rails_static_solution_under_their_forces()
     println!("node x [m]  reduced [mm]  FE [mm]");
     for j in 0..=8 {
         let x = 24.0 + j as f64;
-        let reduced = stepper.coefficients().rail_position(&state.coupled, x);
+        let c = stepper.coefficients();
+        let reduced = c.rail_position(&state.coupled, x) - c.rail().static_sag(x);
         println!(
             "{x:10.1}  {:12.6}  {:7.6}",
             reduced * 1e3,
@@ -146,8 +147,9 @@ fn collectors_at_rest_stand_on_the_fe_rails_static_solution_under_their_forces()
             "node at {x} m"
         );
     }
+    let sag = |x: f64| stepper.coefficients().rail().static_sag(x);
     for ((x, f), o) in loads.iter().zip(&outs) {
-        let want = fe_at_node(x.round() as usize);
+        let want = sag(x + 24.0) + fe_at_node(x.round() as usize);
         assert!(*f > 55.0, "every collector presses: {f} N");
         assert!(
             (o.rail_uplift - want).abs() <= 1e-6 * want,
@@ -155,6 +157,14 @@ fn collectors_at_rest_stand_on_the_fe_rails_static_solution_under_their_forces()
             x + 24.0
         );
     }
+    // The leading collector's contact law at rest: F = k_c (z_H − w(x)), z_H its head.
+    let z_head = stepper.positions(&state).z_head;
+    let law = 82_300.0 * (z_head - out.rail_uplift);
+    assert!(
+        (out.contact_force - law).abs() <= 1e-9 * law,
+        "{} N against k_c (z_H − w) = {law} N",
+        out.contact_force
+    );
 }
 
 #[test]
@@ -191,7 +201,7 @@ fn a_train_reports_every_collector_in_json_parquet_and_report() {
     }
     text.push_str(
         "\n[[axis]]\nkey = \"train.pantograph_offsets\"\nvalues = [[0.0], [0.0, 16.0]]\n\n\
-         [[axis]]\nkey = \"simulation.speed_kmh\"\nvalues = [80.0, 120.0]\n",
+         [[axis]]\nkey = \"simulation.speed_kmh\"\nvalues = [80.0, 100.0]\n",
     );
     std::fs::write(&sweep, text).unwrap();
     let out = dir.join("train.parquet");
@@ -219,7 +229,29 @@ fn a_train_reports_every_collector_in_json_parquet_and_report() {
         assert!(*c == 0 || o == "[0.0, 16.0]", "collector {c} of {o}");
     }
     assert_eq!(collector.iter().filter(|c| **c == 1).count(), 2);
-    // The two-collector rows' leading collector is `simulate`'s at that speed.
+    // The two-collector rows at 100 km/h are `simulate`'s collectors, in order.
+    let speeds: Vec<f64> = df
+        .column("speed_kmh")
+        .unwrap()
+        .f64()
+        .unwrap()
+        .into_no_null_iter()
+        .collect();
+    let std: Vec<f64> = df
+        .column("std_n")
+        .unwrap()
+        .f64()
+        .unwrap()
+        .into_no_null_iter()
+        .collect();
+    for (i, c) in collectors.iter().enumerate() {
+        let row = (0..df.height())
+            .find(|&r| {
+                speeds[r] == 100.0 && offsets[r] == "[0.0, 16.0]" && collector[r] == i as u64
+            })
+            .expect("the row of this collector");
+        assert_eq!(std[row], c["std_n"].as_f64().unwrap(), "collector {i}");
+    }
     let report = pantosweep(&["report", out.to_str().unwrap()], &[]);
     let text = String::from_utf8_lossy(&report.stdout);
     assert!(report.status.success(), "{text}");

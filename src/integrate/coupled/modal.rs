@@ -80,10 +80,6 @@ pub(crate) struct Predictions<const K: usize> {
     pub phi_y: [f64; K],
     /// Σ_j φ_j(x_i) φ_j(x_l) C_j, m/N (symmetric).
     pub compliance: [[f64; K]; K],
-    /// Σ_j φ_j(x_b(i)) y_j at the bracket of load i, m.
-    pub bracket_y: [f64; K],
-    /// Σ_j φ_j(x_b(i)) φ_j(x_l) C_j, m/N: the bracket of load i under load l.
-    pub bracket_coupling: [[f64; K]; K],
 }
 
 impl ModalNewmark {
@@ -164,37 +160,31 @@ impl ModalNewmark {
     }
 
     /// The predictor of a step loaded at K points `at` ([`Predictions`]): what [`Self::predict`]
-    /// sums for one load, for each, and the couplings between them.
+    /// sums at the loads, for each, and the couplings between them. `shapes` receives
+    /// φ_j(x_i), mode-major (K per mode), for [`Self::correct_many`].
     #[inline]
     pub(crate) fn predict_many<const K: usize>(
         &self,
         s: &ModalState,
         at: &[LoadPoint; K],
+        shapes: &mut [f64],
     ) -> Predictions<K> {
         let blocks: [&[f64]; K] = std::array::from_fn(|i| self.rail.element_modes(at[i].e));
-        let brackets: [&[f64]; K] = std::array::from_fn(|i| self.rail.bracket_modes(at[i].bracket));
         let mut out = Predictions {
             phi_y: [0.0; K],
             compliance: [[0.0; K]; K],
-            bracket_y: [0.0; K],
-            bracket_coupling: [[0.0; K]; K],
         };
-        for j in 0..s.q.len() {
+        for (j, shape) in shapes.chunks_exact_mut(K).enumerate() {
             let (q, qd, qdd, cc) = (s.q[j], s.qd[j], s.qdd[j], self.coef_c[j]);
             let y = q + (self.coef_a[j] * q + self.coef_b[j] * qd + cc * qdd);
-            let p: [f64; K] = std::array::from_fn(|i| {
+            for (i, p) in shape.iter_mut().enumerate() {
                 let (b, n) = (&blocks[i][4 * j..4 * j + 4], &at[i].n);
-                n[0] * b[0] + n[1] * b[1] + n[2] * b[2] + n[3] * b[3]
-            });
+                *p = n[0] * b[0] + n[1] * b[1] + n[2] * b[2] + n[3] * b[3];
+            }
             for i in 0..K {
-                let pb = brackets[i][j];
-                out.phi_y[i] += p[i] * y;
-                out.bracket_y[i] += pb * y;
-                for (c, pl) in out.bracket_coupling[i].iter_mut().zip(&p) {
-                    *c += pb * pl * cc;
-                }
-                for (c, pl) in out.compliance[i].iter_mut().zip(&p).skip(i) {
-                    *c += p[i] * pl * cc;
+                out.phi_y[i] += shape[i] * y;
+                for (c, pl) in out.compliance[i].iter_mut().zip(&*shape).skip(i) {
+                    *c += shape[i] * pl * cc;
                 }
             }
         }
@@ -207,28 +197,31 @@ impl ModalNewmark {
     }
 
     /// The corrector of K loads: advances `s` to t_{n+1} under the forces `forces` \[N\] at the
-    /// points `at`.
+    /// points `at`, whose mode shapes [`Self::predict_many`] left in `shapes`; returns each
+    /// point's bracket's modal displacement Σ_j φ_j(x_b) q_j after the step, m.
     #[inline]
     pub(crate) fn correct_many<const K: usize>(
         &self,
         s: &mut ModalState,
         at: &[LoadPoint; K],
+        shapes: &[f64],
         forces: &[f64; K],
-    ) {
-        let blocks: [&[f64]; K] = std::array::from_fn(|i| self.rail.element_modes(at[i].e));
-        for j in 0..s.q.len() {
-            let mut load = 0.0;
-            for i in 0..K {
-                let (b, n) = (&blocks[i][4 * j..4 * j + 4], &at[i].n);
-                load += (n[0] * b[0] + n[1] * b[1] + n[2] * b[2] + n[3] * b[3]) * forces[i];
-            }
+    ) -> [f64; K] {
+        let brackets: [&[f64]; K] = std::array::from_fn(|i| self.rail.bracket_modes(at[i].bracket));
+        let mut support = [0.0; K];
+        for (j, shape) in shapes.chunks_exact(K).enumerate() {
+            let load: f64 = shape.iter().zip(forces).map(|(p, f)| p * f).sum();
             let (q, qd, qdd) = (&mut s.q[j], &mut s.qd[j], &mut s.qdd[j]);
             let dq = self.coef_a[j] * *q + self.coef_b[j] * *qd + self.coef_c[j] * (*qdd + load);
             let a_new = self.a0 * dq - self.a1 * *qd - *qdd;
             *qd += self.half_dt * (*qdd + a_new);
             *q += dq;
             *qdd = a_new;
+            for (u, b) in support.iter_mut().zip(&brackets) {
+                *u += b[j] * *q;
+            }
         }
+        support
     }
 
     /// The corrector: advances `s` to t_{n+1} under the force `force` \[N\] on element `e` at the

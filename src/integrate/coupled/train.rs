@@ -208,17 +208,20 @@ impl CoupledCoefficients {
     }
 
     /// One Newmark step of K collectors to t_{n+1} (the module doc): the leading collector's
-    /// chain and the rail in `lead`, the others' chains in `trailing`. Allocation-free,
+    /// chain and the rail in `lead`, the others' chains in `trailing`, `shapes` the work space
+    /// of the mode shapes at the loads (sized here). Allocation-free,
     /// O(K² modes + K n).
     pub(crate) fn step_many<const K: usize>(
         &self,
         lead: &mut CoupledState,
         trailing: &mut [TrailingRun],
+        shapes: &mut Vec<f64>,
         loads: &Loads<K>,
     ) -> [StepOutput; K] {
         let rail = self.modal.rail();
         let (at, xis) = self.load_points(&loads.x);
-        let pred: Predictions<K> = self.modal.predict_many(&lead.rail, &at);
+        shapes.resize(K * rail.modes(), 0.0);
+        let pred: Predictions<K> = self.modal.predict_many(&lead.rail, &at, shapes);
         let mut delta = [[0.0; MAX_CHAIN]; K];
         let mut w = pred.compliance;
         let mut g = [0.0; K];
@@ -237,17 +240,16 @@ impl CoupledCoefficients {
             let (u, v, a) = chain_of(lead, trailing, i);
             self.chain.correct(u, v, a, &delta[i], *f);
         }
-        self.modal.correct_many(&mut lead.rail, &at, &forces);
+        let support = self
+            .modal
+            .correct_many(&mut lead.rail, &at, shapes, &forces);
         std::array::from_fn(|i| {
             let coupled: f64 = (0..K).map(|l| pred.compliance[i][l] * forces[l]).sum();
-            let bracket: f64 = (0..K)
-                .map(|l| pred.bracket_coupling[i][l] * forces[l])
-                .sum();
             StepOutput {
                 contact_force: forces[i],
                 in_contact: forces[i] > 0.0,
                 rail_uplift: heights[i] + pred.phi_y[i] + coupled + bubble[i] * forces[i],
-                support_uplift: pred.bracket_y[i] + bracket,
+                support_uplift: support[i],
             }
         })
     }
@@ -429,10 +431,20 @@ mod tests {
             let mut free = s.clone();
             let mut no_contact = loads;
             no_contact.face = [1.0; 3];
-            let none = c.step_many(&mut free.coupled, &mut free.trailing, &no_contact);
+            let none = c.step_many(
+                &mut free.coupled,
+                &mut free.trailing,
+                &mut free.shapes,
+                &no_contact,
+            );
             assert!(none.iter().all(|o| o.contact_force == 0.0));
             let mut stepped = s.clone();
-            let outs = c.step_many(&mut stepped.coupled, &mut stepped.trailing, &loads);
+            let outs = c.step_many(
+                &mut stepped.coupled,
+                &mut stepped.trailing,
+                &mut stepped.shapes,
+                &loads,
+            );
             let (y, x) = (flat(&free), flat(&stepped));
             // (B + Σ κ_i v_i v_iᵀ) x = B y − Σ κ_i g₀ᵢ v_i over the contacts in force.
             let (at_points, xis) = c.load_points(&loads.x);
