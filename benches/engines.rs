@@ -154,31 +154,17 @@ fn cpu_nonlinear(c: &mut Criterion) {
 /// assignments after these.
 fn dynamic_rail_batch(n: usize, spans: u32, extra: &[&str]) -> Vec<Params> {
     let mut b = ParamsBuilder::defaults();
-    for a in [
-        "pantograph.model=\"chain\"",
-        "pantograph.masses=[10.31, 6.15, 15.30]",
-        "pantograph.stiffnesses=[53415.8, 6754.2, 40687.0]",
-        "pantograph.dampings=[29.6, 0.2, 1.14]",
-        "pantograph.static_force=110.0",
-        "catenary.model=\"dynamic\"",
-        "catenary.span=8.0",
-        "catenary.ei=2.69e5",
-        "catenary.mass_per_m=7.25",
-        "catenary.k_support=6.0e4",
-        "catenary.m_support=7.0",
-        "catenary.joint_mass=2.84",
-        "catenary.joint_spacing=12.0",
+    let resolution = [
         "catenary.rayleigh_alpha=0.0125",
         "catenary.rayleigh_beta=1e-4",
-        "catenary.gravity=9.81",
-        "catenary.contact_stiffness=82300.0",
         "catenary.modes=100",
         "catenary.elements_per_span=8",
         "simulation.skip=0",
         "simulation.skip_spans=8",
         "simulation.end_skip_spans=8",
         "track.tolerance=0",
-    ] {
+    ];
+    for a in pantosweep::params::METRO_LINE.iter().chain(&resolution) {
         b.set_assignment(a, "bench").unwrap();
     }
     b.set_assignment(&format!("catenary.spans={spans}"), "bench")
@@ -198,29 +184,38 @@ fn dynamic_rail_batch(n: usize, spans: u32, extra: &[&str]) -> Vec<Params> {
         .collect()
 }
 
+/// One benchmark of `group`: the dynamic-rail instances `params` on the CPU engine in f64,
+/// the throughput their steps (a train's steps count once, all its collectors advancing).
+fn bench_dynamic_rail(
+    group: &mut criterion::BenchmarkGroup<'_, criterion::measurement::WallTime>,
+    id: impl std::fmt::Display,
+    params: &[Params],
+) {
+    let steps: u64 = params
+        .iter()
+        .map(|p| pantosweep::engine::timing::Timing::of(p).steps + 1)
+        .sum();
+    group.throughput(Throughput::Elements(steps));
+    group.sample_size(10);
+    group.warm_up_time(Duration::from_millis(300));
+    group.measurement_time(Duration::from_secs(4));
+    group.bench_with_input(BenchmarkId::from_parameter(id), params, |b, params| {
+        b.iter(|| {
+            black_box(pantosweep::engine::cpu::run_linear(
+                black_box(params),
+                Precision::F64,
+                &|_| {},
+            ))
+        })
+    });
+}
+
 fn cpu_dynamic_rail(c: &mut Criterion) {
     // Short lines (2 spans: 16 m, ~0.45 s at 120–160 km/h) on the 30-span rail's reduction
     // would change the rail; keep 30 spans and few instances instead.
     let mut group = c.benchmark_group("cpu_dynamic_rail_f64_30spans_100modes");
     for n in if short_mode() { vec![2] } else { vec![16, 64] } {
-        let params = dynamic_rail_batch(n, 30, &[]);
-        let steps: u64 = params
-            .iter()
-            .map(|p| pantosweep::engine::timing::Timing::of(p).steps + 1)
-            .sum();
-        group.throughput(Throughput::Elements(steps));
-        group.sample_size(10);
-        group.warm_up_time(Duration::from_millis(300));
-        group.measurement_time(Duration::from_secs(4));
-        group.bench_with_input(BenchmarkId::from_parameter(n), &params, |b, params| {
-            b.iter(|| {
-                black_box(pantosweep::engine::cpu::run_linear(
-                    black_box(params),
-                    Precision::F64,
-                    &|_| {},
-                ))
-            })
-        });
+        bench_dynamic_rail(&mut group, n, &dynamic_rail_batch(n, 30, &[]));
     }
     group.finish();
 }
@@ -233,24 +228,7 @@ fn cpu_train(c: &mut Criterion) {
     let n = if short_mode() { 2 } else { 16 };
     for (name, offsets) in [("1_collector", "[0.0]"), ("2_collectors", "[0.0, 20.0]")] {
         let train = format!("train.pantograph_offsets={offsets}");
-        let params = dynamic_rail_batch(n, 30, &[&train]);
-        let steps: u64 = params
-            .iter()
-            .map(|p| pantosweep::engine::timing::Timing::of(p).steps + 1)
-            .sum();
-        group.throughput(Throughput::Elements(steps));
-        group.sample_size(10);
-        group.warm_up_time(Duration::from_millis(300));
-        group.measurement_time(Duration::from_secs(4));
-        group.bench_with_input(BenchmarkId::from_parameter(name), &params, |b, params| {
-            b.iter(|| {
-                black_box(pantosweep::engine::cpu::run_linear(
-                    black_box(params),
-                    Precision::F64,
-                    &|_| {},
-                ))
-            })
-        });
+        bench_dynamic_rail(&mut group, name, &dynamic_rail_batch(n, 30, &[&train]));
     }
     group.finish();
 }

@@ -34,6 +34,28 @@ pub const DEFAULT_COLLECTOR_TOML: &str = include_str!("../../sweeps/collector.to
 /// The origin named in messages about the built-in defaults.
 pub const DEFAULT_ORIGIN: &str = "sweeps/collector.toml (built-in defaults)";
 
+/// The metro line case as `section.key=VALUE` assignments: the 3-mass collector and the
+/// overhead conductor rail of `sweeps/metro-rigid-ocs.toml` on the dynamic rail (its span,
+/// brackets, joints, gravity and contact stiffness). The tests and benchmarks start from it and
+/// add their line length, modes, time step and window.
+pub const METRO_LINE: &[&str] = &[
+    "pantograph.model=\"chain\"",
+    "pantograph.masses=[10.31, 6.15, 15.30]",
+    "pantograph.stiffnesses=[53415.8, 6754.2, 40687.0]",
+    "pantograph.dampings=[29.6, 0.2, 1.14]",
+    "pantograph.static_force=110.0",
+    "catenary.model=\"dynamic\"",
+    "catenary.span=8.0",
+    "catenary.ei=2.69e5",
+    "catenary.mass_per_m=7.25",
+    "catenary.k_support=6.0e4",
+    "catenary.m_support=7.0",
+    "catenary.joint_mass=2.84",
+    "catenary.joint_spacing=12.0",
+    "catenary.gravity=9.81",
+    "catenary.contact_stiffness=82300.0",
+];
+
 /// The lumped, linearised 2-DOF pantograph (docs/model.md §4).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]

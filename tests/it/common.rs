@@ -197,33 +197,45 @@ pub fn validated<S: AsRef<str>>(assignments: &[S]) -> pantosweep::params::Params
     pantosweep::model::validated(&b).unwrap_or_else(|e| panic!("{names:?}: {e}"))
 }
 
-/// The metro rail of `sweeps/metro-rigid-ocs.toml`, shortened to 10 spans, with its 3-mass
-/// collector and 20 Hz filter, at 100 km/h.
-pub const METRO: &[&str] = &[
-    "pantograph.model=\"chain\"",
-    "pantograph.masses=[10.31, 6.15, 15.30]",
-    "pantograph.stiffnesses=[53415.8, 6754.2, 40687.0]",
-    "pantograph.dampings=[29.6, 0.2, 1.14]",
-    "pantograph.static_force=110.0",
-    "catenary.model=\"dynamic\"",
-    "catenary.span=8.0",
-    "catenary.spans=10",
-    "catenary.ei=2.69e5",
-    "catenary.mass_per_m=7.25",
-    "catenary.k_support=6.0e4",
-    "catenary.m_support=7.0",
-    "catenary.joint_mass=2.84",
-    "catenary.joint_spacing=12.0",
-    "catenary.gravity=9.81",
-    "catenary.contact_stiffness=82300.0",
-    "catenary.modes=60",
-    "simulation.dt=2e-4",
-    "simulation.lowpass_hz=20.0",
-    "simulation.skip=0",
-    "simulation.skip_spans=3",
-    "simulation.end_skip_spans=3",
-    "simulation.speed_kmh=100",
-];
+/// The metro rail of `sweeps/metro-rigid-ocs.toml` ([`pantosweep::params::METRO_LINE`]),
+/// shortened to 10 spans, with its 3-mass collector and 20 Hz filter, at 100 km/h.
+pub static METRO: std::sync::LazyLock<Vec<&'static str>> = std::sync::LazyLock::new(|| {
+    let resolution = [
+        "catenary.spans=10",
+        "catenary.modes=60",
+        "simulation.dt=2e-4",
+        "simulation.lowpass_hz=20.0",
+        "simulation.skip=0",
+        "simulation.skip_spans=3",
+        "simulation.end_skip_spans=3",
+        "simulation.speed_kmh=100",
+    ];
+    pantosweep::params::METRO_LINE
+        .iter()
+        .copied()
+        .chain(resolution)
+        .collect()
+});
+
+/// The metro line's FE rail (the static model of `model::rail_fem`) on `spans` spans of
+/// `elements_per_span` elements.
+pub fn metro_fem(spans: usize, elements_per_span: usize) -> pantosweep::model::rail_fem::RailFem {
+    pantosweep::model::rail_fem::RailFem::new(
+        &pantosweep::model::rail_fem::RailSpec {
+            ei: 2.69e5,
+            mass_per_m: 7.25,
+            span: 8.0,
+            k_support: 6e4,
+            m_support: 7.0,
+        },
+        &pantosweep::model::rail_fem::FemOptions {
+            spans,
+            elements_per_span,
+            samples_per_span: 8,
+        },
+    )
+    .unwrap()
+}
 
 /// `--set A` for each assignment A.
 pub fn set_args<'a>(assignments: &[&'a str]) -> Vec<&'a str> {

@@ -7,7 +7,6 @@ use common::{metro, metro_chain};
 use pantosweep::integrate::coupled::*;
 use pantosweep::model::chain::ChainSpec;
 use pantosweep::model::rail_dynamic::*;
-use pantosweep::model::rail_fem::{FemOptions, RailFem, RailSpec};
 use std::f64::consts::PI;
 
 const KC: f64 = 82_300.0;
@@ -261,21 +260,7 @@ fn a_static_rail_lifts_by_the_fe_deflection_under_the_contact_force() {
     // without gravity and with every mode: at rest the rail's displacement at the contact point
     // is F_c times the static FE rail's compliance there, and the nearest bracket's is F_c times
     // the FE deflection at that bracket under a unit load at the contact point.
-    let fem = RailFem::new(
-        &RailSpec {
-            ei: 2.69e5,
-            mass_per_m: 7.25,
-            span: 8.0,
-            k_support: 6e4,
-            m_support: 7.0,
-        },
-        &FemOptions {
-            spans: 7,
-            elements_per_span: 8,
-            samples_per_span: 8,
-        },
-    )
-    .unwrap();
+    let fem = crate::common::metro_fem(7, 8);
     let mut spec = DynamicRailSpec {
         gravity: 0.0,
         ..metro(7, 8, 0)

@@ -5,7 +5,6 @@ use crate::common::{pantosweep, rel, scratch, set_args, simulate_json, validated
 use pantosweep::engine::cpu;
 use pantosweep::integrate::coupled::CoupledStepper;
 use pantosweep::integrate::stepper::{Stepper, TrackPhase};
-use pantosweep::model::rail_fem::{FemOptions, RailFem, RailSpec};
 use polars::prelude::*;
 
 /// METRO with `extra` assignments after it (a later one wins).
@@ -15,7 +14,7 @@ fn metro_with<'a>(extra: &[&'a str]) -> Vec<&'a str> {
 
 #[test]
 fn one_collector_at_offset_zero_is_the_single_collectors_run_bit_for_bit() {
-    let single = validated(METRO);
+    let single = validated(&METRO);
     let explicit = validated(&metro_with(&["train.pantograph_offsets=[0.0]"]));
     assert_eq!(single, explicit, "[0.0] is the default");
     let (a, _) = cpu::run_single(&single, false);
@@ -23,7 +22,7 @@ fn one_collector_at_offset_zero_is_the_single_collectors_run_bit_for_bit() {
     assert!(a.trailing.is_empty());
     assert_eq!(a, b);
     // And `simulate --json`: one collector, the top level's statistics.
-    let json = simulate_json(&set_args(METRO));
+    let json = simulate_json(&set_args(&METRO));
     let collectors = json["collectors"].as_array().expect("a collectors list");
     assert_eq!(collectors.len(), 1);
     assert_eq!(collectors[0]["std_n"], json["std_n"]);
@@ -95,21 +94,7 @@ fn collectors_at_rest_stand_on_the_fe_rails_static_solution_under_their_forces()
         "simulation.end_skip_spans=3",
         "train.pantograph_offsets=[0.0, 3.0, 5.0]",
     ]));
-    let fem = RailFem::new(
-        &RailSpec {
-            ei: 2.69e5,
-            mass_per_m: 7.25,
-            span: 8.0,
-            k_support: 6e4,
-            m_support: 7.0,
-        },
-        &FemOptions {
-            spans: 7,
-            elements_per_span: 8,
-            samples_per_span: 8,
-        },
-    )
-    .unwrap();
+    let fem = crate::common::metro_fem(7, 8);
     let stepper = CoupledStepper::of(&p).unwrap();
     let lead = 31.0;
     let at = TrackPhase {

@@ -103,7 +103,7 @@ fn on_the_stiffness_rail_the_uplift_is_the_springs_deflection() {
 #[test]
 fn a_chain_on_the_dynamic_rail_records_every_mass_the_filtered_force_and_the_rail() {
     let dir = scratch("uplift-dynamic");
-    let args = crate::common::set_args(METRO);
+    let args = crate::common::set_args(&METRO);
     let df = series(&args, &dir.join("s.parquet"));
     let names = column_names(&df);
     for name in [

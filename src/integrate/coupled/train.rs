@@ -341,37 +341,23 @@ mod tests {
         }
     }
 
-    /// The metro rail and its 3-mass collector (`tests/it/common.rs`' `METRO`) with three
-    /// collectors, as a stepper.
+    /// The metro line ([`crate::params::METRO_LINE`]) on 10 spans with three collectors, as a
+    /// stepper.
     fn metro_train() -> (
         crate::params::Params,
         crate::integrate::coupled::CoupledStepper,
     ) {
         let mut b = crate::params::ParamsBuilder::defaults();
-        for a in [
-            "pantograph.model=\"chain\"",
-            "pantograph.masses=[10.31, 6.15, 15.30]",
-            "pantograph.stiffnesses=[53415.8, 6754.2, 40687.0]",
-            "pantograph.dampings=[29.6, 0.2, 1.14]",
-            "pantograph.static_force=110.0",
-            "catenary.model=\"dynamic\"",
-            "catenary.span=8.0",
+        let resolution = [
             "catenary.spans=10",
-            "catenary.ei=2.69e5",
-            "catenary.mass_per_m=7.25",
-            "catenary.k_support=6.0e4",
-            "catenary.m_support=7.0",
-            "catenary.joint_mass=2.84",
-            "catenary.joint_spacing=12.0",
-            "catenary.gravity=9.81",
-            "catenary.contact_stiffness=82300.0",
             "catenary.modes=60",
             "simulation.dt=2e-4",
             "simulation.speed_kmh=100",
             "simulation.skip_spans=3",
             "simulation.end_skip_spans=3",
             "train.pantograph_offsets=[0.0, 5.3, 11.7]",
-        ] {
+        ];
+        for a in crate::params::METRO_LINE.iter().chain(&resolution) {
             b.set_assignment(a, "test").unwrap();
         }
         let p = crate::model::validated(&b).unwrap();
