@@ -77,18 +77,15 @@ impl RunResult {
     /// The result of an instance whose model could not be built: diverged, with empty
     /// statistics.
     pub fn diverged_at_start(p: &crate::params::Params) -> Self {
-        RunResult {
+        let one = || RunResult {
             status: RunStatus::Diverged,
             stats: crate::stats::StatsAccumulator::new(p.pantograph.static_force).finish(),
             peaks: Vec::new(),
-            trailing: (1..p.train.collectors())
-                .map(|_| RunResult {
-                    status: RunStatus::Diverged,
-                    stats: crate::stats::StatsAccumulator::new(p.pantograph.static_force).finish(),
-                    peaks: Vec::new(),
-                    trailing: Vec::new(),
-                })
-                .collect(),
+            trailing: Vec::new(),
+        };
+        RunResult {
+            trailing: (1..p.train.collectors()).map(|_| one()).collect(),
+            ..one()
         }
     }
 

@@ -546,6 +546,20 @@ impl CoupledStepper {
         (run, output(outs[0]))
     }
 
+    /// Advances a bogie's lateral motion (y_b m, ẏ_b m/s, ÿ_b m/s²) by one step to the beam
+    /// phase `beam_cycles` (x / L_b); returns ζ there, m/s² ([`BaseMotion`], the dynamic
+    /// bogie's ζ at the predicted ẏ_b).
+    #[inline]
+    fn bogie_step(&self, beam_cycles: f64, y: &mut f64, v: &mut f64, a: &mut f64) -> f64 {
+        let dt = self.c.dt();
+        *y += dt * *v + 0.5 * dt * dt * *a;
+        *v += 0.5 * dt * *a;
+        let zeta = self.base.acceleration(beam_cycles, *y, *v);
+        *a = zeta;
+        *v += 0.5 * dt * zeta;
+        zeta
+    }
+
     /// One step of a train's K collectors.
     fn step_train<const K: usize>(
         &self,
@@ -553,7 +567,6 @@ impl CoupledStepper {
         s: &mut CoupledRun,
         at: TrackPhase<f64>,
     ) -> stepping::StepOutput<f64> {
-        let dt = self.c.dt();
         let mut zeta = [0.0; K];
         for (i, z) in zeta.iter_mut().enumerate() {
             let (behind, y, v, a) = match i {
@@ -564,11 +577,7 @@ impl CoupledStepper {
                     (behind, &mut t.y_bogie, &mut t.v_bogie, &mut t.a_bogie)
                 }
             };
-            *y += dt * *v + 0.5 * dt * dt * *a;
-            *v += 0.5 * dt * *a;
-            *z = self.base.acceleration(at.beam_cycles - behind, *y, *v);
-            *a = *z;
-            *v += 0.5 * dt * *z;
+            *z = self.bogie_step(at.beam_cycles - behind, y, v, a);
         }
         let loads = self.loads(train, at, &zeta, &mut s.trailing);
         let outs = self
@@ -702,12 +711,12 @@ impl Stepper<f64> for CoupledStepper {
                 _ => self.step_train::<4>(train, s, at),
             };
         }
-        let dt = self.c.dt();
-        s.y_bogie += dt * s.v_bogie + 0.5 * dt * dt * s.a_bogie;
-        s.v_bogie += 0.5 * dt * s.a_bogie;
-        let zeta = self.base.acceleration(at.beam_cycles, s.y_bogie, s.v_bogie);
-        s.a_bogie = zeta;
-        s.v_bogie += 0.5 * dt * zeta;
+        let zeta = self.bogie_step(
+            at.beam_cycles,
+            &mut s.y_bogie,
+            &mut s.v_bogie,
+            &mut s.a_bogie,
+        );
         output(self.c.step(
             &mut s.coupled,
             at.beam_cycles * self.beam_length,
