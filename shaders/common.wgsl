@@ -71,6 +71,7 @@ struct Block {
     sum_dev2: real,     // Σ (F_c − F_s)², N²
     max_n: real,        // max F_c, N
     min_n: real,        // min F_c, N
+    max_step: real,     // the step of max_n, from the dispatch's first step (first of a tie)
     loss_samples: real, // steps with F_c = 0
     loss_events: real,  // contact → no-contact transitions
     uplift_max: real,   // max of the rail's displacement at the contact point, m
@@ -318,6 +319,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     var sum2 = real(0.0);
     var max_n = real(-1.0e30); // −∞ on the CPU; unused when the chunk counts no sample
     var min_n = real(1.0e30);
+    var max_step = real(0.0);
     var losses = real(0.0);
     var events = real(0.0);
     var uplift_max = real(-1.0e30);
@@ -362,6 +364,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
             let dev = force - clock.static_force;
             sum += dev;
             sum2 = fma(dev, dev, sum2);
+            max_step = select(max_step, real(k), force > max_n);
             max_n = select(force, max_n, max_n > force); // Real::max(max, force)
             min_n = select(force, min_n, min_n < force); // Real::min(min, force)
             losses += real(1.0) - contact;
@@ -380,5 +383,5 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
 
     carries[i] = Carry(prev_contact, decimated_sum, real(decimated_count), filter_s1, filter_s2);
     let excursion = model_store(i);
-    blocks[out_block] = Block(sum, sum2, max_n, min_n, losses, events, uplift_max, uplift_min, support_max, excursion);
+    blocks[out_block] = Block(sum, sum2, max_n, min_n, max_step, losses, events, uplift_max, uplift_min, support_max, excursion);
 }

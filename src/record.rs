@@ -80,6 +80,10 @@ pub struct Sample {
     /// z_1 … z_n of a chain collector, m, head first (NaN beyond its masses, and for the other
     /// collectors, whose masses are z_head and z_frame).
     pub masses: [f64; SAMPLE_MASSES],
+    /// On a line of several sections, what the rails carry of F_c, N: the 1st, 3rd, 5th … rail
+    /// (rail a), then the 2nd, 4th … (rail b), so that each value follows one rail through an
+    /// overlap; NaN on a line of one section.
+    pub rail_forces: [f64; 2],
 }
 
 /// The most chain masses a [`Sample`] holds (the chain collector's limit).

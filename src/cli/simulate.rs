@@ -46,6 +46,11 @@ pub struct SimulateArgs {
     /// Write t, x, z_H, z_F, F_c at every step (.parquet or .csv); recorded by the CPU engine.
     #[arg(long, value_name = "PATH")]
     timeseries: Option<PathBuf>,
+    /// Draw the contact force against x over the statistics window (.png): F_c, the filtered
+    /// force, and what each rail carries on a line of several sections; recorded by the CPU
+    /// engine.
+    #[arg(long, value_name = "PNG")]
+    plot: Option<PathBuf>,
 }
 
 #[derive(Args)]
@@ -117,6 +122,26 @@ fn check_series_path(path: &std::path::Path) -> Result<()> {
     Ok(())
 }
 
+/// A `--plot` path the user can fix (exit status 2): a `.png` in a folder that exists.
+fn check_plot_path(path: &std::path::Path) -> Result<()> {
+    if path.extension().and_then(|e| e.to_str()) != Some("png") {
+        return Err(InputError(format!(
+            "--plot {}: the figure is a PNG: give a path ending in .png",
+            path.display()
+        ))
+        .into());
+    }
+    match path.parent() {
+        Some(dir) if !dir.as_os_str().is_empty() && !dir.is_dir() => Err(InputError(format!(
+            "--plot {}: the folder {} does not exist (create it first)",
+            path.display(),
+            dir.display()
+        ))
+        .into()),
+        _ => Ok(()),
+    }
+}
+
 /// The provenance a `--timeseries` Parquet file carries (`output::parquet::meta`).
 fn series_metadata(p: &Params, model: Model) -> std::collections::BTreeMap<String, String> {
     use pantosweep::output::parquet::meta;
@@ -156,6 +181,8 @@ fn linear_engine(args: &EngineArgs) -> Result<Option<(Engine, Precision)>> {
 pub fn simulate(args: SimulateArgs) -> Result<()> {
     let on_cpu_only = if args.timeseries.is_some() {
         Some("--timeseries is recorded by the CPU engine")
+    } else if args.plot.is_some() {
+        Some("--plot is recorded by the CPU engine")
     } else if args.case.model == Model::Nonlinear {
         Some("the nonlinear frame runs on the CPU engine")
     } else {
@@ -188,16 +215,27 @@ pub fn simulate(args: SimulateArgs) -> Result<()> {
         }
         None => None,
     };
+    let mut figure = match &args.plot {
+        Some(path) => {
+            check_plot_path(path)?;
+            let timing = pantosweep::engine::timing::Timing::of(&params);
+            Some(pantosweep::output::series_plot::SeriesPlot::new(
+                timing.first_counted..=timing.steps,
+            ))
+        }
+        None => None,
+    };
     let mut push = |s: pantosweep::record::Sample| {
         if let Some(w) = series.as_mut() {
             w.push(s)
         }
+        if let Some(f) = figure.as_mut() {
+            f.push(s)
+        }
     };
-    let sink: Option<&mut dyn FnMut(pantosweep::record::Sample)> = if args.timeseries.is_some() {
-        Some(&mut push)
-    } else {
-        None
-    };
+    let recorded = args.timeseries.is_some() || args.plot.is_some();
+    let sink: Option<&mut dyn FnMut(pantosweep::record::Sample)> =
+        if recorded { Some(&mut push) } else { None };
     let (result, modes) = match args.case.model {
         Model::Linear if sink.is_none() => match linear_engine(&args.engine)? {
             // The engine's batch of one; the CPU engine in f64 is the scalar run below.
@@ -218,6 +256,13 @@ pub fn simulate(args: SimulateArgs) -> Result<()> {
     if let (Some(path), Some(w)) = (&args.timeseries, series) {
         w.finish()
             .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+    }
+    if let (Some(path), Some(f)) = (&args.plot, figure) {
+        let title = format!(
+            "Contact force along the line at {} km/h",
+            params.simulation.speed_kmh
+        );
+        f.draw(path, &title)?;
     }
     let collectors = RunSummary::per_collector(
         args.case.model.name(),
@@ -240,6 +285,9 @@ pub fn simulate(args: SimulateArgs) -> Result<()> {
         println!("{}", serde_json::to_string(&json)?);
     } else {
         print_table(&collectors);
+    }
+    if let Some(path) = &args.plot {
+        eprintln!("pantosweep: wrote {}", path.display());
     }
     Ok(())
 }
@@ -325,9 +373,14 @@ pub fn modes(args: ParamArgs) -> Result<()> {
                 .map_err(|e| InputError(e.to_string()))?;
             let kc = p.catenary.contact_stiffness.unwrap_or(f64::NAN);
             let s = &p.simulation;
-            let x = 0.5
-                * spec.span
-                * (s.skip_spans as f64 + spec.spans as f64 - s.end_skip_spans as f64);
+            // The window's middle; on a line of sections (alike rails), one rail's middle.
+            let x = match p.catenary.sections {
+                0 | 1 => {
+                    0.5 * spec.span
+                        * (s.skip_spans as f64 + spec.spans as f64 - s.end_skip_spans as f64)
+                }
+                _ => 0.5 * spec.length(),
+            };
             println!(
                 "collector of {} masses against the rail's mean point stiffness K0 = {:.0} N/m in \
                  series with k_c = {kc:.0} N/m (the modes_hz column): {}",

@@ -79,7 +79,8 @@ impl RunResult {
     pub fn diverged_at_start(p: &crate::params::Params) -> Self {
         let one = || RunResult {
             status: RunStatus::Diverged,
-            stats: crate::stats::StatsAccumulator::new(p.pantograph.static_force).finish(),
+            stats: crate::stats::StatsAccumulator::new(p.pantograph.static_force)
+                .finish(|_| f64::NAN),
             peaks: Vec::new(),
             trailing: Vec::new(),
         };
@@ -90,24 +91,25 @@ impl RunResult {
     }
 
     /// The result of a finished window: its statistics, and the spectral peaks of its
-    /// decimated series (sampled at `rate_hz`) unless the run diverged.
+    /// decimated series (sampled at `rate_hz`) unless the run diverged; `x_at` gives the
+    /// collector's contact point at a step, m.
     pub fn from_window(
         diverged: bool,
         stats: &crate::stats::StatsAccumulator,
         series: &[f64],
-        rate_hz: f64,
+        (rate_hz, x_at): (f64, impl Fn(u64) -> f64),
     ) -> Self {
         if diverged {
             RunResult {
                 status: RunStatus::Diverged,
-                stats: stats.finish(),
+                stats: stats.finish(x_at),
                 peaks: Vec::new(),
                 trailing: Vec::new(),
             }
         } else {
             RunResult {
                 status: RunStatus::Ok,
-                stats: stats.finish(),
+                stats: stats.finish(x_at),
                 peaks: crate::stats::report_peaks(series, rate_hz),
                 trailing: Vec::new(),
             }

@@ -72,11 +72,11 @@ impl<V: LaneBundle> Track<V> {
     /// Folds one counted step: the statistics of the conditioned force; loss of contact from
     /// the unfiltered contact state.
     #[inline(always)]
-    fn fold(&mut self, b: &mut Block<V>, out: &StepOutput<V>, static_force: V) {
+    fn fold(&mut self, b: &mut Block<V>, (k, out): (V, &StepOutput<V>), static_force: V) {
         let contact = V::select(out.in_contact, V::ONE, V::ZERO);
         let force = self.conditioned(out.contact_force);
         self.decimated_sum += b.fold(
-            force,
+            (k, force),
             contact,
             self.prev_contact,
             static_force,
@@ -85,15 +85,16 @@ impl<V: LaneBundle> Track<V> {
         self.prev_contact = contact;
     }
 
-    /// Merges the chunk's block `b` of `samples` steps into each lane's accumulator; whether
-    /// each lane diverged in it.
-    fn merge(&mut self, b: &Block<V>, samples: u64, diverged: &mut [bool]) {
+    /// Merges the chunk's block `b` of `samples` steps, from step `first` on, into each lane's
+    /// accumulator; whether each lane diverged in it.
+    fn merge(&mut self, b: &Block<V>, (samples, first): (u64, u64), diverged: &mut [bool]) {
         for (i, d) in diverged.iter_mut().enumerate() {
             let lane_block: Block<f64> = Block {
                 sum_dev: b.sum_dev.lane(i).to_f64(),
                 sum_dev2: b.sum_dev2.lane(i).to_f64(),
                 max_n: b.max_n.lane(i).to_f64(),
                 min_n: b.min_n.lane(i).to_f64(),
+                max_step: b.max_step.lane(i).to_f64(),
                 loss_samples: b.loss_samples.lane(i).to_f64(),
                 loss_events: b.loss_events.lane(i).to_f64(),
                 uplift_max: b.uplift_max.lane(i).to_f64(),
@@ -101,7 +102,7 @@ impl<V: LaneBundle> Track<V> {
                 support_max: b.support_max.lane(i).to_f64(),
                 excursion: b.excursion.lane(i).to_f64(),
             };
-            self.acc[i].merge(&lane_block.sums(samples));
+            self.acc[i].merge(&lane_block.sums(samples, first));
             *d |= lane_block.diverged();
         }
     }
@@ -139,13 +140,19 @@ impl<V: LaneBundle> Window<V> {
         }
     }
 
-    /// Folds one counted step of every collector, the leading one's into `b`.
+    /// Folds one counted step, `k` steps into the chunk, of every collector, the leading one's
+    /// into `b`.
     #[inline(always)]
-    fn fold(&mut self, b: &mut Block<V>, out: &StepOutput<V>, trailing: &[StepOutput<V>]) {
-        self.lead.fold(b, out, self.static_force);
+    fn fold(
+        &mut self,
+        b: &mut Block<V>,
+        (k, out): (V, &StepOutput<V>),
+        trailing: &[StepOutput<V>],
+    ) {
+        self.lead.fold(b, (k, out), self.static_force);
         let blocks = self.trailing_blocks.iter_mut();
         for ((t, b), out) in self.trailing.iter_mut().zip(blocks).zip(trailing) {
-            t.fold(b, out, self.static_force);
+            t.fold(b, (k, out), self.static_force);
         }
     }
 }
@@ -292,7 +299,7 @@ pub fn run_group<V: LaneBundle, S: Stepper<V>, O: Observer<V, S>>(
                 t.prev_contact = V::select(out.in_contact, V::ONE, V::ZERO);
             }
             if timing.first_counted == 0 {
-                win.fold(&mut b, &out0, trailing0);
+                win.fold(&mut b, (V::ZERO, &out0), trailing0);
                 samples += 1;
                 win.decimated_count += 1;
             } else {
@@ -336,7 +343,8 @@ pub fn run_group<V: LaneBundle, S: Stepper<V>, O: Observer<V, S>>(
                         m,
                         observer,
                     );
-                    win.lead.fold(&mut b, &out, win.static_force);
+                    let k = V::of((m - chunk_start) as f64);
+                    win.lead.fold(&mut b, (k, &out), win.static_force);
                 }
             } else {
                 for m in n..n + run {
@@ -349,7 +357,8 @@ pub fn run_group<V: LaneBundle, S: Stepper<V>, O: Observer<V, S>>(
                         m,
                         observer,
                     );
-                    win.fold(&mut b, &out, stepper.trailing(s));
+                    let k = V::of((m - chunk_start) as f64);
+                    win.fold(&mut b, (k, &out), stepper.trailing(s));
                 }
             }
             n += run;
@@ -357,10 +366,11 @@ pub fn run_group<V: LaneBundle, S: Stepper<V>, O: Observer<V, S>>(
             win.decimated_count += run as u32;
         }
         b.excursion = stepper.excursion(s);
-        win.lead.merge(&b, samples, &mut win.diverged);
+        win.lead
+            .merge(&b, (samples, chunk_start), &mut win.diverged);
         for (t, tb) in win.trailing.iter_mut().zip(&mut win.trailing_blocks) {
             tb.excursion = b.excursion;
-            t.merge(tb, samples, &mut win.diverged);
+            t.merge(tb, (samples, chunk_start), &mut win.diverged);
             *tb = Block::empty();
         }
         chunk_start = chunk_end + 1;
@@ -374,12 +384,15 @@ pub fn run_group<V: LaneBundle, S: Stepper<V>, O: Observer<V, S>>(
     (0..w)
         .map(|i| {
             let rate = 1.0 / (timing.decimation as f64 * lanes[i].dt);
-            let result = |t: &Track<V>| {
-                RunResult::from_window(win.diverged[i], &t.acc[i], &t.series[i], rate)
+            let result = |c: usize, t: &Track<V>| {
+                let x_at = |n| lanes[i].rates.collector_x_at(c, n);
+                RunResult::from_window(win.diverged[i], &t.acc[i], &t.series[i], (rate, x_at))
             };
             RunResult {
-                trailing: win.trailing.iter().map(result).collect(),
-                ..result(&win.lead)
+                trailing: (win.trailing.iter().enumerate())
+                    .map(|(c, t)| result(c + 1, t))
+                    .collect(),
+                ..result(0, &win.lead)
             }
         })
         .collect()

@@ -59,13 +59,21 @@ pub struct PhaseRates {
     /// x_0 / L and x_0 / L_b, cycles.
     pub start_span: f64,
     pub start_beam: f64,
+    /// d_c, m: how far each collector of the train runs behind the leading one (0 for the
+    /// leading one; [`crate::params::TrainParams::pantograph_offsets`]), 0 past the last.
+    pub behind: [f64; crate::params::MAX_COLLECTORS],
 }
 
 impl PhaseRates {
     pub fn of(p: &Params) -> Self {
         let dx = p.simulation.speed_mps() * p.simulation.dt;
         let start = p.train.length();
+        let mut behind = [0.0; crate::params::MAX_COLLECTORS];
+        for (b, d) in behind.iter_mut().zip(&p.train.pantograph_offsets) {
+            *b = *d;
+        }
         PhaseRates {
+            behind,
             span: dx / p.catenary.span,
             beam: dx / p.track.beam_length,
             step_length: dx,
@@ -86,6 +94,11 @@ impl PhaseRates {
     /// x_n, m: the leading contact point at step `n`.
     pub fn x_at(&self, n: u64) -> f64 {
         n as f64 * self.step_length + self.start
+    }
+
+    /// x_n − d_c, m: collector `c`'s contact point at step `n` (0 the leading one).
+    pub fn collector_x_at(&self, c: usize, n: u64) -> f64 {
+        self.x_at(n) - self.behind[c]
     }
 }
 

@@ -30,7 +30,7 @@ pub struct TrackPhase<T> {
 }
 
 /// What one step returns for the statistics and the outputs.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StepOutput<T: Real> {
     /// F_c, N.
     pub contact_force: T,
@@ -106,6 +106,13 @@ pub trait Stepper<T: Real> {
     /// for one collector. The time loop folds each into its own statistics.
     fn trailing<'s>(&self, _state: &'s Self::State) -> &'s [StepOutput<T>] {
         &[]
+    }
+
+    /// On a line of several sections (docs/line-models.md §5.6), what the rails carry of F_c at
+    /// the last step, N: the 1st, 3rd … rail's share, then the 2nd, 4th … rail's; `None` (the
+    /// default) on a line of one rail.
+    fn rail_forces(&self, _state: &Self::State) -> Option<[T; 2]> {
+        None
     }
 
     /// Called before each chunk with the beam phases each lane covers in it: a model may skip

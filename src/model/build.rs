@@ -371,7 +371,10 @@ fn check_dynamic_rail(p: &Params) -> Result<(), ModelError> {
             ));
         }
     }
-    if s.skip_spans as u64 + s.end_skip_spans as u64 >= spec.spans as u64 {
+    // On a line of several sections the static height is set over one rail less its end spans.
+    if p.catenary.sections <= 1
+        && s.skip_spans as u64 + s.end_skip_spans as u64 >= spec.spans as u64
+    {
         return Err(ModelError::invalid(
             "simulation.end_skip_spans",
             s.end_skip_spans,

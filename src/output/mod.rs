@@ -1,6 +1,6 @@
 //! Output: the results store ([`store`]: the on-disk layout of a sweep's part files, resume
 //! checks, merge), the Parquet codec of a result table ([`parquet`]), files written atomically,
-//! time series, run summaries (the names that `simulate --json`, the sweep Parquet and the
+//! time series and their figure ([`series_plot`]), run summaries (the names that `simulate --json`, the sweep Parquet and the
 //! report share), the report and its plots.
 //!
 //! Output knows nothing of sweep plans: what the store must know of a run comes to it as plain
@@ -12,6 +12,7 @@ pub mod parquet;
 pub mod parts;
 pub mod plot;
 pub mod report;
+pub mod series_plot;
 pub mod store;
 pub mod summary;
 pub mod timeseries;

@@ -123,6 +123,7 @@ impl ColumnValue for Vec<f64> {
 /// NaN, or null for an optional value), so that `report` takes the results of earlier builds.
 pub const ADDED_LATER: &[&str] = &[
     "collector",
+    "max_at_m",
     "rail_uplift_max_m",
     "rail_uplift_min_m",
     "support_uplift_max_m",
@@ -208,6 +209,10 @@ summary_columns! {
     std_n: f64, "N";
     /// The largest contact force.
     max_n: f64, "N";
+    /// Where the largest contact force acts: the collector's contact point x along the line
+    /// (from its start) at the first step of the window that reaches `max_n` (of the filtered
+    /// force where a low-pass is set, so later than the unfiltered peak by the filter's delay).
+    max_at_m: f64, "m";
     /// The smallest contact force.
     min_n: f64, "N";
     /// F_m + 3σ.
@@ -278,6 +283,7 @@ impl RunSummary {
             mean_n: s.mean_n,
             std_n: s.std_n,
             max_n: s.max_n,
+            max_at_m: s.max_at_m,
             min_n: s.min_n,
             upper_extreme_n: s.upper_extreme_n(),
             lower_extreme_n: s.lower_extreme_n(),
@@ -309,12 +315,13 @@ impl RunSummary {
     /// The header of the Table-1-style listing that `table` and `report` print.
     pub fn table_header() -> String {
         format!(
-            "{:>10} {:>8} {:>9} {:>8} {:>9} {:>9} {:>9} {:>9} {:>7} {:>6} {:>8} {:>8} {:>8}  {}",
+            "{:>10} {:>8} {:>9} {:>8} {:>9} {:>8} {:>9} {:>9} {:>9} {:>7} {:>6} {:>8} {:>8} {:>8}  {}",
             "model",
             "V km/h",
             "mean N",
             "std N",
             "max N",
+            "at m",
             "min N",
             "Fm+3σ N",
             "Fm−3σ N",
@@ -327,7 +334,7 @@ impl RunSummary {
         )
     }
 
-    /// This run as one line of that listing (the rail's uplift at the contact, max and min, and
+    /// This run as one line of that listing (where the largest force acts, m; the rail's uplift at the contact, max and min, and
     /// at the nearest bracket in mm, `–` without brackets; peaks in Hz, strongest first; a
     /// status other than `ok` in brackets; the model column is [`RunSummary::label`]).
     pub fn table_line(&self) -> String {
@@ -335,12 +342,13 @@ impl RunSummary {
         let peaks: Vec<String> = self.peaks_hz.iter().map(|f| format!("{f:.2}")).collect();
         let mm = |m: Option<f64>| m.map_or("–".to_string(), |m| format!("{:.3}", m * 1e3));
         format!(
-            "{:>10} {:>8.2} {:>9.3} {:>8.3} {:>9.3} {:>9.3} {:>9.3} {:>9.3} {:>7.3} {:>6} {:>8} {:>8} {:>8}  {}{}",
+            "{:>10} {:>8.2} {:>9.3} {:>8.3} {:>9.3} {:>8.2} {:>9.3} {:>9.3} {:>9.3} {:>7.3} {:>6} {:>8} {:>8} {:>8}  {}{}",
             model,
             self.speed_kmh,
             self.mean_n,
             self.std_n,
             self.max_n,
+            self.max_at_m,
             self.min_n,
             self.upper_extreme_n,
             self.lower_extreme_n,

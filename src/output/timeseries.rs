@@ -48,6 +48,9 @@ pub struct SeriesLayout {
     pub masses: usize,
     /// `contact_force_filtered_n`: F_c through the run's low-pass.
     pub filtered: bool,
+    /// `contact_force_rail_a_n`, `contact_force_rail_b_n`: what the 1st, 3rd … and the 2nd,
+    /// 4th … rail of a line of several sections carry.
+    pub sections: bool,
 }
 
 /// A column of a series: its name and a sample's value.
@@ -67,6 +70,7 @@ impl SeriesLayout {
                 0
             },
             filtered: p.simulation.lowpass_hz > 0.0,
+            sections: p.catenary.sections > 1,
         }
     }
 
@@ -89,6 +93,16 @@ impl SeriesLayout {
             ));
         }
         c.push(("rail_uplift_m".into(), Box::new(|s: &Sample| s.rail_uplift)));
+        if self.sections {
+            c.push((
+                "contact_force_rail_a_n".into(),
+                Box::new(|s: &Sample| s.rail_forces[0]),
+            ));
+            c.push((
+                "contact_force_rail_b_n".into(),
+                Box::new(|s: &Sample| s.rail_forces[1]),
+            ));
+        }
         for i in 0..self.masses {
             c.push((
                 format!("z_mass_{}_m", i + 1),

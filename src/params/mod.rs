@@ -205,6 +205,30 @@ pub struct CatenaryParams {
     /// Extension: the seed the bracket heights are drawn with.
     #[serde(default, skip_serializing_if = "is_zero_count")]
     pub irregularity_seed: u32,
+    /// Extension, dynamic: S, sections of the line, each a rail of `spans` spans, overlapping
+    /// the next at an overlap (docs/line-models.md §5.6). Default 1: one rail.
+    #[serde(default = "one_section", skip_serializing_if = "is_one_section")]
+    pub sections: u32,
+    /// Extension, dynamic: ℓ_o, the length of an overlap where both rails are at working height,
+    /// m (required with `sections` > 1).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub overlap_length: Option<f64>,
+    /// Extension, dynamic: r_o, how far each rail's end rises away from the collector at an
+    /// overlap, m (required with `sections` > 1).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub overlap_rise: Option<f64>,
+    /// Extension, dynamic: a_o, the length over which a rail's end rises, m, at most a span
+    /// (required with `sections` > 1).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub overlap_ramp: Option<f64>,
+}
+
+fn one_section() -> u32 {
+    1
+}
+
+fn is_one_section(v: &u32) -> bool {
+    *v == 1
 }
 
 // The contact face's keys are written only where they differ from the ideal line, so that a
@@ -226,6 +250,31 @@ impl CatenaryParams {
     /// (docs/model.md §7). `false` is the paper's ideal line.
     pub fn is_irregular(&self) -> bool {
         self.wear_depth != 0.0 || !self.profile_file.is_empty() || self.bracket_height_std != 0.0
+    }
+
+    /// e = ℓ_o + 2 a_o, m: how far consecutive rails run side by side (0 for one section).
+    pub fn overlap_extent(&self) -> f64 {
+        if self.sections > 1 {
+            self.overlap_length.unwrap_or(f64::NAN) + 2.0 * self.overlap_ramp.unwrap_or(f64::NAN)
+        } else {
+            0.0
+        }
+    }
+
+    /// (S − 1) e, m: what the overlaps take off the line, against S sections end to end.
+    pub fn overlaps_length(&self) -> f64 {
+        match self.sections {
+            0 | 1 => 0.0,
+            s => (s - 1) as f64 * self.overlap_extent(),
+        }
+    }
+
+    /// The line's length, m: S N L − (S − 1) e for S sections of N = `spans` spans of length
+    /// L (N L for one section); `None` without `spans`.
+    pub fn line_length(&self) -> Option<f64> {
+        self.spans
+            .map(|n| (u64::from(n) * u64::from(self.sections.max(1))) as f64 * self.span)
+            .map(|line| line - self.overlaps_length())
     }
 
     /// The physical rail, when the file describes one.

@@ -129,6 +129,7 @@ pub(super) fn validate(p: &Params) -> Result<(), Fault> {
         return Err(("simulation.duration", "more than 2³² steps".to_string()).into());
     }
     positive("simulation.spectrum_max_hz", s.spectrum_max_hz)?;
+    check_sections(p)?;
     check_train(p)?;
     check_frame(&p.frame)
 }
@@ -177,8 +178,7 @@ fn check_train(p: &Params) -> Result<(), Fault> {
             ),
         ));
     }
-    if let Some(n) = p.catenary.spans {
-        let line = n as f64 * p.catenary.span;
+    if let Some(line) = p.catenary.line_length() {
         if p.train.length() >= line {
             return fault(format!(
                 "the train ({} m from first to last collector) must be shorter than the \
@@ -186,6 +186,138 @@ fn check_train(p: &Params) -> Result<(), Fault> {
                 p.train.length()
             ));
         }
+    }
+    if offsets.len() > 1 && p.catenary.sections > 1 {
+        return Err(relation(
+            KEY,
+            format!(
+                "several collectors on a line of several sections (catenary.sections = {}) are \
+                 not modelled yet: one collector runs through overlaps, not the {} of this train",
+                p.catenary.sections,
+                offsets.len()
+            ),
+            "catenary.sections",
+            format!(
+                "must be 1 for the {} collectors of train.pantograph_offsets (a train runs on \
+                 one section)",
+                offsets.len()
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// The most sections a line has.
+pub const MAX_SECTIONS: u32 = 1000;
+
+/// The line's sections and their overlaps (docs/line-models.md §5.6): 1 ≤ S ≤ [`MAX_SECTIONS`]
+/// and the overlap keys only with S > 1; with S > 1 the
+/// dynamic rail, the three overlap keys, a ramp within a span, and overlaps that leave each
+/// section's middle under one rail, and sections of at least 3 spans.
+fn check_sections(p: &Params) -> Result<(), Fault> {
+    let c = &p.catenary;
+    if c.sections == 0 {
+        return Err(("catenary.sections", "a line has at least 1 section".into()).into());
+    }
+    if c.sections > MAX_SECTIONS {
+        return Err((
+            "catenary.sections",
+            format!("a line has at most {MAX_SECTIONS} sections"),
+        )
+            .into());
+    }
+    if c.sections == 1 {
+        let given = [
+            ("catenary.overlap_length", c.overlap_length),
+            ("catenary.overlap_rise", c.overlap_rise),
+            ("catenary.overlap_ramp", c.overlap_ramp),
+        ];
+        if let Some((key, _)) = given.iter().find(|(_, v)| v.is_some()) {
+            return Err(relation(
+                key,
+                "shapes the overlaps between sections: it needs catenary.sections > 1".into(),
+                "catenary.sections",
+                format!("must be more than 1 for {key}"),
+            ));
+        }
+        return Ok(());
+    }
+    if c.model != super::RailModel::Dynamic {
+        return Err(relation(
+            "catenary.sections",
+            format!(
+                "{} sections need catenary.model = \"dynamic\" (each section is its own rail)",
+                c.sections
+            ),
+            "catenary.model",
+            format!("must be \"dynamic\" for catenary.sections = {}", c.sections),
+        ));
+    }
+    let given = |key: &'static str, v: Option<f64>| {
+        v.ok_or_else(|| {
+            Fault::from((
+                key,
+                format!("is required with catenary.sections = {}", c.sections),
+            ))
+        })
+    };
+    let length = given("catenary.overlap_length", c.overlap_length)?;
+    let rise = given("catenary.overlap_rise", c.overlap_rise)?;
+    let ramp = given("catenary.overlap_ramp", c.overlap_ramp)?;
+    if !(length.is_finite() && length >= 0.0) {
+        return Err((
+            "catenary.overlap_length",
+            "must be a finite length ≥ 0 m".into(),
+        )
+            .into());
+    }
+    if !(rise.is_finite() && rise >= 0.0) {
+        return Err((
+            "catenary.overlap_rise",
+            "must be a finite height ≥ 0 m".into(),
+        )
+            .into());
+    }
+    if !(ramp.is_finite() && ramp > 0.0 && ramp <= c.span) {
+        return Err(relation(
+            "catenary.overlap_ramp",
+            format!(
+                "must be a finite length > 0 m and at most a span (catenary.span = {} m)",
+                c.span
+            ),
+            "catenary.span",
+            format!("must be at least catenary.overlap_ramp = {ramp} m"),
+        ));
+    }
+    let Some(n) = c.spans else {
+        return Ok(()); // the dynamic rail's own check names catenary.spans
+    };
+    if n < 3 {
+        return Err(relation(
+            "catenary.spans",
+            format!(
+                "a section of several needs at least 3 spans (the head's static height is set \
+                 over one section less its end spans), not {n}"
+            ),
+            "catenary.sections",
+            format!("needs sections of at least 3 spans (catenary.spans = {n})"),
+        ));
+    }
+    let section = n as f64 * c.span;
+    let extent = c.overlap_extent();
+    if 2.0 * extent >= section {
+        return Err(relation(
+            "catenary.overlap_length",
+            format!(
+                "an overlap (overlap_length + 2 overlap_ramp = {extent} m) must take less \
+                 than half a section ({n} spans of {} m: {} m), so that no point of the line \
+                 is under three rails",
+                c.span,
+                0.5 * section
+            ),
+            "catenary.spans",
+            format!("a section must be at least twice its overlaps ({extent} m) long"),
+        ));
     }
     Ok(())
 }

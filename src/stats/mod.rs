@@ -28,6 +28,8 @@ pub struct StatsAccumulator {
     /// max and min of F_c, N.
     pub max_n: f64,
     pub min_n: f64,
+    /// The step n where `max_n` was first reached (0 before any sample).
+    pub max_step: u64,
     /// Samples with F_c = 0.
     pub loss_samples: u64,
     /// Separate losses: contact → no contact transitions (a window that starts without contact
@@ -48,6 +50,8 @@ pub struct BlockSums {
     pub sum_dev2: f64,
     pub max_n: f64,
     pub min_n: f64,
+    /// The step n where `max_n` was first reached in the block.
+    pub max_step: u64,
     pub loss_samples: u64,
     pub loss_events: u64,
     /// max and min of the rail's displacement at the contact point, m ([`Block::uplift_max`]).
@@ -70,6 +74,10 @@ pub struct Block<T> {
     /// max and min of F_c, N.
     pub max_n: T,
     pub min_n: T,
+    /// Where `max_n` was first reached: the step's index from the block's first step (the
+    /// chunk's on the CPU, the dispatch's on the GPU), a whole number below 2^24, so exact in
+    /// f32.
+    pub max_step: T,
     /// Steps without contact.
     pub loss_samples: T,
     /// Contact → no-contact transitions.
@@ -98,6 +106,7 @@ impl<T: Real> Block<T> {
             sum_dev2: T::ZERO,
             max_n: T::of(f64::NEG_INFINITY),
             min_n: T::of(f64::INFINITY),
+            max_step: T::ZERO,
             loss_samples: T::ZERO,
             loss_events: T::ZERO,
             uplift_max: T::of(f64::NEG_INFINITY),
@@ -107,14 +116,14 @@ impl<T: Real> Block<T> {
         }
     }
 
-    /// Folds one counted step: `force` F_c (N), `contact` 1 or 0 at this step and
-    /// `prev_contact` at the step before, about `static_force` F_s (N), and the rail's
-    /// displacements `uplift` (at the contact) and `support` (at the nearest bracket), m.
-    /// Returns F_c − F_s.
+    /// Folds one counted step `step` (its index from the block's first step): `force` F_c (N),
+    /// `contact` 1 or 0 at this step and `prev_contact` at the step before, about
+    /// `static_force` F_s (N), and the rail's displacements `uplift` (at the contact) and
+    /// `support` (at the nearest bracket), m. Returns F_c − F_s.
     #[inline(always)]
     pub fn fold(
         &mut self,
-        force: T,
+        (step, force): (T, T),
         contact: T,
         prev_contact: T,
         static_force: T,
@@ -126,6 +135,9 @@ impl<T: Real> Block<T> {
         let dev = force - static_force;
         self.sum_dev += dev;
         self.sum_dev2 = dev.mul_add(dev, self.sum_dev2);
+        // A new maximum only where F_c exceeds the old one: the first step of a tie is kept.
+        let higher = force.gt(self.max_n);
+        self.max_step = T::select(higher, step, self.max_step);
         self.max_n = self.max_n.max(force);
         self.min_n = self.min_n.min(force);
         self.loss_samples += T::ONE - contact;
@@ -135,14 +147,15 @@ impl<T: Real> Block<T> {
 }
 
 impl Block<f64> {
-    /// The block as f64 sums of `samples` counted steps.
-    pub fn sums(&self, samples: u64) -> BlockSums {
+    /// The block as f64 sums of `samples` counted steps, its first step being `first_step`.
+    pub fn sums(&self, samples: u64, first_step: u64) -> BlockSums {
         BlockSums {
             samples,
             sum_dev: self.sum_dev,
             sum_dev2: self.sum_dev2,
             max_n: self.max_n,
             min_n: self.min_n,
+            max_step: first_step + self.max_step.round() as u64,
             loss_samples: self.loss_samples.round() as u64,
             loss_events: self.loss_events.round() as u64,
             uplift_max: self.uplift_max,
@@ -167,6 +180,7 @@ impl StatsAccumulator {
             sum_dev2: 0.0,
             max_n: f64::NEG_INFINITY,
             min_n: f64::INFINITY,
+            max_step: 0,
             loss_samples: 0,
             loss_events: 0,
             uplift_max: f64::NEG_INFINITY,
@@ -175,9 +189,14 @@ impl StatsAccumulator {
         }
     }
 
-    /// Adds one sample F_c (N) with the rail's displacements `uplift` at the contact and
+    /// Adds step n's sample F_c (N) with the rail's displacements `uplift` at the contact and
     /// `support` at the nearest bracket (m); `previous_in_contact` is the contact state before it.
-    pub fn push(&mut self, force_n: f64, previous_in_contact: bool, (uplift, support): (f64, f64)) {
+    pub fn push(
+        &mut self,
+        (n, force_n): (u64, f64),
+        previous_in_contact: bool,
+        (uplift, support): (f64, f64),
+    ) {
         let dev = force_n - self.reference_n;
         self.merge(&BlockSums {
             samples: 1,
@@ -185,6 +204,7 @@ impl StatsAccumulator {
             sum_dev2: dev * dev,
             max_n: force_n,
             min_n: force_n,
+            max_step: n,
             loss_samples: (force_n <= 0.0) as u64,
             loss_events: (force_n <= 0.0 && previous_in_contact) as u64,
             uplift_max: uplift,
@@ -200,6 +220,9 @@ impl StatsAccumulator {
         self.samples += b.samples;
         self.sum_dev += b.sum_dev;
         self.sum_dev2 += b.sum_dev2;
+        if b.max_n > self.max_n {
+            self.max_step = b.max_step;
+        }
         self.max_n = self.max_n.max(b.max_n);
         self.min_n = self.min_n.min(b.min_n);
         self.loss_samples += b.loss_samples;
@@ -209,7 +232,9 @@ impl StatsAccumulator {
         self.support_max = self.support_max.max(b.support_max);
     }
 
-    pub fn finish(&self) -> ContactStats {
+    /// The statistics, `x_at` giving the contact point's position x \[m\] at a step (for
+    /// [`ContactStats::max_at_m`]).
+    pub fn finish(&self, x_at: impl Fn(u64) -> f64) -> ContactStats {
         let n = self.samples.max(1) as f64;
         let mean_dev = self.sum_dev / n;
         let var = (self.sum_dev2 / n - mean_dev * mean_dev).max(0.0);
@@ -218,6 +243,11 @@ impl StatsAccumulator {
             mean_n: self.reference_n + mean_dev,
             std_n: var.sqrt(),
             max_n: self.max_n,
+            max_at_m: if self.samples > 0 {
+                x_at(self.max_step)
+            } else {
+                f64::NAN
+            },
             min_n: self.min_n,
             contact_loss_pct: 100.0 * self.loss_samples as f64 / n,
             contact_losses: self.loss_events,
@@ -241,6 +271,11 @@ pub struct ContactStats {
     /// Largest and smallest contact force, N.
     pub max_n: f64,
     pub min_n: f64,
+    /// Where the largest force acts: the contact point's position x along the line, m (from
+    /// the line's start, as the collector travels), at the first step that reaches `max_n` (of
+    /// the force the statistics see: a filtered peak lags the unfiltered one by the filter's
+    /// delay); NaN for an empty window.
+    pub max_at_m: f64,
     /// Share of the window without contact, %.
     pub contact_loss_pct: f64,
     /// Number of separate losses of contact.
@@ -405,12 +440,13 @@ mod tests {
         let mut acc = StatsAccumulator::new(10.0);
         for (i, f) in [8.0, 12.0, 0.0, 0.0, 10.0].iter().enumerate() {
             acc.push(
-                *f,
+                (i as u64 + 3, *f),
                 i == 0 || *f > 0.0 || i != 3,
                 (*f * 1e-5, f64::NEG_INFINITY),
             );
         }
-        let s = acc.finish();
+        let s = acc.finish(|n| 0.5 * n as f64);
+        assert_eq!(s.max_at_m, 2.0, "the 12 N sample, step 4");
         assert_eq!(
             (s.rail_uplift_max_m, s.rail_uplift_min_m),
             (12.0 * 1e-5, 0.0)

@@ -12,7 +12,8 @@
 //! far below one step and far above the rounding of V n Δt, so V·n·Δt = skip_spans·L in exact
 //! arithmetic counts whatever the floating-point rounding, and the step one Δt before does not.
 //! The time skip is today's `SimulationParams::first_counted_step`. n_end is the run's last
-//! step: floor(N L / (V Δt)) on a line of N = `catenary.spans` spans (the collector at its end),
+//! step: floor(N L / (V Δt)) on a line of N = `catenary.spans` spans (the collector at its end;
+//! with S sections N is S × `catenary.spans` and the overlaps take (S − 1) e off N L),
 //! round(duration / Δt) without one. Without `catenary.spans` (a periodic stiffness rail without
 //! ends) only the start of the window in spans applies. The engines stop at n_last: nothing
 //! after the window changes a statistic.
@@ -26,8 +27,12 @@ pub struct WindowSpec {
     pub dt: f64,
     /// L, m: the span (bracket spacing).
     pub span: f64,
-    /// N: spans of the line (`catenary.spans`), or `None` for a rail without ends.
+    /// N: spans of the line (`catenary.spans` × `catenary.sections`), or `None` for a rail
+    /// without ends.
     pub spans: Option<u32>,
+    /// (S − 1) e, m: what the overlaps of S sections take off N L, the line being N L less it
+    /// long (0 for one section; [`crate::params::CatenaryParams::overlaps_length`]).
+    pub overlaps: f64,
     /// Spans left out at the start of the line.
     pub skip_spans: u32,
     /// Spans left out at its end (needs `spans`).
@@ -52,10 +57,11 @@ impl WindowSpec {
     pub fn of(p: &crate::params::Params) -> Self {
         let s = &p.simulation;
         let c = &p.catenary;
-        let spans = c.spans;
+        let spans = c.spans.map(|n| n * c.sections.max(1));
+        let overlaps = c.overlaps_length();
         let steps = match spans {
             Some(n) if s.speed_mps() > 0.0 => {
-                let q = (n as f64 * c.span - p.train.length()) / (s.speed_mps() * s.dt);
+                let q = (n as f64 * c.span - p.train.length() - overlaps) / (s.speed_mps() * s.dt);
                 (q + STEP_TOLERANCE * q.max(1.0)).floor() as u64
             }
             _ => s.steps(),
@@ -65,6 +71,7 @@ impl WindowSpec {
             dt: s.dt,
             span: c.span,
             spans,
+            overlaps,
             skip_spans: s.skip_spans,
             end_skip_spans: s.end_skip_spans,
             skip: s.skip,
@@ -120,7 +127,7 @@ pub fn span_window(w: &WindowSpec) -> Result<StepWindow, WindowError> {
     let lo = w.skip_spans as f64 * w.span; // m
     let hi = w
         .spans
-        .map(|n| (n as f64 - w.end_skip_spans as f64) * w.span - w.train_length);
+        .map(|n| (n as f64 - w.end_skip_spans as f64) * w.span - w.train_length - w.overlaps);
     if let (Some(n), Some(hi)) = (w.spans, hi) {
         if hi < lo && hi + w.train_length >= lo {
             return Err(empty(
@@ -256,6 +263,7 @@ mod tests {
             dt,
             span: 8.0,
             spans: Some(30),
+            overlaps: 0.0,
             skip_spans: 8,
             end_skip_spans: 8,
             skip: 0.0,
@@ -313,6 +321,7 @@ mod tests {
             dt: sim.dt,
             span: 0.85,
             spans: None,
+            overlaps: 0.0,
             skip_spans: 0,
             end_skip_spans: 0,
             skip: sim.skip,
@@ -377,6 +386,7 @@ mod tests {
         assert_eq!(
             key(WindowSpec {
                 spans: None,
+                overlaps: 0.0,
                 ..metro(72.0)
             }),
             "simulation.end_skip_spans"

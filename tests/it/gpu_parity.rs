@@ -50,6 +50,10 @@ struct Deviations {
     /// Loss of contact in samples.
     loss_samples: f64,
     losing: usize,
+    /// Where the largest force acts, m (`max_at_m`), over the instances within the tolerance.
+    max_at_m: f64,
+    /// Instances whose maximum moved to another (tied) peak.
+    moved_max: usize,
 }
 
 /// Per-instance bounds, relative: F_m, σ, and max/min (a min of 0 is compared to the max).
@@ -60,6 +64,8 @@ struct Tolerances {
     extreme: f64,
     /// Loss of contact in samples.
     loss_samples: f64,
+    /// Where the largest force acts, m.
+    max_at_m: f64,
 }
 
 /// f64 on the GPU against f64 on the CPU: the same operations, rounded the same way except
@@ -70,6 +76,7 @@ const F64: Tolerances = Tolerances {
     std: 1e-10,
     extreme: 1e-10,
     loss_samples: 0.0,
+    max_at_m: 0.0,
 };
 
 /// f32 (GPU or CPU lanes) against the f64 CPU reference: the state is kept as deviations from
@@ -80,6 +87,7 @@ const F32_VS_F64: Tolerances = Tolerances {
     std: 1e-4,
     extreme: 2e-4,
     loss_samples: 1.0,
+    max_at_m: 1.0,
 };
 
 /// f32 on the GPU against f32 on the CPU lanes (measured: F_m 1.7e-7, σ 1.0e-6, max/min 7.9e-5).
@@ -88,6 +96,7 @@ const F32_VS_F32: Tolerances = Tolerances {
     std: 1e-4,
     extreme: 2e-4,
     loss_samples: 1.0,
+    max_at_m: 1.0,
 };
 
 /// Checks `got` against `reference` per instance within `tol`; returns the largest deviations.
@@ -146,9 +155,24 @@ fn compare(what: &str, got: &[RunResult], reference: &[RunResult], tol: Toleranc
         d.std = d.std.max(std);
         d.extreme = d.extreme.max(extreme);
         d.loss_samples = d.loss_samples.max(loss);
+        // Where the maximum acts: the same step, or (where two peaks tie to the engines'
+        // rounding) another whose force is the same maximum, within the extremes' tolerance,
+        // checked above; such ties must stay rare.
+        let max_at = (g.max_at_m - r.max_at_m).abs();
+        if max_at > tol.max_at_m {
+            d.moved_max += 1;
+        } else {
+            d.max_at_m = d.max_at_m.max(max_at);
+        }
         d.losing += (r.contact_loss_pct > 0.0) as usize;
     }
     eprintln!("{what}: max relative deviations {d:?}");
+    assert!(
+        d.moved_max * 20 <= got.len(),
+        "{what}: the largest force moved to another peak in {} of {} instances",
+        d.moved_max,
+        got.len()
+    );
     d
 }
 

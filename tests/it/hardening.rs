@@ -547,7 +547,13 @@ fn a_nan_state_is_a_nan_force_not_a_loss_of_contact() {
     assert!(c.force.is_nan(), "{:?}", c.force);
     // Folded into a statistics block, it makes the chunk diverged.
     let mut b = Block::<f64>::empty();
-    b.fold(c.force, 0.0, 1.0, 60.0, (c.deflection, f64::NEG_INFINITY));
+    b.fold(
+        (0.0, c.force),
+        0.0,
+        1.0,
+        60.0,
+        (c.deflection, f64::NEG_INFINITY),
+    );
     assert!(b.diverged());
 }
 

@@ -194,10 +194,13 @@ fn contact_force_statistics_converge_at_second_order() {
         let (_, samples) = run_single(&p, true);
         let stride = (coarse_dt / dt).round() as usize;
         let mut acc = StatsAccumulator::new(p.pantograph.static_force);
-        for s in samples.iter().step_by(stride).filter(|s| s.t >= 1.0 - 1e-9) {
-            acc.push(s.contact_force, true, (s.rail_uplift, f64::NEG_INFINITY));
+        for (n, s) in samples.iter().enumerate().step_by(stride) {
+            if s.t >= 1.0 - 1e-9 {
+                let sample = (n as u64, s.contact_force);
+                acc.push(sample, true, (s.rail_uplift, f64::NEG_INFINITY));
+            }
         }
-        acc.finish()
+        acc.finish(|n| n as f64)
     };
     let s: Vec<_> = [4e-4, 2e-4, 1e-4, 5e-5].iter().map(|&dt| run(dt)).collect();
     for (name, get) in [

@@ -28,6 +28,7 @@ mod rail_dynamic;
 mod rail_fem;
 mod rail_params;
 mod readme;
+mod sections;
 mod shaders;
 mod slurm;
 mod store;

@@ -28,6 +28,7 @@ fn row(id: u64, speed: f64) -> ResultRow {
             mean_n: 70.0 + id as f64,
             std_n: 5.0,
             max_n: 90.0,
+            max_at_m: 12.5,
             min_n: 55.0,
             upper_extreme_n: 85.0 + id as f64,
             lower_extreme_n: 55.0 + id as f64,

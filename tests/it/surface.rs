@@ -415,7 +415,8 @@ fn a_design_sweep_at_one_speed_lists_its_designs_with_verdicts() {
         .map(|l| l.split_whitespace().collect())
         .collect();
     assert_eq!(lines.len(), 3, "one line per design: {text}");
-    // Columns: model, F_s, σ, mean, max, F_m − 3σ, loss, verdict; the largest σ first.
+    // Columns: model, F_s, σ, mean, max, where the max acts, F_m − 3σ, loss, verdict; the
+    // largest σ first.
     let sigma: Vec<f64> = lines.iter().map(|l| l[2].parse().unwrap()).collect();
     assert!(sigma.windows(2).all(|w| w[0] >= w[1]), "{text}");
     // Each verdict is the EN 50367-style checks of its own line: σ ≤ 0.3 F_m and F_m − 3σ > 0.
@@ -423,10 +424,10 @@ fn a_design_sweep_at_one_speed_lists_its_designs_with_verdicts() {
         let (std, mean, lower): (f64, f64, f64) = (
             l[2].parse().unwrap(),
             l[3].parse().unwrap(),
-            l[5].parse().unwrap(),
+            l[6].parse().unwrap(),
         );
         let pass = std <= 0.3 * mean && lower > 0.0;
-        assert_eq!(l[7], if pass { "pass" } else { "fail" }, "{l:?}");
+        assert_eq!(l[8], if pass { "pass" } else { "fail" }, "{l:?}");
     }
 }
 

@@ -94,6 +94,7 @@ fn a_sweep_reads_back_with_its_columns_types_rows_and_metadata() {
         ("mean_n", DataType::Float64),
         ("std_n", DataType::Float64),
         ("max_n", DataType::Float64),
+        ("max_at_m", DataType::Float64),
         ("min_n", DataType::Float64),
         ("upper_extreme_n", DataType::Float64),
         ("lower_extreme_n", DataType::Float64),

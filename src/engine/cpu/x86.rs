@@ -21,6 +21,10 @@ use crate::real::{LaneBundle, Real};
 use std::arch::x86_64::*;
 use std::ops::{Add, AddAssign, Div, Mul, Neg, Sub};
 
+mod wide;
+
+use wide::Wide;
+
 // One lane group of a model on a bundle: `super::run_portable`, `#[inline(always)]`, so that in
 // each entry point below the whole step is compiled with the entry point's target features.
 use super::run_portable as group;
@@ -448,127 +452,6 @@ avx2_type!(
     _mm256_castps_si256,
     _mm256_castsi256_ps
 );
-
-/// `K` independent vectors side by side: each operation is issued for all `K` before the
-/// next, so the out-of-order core overlaps their dependency chains.
-#[derive(Clone, Copy, Debug)]
-pub(super) struct Wide<V, const K: usize>([V; K]);
-
-impl<V: Real, const K: usize> Default for Wide<V, K> {
-    fn default() -> Self {
-        Wide([V::ZERO; K])
-    }
-}
-
-macro_rules! wide_op {
-    ($tr:ident, $f:ident) => {
-        impl<V: Real, const K: usize> $tr for Wide<V, K> {
-            type Output = Self;
-            #[inline(always)]
-            fn $f(self, o: Self) -> Self {
-                let mut r = self.0;
-                for i in 0..K {
-                    r[i] = $tr::$f(self.0[i], o.0[i]);
-                }
-                Wide(r)
-            }
-        }
-    };
-}
-wide_op!(Add, add);
-wide_op!(Sub, sub);
-wide_op!(Mul, mul);
-wide_op!(Div, div);
-
-impl<V: Real, const K: usize> Neg for Wide<V, K> {
-    type Output = Self;
-    #[inline(always)]
-    fn neg(self) -> Self {
-        Wide(self.0.map(|x| -x))
-    }
-}
-
-impl<V: Real, const K: usize> AddAssign for Wide<V, K> {
-    #[inline(always)]
-    fn add_assign(&mut self, o: Self) {
-        *self = *self + o;
-    }
-}
-
-impl<V: Real, const K: usize> Real for Wide<V, K> {
-    type Mask = [V::Mask; K];
-    const ZERO: Self = Wide([V::ZERO; K]);
-    const ONE: Self = Wide([V::ONE; K]);
-    #[inline(always)]
-    fn of(x: f64) -> Self {
-        Wide([V::of(x); K])
-    }
-    #[inline(always)]
-    fn round(self) -> Self {
-        Wide(self.0.map(V::round))
-    }
-    #[inline(always)]
-    fn abs(self) -> Self {
-        Wide(self.0.map(V::abs))
-    }
-    #[inline(always)]
-    fn max(self, o: Self) -> Self {
-        Wide(std::array::from_fn(|i| self.0[i].max(o.0[i])))
-    }
-    #[inline(always)]
-    fn min(self, o: Self) -> Self {
-        Wide(std::array::from_fn(|i| self.0[i].min(o.0[i])))
-    }
-    #[inline(always)]
-    fn sqrt(self) -> Self {
-        // A loop, as in `mul_add` below.
-        let mut r = self.0;
-        for x in r.iter_mut() {
-            *x = x.sqrt();
-        }
-        Wide(r)
-    }
-    #[inline(always)]
-    #[allow(clippy::needless_range_loop)] // three arrays indexed alike, without a closure
-    fn mul_add(self, a: Self, b: Self) -> Self {
-        // A loop, not `from_fn`'s closure: a closure is compiled without the entry point's
-        // target features, and the fused multiply-add intrinsic would not inline into it.
-        let mut r = self.0;
-        for i in 0..K {
-            r[i] = self.0[i].mul_add(a.0[i], b.0[i]);
-        }
-        Wide(r)
-    }
-    #[inline(always)]
-    fn gt(self, o: Self) -> Self::Mask {
-        std::array::from_fn(|i| self.0[i].gt(o.0[i]))
-    }
-    #[inline(always)]
-    fn lt(self, o: Self) -> Self::Mask {
-        std::array::from_fn(|i| self.0[i].lt(o.0[i]))
-    }
-    #[inline(always)]
-    fn and(a: Self::Mask, b: Self::Mask) -> Self::Mask {
-        std::array::from_fn(|i| V::and(a[i], b[i]))
-    }
-    #[inline(always)]
-    fn select(mask: Self::Mask, a: Self, b: Self) -> Self {
-        Wide(std::array::from_fn(|i| V::select(mask[i], a.0[i], b.0[i])))
-    }
-}
-
-impl<V: LaneBundle, const K: usize> LaneBundle for Wide<V, K> {
-    type Elem = V::Elem;
-    const WIDTH: usize = V::WIDTH * K;
-    #[inline(always)]
-    fn from_fn(mut f: impl FnMut(usize) -> V::Elem) -> Self {
-        Wide(std::array::from_fn(|k| V::from_fn(|i| f(k * V::WIDTH + i))))
-    }
-    #[inline(always)]
-    fn lane(&self, i: usize) -> V::Elem {
-        self.0[i / V::WIDTH].lane(i % V::WIDTH)
-    }
-}
 
 #[cfg(test)]
 mod tests {

@@ -472,11 +472,14 @@ struct BatchFold {
     /// Seconds per spectrum sample of each instance.
     sample_s: Vec<f64>,
     decimation: u64,
+    /// Each instance's track rates (where its contact point is at a step).
+    rates: Vec<PhaseRates>,
 }
 
 impl BatchFold {
     fn new(clocks: &[LaneClock], windows: &[Timing], timing: Timing) -> BatchFold {
         BatchFold {
+            rates: clocks.iter().map(|c| c.rates).collect(),
             acc: clocks
                 .iter()
                 .map(|c| StatsAccumulator::new(c.static_force))
@@ -514,7 +517,7 @@ impl BatchFold {
                 let emitted = (self.decimated_count[i] + samples) / d;
                 self.decimated_count[i] = (self.decimated_count[i] + samples) % d;
                 let b = &blocks[slot * n + i];
-                self.acc[i].merge(&b.sums(samples));
+                self.acc[i].merge(&b.sums(samples, first));
                 self.diverged[i] |= b.diverged();
                 let s = &series_values[(slot * n + i) * stride..][..emitted as usize];
                 self.series[i].extend_from_slice(s);
@@ -525,11 +528,12 @@ impl BatchFold {
     fn finish(self) -> Vec<RunResult> {
         (0..self.acc.len())
             .map(|i| {
+                let x_at = |n| self.rates[i].x_at(n);
                 RunResult::from_window(
                     self.diverged[i],
                     &self.acc[i],
                     &self.series[i],
-                    1.0 / self.sample_s[i],
+                    (1.0 / self.sample_s[i], x_at),
                 )
             })
             .collect()

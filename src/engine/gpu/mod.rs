@@ -445,9 +445,11 @@ impl GpuEngine {
     ) -> Result<Vec<RunResult>, SimError> {
         static SAID_IRREGULAR: std::sync::Once = std::sync::Once::new();
         static SAID_TRAIN: std::sync::Once = std::sync::Once::new();
+        static SAID_SECTIONS: std::sync::Once = std::sync::Once::new();
         for (reason, said) in [
             (CpuOnly::Irregular, &SAID_IRREGULAR),
             (CpuOnly::Train, &SAID_TRAIN),
+            (CpuOnly::Sections, &SAID_SECTIONS),
         ] {
             if params.iter().any(|p| cpu_only(p) == Some(reason)) {
                 said.call_once(|| {
@@ -588,6 +590,8 @@ enum CpuOnly {
     Irregular,
     /// A train of several collectors (docs/model.md §7, a train).
     Train,
+    /// A line of several sections with overlaps (docs/line-models.md §5.6).
+    Sections,
 }
 
 impl CpuOnly {
@@ -598,6 +602,7 @@ impl CpuOnly {
                  bracket_height_std)"
             }
             CpuOnly::Train => "several collectors (train.pantograph_offsets)",
+            CpuOnly::Sections => "a line of several sections (catenary.sections)",
         }
     }
 }
@@ -606,6 +611,8 @@ impl CpuOnly {
 fn cpu_only(p: &Params) -> Option<CpuOnly> {
     if p.train.collectors() > 1 {
         Some(CpuOnly::Train)
+    } else if p.catenary.sections > 1 {
+        Some(CpuOnly::Sections)
     } else if p.catenary.is_irregular() {
         Some(CpuOnly::Irregular)
     } else {

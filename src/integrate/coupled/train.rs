@@ -62,8 +62,13 @@ fn solve_active<const K: usize>(
     kc: f64,
     active: &[bool; K],
 ) -> [f64; K] {
-    let idx: Vec<usize> = (0..K).filter(|&i| active[i]).collect();
-    let n = idx.len();
+    let mut idx = [0usize; K];
+    let mut n = 0;
+    for i in (0..K).filter(|&i| active[i]) {
+        idx[n] = i;
+        n += 1;
+    }
+    let idx = &idx[..n];
     let mut a = [[0.0; K]; K];
     let mut r = [0.0; K];
     for (ri, &i) in idx.iter().enumerate() {
