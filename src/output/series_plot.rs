@@ -15,6 +15,9 @@ pub const MAX_BUCKETS: usize = 4000;
 /// The lines of the figure: F_c, the filtered force, rail a's share, rail b's share.
 const LINES: usize = 4;
 
+/// A point of a line: (x \[m\], force \[N\]).
+type Point = (f64, f64);
+
 /// A run's samples kept for the figure: those of the steps `window`, as the envelope of buckets
 /// of `every` steps per line.
 #[derive(Debug, Clone)]
@@ -23,8 +26,8 @@ pub struct SeriesPlot {
     every: u64,
     seen: u64,
     /// Each line's points so far, and its open bucket's (smallest, largest) (x, value).
-    lines: [Vec<(f64, f64)>; LINES],
-    bucket: [Option<((f64, f64), (f64, f64))>; LINES],
+    lines: [Vec<Point>; LINES],
+    bucket: [Option<(Point, Point)>; LINES],
 }
 
 impl SeriesPlot {

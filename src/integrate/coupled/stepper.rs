@@ -357,8 +357,8 @@ fn output(out: StepOutput) -> stepping::StepOutput<f64> {
 
 /// Where an instance's rail sits in a GPU batch's shared rail buffer, and the mesh's scalars
 /// ([`crate::model::rail_dynamic::RailTables`]). Offsets count reals from the buffer's start:
-/// `coefficients` holds (A_j − 1, B_j, C_j, ω_j) per mode ([`ModalNewmark::coefficients`]),
-/// `table` the mode table ([`DynamicRail::mode_table`]), `sag` the nodal sag, `joint_start` and
+/// `coefficients` holds (A_j − 1, B_j, C_j, ω_j) per mode ([`super::ModalNewmark::coefficients`]),
+/// `table` the mode table ([`crate::model::rail_dynamic::DynamicRail::mode_table`]), `sag` the nodal sag, `joint_start` and
 /// `joints` the joints inside elements.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 #[repr(C)]
