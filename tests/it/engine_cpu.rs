@@ -1,7 +1,7 @@
 //! Invariants of the CPU engine: lanes are the scalar step run side by side, and results do not
 //! depend on the thread count or on the other instances of a batch.
 
-use pantosweep::engine::cpu::{run_linear, run_single};
+use pantosweep::engine::cpu::{run_linear, run_linear_at, run_single, SimdLevel};
 use pantosweep::engine::{Precision, RunResult};
 use pantosweep::params::{Params, ParamsBuilder};
 
@@ -28,6 +28,56 @@ fn with_threads(n: usize, f: impl FnOnce() -> Vec<RunResult> + Send) -> Vec<RunR
         .build()
         .unwrap()
         .install(f)
+}
+
+#[test]
+fn every_simd_level_gives_bitwise_the_portable_result() {
+    // The 2-DOF collector over speed, tolerance and stiffness (some instances lose contact,
+    // groups fill unevenly), and the 3-mass chain on the stiffness rail.
+    let mut ps: Vec<Params> = (0..45)
+        .map(|i| {
+            let mut b = ParamsBuilder::defaults();
+            let mut set = |k: &str, v: f64| b.set(k, toml::Value::Float(v), "test").unwrap();
+            set("simulation.speed_kmh", 10.0 + 7.0 * i as f64);
+            set("track.tolerance", 0.002 * (1 + i % 7) as f64);
+            set("catenary.k_max", 1.21e5 + 3e4 * (i % 3) as f64);
+            set("simulation.duration", 0.5 + 0.1 * (i % 2) as f64);
+            set("simulation.skip", 0.1);
+            pantosweep::model::validated(&b).unwrap()
+        })
+        .collect();
+    for i in 0..19 {
+        let mut b = ParamsBuilder::defaults();
+        for a in [
+            "pantograph.model=\"chain\"",
+            "pantograph.masses=[10.31, 6.15, 15.30]",
+            "pantograph.stiffnesses=[53415.8, 6754.2, 40687.0]",
+            "pantograph.dampings=[29.6, 0.2, 1.14]",
+            "simulation.duration=0.6",
+            "simulation.skip=0.1",
+        ] {
+            b.set_assignment(a, "test").unwrap();
+        }
+        b.set(
+            "simulation.speed_kmh",
+            toml::Value::Float(20.0 + 9.0 * i as f64),
+            "test",
+        )
+        .unwrap();
+        ps.push(pantosweep::model::validated(&b).unwrap());
+    }
+    for precision in [Precision::F64, Precision::F32] {
+        let portable = run_linear_at(SimdLevel::Portable, &ps, precision, &|_| {});
+        assert!(
+            portable.iter().any(|r| r.stats.contact_losses > 0),
+            "some instance loses contact"
+        );
+        for level in SimdLevel::available() {
+            let got = run_linear_at(level, &ps, precision, &|_| {});
+            assert_eq!(got, portable, "{level:?} {precision:?}");
+        }
+    }
+    println!("levels checked: {:?}", SimdLevel::available());
 }
 
 #[test]

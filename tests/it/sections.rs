@@ -211,7 +211,12 @@ fn two_alike_rails_pressed_together_carry_the_static_force_of_the_double_rail() 
         "catenary.contact_stiffness=164600.0",
         "catenary.sections=1",
     ];
-    let mut double_assignments = assignments.clone();
+    // One section has no overlaps: their keys go with the second section.
+    let mut double_assignments: Vec<&str> = assignments
+        .iter()
+        .copied()
+        .filter(|a| !a.starts_with("catenary.overlap_"))
+        .collect();
     double_assignments.extend(doubled);
     let double = validated(&double_assignments);
     let double_rail = CoupledStepper::of(&double).unwrap();

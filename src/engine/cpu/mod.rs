@@ -7,7 +7,7 @@
 //! AVX-512F two 512-bit registers per variable (16 f64 or 32 f32 instances per group), with AVX2
 //! two 256-bit ones, elsewhere the portable [`Lanes`] that the compiler vectorises as it can.
 //! Every level computes bitwise the same results (the vector types do exactly the scalar IEEE
-//! operations; `tests` below check each against the portable path), so a binary built without
+//! operations; `tests/it/engine_cpu.rs` checks each level), so a binary built without
 //! `target-cpu=native` is both portable and fast. Groups are independent and each is computed in
 //! a fixed order, so results do not depend on the number of threads (`tests/it/engine_cpu.rs`).
 //!
@@ -64,18 +64,24 @@ pub enum SimdLevel {
 
 impl SimdLevel {
     /// The best level this processor has, lowered by `PANTOSWEEP_CPU_SIMD`.
+    ///
+    /// In the library's own unit-test build it is always [`SimdLevel::Portable`]: that build
+    /// compiles no x86 entry point (the lane groups of `x86::entry`), so that it
+    /// compiles in a fraction of the time; the levels are checked against each other in
+    /// `tests/it/engine_cpu.rs`, on the library as users build it.
     pub fn detect() -> Self {
-        let mut best = SimdLevel::Portable;
-        #[cfg(target_arch = "x86_64")]
+        #[cfg(all(target_arch = "x86_64", not(test)))]
+        let best = if std::arch::is_x86_feature_detected!("avx512f") {
+            SimdLevel::Avx512
+        } else if std::arch::is_x86_feature_detected!("avx2")
+            && std::arch::is_x86_feature_detected!("fma")
         {
-            if std::arch::is_x86_feature_detected!("avx512f") {
-                best = SimdLevel::Avx512;
-            } else if std::arch::is_x86_feature_detected!("avx2")
-                && std::arch::is_x86_feature_detected!("fma")
-            {
-                best = SimdLevel::Avx2;
-            }
-        }
+            SimdLevel::Avx2
+        } else {
+            SimdLevel::Portable
+        };
+        #[cfg(not(all(target_arch = "x86_64", not(test))))]
+        let best = SimdLevel::Portable;
         best.min(Self::asked().ok().flatten().unwrap_or(SimdLevel::Avx512))
     }
 
@@ -253,13 +259,27 @@ pub fn run_lanes_at<M: LaneModel>(
     precision: Precision,
     progress: &(dyn Fn(usize) + Sync),
 ) -> Vec<RunResult> {
+    match precision {
+        Precision::F64 => run_lanes_in::<f64, M>(model, level, params, progress),
+        Precision::F32 => run_lanes_in::<f32, M>(model, level, params, progress),
+    }
+}
+
+/// [`run_lanes_at`] in the precision `T`: a model that runs in one precision only (the
+/// nonlinear frame, f64) compiles its lane groups in that one.
+fn run_lanes_in<T: LanePrecision, M: LaneModel>(
+    model: &M,
+    level: SimdLevel,
+    params: &[Params],
+    progress: &(dyn Fn(usize) + Sync),
+) -> Vec<RunResult> {
     assert!(
         level <= SimdLevel::detect(),
         "SIMD level {level:?} is not available on this processor"
     );
-    let width = level.group_width(precision);
+    let width = level.group_width(T::PRECISION);
     run_in_groups(params, width, progress, |lanes, timing| {
-        run_group_at(model, level, precision, lanes, timing)
+        T::run_group(model, level, lanes, timing)
     })
 }
 
@@ -313,66 +333,81 @@ fn in_input_order(n: usize, groups: Vec<(Vec<usize>, Vec<RunResult>)>) -> Vec<Ru
         .collect()
 }
 
-/// One lane group of `level.group_width(precision)` instances.
-fn run_group_at<M: LaneModel>(
-    model: &M,
-    level: SimdLevel,
-    precision: Precision,
-    params: &[&Params],
-    timing: Timing,
-) -> Vec<RunResult> {
-    match (level, precision) {
-        #[cfg(target_arch = "x86_64")]
-        // f64 at AVX-512: the portable lanes under pulp's dispatch, vectorised by the compiler,
-        // measured 1.6× faster than the hand-written vector types (docs/performance.md); both
-        // bitwise equal.
-        (SimdLevel::Avx512, Precision::F64) => x86::autovec_avx512_f64(model, params, timing),
-        #[cfg(target_arch = "x86_64")]
-        // SAFETY: `run_lanes_at` checked that the processor has the level's features.
-        (SimdLevel::Avx512, Precision::F32) => unsafe { x86::avx512_f32(model, params, timing) },
-        #[cfg(target_arch = "x86_64")]
-        // SAFETY: as above.
-        (SimdLevel::Avx2, Precision::F64) => unsafe { x86::avx2_f64(model, params, timing) },
-        #[cfg(target_arch = "x86_64")]
-        // SAFETY: as above.
-        (SimdLevel::Avx2, Precision::F32) => unsafe { x86::avx2_f32(model, params, timing) },
-        (_, Precision::F64) => run_portable::<Lanes<f64, LANES>, M>(model, params, timing),
-        (_, Precision::F32) => run_portable::<Lanes<f32, LANES>, M>(model, params, timing),
+/// A precision the lanes run in, and its lane group at each [`SimdLevel`].
+///
+/// Each level's group is the whole time loop and step compiled for that level (inlined, for
+/// its target features), once per model: the largest functions of the crate. The library's
+/// unit-test build compiles the portable groups only ([`SimdLevel::detect`]).
+trait LanePrecision: Scalar {
+    /// The precision's name on the command line and in results.
+    const PRECISION: Precision;
+    /// One lane group of `level.group_width(Self::PRECISION)` instances; `level` is one the
+    /// processor has (`run_lanes_in` checked).
+    fn run_group<M: LaneModel>(
+        model: &M,
+        level: SimdLevel,
+        params: &[&Params],
+        timing: Timing,
+    ) -> Vec<RunResult>;
+}
+
+impl LanePrecision for f64 {
+    const PRECISION: Precision = Precision::F64;
+    fn run_group<M: LaneModel>(
+        model: &M,
+        level: SimdLevel,
+        params: &[&Params],
+        timing: Timing,
+    ) -> Vec<RunResult> {
+        match level {
+            #[cfg(all(target_arch = "x86_64", not(test)))]
+            // The portable lanes under pulp's dispatch, vectorised by the compiler, measured
+            // 1.6× faster than the hand-written vector types (docs/performance.md); both bitwise
+            // equal.
+            SimdLevel::Avx512 => x86::autovec_avx512_f64(model, params, timing),
+            #[cfg(all(target_arch = "x86_64", not(test)))]
+            // SAFETY: `run_lanes_in` checked that the processor has the level's features.
+            SimdLevel::Avx2 => unsafe { x86::avx2_f64(model, params, timing) },
+            _ => run_portable::<Lanes<f64, LANES>, M>(model, params, timing),
+        }
+    }
+}
+
+impl LanePrecision for f32 {
+    const PRECISION: Precision = Precision::F32;
+    fn run_group<M: LaneModel>(
+        model: &M,
+        level: SimdLevel,
+        params: &[&Params],
+        timing: Timing,
+    ) -> Vec<RunResult> {
+        match level {
+            #[cfg(all(target_arch = "x86_64", not(test)))]
+            // SAFETY: `run_lanes_in` checked that the processor has the level's features.
+            SimdLevel::Avx512 => unsafe { x86::avx512_f32(model, params, timing) },
+            #[cfg(all(target_arch = "x86_64", not(test)))]
+            // SAFETY: as above.
+            SimdLevel::Avx2 => unsafe { x86::avx2_f32(model, params, timing) },
+            _ => run_portable::<Lanes<f32, LANES>, M>(model, params, timing),
+        }
     }
 }
 
 /// The linear model at AVX-512F in groups of 16 (f64) or 32 (f32), on the portable lanes
 /// vectorised by the compiler (`autovectorised`: the runtime-dispatch-over-portable-code
 /// alternative) or on the hand-written vector types, for `pantosweep bench --autovectorised` /
-/// `--hand-vectorised`. Returns `None` where the processor has no AVX-512F.
+/// `--hand-vectorised`. Returns `None` where the processor has no AVX-512F (and in the
+/// library's unit-test build, which compiles no x86 entry point).
 #[doc(hidden)]
 pub fn run_linear_avx512_variant(
     params: &[Params],
     precision: Precision,
     autovectorised: bool,
 ) -> Option<Vec<RunResult>> {
-    run_avx512_variant(&LinearModel, params, precision, autovectorised)
-}
-
-/// [`run_linear_avx512_variant`] for the nonlinear frame, f64 (every instance's frame must
-/// build).
-#[doc(hidden)]
-pub fn run_nonlinear_avx512_variant(
-    params: &[Params],
-    autovectorised: bool,
-) -> Option<Vec<RunResult>> {
-    run_avx512_variant(&NonlinearLaneModel, params, Precision::F64, autovectorised)
-}
-
-fn run_avx512_variant<M: LaneModel>(
-    model: &M,
-    params: &[Params],
-    precision: Precision,
-    autovectorised: bool,
-) -> Option<Vec<RunResult>> {
-    #[cfg(target_arch = "x86_64")]
+    #[cfg(all(target_arch = "x86_64", not(test)))]
     if std::arch::is_x86_feature_detected!("avx512f") {
         let width = SimdLevel::Avx512.group_width(precision);
+        let model = &LinearModel;
         let run = |lanes: &[&Params], timing: Timing| {
             // SAFETY: AVX-512F was detected above.
             unsafe {
@@ -386,7 +421,29 @@ fn run_avx512_variant<M: LaneModel>(
         };
         return Some(run_in_groups(params, width, &|_| {}, run));
     }
-    let _ = (model, params, precision, autovectorised);
+    let _ = (params, precision, autovectorised);
+    None
+}
+
+/// [`run_linear_avx512_variant`] for the nonlinear frame, f64 (every instance's frame must
+/// build).
+#[doc(hidden)]
+pub fn run_nonlinear_avx512_variant(
+    params: &[Params],
+    autovectorised: bool,
+) -> Option<Vec<RunResult>> {
+    #[cfg(all(target_arch = "x86_64", not(test)))]
+    if std::arch::is_x86_feature_detected!("avx512f") {
+        let width = SimdLevel::Avx512.group_width(Precision::F64);
+        let model = &NonlinearLaneModel;
+        let run = |lanes: &[&Params], timing: Timing| match autovectorised {
+            true => x86::autovec_avx512_f64(model, lanes, timing),
+            // SAFETY: AVX-512F was detected above.
+            false => unsafe { x86::avx512_f64(model, lanes, timing) },
+        };
+        return Some(run_in_groups(params, width, &|_| {}, run));
+    }
+    let _ = (params, autovectorised);
     None
 }
 
@@ -563,13 +620,9 @@ pub fn run_nonlinear_at(
     progress(failed.len());
     let runnable: Vec<Params> = built.iter().map(|&i| params[i].clone()).collect();
     let done = failed.len();
-    let ran = run_lanes_at(
-        &NonlinearLaneModel,
-        level,
-        &runnable,
-        Precision::F64,
-        &|n| progress(done + n),
-    );
+    let ran = run_lanes_in::<f64, _>(&NonlinearLaneModel, level, &runnable, &|n| {
+        progress(done + n)
+    });
     let mut out: Vec<Option<RunResult>> = vec![None; params.len()];
     for i in failed {
         out[i] = Some(RunResult::diverged_at_start(&params[i]));

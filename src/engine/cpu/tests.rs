@@ -1,4 +1,6 @@
-//! The CPU engine against plain references: the group loop, the lanes and the levels.
+//! The CPU engine against plain references: the group loop and the lanes. (The SIMD levels
+//! are checked against each other in `tests/it/engine_cpu.rs`: this build compiles the portable
+//! lanes only.)
 
 use super::*;
 use crate::engine::timing::PhaseRates;
@@ -21,22 +23,6 @@ fn instances(n: usize) -> Vec<Params> {
             b.build().unwrap()
         })
         .collect()
-}
-
-#[test]
-fn every_simd_level_gives_bitwise_the_portable_result() {
-    let ps = instances(45);
-    for precision in [Precision::F64, Precision::F32] {
-        let portable = run_linear_at(SimdLevel::Portable, &ps, precision, &|_| {});
-        assert!(
-            portable.iter().any(|r| r.stats.contact_losses > 0),
-            "some instance loses contact"
-        );
-        for level in SimdLevel::available() {
-            let got = run_linear_at(level, &ps, precision, &|_| {});
-            assert_eq!(got, portable, "{level:?} {precision:?}");
-        }
-    }
 }
 
 #[test]

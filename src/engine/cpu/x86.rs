@@ -1,5 +1,5 @@
 //! x86-64 vector lane types: [`Real`] on 256- and 512-bit registers, and the lane-group entry
-//! points compiled for AVX2 and AVX-512F.
+//! points compiled for AVX2 and AVX-512F (`entry`).
 //!
 //! The types wrap arrays (so that they cross no function boundary as SIMD registers of a feature
 //! the caller may lack) and do every operation with one intrinsic, each exactly the scalar
@@ -10,89 +10,22 @@
 //! (one rounding, as `f64::mul_add`). Nothing else is fused.
 //!
 //! Safety: the intrinsics need the features of their level. The types are private to this
-//! module and are only built inside the `#[target_feature]` entry points below, which
-//! [`super::run_group_at`] calls only after [`super::SimdLevel::detect`] found the features.
+//! module and are only built inside the `#[target_feature]` entry points of `entry`, which the
+//! engine calls only after [`super::SimdLevel::detect`] found the features.
 
-use super::LaneModel;
-use crate::engine::timing::Timing;
-use crate::engine::RunResult;
-use crate::params::Params;
 use crate::real::{LaneBundle, Real};
 use std::arch::x86_64::*;
 use std::ops::{Add, AddAssign, Div, Mul, Neg, Sub};
 
+#[cfg(not(test))]
+mod entry;
 mod wide;
 
+#[cfg(not(test))]
+pub(super) use entry::{
+    autovec_avx512_f32, autovec_avx512_f64, avx2_f32, avx2_f64, avx512_f32, avx512_f64,
+};
 use wide::Wide;
-
-// One lane group of a model on a bundle: `super::run_portable`, `#[inline(always)]`, so that in
-// each entry point below the whole step is compiled with the entry point's target features.
-use super::run_portable as group;
-
-/// Lane group of 16 f64 instances in two `__m512d`.
-#[target_feature(enable = "avx512f")]
-pub(super) fn avx512_f64<M: LaneModel>(m: &M, p: &[&Params], timing: Timing) -> Vec<RunResult> {
-    group::<Wide<F64x8, 2>, M>(m, p, timing)
-}
-
-/// Lane group of 32 f32 instances in two `__m512`.
-#[target_feature(enable = "avx512f")]
-pub(super) fn avx512_f32<M: LaneModel>(m: &M, p: &[&Params], timing: Timing) -> Vec<RunResult> {
-    group::<Wide<F32x16, 2>, M>(m, p, timing)
-}
-
-/// Lane group of 8 f64 instances in two `__m256d`.
-#[target_feature(enable = "avx2,fma")]
-pub(super) fn avx2_f64<M: LaneModel>(m: &M, p: &[&Params], timing: Timing) -> Vec<RunResult> {
-    group::<Wide<F64x4, 2>, M>(m, p, timing)
-}
-
-/// Lane group of 16 f32 instances in two `__m256`.
-#[target_feature(enable = "avx2,fma")]
-pub(super) fn avx2_f32<M: LaneModel>(m: &M, p: &[&Params], timing: Timing) -> Vec<RunResult> {
-    group::<Wide<F32x8, 2>, M>(m, p, timing)
-}
-
-/// Lane group of 16 f64 instances on the portable [`Lanes`](crate::real::Lanes), run under
-/// `pulp`'s runtime dispatch (its V4 token: AVX-512F/BW/CD/DQ/VL) and left to the compiler's
-/// vectoriser, which at f64 is faster than the hand-written vector types and gives the same
-/// results bit for bit (docs/performance.md has the measurements). In f32 the compiler's version
-/// is slower ([`autovec_avx512_f32`]) and the hand-written types stay. On an AVX-512F processor
-/// without pulp's V4 set, the hand-written types run.
-pub(super) fn autovec_avx512_f64<M: LaneModel>(
-    m: &M,
-    p: &[&Params],
-    timing: Timing,
-) -> Vec<RunResult> {
-    struct Group<'a, M> {
-        m: &'a M,
-        p: &'a [&'a Params],
-        timing: Timing,
-    }
-    impl<M: LaneModel> pulp::WithSimd for Group<'_, M> {
-        type Output = Vec<RunResult>;
-        #[inline(always)]
-        fn with_simd<S: pulp::Simd>(self, _simd: S) -> Vec<RunResult> {
-            group::<crate::real::Lanes<f64, 16>, M>(self.m, self.p, self.timing)
-        }
-    }
-    match pulp::x86::V4::try_new() {
-        Some(v4) => pulp::Simd::vectorize(v4, Group { m, p, timing }),
-        // SAFETY: called at `SimdLevel::Avx512` only, where AVX-512F was detected.
-        None => unsafe { avx512_f64(m, p, timing) },
-    }
-}
-
-/// The portable lanes of 32 f32 compiled for AVX-512F and left to the compiler's vectoriser,
-/// for `bench --autovectorised` only: 8× slower than the hand-written [`avx512_f32`].
-#[target_feature(enable = "avx512f")]
-pub(super) fn autovec_avx512_f32<M: LaneModel>(
-    m: &M,
-    p: &[&Params],
-    timing: Timing,
-) -> Vec<RunResult> {
-    group::<crate::real::Lanes<f32, 32>, M>(m, p, timing)
-}
 
 /// The constants of [`Real::round`]'s magic-number rounding (1.5 · 2^mantissa bits).
 trait RoundMagic {

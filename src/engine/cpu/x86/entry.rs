@@ -1,0 +1,129 @@
+//! The lane-group entry points: one lane group of a model, the whole time loop and step
+//! compiled with a level's target features.
+//!
+//! Each entry point is `super::super::run_portable` (`#[inline(always)]`) on one bundle, and so
+//! one copy of the whole step per model: the largest functions of the crate. Each sits in a
+//! module of its own because rustc puts the generic instances of one module into one codegen
+//! unit, which one LLVM thread compiles; one module per entry point lets the build compile them
+//! side by side. The library's unit-test build leaves this file out (`SimdLevel::detect`).
+
+use super::super::run_portable as group;
+use super::super::LaneModel;
+use super::{F32x16, F32x8, F64x4, F64x8, Wide};
+use crate::engine::timing::Timing;
+use crate::engine::RunResult;
+use crate::params::Params;
+
+pub(in crate::engine::cpu) use self::autovec_f32::autovec_avx512_f32;
+pub(in crate::engine::cpu) use self::autovec_f64::autovec_avx512_f64;
+pub(in crate::engine::cpu) use self::avx2_f32::avx2_f32;
+pub(in crate::engine::cpu) use self::avx2_f64::avx2_f64;
+pub(in crate::engine::cpu) use self::avx512_f32::avx512_f32;
+pub(in crate::engine::cpu) use self::avx512_f64::avx512_f64;
+
+mod avx512_f64 {
+    use super::*;
+
+    /// Lane group of 16 f64 instances in two `__m512d`.
+    #[target_feature(enable = "avx512f")]
+    pub(in crate::engine::cpu) fn avx512_f64<M: LaneModel>(
+        m: &M,
+        p: &[&Params],
+        timing: Timing,
+    ) -> Vec<RunResult> {
+        group::<Wide<F64x8, 2>, M>(m, p, timing)
+    }
+}
+
+mod avx512_f32 {
+    use super::*;
+
+    /// Lane group of 32 f32 instances in two `__m512`.
+    #[target_feature(enable = "avx512f")]
+    pub(in crate::engine::cpu) fn avx512_f32<M: LaneModel>(
+        m: &M,
+        p: &[&Params],
+        timing: Timing,
+    ) -> Vec<RunResult> {
+        group::<Wide<F32x16, 2>, M>(m, p, timing)
+    }
+}
+
+mod avx2_f64 {
+    use super::*;
+
+    /// Lane group of 8 f64 instances in two `__m256d`.
+    #[target_feature(enable = "avx2,fma")]
+    pub(in crate::engine::cpu) fn avx2_f64<M: LaneModel>(
+        m: &M,
+        p: &[&Params],
+        timing: Timing,
+    ) -> Vec<RunResult> {
+        group::<Wide<F64x4, 2>, M>(m, p, timing)
+    }
+}
+
+mod avx2_f32 {
+    use super::*;
+
+    /// Lane group of 16 f32 instances in two `__m256`.
+    #[target_feature(enable = "avx2,fma")]
+    pub(in crate::engine::cpu) fn avx2_f32<M: LaneModel>(
+        m: &M,
+        p: &[&Params],
+        timing: Timing,
+    ) -> Vec<RunResult> {
+        group::<Wide<F32x8, 2>, M>(m, p, timing)
+    }
+}
+
+mod autovec_f64 {
+    use super::*;
+
+    /// Lane group of 16 f64 instances on the portable [`Lanes`](crate::real::Lanes), run under
+    /// `pulp`'s runtime dispatch (its V4 token: AVX-512F/BW/CD/DQ/VL) and left to the
+    /// compiler's vectoriser, which at f64 is faster than the hand-written vector types and
+    /// gives the same results bit for bit (docs/performance.md has the measurements). In f32
+    /// the compiler's version is slower ([`autovec_avx512_f32`](super::autovec_avx512_f32))
+    /// and the hand-written types stay. On an AVX-512F processor without pulp's V4 set, the
+    /// hand-written types run.
+    pub(in crate::engine::cpu) fn autovec_avx512_f64<M: LaneModel>(
+        m: &M,
+        p: &[&Params],
+        timing: Timing,
+    ) -> Vec<RunResult> {
+        struct Group<'a, M> {
+            m: &'a M,
+            p: &'a [&'a Params],
+            timing: Timing,
+        }
+        impl<M: LaneModel> pulp::WithSimd for Group<'_, M> {
+            type Output = Vec<RunResult>;
+            #[inline(always)]
+            fn with_simd<S: pulp::Simd>(self, _simd: S) -> Vec<RunResult> {
+                group::<crate::real::Lanes<f64, 16>, M>(self.m, self.p, self.timing)
+            }
+        }
+        match pulp::x86::V4::try_new() {
+            Some(v4) => pulp::Simd::vectorize(v4, Group { m, p, timing }),
+            // SAFETY: called at `SimdLevel::Avx512` only, where AVX-512F was detected.
+            None => unsafe { super::avx512_f64(m, p, timing) },
+        }
+    }
+}
+
+mod autovec_f32 {
+    use super::*;
+
+    /// The portable lanes of 32 f32 compiled for AVX-512F and left to the compiler's
+    /// vectoriser, for `bench --autovectorised` only: 8× slower than the hand-written
+    /// [`avx512_f32`](super::avx512_f32).
+    #[target_feature(enable = "avx512f")]
+    pub(in crate::engine::cpu) fn autovec_avx512_f32<M: LaneModel>(
+        m: &M,
+        p: &[&Params],
+        timing: Timing,
+    ) -> Vec<RunResult> {
+        group::<crate::real::Lanes<f32, 32>, M>(m, p, timing)
+    }
+}
