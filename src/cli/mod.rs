@@ -9,6 +9,7 @@ mod gpu;
 mod hunt;
 mod keys;
 mod plan;
+mod sensitivity;
 mod simulate;
 mod stop;
 mod sweep;
@@ -76,6 +77,9 @@ pub enum Command {
     Report(sweep::ReportArgs),
     /// Each design's critical speed (largest σ, or another objective), found adaptively.
     Hunt(hunt::HuntArgs),
+    /// Which of a sweep's range axes drive an output: Sobol indices (Saltelli's design) or
+    /// Morris's elementary effects, run on the engine into Parquet.
+    Sensitivity(sensitivity::SensitivityArgs),
     /// Every key a parameter file accepts, with its unit, default and meaning.
     Keys(keys::KeysArgs),
 }
@@ -92,6 +96,7 @@ impl Command {
             Command::Merge(a) => sweep::merge(a),
             Command::Report(a) => sweep::report(a),
             Command::Hunt(a) => hunt::hunt(a),
+            Command::Sensitivity(a) => sensitivity::sensitivity(a),
             Command::Catenary(a) => catenary::catenary(a),
             Command::Adapters => gpu::adapters(),
             Command::Bench(a) => bench::bench(a),

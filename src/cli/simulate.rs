@@ -123,7 +123,7 @@ fn check_series_path(path: &std::path::Path) -> Result<()> {
 }
 
 /// A `--plot` path the user can fix (exit status 2): a `.png` in a folder that exists.
-fn check_plot_path(path: &std::path::Path) -> Result<()> {
+pub(super) fn check_plot_path(path: &std::path::Path) -> Result<()> {
     if path.extension().and_then(|e| e.to_str()) != Some("png") {
         return Err(InputError(format!(
             "--plot {}: the figure is a PNG: give a path ending in .png",

@@ -23,8 +23,11 @@ use plotters::prelude::*;
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 
+mod bars;
 mod heatmap;
 mod lines;
+
+pub use bars::{bar_chart, BarPanel, Bars};
 
 use heatmap::{heatmap, Shown, STD};
 use lines::{draw_lines, line_plot_spanning, padded};

@@ -9,6 +9,10 @@
 //!   beside the modal frequencies and the spectral peaks;
 //! - the designs that fail the EN 50367-style checks (σ ≤ 0.3 F_m, F_m − 3σ > 0), contact
 //!   losses and diverged runs: counts and a few examples.
+//!
+//! A sampled plan (`lhs`, `saltelli`, `morris`) has no values in common to group by: its report
+//! gives σ and F_max against each axis instead (rank correlations and σ binned over the axis),
+//! then the checks.
 
 use super::parquet::{meta, ResultRow, ResultTable};
 use crate::params::Params;
@@ -16,6 +20,7 @@ use crate::record::SweptValue;
 use std::fmt::Write;
 
 mod groups;
+mod sampled;
 
 use groups::{cmp_values, distinct_count};
 pub use groups::{groups, Group, Groups};
@@ -103,6 +108,12 @@ pub fn render(table: &ResultTable, source: &str) -> String {
     header(&mut s, table, source);
     if is_hunt(table) {
         hunt_summary(&mut s, table);
+        return s;
+    }
+    // A hypercube's or a sensitivity design's instances share no values to group by.
+    if sampled::is_sampled(table) {
+        sampled::sampled_summary(&mut s, table);
+        checks(&mut s, table);
         return s;
     }
     // Grouped once: the tables and the resonance read the same groups.

@@ -20,6 +20,11 @@ pub trait ColumnValue: Sized {
         let _ = rows;
         unreachable!("only the Float64 and collector columns of ADDED_LATER are read as absent")
     }
+    /// The value as one number, for the columns that are one ([`RunSummary::number`]): NaN for
+    /// a null; `None` for text, flags and lists.
+    fn number(&self) -> Option<f64> {
+        None
+    }
 }
 
 impl ColumnValue for f64 {
@@ -32,6 +37,9 @@ impl ColumnValue for f64 {
     }
     fn absent(rows: usize) -> Vec<f64> {
         vec![f64::NAN; rows]
+    }
+    fn number(&self) -> Option<f64> {
+        Some(*self)
     }
 }
 
@@ -47,6 +55,9 @@ impl ColumnValue for Option<f64> {
     fn absent(rows: usize) -> Vec<Option<f64>> {
         vec![None; rows]
     }
+    fn number(&self) -> Option<f64> {
+        Some(self.unwrap_or(f64::NAN))
+    }
 }
 
 impl ColumnValue for u64 {
@@ -61,6 +72,9 @@ impl ColumnValue for u64 {
     /// one collector, 0.
     fn absent(rows: usize) -> Vec<u64> {
         vec![0; rows]
+    }
+    fn number(&self) -> Option<f64> {
+        Some(*self as f64)
     }
 }
 
@@ -162,6 +176,25 @@ macro_rules! summary_columns {
         }),*];
 
         impl RunSummary {
+            /// The names of the columns that hold one number per row (statistics and counts), in
+            /// [`SUMMARY_COLUMNS`]' order: the outputs `sensitivity` can take.
+            pub fn numeric_columns() -> Vec<&'static str> {
+                let mut names = Vec::new();
+                $(if <$ty as ColumnValue>::number(&Default::default()).is_some() {
+                    names.push(stringify!($field));
+                })*
+                names
+            }
+
+            /// Column `name`'s value as one number (a null as NaN); `None` for an unknown name
+            /// and for the columns that are not a number (text, flags, lists).
+            pub fn number(&self, name: &str) -> Option<f64> {
+                match name {
+                    $(stringify!($field) => ColumnValue::number(&self.$field),)*
+                    _ => None,
+                }
+            }
+
             /// The columns of `rows`, in [`SUMMARY_COLUMNS`]' order.
             pub fn columns(rows: &[&RunSummary]) -> Vec<Column> {
                 vec![$(<$ty as ColumnValue>::column(

@@ -13,6 +13,7 @@ pub mod converge;
 pub mod hunt;
 pub mod plan;
 pub mod run;
+pub mod sensitivity;
 pub mod shard;
 pub mod spec;
 

@@ -4,7 +4,7 @@
 //! ```toml
 //! base = "collector.toml"        # parameter file, relative to this file; absent: built-in defaults
 //! models = ["linear"]            # "linear", "nonlinear" or both; default ["linear"]
-//! combine = "product"            # "product" (default), "zip" or "lhs"
+//! combine = "product"            # "product" (default), "zip", "lhs", "saltelli" or "morris"
 //! engine = "auto"                # optional: auto | gpu | cpu (`--engine` overrides)
 //! precision = "f64"              # optional: f32 | f64 (`--precision` overrides)
 //! dt = 1e-4                      # optional shortcuts for simulation.dt / duration / skip
@@ -31,7 +31,10 @@
 //!
 //! `combine = "lhs"` takes `samples` (≥ 1) and `seed` (default 0) and every axis as a
 //! `range = { min, max }`: a Latin hypercube, one sample in each of `samples` equal strata of
-//! every axis.
+//! every axis. `combine = "saltelli"` and `"morris"` take the same keys and give the designs of
+//! a sensitivity analysis over the range axes (`pantosweep sensitivity`, which also sets them
+//! itself): Saltelli's, `samples` · (axes + 2) runs, and Morris's, `samples` trajectories of
+//! axes + 1 runs.
 //!
 //! An `[axes]` table is a second way to write axes: `"track.tolerance" = [0.001, 0.003]` (a
 //! list of values) or `"catenary.k_max" = { logspace = { … } }`; its axes follow the `[[axis]]`
@@ -98,6 +101,10 @@ pub enum Combine {
     Zip,
     /// Latin hypercube over `range` axes.
     Lhs,
+    /// Saltelli's design over `range` axes, for Sobol indices.
+    Saltelli,
+    /// Morris's trajectories over `range` axes, for elementary effects.
+    Morris,
 }
 
 impl Combine {
@@ -106,7 +113,15 @@ impl Combine {
             Combine::Product => "product",
             Combine::Zip => "zip",
             Combine::Lhs => "lhs",
+            Combine::Saltelli => "saltelli",
+            Combine::Morris => "morris",
         }
+    }
+
+    /// Whether the combination samples `range` axes (`lhs`, `saltelli`, `morris`) rather than
+    /// combining listed values.
+    pub fn is_sampled(self) -> bool {
+        matches!(self, Combine::Lhs | Combine::Saltelli | Combine::Morris)
     }
 }
 

@@ -29,6 +29,7 @@ mod rail_fem;
 mod rail_params;
 mod readme;
 mod sections;
+mod sensitivity;
 mod shaders;
 mod slurm;
 mod store;

@@ -21,23 +21,28 @@
 //! Canonical expansion (the instance id is the index in it, a `u64`):
 //! - `product`: row-major, the first axis varies slowest (nested loops in file order);
 //! - `zip`: instance i takes value i of every axis;
-//! - `lhs`: instance i is sample i of the Latin hypercube (see [`latin_hypercube`]).
+//! - `lhs`: instance i is sample i of the Latin hypercube (see [`latin_hypercube`]);
+//! - `saltelli`: Saltelli's design for Sobol indices ([`Saltelli`]: A, B, then each A_B^(i));
+//! - `morris`: Morris's trajectories for elementary effects ([`Morris`]), one after another.
 //!
 //! The plan hash (format 2) is SHA-256 over a canonical text of the resolved spec
 //! ([`SweepPlan::canonical`]): a format line, the models, the precision, the combination, the
-//! base parameters as JSON, and each axis with its values (LHS: its range, with the sample count
-//! and seed). The same sweep file gives the same hash on any machine; any change to what would
+//! base parameters as JSON, and each axis with its values (LHS, Saltelli and Morris: its range,
+//! after a line with the design's name, sample count and seed). The same sweep file gives the same hash on any machine; any change to what would
 //! be computed changes it. Engine choice, chunk size and output paths do not enter it. Format 1
 //! (builds up to git revision 6cfdc1d: one line per expanded instance, so hashing cost the whole
 //! expansion) hashed the same sweeps differently: parts written by such a build are another
 //! plan's to `--resume` (and to `merge` beside new parts); its result files are still read by
 //! `report` and `merge`.
 
+mod design;
 mod generate;
 mod planner;
+mod sampling;
 mod space;
 
-pub use space::{latin_hypercube, SplitMix64};
+pub use design::{Morris, Saltelli, SaltelliMatrix, Trajectory};
+pub use sampling::{latin_hypercube, SplitMix64};
 
 use super::spec::Combine;
 use super::SweepError;
@@ -285,6 +290,77 @@ impl SweepPlan {
         s.push('\n');
         self.space.canonical(&self.axes, &mut s);
         s
+    }
+
+    /// Saltelli's design of a `combine = "saltelli"` plan.
+    pub fn saltelli(&self) -> Option<&Saltelli> {
+        match &self.space {
+            Space::Saltelli(d) => Some(d),
+            _ => None,
+        }
+    }
+
+    /// Morris's design of a `combine = "morris"` plan.
+    pub fn morris(&self) -> Option<&Morris> {
+        match &self.space {
+            Space::Morris(d) => Some(d),
+            _ => None,
+        }
+    }
+
+    /// The plan with its range axes sampled by `combine` (`lhs`, `saltelli` or `morris`) with
+    /// `samples` (base samples, or Morris trajectories) and the plan's own seed; the hash
+    /// follows. A plan of listed values has no ranges to sample: the error says so, naming the
+    /// sweep file's `combine`.
+    pub fn resampled(&self, combine: Combine, samples: u64) -> Result<SweepPlan, SweepError> {
+        let invalid = |value: String, reason: String| SweepError::Invalid {
+            file: self.source.clone(),
+            line: None,
+            key: "combine".into(),
+            value,
+            reason,
+        };
+        let Some((_, ranges, _, seed)) = self.space.sampled() else {
+            return Err(invalid(
+                format!("{:?}", self.combine.name()),
+                format!(
+                    "{} needs the factors as `range = {{ min, max }}` axes (with combine = \"lhs\", \"saltelli\" or \"morris\"), not listed values",
+                    combine.name()
+                ),
+            ));
+        };
+        let ranges = ranges.to_vec();
+        let space = match combine {
+            Combine::Lhs => {
+                Space::Lhs(sampling::LatinHypercube::new(ranges.clone(), samples, seed))
+            }
+            Combine::Saltelli => Space::Saltelli(Saltelli::new(&ranges, samples, seed)),
+            Combine::Morris => Space::Morris(Morris::new(&ranges, samples, seed)),
+            Combine::Product | Combine::Zip => unreachable!("a sampled combination"),
+        };
+        if space.len() > MAX_INSTANCES {
+            return Err(invalid(
+                format!("{:?}", combine.name()),
+                format!(
+                    "{samples} samples over {} factors make {} runs, more than {MAX_INSTANCES}",
+                    ranges.len(),
+                    space.len()
+                ),
+            ));
+        }
+        let mut plan = self.clone();
+        plan.space = space;
+        plan.combine = combine;
+        plan.hash = hash_hex(&plan.canonical());
+        Ok(plan)
+    }
+
+    /// Runs `model` only (it must be one of the plan's); the hash follows.
+    pub fn with_model(&self, model: Model) -> SweepPlan {
+        let mut plan = self.clone();
+        plan.models = vec![model];
+        plan.hash = hash_hex(&plan.canonical());
+        plan
     }
 
     /// The full TOML text of the base parameters.

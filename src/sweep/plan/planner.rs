@@ -3,8 +3,10 @@
 //! and checked against the base, and the instance space and generator of the plan made from
 //! them.
 
+use super::design::{Morris, Saltelli};
 use super::generate::{AxisKey, Generator};
-use super::space::{LatinHypercube, Space};
+use super::sampling::LatinHypercube;
+use super::space::Space;
 use super::{hash_hex, Model, SweepPlan, SweptValue, MAX_INSTANCES};
 use crate::engine::{EngineChoice, Precision};
 use crate::params::ParamsBuilder;
@@ -113,14 +115,14 @@ impl Planner<'_> {
             .as_ref()
             .map(|c| *c.get_ref())
             .unwrap_or_default();
-        if combine != Combine::Lhs {
+        if !combine.is_sampled() {
             for (name, v) in [("samples", &spec.samples), ("seed", &spec.seed)] {
                 if let Some(v) = v {
                     return Err(self.invalid(
                         self.line(v),
                         name,
                         v.get_ref(),
-                        "is only for combine = \"lhs\"",
+                        "is only for combine = \"lhs\", \"saltelli\" or \"morris\"",
                     ));
                 }
             }
@@ -165,7 +167,9 @@ impl Planner<'_> {
         let space = match combine {
             Combine::Product => self.product(&axes)?,
             Combine::Zip => self.zip(&axes)?,
-            Combine::Lhs => self.lhs(&spec, &axes)?,
+            Combine::Lhs | Combine::Saltelli | Combine::Morris => {
+                self.sampled(&spec, &axes, combine)?
+            }
         };
         let first = space.values(0);
         let nonlinear = models
@@ -462,7 +466,7 @@ impl Planner<'_> {
                     a.line,
                     &a.key,
                     format!("range = {{ min = {}, max = {} }}", r.min, r.max),
-                    format!("a range axis needs combine = \"lhs\" (this sweep combines by \"{}\"): give values, linspace or logspace", combine.name()),
+                    format!("a range axis needs combine = \"lhs\", \"saltelli\" or \"morris\" (this sweep combines by \"{}\"): give values, linspace or logspace", combine.name()),
                 )),
             })
             .collect()
@@ -509,14 +513,21 @@ impl Planner<'_> {
         Ok(Space::Zip(lists.into_iter().map(<[_]>::to_vec).collect()))
     }
 
-    fn lhs(&self, spec: &SweepSpec, axes: &[RawAxis]) -> Result<Space, SweepError> {
+    /// The space of a sampled combination (`lhs`, `saltelli`, `morris`).
+    fn sampled(
+        &self,
+        spec: &SweepSpec,
+        axes: &[RawAxis],
+        combine: Combine,
+    ) -> Result<Space, SweepError> {
+        let name = combine.name();
         let samples = match &spec.samples {
             None => {
                 return Err(self.invalid(
                     None,
                     "samples",
                     "(missing)",
-                    "combine = \"lhs\" needs `samples` (≥ 1)",
+                    format!("combine = \"{name}\" needs `samples` (≥ 1)"),
                 ))
             }
             Some(s) if *s.get_ref() < 1 || *s.get_ref() as u64 > MAX_INSTANCES => {
@@ -539,12 +550,30 @@ impl Planner<'_> {
                         a.line,
                         &a.key,
                         "(list)",
-                        "combine = \"lhs\" needs every axis as a `range = { min, max }`",
+                        format!(
+                            "combine = \"{name}\" needs every axis as a `range = {{ min, max }}`"
+                        ),
                     ))
                 }
             }
         }
-        Ok(Space::Lhs(LatinHypercube::new(ranges, samples, seed)))
+        let space = match combine {
+            Combine::Saltelli => Space::Saltelli(Saltelli::new(&ranges, samples, seed)),
+            Combine::Morris => Space::Morris(Morris::new(&ranges, samples, seed)),
+            _ => Space::Lhs(LatinHypercube::new(ranges, samples, seed)),
+        };
+        if space.len() > MAX_INSTANCES {
+            return Err(self.invalid(
+                spec.samples.as_ref().and_then(|s| self.line(s)),
+                "samples",
+                samples,
+                format!(
+                    "combine = \"{name}\" makes {} runs of it, more than {MAX_INSTANCES}",
+                    space.len()
+                ),
+            ));
+        }
+        Ok(space)
     }
 }
 
