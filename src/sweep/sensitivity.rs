@@ -4,8 +4,8 @@
 //!
 //! - **Sobol indices** from Saltelli's design: the first-order index S1_i (the share of the
 //!   output's variance that factor i explains alone) by Saltelli et al. 2010,
-//!   V_i = (1/N) Σ_j f(B)_j (f(A_B^(i))_j − f(A)_j); the total index ST_i (its share with all its
-//!   interactions) by Jansen 1999, E_i = (1/2N) Σ_j (f(A)_j − f(A_B^(i))_j)²; both over the
+//!   V_i = (1/N) Σ_j (f(B)_j − m) (f(A_B^(i))_j − f(A)_j), m the mean over A and B; the total
+//!   index ST_i (its share with all its interactions) by Jansen 1999, E_i = (1/2N) Σ_j (f(A)_j − f(A_B^(i))_j)²; both over the
 //!   variance of f over A and B together. S1 ≤ ST for every factor up to sampling error;
 //!   Σ S1 = 1 for an additive model.
 //! - **Morris's elementary effects**: EE_i = ±(f(x + Δe_i) − f(x))/Δ along each trajectory, in
@@ -99,14 +99,21 @@ pub fn sobol_indices(design: &Saltelli, y: &[f64], seed: u64) -> Vec<SobolIndex>
 }
 
 /// S1 (Saltelli 2010) and ST (Jansen) of one factor over the base samples `rows`.
+///
+/// f_B enters S1 less the mean m over A and B: Σ f_B (f_ABi − f_A) and Σ (f_B − m)(f_ABi − f_A)
+/// have the same expectation (f_ABi and f_A share their distribution), but the second does not
+/// carry the output's mean into the estimator's variance: a force of 130 ± 5 N otherwise costs
+/// its S1 a 26 times wider interval. (SALib standardises the output for the same reason.)
 fn sobol_pair(a: &[f64], b: &[f64], ab: &[f64], rows: &[usize]) -> (f64, f64) {
     let n = rows.len() as f64;
-    let variance = {
-        let both = rows.iter().flat_map(|&j| [a[j], b[j]]);
-        let mean = both.clone().sum::<f64>() / (2.0 * n);
-        both.map(|v| (v - mean) * (v - mean)).sum::<f64>() / (2.0 * n)
-    };
-    let first: f64 = rows.iter().map(|&j| b[j] * (ab[j] - a[j])).sum::<f64>() / n;
+    let both = rows.iter().flat_map(|&j| [a[j], b[j]]);
+    let mean = both.clone().sum::<f64>() / (2.0 * n);
+    let variance = both.map(|v| (v - mean) * (v - mean)).sum::<f64>() / (2.0 * n);
+    let first: f64 = rows
+        .iter()
+        .map(|&j| (b[j] - mean) * (ab[j] - a[j]))
+        .sum::<f64>()
+        / n;
     let total: f64 = rows
         .iter()
         .map(|&j| (a[j] - ab[j]) * (a[j] - ab[j]))
@@ -439,7 +446,8 @@ impl Analysis {
                 }
             }
         }
-        s
+        // The last column's padding is not kept.
+        s.lines().map(|l| format!("{}\n", l.trim_end())).collect()
     }
 
     /// `{output: {factor: {"S1", "S1_conf", "ST", "ST_conf"} (or "mu_star", "mu_star_conf",

@@ -60,6 +60,8 @@ fn draw_panel(
         .flat_map(|&(v, c)| [v - c.max(0.0), v + c.max(0.0)]);
     let (lo, hi) = ends.fold((0.0f64, 0.0f64), |(a, b), v| (a.min(v), b.max(v)));
     let hi = if hi - lo < 1e-12 { lo + 1.0 } else { hi };
+    // Room on the right for the legend, clear of the longest bar.
+    let hi = if text { hi + 0.3 * (hi - lo) } else { hi };
     let label_width = panel
         .factors
         .iter()
@@ -144,7 +146,7 @@ fn draw_panel(
     if text {
         chart
             .configure_series_labels()
-            .position(SeriesLabelPosition::LowerRight)
+            .position(SeriesLabelPosition::UpperRight)
             .background_style(WHITE.mix(0.85))
             .border_style(BLACK)
             .label_font(("sans-serif", 15))
