@@ -5,6 +5,7 @@
 mod bench;
 mod catenary;
 mod converge;
+mod fit;
 mod gpu;
 mod hunt;
 mod keys;
@@ -80,6 +81,9 @@ pub enum Command {
     /// Which of a sweep's range axes drive an output: Sobol indices (Saltelli's design) or
     /// Morris's elementary effects, run on the engine into Parquet.
     Sensitivity(sensitivity::SensitivityArgs),
+    /// The free parameters that reproduce measured statistics (a line test): a seeded global
+    /// stage and CMA-ES, each batch one engine call; the best as a parameter file.
+    Fit(fit::FitArgs),
     /// Every key a parameter file accepts, with its unit, default and meaning.
     Keys(keys::KeysArgs),
 }
@@ -97,6 +101,7 @@ impl Command {
             Command::Report(a) => sweep::report(a),
             Command::Hunt(a) => hunt::hunt(a),
             Command::Sensitivity(a) => sensitivity::sensitivity(a),
+            Command::Fit(a) => fit::fit_command(a),
             Command::Catenary(a) => catenary::catenary(a),
             Command::Adapters => gpu::adapters(),
             Command::Bench(a) => bench::bench(a),

@@ -10,6 +10,7 @@
 //! key, and the value.
 
 pub mod converge;
+pub mod fit;
 pub mod hunt;
 pub mod plan;
 pub mod run;

@@ -7,6 +7,7 @@ mod common;
 mod converge;
 mod engine_cpu;
 mod excitation_mass;
+mod fit;
 mod frame;
 mod gpu_models;
 mod gpu_parity;

@@ -24,6 +24,11 @@ fn shipped_sweeps() -> Vec<PathBuf> {
         .map(|e| e.unwrap().path())
         .filter(|p| p.extension().is_some_and(|e| e == "toml"))
         .filter(|p| p.file_name().is_some_and(|n| n != "collector.toml"))
+        // Fit files (`pantosweep fit`, tests/it/fit.rs) are not sweeps.
+        .filter(|p| {
+            p.file_name()
+                .is_some_and(|n| !n.to_string_lossy().starts_with("fit-"))
+        })
         .collect();
     files.sort();
     files

@@ -1,0 +1,293 @@
+//! `fit`: the search on test functions with known minima (src/sweep/fit/search.rs), and the
+//! command recovering the parameters that made its targets, end to end on the CPU engine.
+
+use crate::common::{pantosweep, scratch, simulate_json};
+use pantosweep::sweep::fit::search::{minimise, Stage};
+
+#[test]
+fn the_search_finds_the_minima_of_rosenbrock_and_rastrigin() {
+    // Rosenbrock on [−2, 2]²: its minimum 0 at (1, 1), in a long curved valley.
+    let mut rosenbrock = |points: &[Vec<f64>], _: Stage, _: u64| -> Vec<f64> {
+        points
+            .iter()
+            .map(|u| {
+                let (x, y) = (-2.0 + 4.0 * u[0], -2.0 + 4.0 * u[1]);
+                (1.0 - x).powi(2) + 100.0 * (y - x * x).powi(2)
+            })
+            .collect()
+    };
+    let found = minimise(2, 3000, 200, 1, &mut rosenbrock);
+    let best = found.best();
+    println!(
+        "Rosenbrock: {:.3e} at {:?} after {} evaluations (converged: {})",
+        best.objective,
+        best.point,
+        found.evaluations.len(),
+        found.converged
+    );
+    assert!(best.objective < 1e-10, "{}", best.objective);
+    for u in &best.point {
+        assert!((u - 0.75).abs() < 1e-5, "{:?}", best.point);
+    }
+    assert!(found.evaluations.len() <= 3000);
+
+    // Rastrigin on [−5.12, 5.12]³: 10³ local minima around the global one, 0 at the origin.
+    let mut rastrigin = |points: &[Vec<f64>], _: Stage, _: u64| -> Vec<f64> {
+        points
+            .iter()
+            .map(|u| {
+                u.iter()
+                    .map(|&v| {
+                        let x = -5.12 + 10.24 * v;
+                        x * x - 10.0 * (std::f64::consts::TAU * x).cos() + 10.0
+                    })
+                    .sum()
+            })
+            .collect()
+    };
+    let found = minimise(3, 6000, 2000, 7, &mut rastrigin);
+    let best = found.best();
+    println!("Rastrigin: {:.3e} at {:?}", best.objective, best.point);
+    assert!(best.objective < 1e-8, "{}", best.objective);
+    // The global stage is a hypercube of the count asked for, then CMA-ES generations.
+    assert_eq!(
+        found
+            .evaluations
+            .iter()
+            .filter(|e| e.stage == Stage::Global)
+            .count(),
+        2000
+    );
+}
+
+/// The 2-DOF collector on the stiffness rail, 3 s runs: targets made by the true parameters
+/// (static force 65 N, K_max 1.4e5 N/m) at two speeds.
+fn fit_file(dir: &std::path::Path, targets: &[(f64, &str, f64)]) -> std::path::PathBuf {
+    let mut text = String::from(
+        "base = \"builtin\"\nbudget = 400\nseed = 4\n[set]\n\"simulation.duration\" = 3.0\n\
+         \"simulation.skip\" = 0.5\n\
+         [[free]]\nkey = \"pantograph.static_force\"\nmin = 40.0\nmax = 90.0\n\
+         [[free]]\nkey = \"catenary.k_max\"\nmin = 1.25e5\nmax = 1.8e5\nscale = \"log\"\n",
+    );
+    for (speed, statistic, value) in targets {
+        text.push_str(&format!(
+            "[[target]]\nspeed_kmh = {speed}\nstatistic = \"{statistic}\"\nvalue = {value:e}\n"
+        ));
+    }
+    let path = dir.join("fit.toml");
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+fn truth(speed: f64) -> serde_json::Value {
+    simulate_json(&[
+        "--set",
+        "pantograph.static_force=65",
+        "--set",
+        "catenary.k_max=1.4e5",
+        "--set",
+        "simulation.duration=3",
+        "--set",
+        "simulation.skip=0.5",
+        "--speed-kmh",
+        &speed.to_string(),
+        "--engine",
+        "cpu",
+    ])
+}
+
+#[test]
+fn a_fit_recovers_the_parameters_that_made_its_targets() {
+    let dir = scratch("fit");
+    let (slow, fast) = (truth(40.0), truth(60.0));
+    let num = |v: &serde_json::Value, k: &str| v[k].as_f64().unwrap();
+    let file = fit_file(
+        &dir,
+        &[
+            (40.0, "mean_n", num(&slow, "mean_n")),
+            (40.0, "std_n", num(&slow, "std_n")),
+            (60.0, "std_n", num(&fast, "std_n")),
+        ],
+    );
+    let out = dir.join("fit.parquet");
+    let best = dir.join("best.toml");
+    let png = dir.join("fit.png");
+    let run = pantosweep(
+        &[
+            "fit",
+            file.to_str().unwrap(),
+            "--engine",
+            "cpu",
+            "--out",
+            out.to_str().unwrap(),
+            "--params-out",
+            best.to_str().unwrap(),
+            "--plot",
+            png.to_str().unwrap(),
+            "--json",
+        ],
+        &[],
+    );
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert!(run.status.success(), "{stderr}");
+    let json: serde_json::Value = serde_json::from_slice(&run.stdout).unwrap();
+    println!("{json}");
+    let found = |k: &str| json["best"][k].as_f64().unwrap();
+    assert!(
+        (found("pantograph.static_force") / 65.0 - 1.0).abs() < 1e-3,
+        "{json}"
+    );
+    assert!(
+        (found("catenary.k_max") / 1.4e5 - 1.0).abs() < 1e-3,
+        "{json}"
+    );
+    assert!(json["objective"].as_f64().unwrap() < 1e-8, "{json}");
+    assert!(json["warning"].is_null(), "{json}");
+    for t in json["targets"].as_array().unwrap() {
+        assert!(t["residual"].as_f64().unwrap().abs() < 1e-4, "{t}");
+    }
+    // A 1 % error in every target moves the fitted force by a fraction of a newton.
+    let sigma = json["uncertainty"]["pantograph.static_force"]
+        .as_f64()
+        .unwrap();
+    assert!(sigma > 0.0 && sigma < 2.0, "{json}");
+
+    // Every evaluation, the Jacobian's last, within the budget plus the Jacobian's 2D runs.
+    let n = json["evaluations"].as_u64().unwrap() as usize;
+    assert!(n <= 400 + 4, "{n}");
+    use polars::prelude::{ParquetReader, SerReader};
+    let df = ParquetReader::new(std::fs::File::open(&out).unwrap())
+        .finish()
+        .unwrap();
+    assert_eq!(df.height(), n);
+    for column in ["stage", "objective", "catenary.k_max", "std_n@60"] {
+        assert!(
+            df.column(column).is_ok(),
+            "{column} in {:?}",
+            df.get_column_names()
+        );
+    }
+    assert!(std::fs::read(&png).unwrap().starts_with(b"\x89PNG"));
+
+    // The best file runs in simulate and gives the fitted statistics.
+    let again = simulate_json(&[
+        "--params",
+        best.to_str().unwrap(),
+        "--speed-kmh",
+        "60",
+        "--engine",
+        "cpu",
+    ]);
+    let want = json["targets"][2]["model"].as_f64().unwrap();
+    assert!(
+        (num(&again, "std_n") / want - 1.0).abs() < 1e-9,
+        "{again} vs {want}"
+    );
+}
+
+#[test]
+fn a_fit_with_fewer_targets_than_free_keys_says_it_is_not_identifiable() {
+    let dir = scratch("fit-unidentifiable");
+    let file = fit_file(&dir, &[(40.0, "std_n", num_std())]);
+    let run = pantosweep(
+        &[
+            "fit",
+            file.to_str().unwrap(),
+            "--engine",
+            "cpu",
+            "--out",
+            dir.join("f.parquet").to_str().unwrap(),
+        ],
+        &[],
+    );
+    let text = String::from_utf8_lossy(&run.stdout);
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    assert!(
+        text.contains("not identifiable: 1 target(s) for 2 free keys"),
+        "{text}"
+    );
+    assert!(text.contains("std_n@40"), "{text}");
+}
+
+fn num_std() -> f64 {
+    truth(40.0)["std_n"].as_f64().unwrap()
+}
+
+#[test]
+fn bad_fit_files_exit_2_naming_the_file_the_key_and_the_value() {
+    let dir = scratch("fit-bad");
+    let good = std::fs::read_to_string(fit_file(&dir, &[(40.0, "std_n", 15.0)])).unwrap();
+    let cases = [
+        (
+            good.replace("statistic = \"std_n\"", "statistic = \"sigma\""),
+            "target 1 statistic",
+        ),
+        (
+            good.replace("min = 1.25e5", "min = -1.0"),
+            "scale = \"log\" needs min > 0",
+        ),
+        (
+            good.replace("budget = 400", "budget = 12"),
+            "need a budget of at least 30",
+        ),
+        (
+            good.replace(
+                "pantograph.static_force\"\nmin",
+                "pantograph.static_forces\"\nmin",
+            ),
+            "pantograph.static_forces",
+        ),
+        (
+            good.replace("value = 1.5e1", "value = 0.0"),
+            "give a finite value ≠ 0",
+        ),
+        (good.replace("seed = 4", "seed = 4\nbudjet = 3"), "budjet"),
+    ];
+    for (text, want) in cases {
+        let file = dir.join("bad.toml");
+        std::fs::write(&file, &text).unwrap();
+        let out = dir.join("never.parquet");
+        let run = pantosweep(
+            &[
+                "fit",
+                file.to_str().unwrap(),
+                "--engine",
+                "cpu",
+                "--out",
+                out.to_str().unwrap(),
+            ],
+            &[],
+        );
+        let stderr = String::from_utf8_lossy(&run.stderr);
+        assert_eq!(run.status.code(), Some(2), "{want}: {stderr}");
+        assert!(stderr.contains(want), "{want}: {stderr}");
+        assert!(stderr.contains("bad.toml"), "names the file: {stderr}");
+        assert!(!out.exists());
+    }
+}
+
+#[test]
+fn the_shipped_fit_files_check() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("sweeps");
+    let mut checked = 0;
+    for entry in std::fs::read_dir(&dir).unwrap() {
+        let path = entry.unwrap().path();
+        if !path
+            .file_name()
+            .unwrap()
+            .to_string_lossy()
+            .starts_with("fit-")
+        {
+            continue;
+        }
+        let problem = pantosweep::sweep::fit::FitProblem::from_file(&path)
+            .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        assert!(!problem.free.is_empty() && !problem.targets.is_empty());
+        checked += 1;
+    }
+    assert!(checked >= 1, "a shipped fit file in {}", dir.display());
+}
