@@ -109,7 +109,7 @@ impl FitOutcome {
     }
 
     /// Every evaluation as a table: `evaluation`, `stage` (`global`, `cmaes`, `jacobian`),
-    /// `generation`, each free key, each target's model value (named by [`Target::label`]) and
+    /// `generation`, each free key, each target's model value (named by [`super::Target::label`]) and
     /// `objective`.
     pub fn evaluations_frame(
         &self,
