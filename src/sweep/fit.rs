@@ -175,12 +175,10 @@ impl FitProblem {
             value,
             reason,
         };
-        let spec: FitSpec = toml::from_str(&text).map_err(|e| SweepError::Invalid {
+        let spec: FitSpec = toml::from_str(&text).map_err(|e| SweepError::Parse {
             file: path.to_path_buf(),
             line: e.span().map(|s| text[..s.start].lines().count().max(1)),
-            key: "(file)".into(),
-            value: String::new(),
-            reason: e.message().to_string(),
+            message: format!("not a fit file: {}", e.message()),
         })?;
         let dir = path.parent().unwrap_or(Path::new("."));
         let base_file = match spec.base.as_deref() {

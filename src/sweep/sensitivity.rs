@@ -258,13 +258,12 @@ pub fn analyse(
     source: &std::path::Path,
 ) -> Result<Analysis, SweepError> {
     let model = plan.models[0];
-    let incomplete = |why: String| SweepError::Invalid {
+    let incomplete = |why: String| SweepError::Parse {
         file: source.to_path_buf(),
         line: None,
-        key: "instance_id".into(),
-        value: String::new(),
-        reason: why,
+        message: why,
     };
+
     let (method, samples, runs) = match (plan.saltelli(), plan.morris()) {
         (Some(d), _) => (Method::Sobol, d.samples(), d.len()),
         (_, Some(d)) => (Method::Morris, d.trajectories(), d.len()),
