@@ -75,6 +75,14 @@ pub fn fit_command(args: FitArgs) -> Result<()> {
     if tty {
         eprintln!();
     }
+    if !outcome.objective.is_finite() {
+        return Err(InputError(format!(
+            "{}: no parameter set in the free keys' box could be evaluated (each failed to \
+             build against the base, or diverged): nothing written",
+            args.fit.display()
+        ))
+        .into());
+    }
     let mut df = outcome.evaluations_frame(&problem)?;
     let metadata = BTreeMap::from([
         (

@@ -28,7 +28,8 @@
 //! does not build (a relation between keys broken) scores +∞ and is recorded as such. At the
 //! best point the residuals' Jacobian in the box's coordinates (central differences, one
 //! more batch) gives each free value's standard deviation per 1 % of uncertainty in every
-//! target, σ = 0.01·√diag((JᵀJ)⁻¹) mapped to the key's unit; where JᵀJ is singular or nearly
+//! target, 10⁻⁴ (JᵀJ)⁻¹ (JᵀW²J) (JᵀJ)⁻¹ (W the weights; σ = 0.01·√diag((JᵀJ)⁻¹) when every
+//! weight is 1) mapped to the key's unit; where JᵀJ is singular or nearly
 //! so (fewer targets than free keys, or targets blind to a key), the fit is not identifiable
 //! and says which key is least determined.
 
@@ -45,6 +46,9 @@ use search::{Evaluation, Stage};
 use serde::Deserialize;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
+
+/// The most evaluations a fit may ask for.
+pub const MAX_BUDGET: u64 = 1_000_000;
 
 /// The fit file as written.
 #[derive(Debug, Clone, Deserialize)]
@@ -190,10 +194,12 @@ impl FitProblem {
             Some(p) => ParamsBuilder::from_file(p)?,
         };
         let origin = format!("{} [set]", path.display());
-        let mut set = Vec::new();
+        let mut lines = Vec::new();
         for (k, v) in &spec.set {
-            flatten(k, v, &mut set);
+            crate::sweep::spec::flatten_set(k, v, None, &mut lines);
         }
+        let mut set: Vec<(String, toml::Value)> =
+            lines.into_iter().map(|(k, v, _)| (k, v)).collect();
         for (key, value) in &mut set {
             *value = crate::params::relative_to(dir, key, value.clone());
             base.set(key, value.clone(), &origin)?;
@@ -320,6 +326,13 @@ impl FitProblem {
         }
         let d = free.len() as u64;
         let least = 10 * (d + 1);
+        if spec.budget > MAX_BUDGET {
+            return Err(invalid(
+                "budget",
+                spec.budget.to_string(),
+                format!("must be at most {MAX_BUDGET}"),
+            ));
+        }
         if spec.budget < least {
             return Err(invalid(
                 "budget",
@@ -434,8 +447,10 @@ impl FitProblem {
                             return f64::NAN;
                         };
                         let rows = RunSummary::per_collector(t.model.name(), t.speed_kmh, r, &[]);
+                        // A diverged run's statistics are not the model's: no value.
                         let y = rows
                             .get(t.collector)
+                            .filter(|s| s.status == "ok")
                             .and_then(|s| s.number(&t.statistic))
                             .unwrap_or(f64::NAN);
                         t.weight * (y - t.value) / t.value
@@ -492,18 +507,6 @@ impl FitProblem {
     }
 }
 
-/// `[set]`'s nested tables as dotted keys.
-fn flatten(prefix: &str, v: &toml::Value, out: &mut Vec<(String, toml::Value)>) {
-    match v {
-        toml::Value::Table(t) => {
-            for (k, v) in t {
-                flatten(&format!("{prefix}.{k}"), v, out);
-            }
-        }
-        other => out.push((prefix.to_string(), other.clone())),
-    }
-}
-
 /// One evaluation of the fit, with each target's model value.
 #[derive(Debug, Clone)]
 pub struct FitEvaluation {
@@ -546,6 +549,11 @@ pub fn fit(
     let mut values: Vec<Vec<f64>> = Vec::new();
     let mut best_so_far = f64::INFINITY;
     let mut objective = |points: &[Vec<f64>], _: Stage, _: u64| -> Vec<f64> {
+        if error.is_some() {
+            // The engine failed: spend the rest of the budget without it; the error is returned.
+            values.extend(points.iter().map(|_| vec![f64::NAN; problem.targets.len()]));
+            return vec![f64::NAN; points.len()];
+        }
         let residuals = match problem.residuals(points, engine, precision) {
             Ok(r) => r,
             Err(e) => {
@@ -683,9 +691,17 @@ fn uncertainty(
             evaluated,
         ));
     }
+    // A relative error ε_t in target t moves its weighted residual by −w_t ε_t, so the fitted
+    // point moves by (JᵀJ)⁻¹ Jᵀ W ε: with every ε_t of standard deviation 0.01, its covariance
+    // is 10⁻⁴ (JᵀJ)⁻¹ (Jᵀ W² J) (JᵀJ)⁻¹ (10⁻⁴ (JᵀJ)⁻¹ when every weight is 1).
     let inverse = jtj.try_inverse().expect("positive definite");
+    let w2 = DMatrix::from_diagonal(&nalgebra::DVector::from_iterator(
+        m,
+        problem.targets.iter().map(|t| t.weight * t.weight),
+    ));
+    let covariance = &inverse * (j.transpose() * w2 * &j) * &inverse * 1e-4;
     let sigma = (0..d)
-        .map(|i| 0.01 * inverse[(i, i)].sqrt() * problem.free[i].slope(u[i]).abs())
+        .map(|i| covariance[(i, i)].sqrt() * problem.free[i].slope(u[i]).abs())
         .collect();
     Ok((Some(sigma), None, evaluated))
 }

@@ -15,7 +15,8 @@
 //!
 //! Confidence intervals are the half-widths of 95 % normal intervals, 1.96 times the standard
 //! deviation of the index over bootstrap resamples of the base samples (or trajectories), as
-//! SALib gives them. The resamples are drawn from a seeded [`SplitMix64`] stream, so a result is
+//! SALib gives them (a resample without variance, possible for a near-constant output at small
+//! N, is left out). The resamples are drawn from a seeded [`SplitMix64`] stream, so a result is
 //! the same on every run.
 
 use crate::output::parquet::ResultTable;
@@ -90,9 +91,9 @@ pub fn sobol_indices(design: &Saltelli, y: &[f64], seed: u64) -> Vec<SobolIndex>
             let boot: Vec<(f64, f64)> = draws.iter().map(|r| sobol_pair(&a, &b, &ab, r)).collect();
             SobolIndex {
                 s1,
-                s1_conf: Z95 * std_dev(boot.iter().map(|p| p.0)),
+                s1_conf: Z95 * std_dev(boot.iter().map(|p| p.0).filter(|v| v.is_finite())),
                 st,
-                st_conf: Z95 * std_dev(boot.iter().map(|p| p.1)),
+                st_conf: Z95 * std_dev(boot.iter().map(|p| p.1).filter(|v| v.is_finite())),
             }
         })
         .collect()
@@ -303,9 +304,13 @@ pub fn analyse(
     let outputs = outputs
         .iter()
         .map(|name| {
+            // A diverged run's statistics are not the model's: they count as no value.
             let y: Vec<f64> = summaries
                 .iter()
-                .map(|s| s.number(name).expect("outputs are numeric columns"))
+                .map(|s| match s.status.as_str() {
+                    "ok" => s.number(name).expect("outputs are numeric columns"),
+                    _ => f64::NAN,
+                })
                 .collect();
             let unit = SUMMARY_COLUMNS
                 .iter()
@@ -343,7 +348,7 @@ fn output_indices(plan: &SweepPlan, name: &str, unit: &'static str, y: &[f64]) -
     };
     if bad > 0 {
         out.note = Some(format!(
-            "{bad} of {} runs have no value (diverged): no indices",
+            "{bad} of {} runs have no value (diverged, or a null of this column): no indices",
             y.len()
         ));
     } else if plan.saltelli().is_some() && variance == 0.0 {

@@ -1,5 +1,6 @@
 //! The sweep file as the user wrote it: [`SweepSpec`], deserialised with serde and nothing
-//! else. [`crate::sweep::plan::SweepPlan`] validates and plans it.
+//! else, and the flattening of a `[set]` table that fit files share
+//! ([`crate::sweep::fit`]). [`crate::sweep::plan::SweepPlan`] validates and plans it.
 //!
 //! ```toml
 //! base = "collector.toml"        # parameter file, relative to this file; absent: built-in defaults
@@ -184,4 +185,22 @@ impl SweepSpec {
 
 pub(crate) fn one_line(s: &str) -> String {
     s.split_whitespace().collect::<Vec<_>>().join(" ")
+}
+
+/// Flattens a `[set]` table (of a sweep or a fit file): nested tables become dotted keys, each
+/// with the line it came from.
+pub(crate) fn flatten_set(
+    prefix: &str,
+    v: &toml::Value,
+    line: Option<usize>,
+    out: &mut Vec<(String, toml::Value, Option<usize>)>,
+) {
+    match v {
+        toml::Value::Table(t) => {
+            for (k, v) in t {
+                flatten_set(&format!("{prefix}.{k}"), v, line, out);
+            }
+        }
+        other => out.push((prefix.to_string(), other.clone(), line)),
+    }
 }

@@ -152,6 +152,40 @@ fn a_fit_recovers_the_parameters_that_made_its_targets() {
         .unwrap();
     assert!(sigma > 0.0 && sigma < 2.0, "{json}");
 
+    // Weights of 2 on every target scale the objective by 4 (the search takes the same steps)
+    // and leave the uncertainty per 1 % in the targets as it was.
+    let text = std::fs::read_to_string(&file).unwrap();
+    std::fs::write(
+        &file,
+        text.replace("[[target]]\n", "[[target]]\nweight = 2.0\n"),
+    )
+    .unwrap();
+    let weighted = pantosweep(
+        &[
+            "fit",
+            file.to_str().unwrap(),
+            "--engine",
+            "cpu",
+            "--out",
+            dir.join("w.parquet").to_str().unwrap(),
+            "--params-out",
+            dir.join("w.toml").to_str().unwrap(),
+            "--json",
+        ],
+        &[],
+    );
+    assert!(
+        weighted.status.success(),
+        "{}",
+        String::from_utf8_lossy(&weighted.stderr)
+    );
+    let w: serde_json::Value = serde_json::from_slice(&weighted.stdout).unwrap();
+    assert_eq!(w["best"], json["best"], "{w}");
+    let w_sigma = w["uncertainty"]["pantograph.static_force"]
+        .as_f64()
+        .unwrap();
+    assert!((w_sigma / sigma - 1.0).abs() < 1e-9, "{w_sigma} vs {sigma}");
+
     // Every evaluation, the Jacobian's last, within the budget plus the Jacobian's 2D runs.
     let n = json["evaluations"].as_u64().unwrap() as usize;
     assert!(n <= 400 + 4, "{n}");

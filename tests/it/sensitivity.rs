@@ -320,7 +320,12 @@ fn bad_sensitivity_requests_exit_2_naming_the_fault_and_write_nothing() {
     )
     .unwrap();
     let out = dir.join("never.parquet");
-    let cases: [(&std::path::Path, &[&str], &str); 5] = [
+    let cases: [(&std::path::Path, &[&str], &str); 6] = [
+        (
+            &sweep,
+            &["--samples", "100000000000"],
+            "`samples` = 100000000000: saltelli over 3 factors would make more than",
+        ),
         (
             &sweep,
             &["--samples", "1"],

@@ -330,6 +330,27 @@ impl SweepPlan {
             ));
         };
         let ranges = ranges.to_vec();
+        let per_sample = match combine {
+            Combine::Saltelli => ranges.len() as u64 + 2,
+            Combine::Morris => ranges.len() as u64 + 1,
+            _ => 1,
+        };
+        if samples
+            .checked_mul(per_sample)
+            .is_none_or(|n| n > MAX_INSTANCES)
+        {
+            return Err(SweepError::Invalid {
+                file: self.source.clone(),
+                line: None,
+                key: "samples".into(),
+                value: samples.to_string(),
+                reason: format!(
+                    "{} over {} factors would make more than {MAX_INSTANCES} runs",
+                    combine.name(),
+                    ranges.len()
+                ),
+            });
+        }
         let space = match combine {
             Combine::Lhs => {
                 Space::Lhs(sampling::LatinHypercube::new(ranges.clone(), samples, seed))
@@ -338,16 +359,6 @@ impl SweepPlan {
             Combine::Morris => Space::Morris(Morris::new(&ranges, samples, seed)),
             Combine::Product | Combine::Zip => unreachable!("a sampled combination"),
         };
-        if space.len() > MAX_INSTANCES {
-            return Err(invalid(
-                format!("{:?}", combine.name()),
-                format!(
-                    "{samples} samples over {} factors make {} runs, more than {MAX_INSTANCES}",
-                    ranges.len(),
-                    space.len()
-                ),
-            ));
-        }
         let mut plan = self.clone();
         plan.space = space;
         plan.combine = combine;

@@ -10,7 +10,9 @@ use super::space::Space;
 use super::{hash_hex, Model, SweepPlan, SweptValue, MAX_INSTANCES};
 use crate::engine::{EngineChoice, Precision};
 use crate::params::ParamsBuilder;
-use crate::sweep::spec::{AxisBody, Combine, Range, Spaced, SweepSpec, DEFAULT_CHUNK_SIZE};
+use crate::sweep::spec::{
+    flatten_set, AxisBody, Combine, Range, Spaced, SweepSpec, DEFAULT_CHUNK_SIZE,
+};
 use crate::sweep::{line_of, SweepError};
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
@@ -147,7 +149,7 @@ impl Planner<'_> {
         }
         let mut sets = Vec::new();
         for (k, v) in &spec.set {
-            flatten(k, v.get_ref(), self.line(v), &mut sets);
+            flatten_set(k, v.get_ref(), self.line(v), &mut sets);
         }
         for (key, value, line) in sets {
             if !fixed.insert(key.clone()) {
@@ -597,23 +599,6 @@ fn spaced(start: f64, stop: f64, n: usize) -> Vec<f64> {
 /// `x` rounded to 12 significant digits.
 fn tidy(x: f64) -> f64 {
     format!("{x:.11e}").parse().unwrap_or(x)
-}
-
-/// Flattens `[set]`: nested tables become dotted keys.
-fn flatten(
-    prefix: &str,
-    v: &toml::Value,
-    line: Option<usize>,
-    out: &mut Vec<(String, toml::Value, Option<usize>)>,
-) {
-    match v {
-        toml::Value::Table(t) => {
-            for (k, v) in t {
-                flatten(&format!("{prefix}.{k}"), v, line, out);
-            }
-        }
-        other => out.push((prefix.to_string(), other.clone(), line)),
-    }
 }
 
 /// Flattens `[axes]`: a table whose keys are axis fields is an axis body; other tables are
