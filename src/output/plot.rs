@@ -8,6 +8,9 @@
 //! - `std_heatmap_<model>.png`: σ over the first two swept axes (the largest σ over any further
 //!   axes), when the plan sweeps at least two axes on a grid.
 //!
+//! A sampled plan (`lhs`, `saltelli`, `morris`) has no values in common: `std_by_<axis>.png`,
+//! σ's mean in the report's bins of each axis, takes the place of all these.
+//!
 //! A train's collectors behind the leading one are series of their own, as models are
 //! (`linear #1`; `<model>` is then `linear-1` in a file name).
 //!
@@ -137,6 +140,60 @@ const DESIGN_PANELS: [Panel; 3] = [
     ("F_max, N", |s| s.max_n),
     ("loss of contact, %", |s| s.contact_loss_pct),
 ];
+
+/// A sampled plan's figures: for each axis, `std_by_<axis>.png`, σ's mean in each of the
+/// report's equal bins of the axis' range against the bin's centre, one line per model (the
+/// leading collector's rows that ran). Its instances share no values, so the figures against
+/// speed and the heat maps are left out, and said so.
+fn plot_sampled(
+    table: &ResultTable,
+    dir: &Path,
+    mut out: PlotOutcome,
+) -> Result<PlotOutcome, OutputError> {
+    use super::report::sampled::{binned_means, BINS};
+    let text = out.font.is_some();
+    for (j, axis) in table.axes.iter().enumerate() {
+        let mut lines = Vec::new();
+        for model in models(table) {
+            let rows: Vec<_> = table
+                .rows
+                .iter()
+                .filter(|r| r.summary.model == model && r.summary.collector == 0)
+                .filter(|r| r.summary.status == "ok")
+                .collect();
+            let x: Vec<f64> = rows.iter().map(|r| r.values[j].as_f64()).collect();
+            let y: Vec<f64> = rows.iter().map(|r| r.summary.std_n).collect();
+            let (lo, hi) = x
+                .iter()
+                .filter(|v| v.is_finite())
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
+                    (a.min(v), b.max(v))
+                });
+            let width = (hi - lo) / BINS as f64;
+            let points = binned_means(&x, &y)
+                .iter()
+                .enumerate()
+                .filter_map(|(k, m)| m.map(|m| (lo + (k as f64 + 0.5) * width, m)))
+                .collect();
+            lines.push(Line::new(format!("{model}: mean σ in the bin"), points));
+        }
+        let p = dir.join(format!("std_by_{}.png", axis.replace('.', "_")));
+        line_plot(
+            &p,
+            &format!("σ by bin of {axis}"),
+            (&key_label(axis), "σ, N (mean over the bin's runs)"),
+            &lines,
+            text,
+        )?;
+        out.files.push(p);
+    }
+    out.skipped.push(
+        "the figures against speed and the heat maps: a sampled plan's instances share no \
+         values (σ by bin of each axis instead)"
+            .into(),
+    );
+    Ok(out)
+}
 
 /// `stats_vs_<axis>_<model>.png`, at one speed: σ, F_max and the loss of contact against the
 /// first numeric design axis, one line per value of the next design axis with 2 to
@@ -442,6 +499,9 @@ pub fn plot(table: &ResultTable, dir: &Path) -> Result<PlotOutcome, OutputError>
     };
     if super::report::is_hunt(table) {
         return plot_hunt(table, dir, out);
+    }
+    if super::report::sampled::is_sampled(table) {
+        return plot_sampled(table, dir, out);
     }
     let speeds: BTreeSet<u64> = table
         .rows

@@ -20,7 +20,7 @@ use crate::record::SweptValue;
 use std::fmt::Write;
 
 mod groups;
-mod sampled;
+pub mod sampled;
 
 use groups::{cmp_values, distinct_count};
 pub use groups::{groups, Group, Groups};

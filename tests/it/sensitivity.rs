@@ -401,4 +401,31 @@ fn the_report_of_a_sampled_plan_ranks_the_axes_instead_of_grouping_by_value() {
     // No table per distinct speed: the report's length does not grow with the samples.
     assert!(text.lines().count() < 25, "{text}");
     assert!(text.contains("EN 50367-style checks"), "{text}");
+
+    // Its figures: σ by bin of each axis, not lines against speeds it does not share.
+    let plots = dir.join("plots");
+    let drawn = pantosweep(
+        &[
+            "report",
+            out.to_str().unwrap(),
+            "--plot",
+            plots.to_str().unwrap(),
+        ],
+        &[],
+    );
+    let stderr = String::from_utf8_lossy(&drawn.stderr);
+    assert!(drawn.status.success(), "{stderr}");
+    for axis in ["catenary_k_max", "frame_spring_damping", "track_tolerance"] {
+        let png = plots.join(format!("std_by_{axis}.png"));
+        assert!(
+            std::fs::read(&png).unwrap().starts_with(b"\x89PNG"),
+            "{}",
+            png.display()
+        );
+    }
+    assert!(!plots.join("std_vs_speed.png").exists());
+    assert!(
+        stderr.contains("a sampled plan's instances share no values"),
+        "{stderr}"
+    );
 }
