@@ -80,15 +80,17 @@ pub fn sobol_indices(design: &Saltelli, y: &[f64], seed: u64) -> Vec<SobolIndex>
     let a = column(SaltelliMatrix::A);
     let b = column(SaltelliMatrix::B);
     let all: Vec<usize> = (0..n as usize).collect();
-    let mut rng = SplitMix64(seed);
-    let draws: Vec<Vec<usize>> = (0..RESAMPLES)
-        .map(|_| (0..n as usize).map(|_| rng.below(n) as usize).collect())
-        .collect();
+    let mut rows = Vec::with_capacity(n as usize);
     (0..design.factors())
         .map(|i| {
             let ab = column(SaltelliMatrix::AB(i));
             let (s1, st) = sobol_pair(&a, &b, &ab, &all);
-            let boot: Vec<(f64, f64)> = draws.iter().map(|r| sobol_pair(&a, &b, &ab, r)).collect();
+            let boot: Vec<(f64, f64)> = (0..RESAMPLES)
+                .map(|k| {
+                    resample(seed, n, k, &mut rows);
+                    sobol_pair(&a, &b, &ab, &rows)
+                })
+                .collect();
             SobolIndex {
                 s1,
                 s1_conf: Z95 * std_dev(boot.iter().map(|p| p.0).filter(|v| v.is_finite())),
@@ -146,10 +148,7 @@ pub fn elementary_effects(design: &Morris, y: &[f64]) -> Vec<Vec<f64>> {
 /// Morris's statistics of every factor of `design` for the output `y` (indexed by instance id).
 pub fn morris_indices(design: &Morris, y: &[f64], seed: u64) -> Vec<MorrisIndex> {
     let r = design.trajectories();
-    let mut rng = SplitMix64(seed);
-    let draws: Vec<Vec<usize>> = (0..RESAMPLES)
-        .map(|_| (0..r).map(|_| rng.below(r) as usize).collect())
-        .collect();
+    let mut rows = Vec::with_capacity(r as usize);
     elementary_effects(design, y)
         .into_iter()
         .map(|ee| {
@@ -157,17 +156,29 @@ pub fn morris_indices(design: &Morris, y: &[f64], seed: u64) -> Vec<MorrisIndex>
                 let (sum, count) = rows.fold((0.0, 0usize), |(s, c), e| (s + e.abs(), c + 1));
                 sum / count as f64
             };
-            let boot = draws
-                .iter()
-                .map(|d| mean_abs(&mut d.iter().map(|&t| ee[t])));
+            let boot: Vec<f64> = (0..RESAMPLES)
+                .map(|k| {
+                    resample(seed, r, k, &mut rows);
+                    mean_abs(&mut rows.iter().map(|&t| ee[t]))
+                })
+                .collect();
             MorrisIndex {
                 mu_star: mean_abs(&mut ee.iter().copied()),
-                mu_star_conf: Z95 * std_dev(boot),
+                mu_star_conf: Z95 * std_dev(boot.iter().copied()),
                 mu: ee.iter().sum::<f64>() / ee.len() as f64,
                 sigma: std_dev(ee.iter().copied()),
             }
         })
         .collect()
+}
+
+/// Bootstrap resample `k` of `n` rows (drawn with replacement) into `rows`: the k-th block of
+/// n draws of the stream seeded with `seed`, made when it is needed rather than all 1000 held
+/// (8 kB per base sample).
+fn resample(seed: u64, n: u64, k: usize, rows: &mut Vec<usize>) {
+    let mut rng = SplitMix64::at(seed, k as u64 * n);
+    rows.clear();
+    rows.extend((0..n).map(|_| rng.below(n) as usize));
 }
 
 /// The sample standard deviation (n − 1 in the denominator); 0 for fewer than two values.
