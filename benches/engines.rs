@@ -18,7 +18,8 @@
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use pantosweep::engine::{Engine, EngineChoice, Precision};
-use pantosweep::params::{Params, ParamsBuilder};
+use pantosweep::model::BuiltModel;
+use pantosweep::params::ParamsBuilder;
 use std::hint::black_box;
 use std::time::Duration;
 
@@ -43,7 +44,7 @@ fn sizes() -> Vec<(usize, f64)> {
 }
 
 /// N instances of the default collector at 20 + 60·i/(N−1) km/h (as `pantosweep bench`).
-fn batch(n: usize, duration: f64) -> Vec<Params> {
+fn batch(n: usize, duration: f64) -> Vec<BuiltModel> {
     let mut b = ParamsBuilder::defaults();
     let skip = b
         .build()
@@ -58,18 +59,19 @@ fn batch(n: usize, duration: f64) -> Vec<Params> {
     let base = pantosweep::model::validated(&b).expect("bench batch");
     (0..n)
         .map(|i| {
-            let mut p = base.clone();
-            p.simulation.speed_kmh = if n <= 1 {
-                20.0
-            } else {
-                20.0 + 60.0 * i as f64 / (n - 1) as f64
-            };
-            p
+            base.rebuilt(|p| {
+                p.simulation.speed_kmh = if n <= 1 {
+                    20.0
+                } else {
+                    20.0 + 60.0 * i as f64 / (n - 1) as f64
+                }
+            })
+            .expect("bench batch at its speed")
         })
         .collect()
 }
 
-fn instance_steps(params: &[Params]) -> u64 {
+fn instance_steps(params: &[BuiltModel]) -> u64 {
     params.len() as u64 * (params[0].simulation.steps() + 1)
 }
 
@@ -152,7 +154,7 @@ fn cpu_nonlinear(c: &mut Criterion) {
 /// The metro rigid-catenary case of `sweeps/metro-rigid-ocs.toml` on the dynamic rail: a 3-mass
 /// chain on a 30-span rail with 100 modes, f64, one instance per rayon task; `extra`
 /// assignments after these.
-fn dynamic_rail_batch(n: usize, spans: u32, extra: &[&str]) -> Vec<Params> {
+fn dynamic_rail_batch(n: usize, spans: u32, extra: &[&str]) -> Vec<BuiltModel> {
     let mut b = ParamsBuilder::defaults();
     let resolution = [
         "catenary.rayleigh_alpha=0.0125",
@@ -177,9 +179,8 @@ fn dynamic_rail_batch(n: usize, spans: u32, extra: &[&str]) -> Vec<Params> {
     let base = pantosweep::model::validated(&b).expect("dynamic rail bench batch");
     (0..n)
         .map(|i| {
-            let mut p = base.clone();
-            p.simulation.speed_kmh = 120.0 + 40.0 * i as f64 / n.max(2) as f64;
-            p
+            base.rebuilt(|p| p.simulation.speed_kmh = 120.0 + 40.0 * i as f64 / n.max(2) as f64)
+                .expect("dynamic rail bench batch at its speed")
         })
         .collect()
 }
@@ -189,7 +190,7 @@ fn dynamic_rail_batch(n: usize, spans: u32, extra: &[&str]) -> Vec<Params> {
 fn bench_dynamic_rail(
     group: &mut criterion::BenchmarkGroup<'_, criterion::measurement::WallTime>,
     id: impl std::fmt::Display,
-    params: &[Params],
+    params: &[BuiltModel],
 ) {
     let steps: u64 = params
         .iter()

@@ -12,10 +12,11 @@
 
 use pantosweep::engine::gpu::GpuEngine;
 use pantosweep::engine::{cpu, Precision, RunResult};
-use pantosweep::params::{Params, ParamsBuilder};
+use pantosweep::model::BuiltModel;
+use pantosweep::params::ParamsBuilder;
 use std::time::Instant;
 
-fn instances(n: usize, duration: f64) -> Vec<Params> {
+fn instances(n: usize, duration: f64) -> Vec<BuiltModel> {
     (0..n)
         .map(|i| {
             let mut b = ParamsBuilder::defaults();

@@ -10,7 +10,7 @@
 //! | layer | module | knows about |
 //! | --- | --- | --- |
 //! | parameters | [`params`] | the TOML file, units, each key's type and range: values only |
-//! | physics | [`model`] | [`model::build()`] (what the values imply: a physical rail's FE stiffness, the stability limit, the frame linkage), catenary, track excitation, bogie, pantograph (linear and multibody) |
+//! | physics | [`model`] | [`model::build()`] (a parameter set built into the [`model::BuiltModel`] the engines run: a physical rail's FE stiffness, a dynamic rail's reduction, the stability limit, the frame linkage; rails shared through a [`model::RailBank`]), catenary, track excitation, bogie, pantograph (linear and multibody) |
 //! | time stepping | [`integrate`] | the paper's explicit central-difference/Newmark scheme |
 //! | statistics | [`stats`] | contact-force statistics and spectra |
 //! | engines | [`engine`] | many instances at once: rayon SIMD lanes on the CPU, WGSL on the GPU |

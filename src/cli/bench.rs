@@ -27,6 +27,7 @@ use clap::Args;
 use pantosweep::engine::cpu::SimdLevel;
 use pantosweep::engine::{Engine, EngineChoice, Precision, RunResult};
 use pantosweep::model;
+use pantosweep::model::BuiltModel;
 use pantosweep::output::summary::RunSummary;
 use pantosweep::params::Params;
 use pantosweep::sweep::plan::Model;
@@ -113,7 +114,7 @@ pub fn bench_speed_kmh(i: usize, n: usize) -> f64 {
 }
 
 /// The batch of the module doc.
-fn batch(args: &BenchArgs) -> Result<Vec<Params>> {
+fn batch(args: &BenchArgs) -> Result<Vec<BuiltModel>> {
     if args.instances == 0 {
         return Err(InputError("--instances: must be at least 1".into()).into());
     }
@@ -131,15 +132,15 @@ fn batch(args: &BenchArgs) -> Result<Vec<Params>> {
         )?;
     }
     let base = model::validated(&base)?;
-    Ok((0..args.instances)
+    (0..args.instances)
         .map(|i| {
-            let mut p = base.clone();
-            p.simulation.speed_kmh = args
+            let speed = args
                 .speed
                 .unwrap_or_else(|| bench_speed_kmh(i, args.instances));
-            p
+            let at_speed = base.rebuilt(|p| p.simulation.speed_kmh = speed);
+            Ok(at_speed.map_err(|e| InputError(e.to_string()))?)
         })
-        .collect())
+        .collect()
 }
 
 pub fn bench(args: BenchArgs) -> Result<()> {

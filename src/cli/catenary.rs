@@ -4,7 +4,6 @@
 use super::ParamArgs;
 use anyhow::Result;
 use clap::Args;
-use pantosweep::model::catenary::Catenary;
 use pantosweep::model::rail_fem::{stiffness_profile, FemOptions};
 use pantosweep::output::write_atomically;
 use std::io::Write;
@@ -21,7 +20,7 @@ pub struct CatenaryArgs {
 
 pub fn catenary(args: CatenaryArgs) -> Result<()> {
     let p = pantosweep::model::validated(&args.params.builder()?)?;
-    let cosine = Catenary::new(&p.catenary);
+    let cosine = p.catenary();
     let Some(rail) = p.catenary.rail() else {
         println!("K_max and K_min are given (no physical rail): K(x) = K0 (1 + λ cos 2πx/L)");
         println!(

@@ -262,10 +262,10 @@ pub(crate) fn check_sweep(
     for &model in &plan.models {
         let studies: Vec<(u64, Study)> = instances
             .iter()
-            .map(|i| Ok((i.id, Study::plan(&i.params, &[], 2)?)))
+            .map(|i| Ok((i.id, Study::plan(&i.model, &[], 2)?)))
             .collect::<Result<_, pantosweep::sweep::converge::StudyError>>()
             .map_err(|e| InputError(format!("check_convergence: {e}")))?;
-        let runs: Vec<Params> = studies.iter().flat_map(|(_, s)| s.runs()).collect();
+        let runs: Vec<_> = studies.iter().flat_map(|(_, s)| s.runs()).collect();
         let results = match model {
             Model::Linear => engine.run_linear(&runs, plan.precision, &|_| {})?,
             Model::Nonlinear => cpu::run_nonlinear(&runs, &|_| {}),

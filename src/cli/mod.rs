@@ -22,7 +22,8 @@ use clap::{Args, Parser, Subcommand};
 use pantosweep::engine::{Engine, EngineChoice, Precision};
 use pantosweep::error::ParamError;
 use pantosweep::model;
-use pantosweep::params::{Params, ParamsBuilder};
+use pantosweep::model::BuiltModel;
+use pantosweep::params::ParamsBuilder;
 use std::path::PathBuf;
 
 /// The default result file of sweep file `sweep`: `results/<its stem><suffix>.parquet`.
@@ -137,7 +138,7 @@ impl ParamArgs {
 
     /// Validated parameters (every key, then the model's checks), with the speed overridden
     /// when given.
-    pub fn build_at_speed(&self, speed_kmh: Option<f64>) -> Result<Params, ParamError> {
+    pub fn build_at_speed(&self, speed_kmh: Option<f64>) -> Result<BuiltModel, ParamError> {
         let mut b = self.builder()?;
         if let Some(v) = speed_kmh {
             b.set("simulation.speed_kmh", toml::Value::Float(v), "--speed-kmh")?;
@@ -247,7 +248,7 @@ pub(crate) fn print_out(text: &str) -> std::io::Result<bool> {
 /// ([`pantosweep::params::plausible`]) and a too-coarse dynamic rail
 /// ([`pantosweep::model::resolution::warnings`]); the first run's message for each key, with the
 /// number of runs it applies to.
-pub(crate) fn warn_about(runs: &[Params]) {
+pub(crate) fn warn_about(runs: &[BuiltModel]) {
     let mut first: Vec<(&'static str, String, usize)> = Vec::new();
     for p in runs {
         let implausible = pantosweep::params::plausible::implausible(p)

@@ -8,8 +8,8 @@ use pantosweep::sweep::plan::Model;
 
 use pantosweep::integrate::nonlinear::NonlinearModel;
 use pantosweep::model;
-use pantosweep::model::catenary::Catenary;
 use pantosweep::model::pantograph::LinearPantograph;
+use pantosweep::model::{BuiltModel, StepperKind};
 use pantosweep::output::summary::RunSummary;
 use pantosweep::params::Params;
 use std::path::PathBuf;
@@ -29,7 +29,7 @@ pub struct CaseArgs {
 
 impl CaseArgs {
     /// The case's validated parameters at its speed.
-    pub fn build(&self) -> Result<Params, pantosweep::error::ParamError> {
+    pub fn build(&self) -> Result<BuiltModel, pantosweep::error::ParamError> {
         self.params.build_at_speed(self.speed_kmh)
     }
 }
@@ -79,19 +79,19 @@ pub struct TableArgs {
     engine: EngineArgs,
 }
 
-fn modes_hz(p: &Params) -> Vec<f64> {
-    pantosweep::model::modes_hz(p)
+fn modes_hz(p: &BuiltModel) -> Vec<f64> {
+    p.modes_hz()
 }
 
 /// The nonlinear model of `p` (its frame calibrated to F_s).
-fn nonlinear_model(p: &Params) -> Result<NonlinearModel> {
+fn nonlinear_model(p: &BuiltModel) -> Result<NonlinearModel> {
     pantosweep::model::build::check_nonlinear(p).map_err(|e| InputError(e.to_string()))?;
     NonlinearModel::new(p).map_err(|e| anyhow::anyhow!("the nonlinear frame ([frame]): {e}"))
 }
 
 /// The modes of the nonlinear model's linearisation (docs/model.md §5, paper Eq. 6) in contact
 /// with K0, Hz.
-fn nonlinear_modes_hz(p: &Params) -> Result<Vec<f64>> {
+fn nonlinear_modes_hz(p: &BuiltModel) -> Result<Vec<f64>> {
     nonlinear_model(p)?;
     Ok(pantosweep::sweep::run::model_modes_hz(
         pantosweep::sweep::plan::Model::Nonlinear,
@@ -300,7 +300,7 @@ fn print_table(rows: &[RunSummary]) {
 }
 
 pub fn table(args: TableArgs) -> Result<()> {
-    let runs: Vec<Params> = args
+    let runs: Vec<BuiltModel> = args
         .speeds
         .iter()
         .map(|&v| args.params.build_at_speed(Some(v)))
@@ -340,17 +340,16 @@ pub fn table(args: TableArgs) -> Result<()> {
 
 pub fn modes(args: ParamArgs) -> Result<()> {
     use pantosweep::model::chain::ChainSpec;
-    use pantosweep::params::{CollectorModel, RailModel};
     let p = model::validated(&args.builder()?)?;
-    let catenary = Catenary::new(&p.catenary);
+    let catenary = *p.catenary();
     let list = |hz: &[f64]| {
         hz.iter()
             .map(|f| format!("{f:.3} Hz"))
             .collect::<Vec<_>>()
             .join(", ")
     };
-    match (p.catenary.model, p.pantograph.model) {
-        (RailModel::Stiffness, CollectorModel::Chain) => {
+    match p.kind() {
+        StepperKind::Chain => {
             let chain = ChainSpec::of(&p.pantograph);
             println!(
                 "chain collector of {} masses in contact with the rail (K0 = {:.0} N/m): {}",
@@ -365,12 +364,10 @@ pub fn modes(args: ParamArgs) -> Result<()> {
             );
             println!("(the nonlinear frame carries the 2-DOF collector only)");
         }
-        (RailModel::Dynamic, _) => {
+        StepperKind::Coupled => {
             let chain = ChainSpec::of(&p.pantograph);
-            let spec = pantosweep::model::rail_dynamic::DynamicRailSpec::of(&p.catenary)
-                .map_err(|key| InputError(format!("the dynamic rail needs {key}")))?;
-            let rail = pantosweep::model::rail_dynamic::shared_rail(&spec)
-                .map_err(|e| InputError(e.to_string()))?;
+            let rail = p.dynamic_rail().expect("a built dynamic rail");
+            let spec = *rail.spec();
             let kc = p.catenary.contact_stiffness.unwrap_or(f64::NAN);
             let s = &p.simulation;
             // The window's middle; on a line of sections (alike rails), one rail's middle.
@@ -388,7 +385,7 @@ pub fn modes(args: ParamArgs) -> Result<()> {
                 catenary.k0,
                 list(&modes_hz(&p))
             );
-            let coupled = pantosweep::model::modes::coupled_modes(&chain, &rail, kc, x);
+            let coupled = pantosweep::model::modes::coupled_modes(&chain, rail, kc, x);
             let with_collector: Vec<String> = coupled
                 .iter()
                 .filter(|m| m.collector_share >= 0.05)
@@ -403,7 +400,7 @@ pub fn modes(args: ParamArgs) -> Result<()> {
                 spec.free_dofs(),
                 hz(rail.omegas()[0]),
                 hz(rail.omegas()[rail.modes() - 1]),
-                pantosweep::model::resolution::band_hz(&p),
+                pantosweep::model::resolution::band_hz(&p, catenary.k0),
             );
             println!(
                 "  lowest modes: {}",
@@ -414,7 +411,7 @@ pub fn modes(args: ParamArgs) -> Result<()> {
                 with_collector.join(", ")
             );
         }
-        (RailModel::Stiffness, CollectorModel::TwoMass) => {
+        StepperKind::TwoMass => {
             let panto = LinearPantograph::new(&p.pantograph);
             println!(
                 "linear 2-DOF pantograph in contact with the rail (K0 = {:.0} N/m):",

@@ -68,7 +68,7 @@ pub(super) fn lift(e: impl Into<SweepError>) -> anyhow::Error {
 pub(super) fn warn_about_extremes(plan: &SweepPlan) {
     let extremes = plan.instances(pantosweep::sweep::plan::ids_of(&plan.extreme_ids()));
     if let Ok(extremes) = extremes {
-        let params: Vec<_> = extremes.into_iter().map(|i| i.params).collect();
+        let params: Vec<_> = extremes.into_iter().map(|i| i.model).collect();
         super::warn_about(&params);
     }
 }

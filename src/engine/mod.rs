@@ -117,44 +117,26 @@ impl RunResult {
     }
 }
 
-/// Which stepper runs an instance of the linear model, from its `pantograph.model` and
-/// `catenary.model`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum StepperKind {
-    /// The 2-DOF collector on the stiffness rail (`integrate::explicit`): CPU lanes and GPU.
-    TwoMass,
-    /// The chain collector on the stiffness rail (`integrate::chain`): CPU lanes and GPU.
-    Chain,
-    /// Any collector on the dynamic rail (`integrate::coupled`): CPU in f64, one instance per
-    /// task; GPU in f32 or f64.
-    Coupled,
-}
-
-impl StepperKind {
-    pub fn of(p: &crate::params::Params) -> Self {
-        use crate::params::{CollectorModel, RailModel};
-        match (p.catenary.model, p.pantograph.model) {
-            (RailModel::Dynamic, _) => StepperKind::Coupled,
-            (RailModel::Stiffness, CollectorModel::Chain) => StepperKind::Chain,
-            (RailModel::Stiffness, CollectorModel::TwoMass) => StepperKind::TwoMass,
-        }
-    }
-}
+pub use crate::model::StepperKind;
 
 /// Runs `params` kind by kind ([`run_partitioned`] by [`StepperKind`]).
 pub(crate) fn run_by_kind(
-    params: &[crate::params::Params],
+    params: &[crate::model::BuiltModel],
     progress: &(dyn Fn(usize) + Sync),
-    run: impl Fn(StepperKind, &[crate::params::Params], &(dyn Fn(usize) + Sync)) -> Vec<RunResult>,
+    run: impl Fn(StepperKind, &[crate::model::BuiltModel], &(dyn Fn(usize) + Sync)) -> Vec<RunResult>,
 ) -> Vec<RunResult> {
     let kinds = [
         StepperKind::TwoMass,
         StepperKind::Chain,
         StepperKind::Coupled,
     ];
-    let out = run_partitioned(params, progress, &kinds, StepperKind::of, |k, part, p| {
-        Ok::<_, std::convert::Infallible>(run(k, part, p))
-    });
+    let out = run_partitioned(
+        params,
+        progress,
+        &kinds,
+        |m| m.kind(),
+        |k, part, p| Ok::<_, std::convert::Infallible>(run(k, part, p)),
+    );
     match out {
         Ok(r) => r,
         Err(never) => match never {},
@@ -166,13 +148,13 @@ pub(crate) fn run_by_kind(
 /// must be one of `keys`), with a progress callback that counts on from the parts before;
 /// results in the order of `params`. A batch of one key is passed through without copying.
 pub(crate) fn run_partitioned<K: Copy + PartialEq, E>(
-    params: &[crate::params::Params],
+    params: &[crate::model::BuiltModel],
     progress: &(dyn Fn(usize) + Sync),
     keys: &[K],
-    key: impl Fn(&crate::params::Params) -> K,
+    key: impl Fn(&crate::model::BuiltModel) -> K,
     mut run: impl FnMut(
         K,
-        &[crate::params::Params],
+        &[crate::model::BuiltModel],
         &(dyn Fn(usize) + Sync),
     ) -> Result<Vec<RunResult>, E>,
 ) -> Result<Vec<RunResult>, E> {
@@ -189,7 +171,8 @@ pub(crate) fn run_partitioned<K: Copy + PartialEq, E>(
         if index.is_empty() {
             continue;
         }
-        let part: Vec<crate::params::Params> = index.iter().map(|&i| params[i].clone()).collect();
+        let part: Vec<crate::model::BuiltModel> =
+            index.iter().map(|&i| params[i].clone()).collect();
         let out = run(k, &part, &|n| progress(done + n))?;
         done += index.len();
         for (i, r) in index.into_iter().zip(out) {
@@ -326,7 +309,7 @@ impl Engine {
     /// Runs `params` with the linear model; results in the order of `params`.
     pub fn run_linear(
         &self,
-        params: &[crate::params::Params],
+        params: &[crate::model::BuiltModel],
         precision: Precision,
         progress: &(dyn Fn(usize) + Sync),
     ) -> Result<Vec<RunResult>, crate::error::SimError> {

@@ -37,6 +37,7 @@ use super::stepper::{Positions, StepOutput, Stepper, TrackPhase, NO_SUPPORT};
 use crate::model::catenary::{penalty_contact, profile_variation, Catenary, PROFILE_TERMS};
 use crate::model::chain::{ChainError, ChainSpec, MAX_MASSES};
 use crate::model::track::Bogie;
+use crate::model::BuiltModel;
 use crate::params::{Params, TrackParams};
 use crate::real::{pack, LaneBundle, Lanes, Real, Reals, Scalar};
 
@@ -193,7 +194,8 @@ impl ChainCoefficients<f64> {
 
     /// The constants of parameter set `p` (its chain, [`ChainSpec::of`], on its stiffness rail).
     /// Fails if the chain is invalid.
-    pub fn of(p: &Params) -> Result<Self, ChainError> {
+    pub fn of(model: &BuiltModel) -> Result<Self, ChainError> {
+        let p: &Params = model;
         let setup = ChainSetup {
             dt: p.simulation.dt,
             speed: p.simulation.speed_mps(),
@@ -201,7 +203,7 @@ impl ChainCoefficients<f64> {
         };
         Self::new(
             &ChainSpec::of(&p.pantograph),
-            &Catenary::new(&p.catenary),
+            model.catenary(),
             &p.track,
             &Bogie::new(&p.bogie),
             &setup,
@@ -210,8 +212,8 @@ impl ChainCoefficients<f64> {
 
     /// The constants of one lane group, one parameter set per lane of `V`. Every set must
     /// have passed [`crate::model::build()`].
-    pub fn lane_group<V: LaneBundle>(params: &[&Params]) -> ChainCoefficients<V> {
-        let parts: Vec<ChainCoefficients<f64>> = params
+    pub fn lane_group<V: LaneBundle>(models: &[&BuiltModel]) -> ChainCoefficients<V> {
+        let parts: Vec<ChainCoefficients<f64>> = models
             .iter()
             .map(|p| {
                 Self::of(p).unwrap_or_else(|e| panic!("a chain that model::build accepted: {e}"))

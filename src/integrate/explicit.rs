@@ -30,9 +30,10 @@
 
 use super::base_motion::{half_plates, plates_may_be_active, BaseMotion};
 use super::stepper::{ChunkSpan, Positions, StepOutput, Stepper, TrackPhase, NO_SUPPORT};
-use crate::model::catenary::{penalty_contact, profile_variation, Catenary, PROFILE_TERMS};
+use crate::model::catenary::{penalty_contact, profile_variation, PROFILE_TERMS};
 use crate::model::pantograph::LinearPantograph;
 use crate::model::track::Bogie;
+use crate::model::BuiltModel;
 use crate::params::Params;
 use crate::real::{pack, tanh, LaneBundle, Real, Reals, Scalar};
 
@@ -86,10 +87,11 @@ pub struct LinearCoefficients<T> {
 }
 
 impl LinearCoefficients<f64> {
-    /// The constants of `params`, in f64.
-    pub fn new(params: &Params) -> Self {
+    /// The constants of `model`, in f64.
+    pub fn new(model: &BuiltModel) -> Self {
+        let params: &Params = model;
         let p = &params.pantograph;
-        let catenary = Catenary::new(&params.catenary);
+        let catenary = model.catenary();
         let panto = LinearPantograph::new(p);
         let bogie = Bogie::new(&params.bogie);
         let dt = params.simulation.dt;
@@ -178,10 +180,11 @@ pub struct LinearStepper<T> {
 }
 
 impl<T: LaneBundle> LinearStepper<T> {
-    /// The stepper of `params`, one instance per lane (`T::WIDTH` of them).
-    pub fn new(params: &[&Params]) -> Self {
+    /// The stepper of `models`, one instance per lane (`T::WIDTH` of them).
+    pub fn new(models: &[&BuiltModel]) -> Self {
         let parts: Vec<LinearCoefficients<f64>> =
-            params.iter().map(|p| LinearCoefficients::new(p)).collect();
+            models.iter().map(|m| LinearCoefficients::new(m)).collect();
+        let params: Vec<&Params> = models.iter().map(|m| m.params()).collect();
         let eq = |i: usize| LinearPantograph::new(&params[i].pantograph).equilibrium(parts[i].k0);
         LinearStepper {
             c: pack(&parts),
@@ -190,7 +193,7 @@ impl<T: LaneBundle> LinearStepper<T> {
                 .map(|c| c.profile_terms as usize)
                 .max()
                 .unwrap_or(0),
-            half_plates: half_plates(params),
+            half_plates: half_plates(&params),
             plates_active: true,
             statics: Positions {
                 z_head: T::from_fn(|i| <T::Elem>::of(eq(i).z_head)),

@@ -66,6 +66,7 @@ use super::stepper::{Positions, StepOutput, Stepper, TrackPhase, NO_SUPPORT};
 use crate::model::catenary::{penalty_contact, Catenary};
 use crate::model::frame::{FrameCoefficients, FrameError, FrameParams, LinearFrame};
 use crate::model::track::{Bogie, FingerPlates};
+use crate::model::BuiltModel;
 use crate::params::Params;
 
 /// The per-instance constants of the nonlinear model, derived once from [`Params`].
@@ -112,13 +113,14 @@ impl NonlinearModel {
     ///
     /// Fails where the frame cannot be evaluated or calibrated at its working angle (a
     /// validated [`Params`] has been checked for that).
-    pub fn new(params: &Params) -> Result<Self, FrameError> {
+    pub fn new(model: &BuiltModel) -> Result<Self, FrameError> {
+        let params: &Params = model;
         let p = &params.pantograph;
         let mut frame = params.frame.clone();
         let head_static_force = p.static_force - p.m_head * frame.gravity_z;
         frame.calibrate_preload(head_static_force)?;
         let linear = frame.linearize(head_static_force)?;
-        let catenary = Catenary::new(&params.catenary);
+        let catenary = *model.catenary();
         let z_head_static = p.static_force / catenary.k0;
         Ok(NonlinearModel {
             gravity_z: frame.gravity_z,

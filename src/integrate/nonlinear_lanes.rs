@@ -22,6 +22,7 @@ use super::stepper::{ChunkSpan, Positions, StepOutput, Stepper, TrackPhase, NO_S
 use crate::model::catenary::{penalty_contact, profile_variation, PROFILE_TERMS};
 use crate::model::frame::FrameError;
 use crate::model::frame_lanes::{step_terms, FrameLanes};
+use crate::model::BuiltModel;
 use crate::params::Params;
 use crate::real::{pack, tanh_precise, LaneBundle, Real, Reals};
 
@@ -141,14 +142,15 @@ pub struct NonlinearLanes<T> {
 impl<T: LaneBundle> NonlinearLanes<T> {
     /// The stepper of `params`, one instance per lane (`T::WIDTH` of them); fails where a
     /// frame cannot be built ([`NonlinearModel::new`]).
-    pub fn new(params: &[&Params]) -> Result<Self, FrameError> {
-        let models = params
+    pub fn new(built: &[&BuiltModel]) -> Result<Self, FrameError> {
+        let models = built
             .iter()
-            .map(|p| NonlinearModel::new(p))
+            .map(|m| NonlinearModel::new(m))
             .collect::<Result<Vec<_>, _>>()?;
+        let params: Vec<&Params> = built.iter().map(|m| m.params()).collect();
         let parts: Vec<NonlinearCoefficients<f64>> = models
             .iter()
-            .zip(params)
+            .zip(&params)
             .map(|(m, p)| NonlinearCoefficients::new(m, p))
             .collect();
         let lane =
@@ -160,7 +162,7 @@ impl<T: LaneBundle> NonlinearLanes<T> {
                 .map(|m| m.catenary.profile_terms)
                 .max()
                 .unwrap_or(0),
-            half_plates: half_plates(params),
+            half_plates: half_plates(&params),
             plates_active: true,
             statics: Positions {
                 z_head: lane(&|m| m.z_head_static),

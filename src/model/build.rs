@@ -5,22 +5,27 @@
 //! business, and [`build()`] works it out:
 //!
 //! - a physical rail (`catenary.ei`, `catenary.k_support`) gets its finite-element K_max and K_min
-//!   ([`rail_stiffness`]), which take the place of the NaN the parameter set holds for them;
+//!   ([`RailBank::stiffness`]), which take the place of the NaN the parameter set holds for them;
+//! - a dynamic rail is assembled and reduced to its modes ([`RailBank::dynamic`]), its default
+//!   mode count put in place;
 //! - Δt must be below the explicit scheme's stability limit ([`stability_limit`]);
 //! - the frame linkage must close without a toggle over its working range, z_G' must keep its
 //!   sign there, and the spring preload must be calibratable ([`FrameParams::validate`],
 //!   [`FrameParams::calibrate_preload`]).
 //!
-//! A fault is a [`ModelError`] naming the key, its value and the reason; [`validated`] parses a
-//! [`ParamsBuilder`] and builds in one step, and reports a fault as a [`ParamError`] with the
-//! file (or `--set`, or sweep line) the key came from, as every command does before it runs.
+//! What it gives is a [`BuiltModel`], what the engines run. A fault is a [`ModelError`] naming
+//! the key, its value and the reason; [`validated`] parses a [`ParamsBuilder`] and builds in one
+//! step, and reports a fault as a [`ParamError`] with the file (or `--set`, or sweep line) the
+//! key came from, as every command does before it runs.
 
-use super::catenary::{rail_stiffness, Catenary, RailStiffness};
+use super::catenary::{Catenary, RailStiffness};
 use super::chain::{ChainError, ChainSpec};
 use super::frame::{FrameError, FrameParams, DEFAULT_STATIC_FORCE};
+use super::kind::StepperKind;
 use super::pantograph::LinearPantograph;
-use super::rail_dynamic::{key_of, shared_rail, DynamicRailError, DynamicRailSpec};
+use super::rail_dynamic::{key_of, DynamicRail, DynamicRailError, DynamicRailSpec};
 use super::rail_fem::{FemError, RailSpec};
+use super::rails::RailBank;
 use super::track::Bogie;
 use crate::error::ParamError;
 use crate::params::{CollectorModel, RailModel};
@@ -28,18 +33,95 @@ use crate::params::{Params, ParamsBuilder};
 use crate::stats::lowpass::{Butterworth, FilterError};
 use crate::stats::window::{span_window, WindowError, WindowSpec};
 use std::fmt;
+use std::sync::Arc;
 
-/// A parameter set with everything it implies computed and checked.
-#[derive(Debug, Clone, PartialEq)]
+/// A parameter set built into the model that the engines run: its kind, its rail law K(x), a
+/// physical rail's FE stiffness, a dynamic rail's reduction and the explicit scheme's stability
+/// limit, computed once and checked ([`build()`]).
+///
+/// It reads as its parameter set (`Deref<Target = Params>`), which it holds immutably: a value
+/// changed after the build would leave what was derived from it stale, so a changed set is
+/// built again ([`build_in`], through the same [`RailBank`] to share its rails).
+#[derive(Debug, Clone)]
 pub struct BuiltModel {
-    /// The parameter set the engines run: a physical rail's FE K_max and K_min in place.
-    pub params: Params,
+    params: Params,
+    kind: StepperKind,
+    catenary: Catenary,
+    rail: Option<RailStiffness>,
+    dynamic_rail: Option<Arc<DynamicRail>>,
+    stability_limit: f64,
+}
+
+impl std::ops::Deref for BuiltModel {
+    type Target = Params;
+    fn deref(&self) -> &Params {
+        &self.params
+    }
+}
+
+/// Two models are equal when their parameter sets are: everything else is derived from them
+/// (two builds of one set hold equal rails, perhaps not the same shared one).
+impl PartialEq for BuiltModel {
+    fn eq(&self, other: &Self) -> bool {
+        self.params == other.params
+    }
+}
+
+impl BuiltModel {
+    /// The parameter set the engines run: a physical rail's FE K_max and K_min in place, a
+    /// dynamic rail's default mode count in place.
+    pub fn params(&self) -> &Params {
+        &self.params
+    }
+
+    /// The parameter set, for a caller that changes it and builds again.
+    pub fn into_params(self) -> Params {
+        self.params
+    }
+
+    /// The stepper that runs it with the linear model.
+    pub fn kind(&self) -> StepperKind {
+        self.kind
+    }
+
     /// The rail's stiffness law K(x).
-    pub catenary: Catenary,
+    pub fn catenary(&self) -> &Catenary {
+        &self.catenary
+    }
+
     /// The FE stiffness of the physical rail, when there is one.
-    pub rail: Option<RailStiffness>,
+    pub fn rail_stiffness(&self) -> Option<&RailStiffness> {
+        self.rail.as_ref()
+    }
+
+    /// The dynamic rail reduced to its modes (`catenary.model = "dynamic"`), shared with the
+    /// other models built on it through the same [`RailBank`].
+    pub fn dynamic_rail(&self) -> Option<&Arc<DynamicRail>> {
+        self.dynamic_rail.as_ref()
+    }
+
     /// Δt_max of the explicit scheme, s ([`stability_limit`]).
-    pub stability_limit: f64,
+    pub fn stability_limit(&self) -> f64 {
+        self.stability_limit
+    }
+
+    /// The model of this parameter set with `change` made to it, built again ([`build_in`])
+    /// on this model's rails where the change leaves them alone (a speed, a tolerance), so
+    /// that no rail is computed twice. What the first build put in place (a physical rail's
+    /// K_max and K_min, a default mode count) is kept as it was.
+    pub fn rebuilt(&self, change: impl FnOnce(&mut Params)) -> Result<BuiltModel, ModelError> {
+        let bank = RailBank::new();
+        bank.keep(self);
+        let mut p = self.params.clone();
+        change(&mut p);
+        build_in(&p, &bank)
+    }
+
+    /// The collector's modes in contact, Hz ([`super::modes::collector_modes_hz`] against the
+    /// rail's K0).
+    pub fn modes_hz(&self) -> Vec<f64> {
+        super::modes::collector_modes_hz(&self.params, self.catenary.k0)
+    }
 }
 
 /// What the model rejects in a parameter set: each names the key to change, its value and why.
@@ -179,21 +261,34 @@ impl fmt::Display for ModelError {
     }
 }
 
-/// The parameter set `b` describes, every check done: each key's ([`ParamsBuilder::build`]),
-/// then the model's ([`build()`]). Faults name the file, key and value (exit status 2).
-pub fn validated(b: &ParamsBuilder) -> Result<Params, ParamError> {
-    let parsed = b.build()?;
-    build(&parsed)
-        .map(|model| model.params)
-        .map_err(|e| e.locate(b))
+/// The model `b` describes, every check done: each key's ([`ParamsBuilder::build`]), then the
+/// model's ([`build()`]). Faults name the file, key and value (exit status 2).
+pub fn validated(b: &ParamsBuilder) -> Result<BuiltModel, ParamError> {
+    validated_in(b, &RailBank::new())
 }
 
-/// Builds the model of `p` (see the module doc); `p` as [`ParamsBuilder::build`] gives it.
+/// [`validated`] with the rails of `bank`.
+pub fn validated_in(b: &ParamsBuilder, bank: &RailBank) -> Result<BuiltModel, ParamError> {
+    let parsed = b.build()?;
+    build_in(&parsed, bank).map_err(|e| e.locate(b))
+}
+
+/// Builds the model of `p` (see the module doc); `p` as [`ParamsBuilder::build`] gives it. Its
+/// rails are built for it alone: a caller that builds many sets holds a [`RailBank`] and calls
+/// [`build_in`].
 pub fn build(p: &Params) -> Result<BuiltModel, ModelError> {
+    build_in(p, &RailBank::new())
+}
+
+/// [`build()`] with the rails of `bank`: a rail the bank holds is shared, a new one is built
+/// and kept there.
+pub fn build_in(p: &Params, bank: &RailBank) -> Result<BuiltModel, ModelError> {
     let mut params = p.clone();
     let rail = match p.catenary.rail() {
         Some(spec) => {
-            let fe = rail_stiffness(&spec).map_err(|fault| rail_error(&spec, fault))?;
+            let fe = bank
+                .stiffness(&spec)
+                .map_err(|fault| rail_error(&spec, fault))?;
             params.catenary.k_max = fe.k_max;
             params.catenary.k_min = fe.k_min;
             Some(fe)
@@ -201,8 +296,9 @@ pub fn build(p: &Params) -> Result<BuiltModel, ModelError> {
         None => None,
     };
     let catenary = Catenary::with_rail(&params.catenary, rail.as_ref());
-    resolve_default_modes(&mut params);
-    check_extensions(&params)?;
+    let kind = StepperKind::of(&params);
+    resolve_default_modes(&mut params, catenary.k0, bank);
+    let dynamic_rail = check_extensions(&params, bank)?;
     let limit = stability_limit(&params);
     if params.simulation.dt > limit {
         return Err(ModelError::Unstable {
@@ -213,8 +309,10 @@ pub fn build(p: &Params) -> Result<BuiltModel, ModelError> {
     check_frame(&params.frame)?;
     Ok(BuiltModel {
         params,
+        kind,
         catenary,
         rail,
+        dynamic_rail,
         stability_limit: limit,
     })
 }
@@ -222,7 +320,7 @@ pub fn build(p: &Params) -> Result<BuiltModel, ModelError> {
 /// A dynamic rail without `catenary.modes` gets the default count
 /// ([`super::resolution::default_modes`]). Where the count cannot be made (a faulty collector
 /// or rail), the checks after this name the fault.
-fn resolve_default_modes(p: &mut Params) {
+fn resolve_default_modes(p: &mut Params, k0: f64, bank: &RailBank) {
     use super::resolution::{default_modes, DefaultModesError};
     if p.catenary.model != RailModel::Dynamic || p.catenary.modes.is_some() {
         return;
@@ -230,7 +328,7 @@ fn resolve_default_modes(p: &mut Params) {
     if ChainSpec::of(&p.pantograph).validate().is_err() {
         return;
     }
-    match default_modes(p) {
+    match default_modes(p, k0, bank) {
         Ok(n) => p.catenary.modes = Some(n as u32),
         // The rail's own check reports its fault (any count would do to reach it).
         Err(DefaultModesError::Rail(_)) => p.catenary.modes = Some(1),
@@ -247,16 +345,17 @@ fn rail_error(spec: &RailSpec, fault: FemError) -> ModelError {
 }
 
 /// The checks of the extension models: the chain collector, the dynamic rail (its keys, its FE
-/// model and reduction, built here once per distinct rail and shared: [`shared_rail`]), the
-/// statistics window in spans and the low-pass.
-fn check_extensions(p: &Params) -> Result<(), ModelError> {
+/// model and reduction, built once per distinct rail in `bank` and returned), the statistics
+/// window in spans and the low-pass.
+fn check_extensions(p: &Params, bank: &RailBank) -> Result<Option<Arc<DynamicRail>>, ModelError> {
     let dynamic = p.catenary.model == RailModel::Dynamic;
     if p.pantograph.model == CollectorModel::Chain || dynamic {
         ChainSpec::of(&p.pantograph).validate()?;
     }
-    if dynamic {
-        check_dynamic_rail(p)?;
-    }
+    let rail = match dynamic {
+        true => Some(check_dynamic_rail(p, bank)?),
+        false => None,
+    };
     span_window(&WindowSpec::of(p))?;
     check_profile_covers(p)?;
     let s = &p.simulation;
@@ -270,7 +369,7 @@ fn check_extensions(p: &Params) -> Result<(), ModelError> {
     if s.lowpass_hz > 0.0 {
         Butterworth::new(s.lowpass_order as usize, s.lowpass_hz, 1.0 / s.dt)?;
     }
-    Ok(())
+    Ok(rail)
 }
 
 /// A measured profile must cover every contact point's whole path, [0, D + run length] for a
@@ -318,7 +417,7 @@ pub fn check_nonlinear(p: &Params) -> Result<(), ModelError> {
     Ok(())
 }
 
-fn check_dynamic_rail(p: &Params) -> Result<(), ModelError> {
+fn check_dynamic_rail(p: &Params, bank: &RailBank) -> Result<Arc<DynamicRail>, ModelError> {
     let needs = "catenary.model = \"dynamic\" needs it (ei, mass_per_m, k_support, spans and \
                  contact_stiffness have no default)";
     let spec = DynamicRailSpec::of(&p.catenary)
@@ -385,8 +484,7 @@ fn check_dynamic_rail(p: &Params) -> Result<(), ModelError> {
             ),
         ));
     }
-    shared_rail(&spec).map_err(rail_fault)?;
-    Ok(())
+    bank.dynamic(&spec).map_err(rail_fault)
 }
 
 /// The largest stable Δt of the explicit Newmark step (β = 0, γ = ½), s.
@@ -401,13 +499,13 @@ fn check_dynamic_rail(p: &Params) -> Result<(), ModelError> {
 /// ([`ChainSpec::natural_omegas`]). The dynamic rail's step (Newmark average acceleration) is
 /// unconditionally stable: only a dynamic bogie limits it.
 pub fn stability_limit(p: &Params) -> f64 {
-    let omega_max = match (p.catenary.model, p.pantograph.model) {
-        (RailModel::Dynamic, _) => 0.0,
-        (RailModel::Stiffness, CollectorModel::Chain) => ChainSpec::of(&p.pantograph)
+    let omega_max = match StepperKind::of(p) {
+        StepperKind::Coupled => 0.0,
+        StepperKind::Chain => ChainSpec::of(&p.pantograph)
             .natural_omegas(p.catenary.k_max)
             .into_iter()
             .fold(0.0, f64::max),
-        (RailModel::Stiffness, CollectorModel::TwoMass) => {
+        StepperKind::TwoMass => {
             LinearPantograph::new(&p.pantograph).natural_omegas(p.catenary.k_max)[1]
         }
     };
@@ -517,7 +615,11 @@ mod tests {
             (fe.k_max, fe.k_min)
         );
         assert!(fe.k_max > fe.k_min && fe.k_min > 0.0);
-        assert_eq!(model.catenary, Catenary::new(&model.params.catenary));
+        // Built, the set holds the FE extremes, so the cosine law needs no FE model again.
+        assert_eq!(
+            model.catenary,
+            Catenary::with_rail(&model.params.catenary, None)
+        );
         assert_eq!(model.catenary.k_max(), fe.k_max);
     }
 

@@ -29,23 +29,9 @@ pub struct Catenary {
 }
 
 impl Catenary {
-    /// The law of `p`. A physical rail's stiffness is its FE model's, which [`rail_stiffness`]
-    /// computed when the model was built ([`crate::model::build()`]) and keeps.
-    ///
-    /// # Panics
-    ///
-    /// If `p` describes a physical rail that the FE model rejects: building the model reports
-    /// that as an error first.
-    pub fn new(p: &CatenaryParams) -> Self {
-        let fe = p.rail().map(|rail| {
-            rail_stiffness(&rail)
-                .expect("a physical rail that model::build accepted has an FE model")
-        });
-        Self::with_rail(p, fe.as_ref())
-    }
-
     /// The law of `p` with `fe`, the FE stiffness of its physical rail (`None` without one):
     /// K_max and K_min are then the FE model's, and `catenary.profile = "fem"` takes its series.
+    /// A built model holds its own ([`crate::model::BuiltModel::catenary`]).
     pub fn with_rail(p: &CatenaryParams, fe: Option<&RailStiffness>) -> Self {
         let (k_max, k_min) = fe.map_or((p.k_max, p.k_min), |fe| (fe.k_max, fe.k_min));
         let cosine = Catenary {
@@ -154,34 +140,18 @@ pub struct RailStiffness {
     pub profile: [f64; PROFILE_TERMS],
 }
 
-/// The FE stiffness of `rail` ([`stiffness_profile`] with the default mesh), cached: a sweep
-/// builds the same rail for many instances, and every [`Catenary::new`] of it reads it again.
+/// The FE stiffness of `rail` ([`stiffness_profile`] with the default mesh): its extremes and
+/// the cosine series of its profile. [`super::rails::RailBank::stiffness`] computes it once per
+/// rail for the models built through the bank.
 pub fn rail_stiffness(rail: &RailSpec) -> Result<RailStiffness, FemError> {
-    use std::collections::HashMap;
-    use std::sync::{Mutex, OnceLock};
-    static CACHE: OnceLock<Mutex<HashMap<[u64; 5], RailStiffness>>> = OnceLock::new();
-    let key = [
-        rail.ei,
-        rail.mass_per_m,
-        rail.span,
-        rail.k_support,
-        rail.m_support,
-    ]
-    .map(f64::to_bits);
-    let cache = CACHE.get_or_init(|| Mutex::new(HashMap::new()));
-    if let Some(hit) = cache.lock().expect("cache lock").get(&key) {
-        return Ok(*hit);
-    }
     let fe = stiffness_profile(rail, &FemOptions::default())?;
     let (first_harmonic, profile) = profile_series(&fe.k, fe.k0);
-    let stiffness = RailStiffness {
+    Ok(RailStiffness {
         k_max: fe.k_max,
         k_min: fe.k_min,
         first_harmonic,
         profile,
-    };
-    cache.lock().expect("cache lock").insert(key, stiffness);
-    Ok(stiffness)
+    })
 }
 
 /// The penalty contact of the head, formed from its deviation u_H = z_H − z_H,s.

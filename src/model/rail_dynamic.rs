@@ -250,8 +250,7 @@ impl DynamicRailSpec {
         self.spans as f64 * self.span
     }
 
-    /// The bits of every field: the key of [`shared_rail`]'s cache.
-    /// The bits of every field: equal keys, equal rails ([`shared_rail`]'s cache key).
+    /// The bits of every field: equal keys, equal rails (the key of [`super::rails::RailBank`]).
     pub fn key(&self) -> [u64; 14] {
         [
             self.spans as u64,
@@ -294,7 +293,7 @@ fn bracket_dof(mesh: &Mesh, j: usize) -> (usize, usize) {
 }
 
 /// A dynamic rail reduced to its lowest modes, with its static sag. Build it once per distinct
-/// rail ([`shared_rail`]) and share it between instances.
+/// rail ([`super::rails::RailBank::dynamic`]) and share it between instances.
 #[derive(Debug, Clone)]
 pub struct DynamicRail {
     spec: DynamicRailSpec,
@@ -635,41 +634,13 @@ impl DynamicRail {
     }
 }
 
-/// How many natural frequencies of the FE rail of `spec` lie at or below `hz` \[Hz\] (of all its
-/// free dofs, whatever `spec.modes`): one inertia (Sturm) count of the FE pencil, without an
-/// eigensolve, counted once per rail and frequency (a sweep's instances share it). The default
-/// mode count ([`crate::model::resolution::default_modes`]) and `converge`'s finer mesh read it.
+/// How many modes of `spec`'s rail (its mode count aside) lie at or below `hz`: the count of
+/// eigenvalues below (2π hz)² of the unreduced pencil, from a Sturm count (no eigensolve).
+/// [`super::rails::RailBank::modes_at_or_below_hz`] keeps it per rail and frequency; the
+/// default mode count ([`crate::model::resolution::default_modes`]) and `converge`'s finer mesh
+/// read it there.
 pub fn modes_at_or_below_hz(spec: &DynamicRailSpec, hz: f64) -> Result<usize, DynamicRailError> {
-    use std::collections::HashMap;
-    use std::sync::{Mutex, OnceLock};
-    type Cache = Mutex<HashMap<([u64; 14], u64), usize>>;
-    static CACHE: OnceLock<Cache> = OnceLock::new();
-    let cache = CACHE.get_or_init(|| Mutex::new(HashMap::new()));
     let unreduced = DynamicRailSpec { modes: 1, ..*spec };
     unreduced.validate()?;
-    let key = (unreduced.key(), hz.to_bits());
-    if let Some(&hit) = cache.lock().expect("cache lock").get(&key) {
-        return Ok(hit);
-    }
-    let count = assembly::modes_at_or_below(&unreduced, &Mesh::new(&unreduced), hz)?;
-    cache.lock().expect("cache lock").insert(key, count);
-    Ok(count)
-}
-
-/// The reduced rail of `spec`, built once per distinct spec (keyed by the bits of every field)
-/// and shared: a sweep's instances on one rail share one reduction.
-pub fn shared_rail(spec: &DynamicRailSpec) -> Result<Arc<DynamicRail>, DynamicRailError> {
-    use std::collections::HashMap;
-    use std::sync::{Mutex, OnceLock};
-    type Cache = Mutex<HashMap<[u64; 14], Arc<DynamicRail>>>;
-    static CACHE: OnceLock<Cache> = OnceLock::new();
-    let cache = CACHE.get_or_init(|| Mutex::new(HashMap::new()));
-    let key = spec.key();
-    if let Some(hit) = cache.lock().expect("cache lock").get(&key) {
-        return Ok(Arc::clone(hit));
-    }
-    // Built outside the lock: a reduction can take seconds and other rails need not wait.
-    let rail = Arc::new(DynamicRail::new(spec)?);
-    let mut guard = cache.lock().expect("cache lock");
-    Ok(Arc::clone(guard.entry(key).or_insert(rail)))
+    assembly::modes_at_or_below(&unreduced, &Mesh::new(&unreduced), hz)
 }

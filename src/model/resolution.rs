@@ -5,7 +5,7 @@
 //! # The band
 //!
 //! A run's band f_b \[Hz\] is the larger of the low-pass cut-off (`simulation.lowpass_hz`, 0 when
-//! off) and the collector's highest mode in contact with the rail ([`super::modes_hz`]): the
+//! off) and the collector's highest mode in contact with the rail ([`super::modes::collector_modes_hz`]): the
 //! statistics see the force up to the cut-off, and the collector's modes are what the contact
 //! excites whatever the filter.
 //!
@@ -28,9 +28,10 @@
 //!   `elements_per_span` that resolves them. (Modes kept above 10 f_b, e.g. for the impacts of a
 //!   loss of contact, carry static compliance more than shape.)
 
-use super::modes_hz;
-use super::rail_dynamic::{modes_at_or_below_hz, shared_rail, DynamicRailError, DynamicRailSpec};
-use crate::params::{Params, RailModel};
+use super::modes::collector_modes_hz;
+use super::rail_dynamic::{DynamicRailError, DynamicRailSpec};
+use super::{BuiltModel, RailBank};
+use crate::params::Params;
 
 /// The default keeps the rail modes up to this multiple of the band.
 pub const MODES_BAND_FACTOR: f64 = 10.0;
@@ -45,9 +46,10 @@ pub const MODES_WARN_FACTOR: f64 = 8.0;
 /// frequency it resolves is warned about (one element per half wave).
 pub const MESH_WARN_FACTOR: f64 = 0.5;
 
-/// The run's band f_b, Hz (the module doc): max(low-pass cut-off, the collector's highest mode).
-pub fn band_hz(p: &Params) -> f64 {
-    modes_hz(p)
+/// The run's band f_b, Hz (the module doc): max(low-pass cut-off, the collector's highest mode
+/// against the rail's mean stiffness `k0`, N/m).
+pub fn band_hz(p: &Params, k0: f64) -> f64 {
+    collector_modes_hz(p, k0)
         .into_iter()
         .filter(|f| f.is_finite())
         .fold(p.simulation.lowpass_hz.max(0.0), f64::max)
@@ -56,12 +58,13 @@ pub fn band_hz(p: &Params) -> f64 {
 /// The default number of rail modes of `p`'s dynamic rail (the module doc), whatever
 /// `catenary.modes` says: the modes up to [`MODES_BAND_FACTOR`] × [`band_hz`], rounded up to a
 /// multiple of [`MODES_ROUNDING`], between 1 and the free dofs. `p` needs its rail's keys (the
-/// mode count aside) and K_max, K_min in place.
-pub fn default_modes(p: &Params) -> Result<usize, DefaultModesError> {
+/// mode count aside); `k0` is its rail's mean stiffness, N/m; the count is kept in `bank`.
+pub fn default_modes(p: &Params, k0: f64, bank: &RailBank) -> Result<usize, DefaultModesError> {
     let mut c = p.catenary.clone();
     c.modes = Some(1);
     let spec = DynamicRailSpec::of(&c).map_err(DefaultModesError::Missing)?;
-    let below = modes_at_or_below_hz(&spec, MODES_BAND_FACTOR * band_hz(p))
+    let below = bank
+        .modes_at_or_below_hz(&spec, MODES_BAND_FACTOR * band_hz(p, k0))
         .map_err(DefaultModesError::Rail)?;
     Ok(rounded_count(below, spec.free_dofs()))
 }
@@ -92,18 +95,13 @@ pub struct ResolutionWarning {
     pub message: String,
 }
 
-/// The [`ResolutionWarning`]s of `p` (a built parameter set; none off the dynamic rail).
-pub fn warnings(p: &Params) -> Vec<ResolutionWarning> {
-    if p.catenary.model != RailModel::Dynamic {
-        return Vec::new();
-    }
-    let Ok(spec) = DynamicRailSpec::of(&p.catenary) else {
+/// The [`ResolutionWarning`]s of `model` (none off the dynamic rail).
+pub fn warnings(model: &BuiltModel) -> Vec<ResolutionWarning> {
+    let Some(rail) = model.dynamic_rail() else {
         return Vec::new();
     };
-    let Ok(rail) = shared_rail(&spec) else {
-        return Vec::new();
-    };
-    let band = band_hz(p);
+    let spec = *rail.spec();
+    let band = band_hz(model, model.catenary().k0);
     let mut out = Vec::new();
     let top = rail.omegas().last().copied().unwrap_or(0.0) / std::f64::consts::TAU;
     if rail.modes() < spec.free_dofs() && top < MODES_WARN_FACTOR * band {

@@ -19,9 +19,8 @@
 //! minimum's at least 10 % of F_m (it reaches 0 at a loss of contact).
 
 use crate::engine::{RunResult, RunStatus};
-use crate::model::rail_dynamic::{
-    modes_at_or_below_hz, shared_rail, DynamicRailSpec, MAX_ELEMENTS,
-};
+use crate::model::rail_dynamic::{DynamicRailSpec, MAX_ELEMENTS};
+use crate::model::{BuiltModel, RailBank};
 use crate::params::{Params, RailModel};
 
 /// A numerical choice a study refines.
@@ -76,10 +75,14 @@ impl Choice {
         }
     }
 
-    /// `p` with this choice refined once, built; `None` where it cannot be refined further (every
-    /// free dof kept, or the mesh at [`MAX_ELEMENTS`]).
-    pub fn refine(self, p: &Params) -> Result<Option<Params>, crate::model::ModelError> {
-        let mut q = p.clone();
+    /// `p` with this choice refined once, built through `rails`; `None` where it cannot be
+    /// refined further (every free dof kept, or the mesh at [`MAX_ELEMENTS`]).
+    pub fn refine(
+        self,
+        p: &BuiltModel,
+        rails: &RailBank,
+    ) -> Result<Option<BuiltModel>, crate::model::ModelError> {
+        let mut q = p.params().clone();
         match self {
             Choice::Modes => {
                 let Some((spec, dofs)) = rail_dofs(p) else {
@@ -114,11 +117,11 @@ impl Choice {
                             )
                         }
                     };
-                    let omega_top = shared_rail(&spec)
-                        .map_err(invalid(spec.elements_per_span))?
-                        .omegas()[spec.modes - 1];
+                    let omega_top =
+                        p.dynamic_rail().expect("a built dynamic rail").omegas()[spec.modes - 1];
                     let f_top = omega_top / std::f64::consts::TAU;
-                    modes_at_or_below_hz(&finer, f_top * (1.0 + 1e-9))
+                    rails
+                        .modes_at_or_below_hz(&finer, f_top * (1.0 + 1e-9))
                         .map_err(invalid(finer.elements_per_span))?
                         .max(spec.modes)
                         .min(finer_dofs)
@@ -128,7 +131,7 @@ impl Choice {
             }
             Choice::Dt => q.simulation.dt = p.simulation.dt / 2.0,
         }
-        crate::model::build(&q).map(|m| Some(m.params))
+        crate::model::build_in(&q, rails).map(Some)
     }
 }
 
@@ -171,13 +174,13 @@ fn scale(base: &RunResult, name: &str) -> f64 {
 pub struct Ladder {
     pub choice: Choice,
     /// The refined parameter sets, coarsest first (the base is not among them).
-    pub levels: Vec<Params>,
+    pub levels: Vec<BuiltModel>,
 }
 
 /// A planned study: the base and a ladder per choice; [`Study::runs`] is the batch to run.
 #[derive(Debug, Clone)]
 pub struct Study {
-    pub base: Params,
+    pub base: BuiltModel,
     pub ladders: Vec<Ladder>,
 }
 
@@ -197,7 +200,8 @@ pub enum StudyError {
 impl Study {
     /// The study of `base` (built) over `choices` (each once; empty: every choice that applies),
     /// with `levels` runs per choice counting the base (2 to 4).
-    pub fn plan(base: &Params, choices: &[Choice], levels: usize) -> Result<Study, StudyError> {
+    pub fn plan(base: &BuiltModel, choices: &[Choice], levels: usize) -> Result<Study, StudyError> {
+        let rails = RailBank::new();
         if !(2..=4).contains(&levels) {
             return Err(StudyError::Levels(levels));
         }
@@ -228,7 +232,7 @@ impl Study {
             let mut last = base.clone();
             while levels_of.len() + 1 < levels {
                 match choice
-                    .refine(&last)
+                    .refine(&last, &rails)
                     .map_err(|e| StudyError::Model(e.to_string()))?
                 {
                     Some(next) => {
@@ -265,7 +269,7 @@ impl Study {
     }
 
     /// Every run of the study, the base first, then each ladder's levels in order.
-    pub fn runs(&self) -> Vec<Params> {
+    pub fn runs(&self) -> Vec<BuiltModel> {
         std::iter::once(self.base.clone())
             .chain(self.ladders.iter().flat_map(|l| l.levels.iter().cloned()))
             .collect()
@@ -282,7 +286,7 @@ impl Study {
         let mut refinements = Vec::new();
         let mut next = 1;
         for ladder in &self.ladders {
-            let mut chain: Vec<(&Params, &RunResult)> = vec![(&self.base, base)];
+            let mut chain: Vec<(&BuiltModel, &RunResult)> = vec![(&self.base, base)];
             for p in &ladder.levels {
                 chain.push((p, &results[next]));
                 next += 1;

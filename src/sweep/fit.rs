@@ -37,8 +37,9 @@ mod report;
 pub mod search;
 
 use crate::engine::{cpu, Engine, Precision, RunResult};
+use crate::model::BuiltModel;
 use crate::output::summary::RunSummary;
-use crate::params::{Params, ParamsBuilder};
+use crate::params::ParamsBuilder;
 use crate::sweep::plan::Model;
 use crate::sweep::SweepError;
 use nalgebra::{DMatrix, SymmetricEigen};
@@ -163,6 +164,8 @@ pub struct FitProblem {
     pub targets: Vec<Target>,
     pub budget: usize,
     pub seed: u64,
+    /// The rails the evaluations are built on, shared by key.
+    rails: std::sync::Arc<crate::model::RailBank>,
 }
 
 impl FitProblem {
@@ -349,11 +352,12 @@ impl FitProblem {
             targets,
             budget: spec.budget as usize,
             seed: spec.seed.unwrap_or(0),
+            rails: Default::default(),
         };
         // The box's centre must build at every target's speed, or nothing would.
         let centre = vec![0.5; problem.free.len()];
         for t in &problem.targets {
-            let p = problem.params(&centre, t.speed_kmh)?;
+            let p = problem.model(&centre, t.speed_kmh)?;
             if t.collector >= p.train.collectors() {
                 return Err(invalid(
                     "target collector",
@@ -365,8 +369,8 @@ impl FitProblem {
         Ok(problem)
     }
 
-    /// The parameters at box point `u` and `speed_kmh`, validated.
-    pub fn params(&self, u: &[f64], speed_kmh: f64) -> Result<Params, SweepError> {
+    /// The model at box point `u` and `speed_kmh`, built and checked.
+    pub fn model(&self, u: &[f64], speed_kmh: f64) -> Result<BuiltModel, SweepError> {
         let mut b = self.base.clone();
         for (f, &x) in self.free.iter().zip(u) {
             b.set(&f.key, toml::Value::Float(f.value(x)), "fit")?;
@@ -376,8 +380,7 @@ impl FitProblem {
             toml::Value::Float(speed_kmh),
             "fit target",
         )?;
-        let p = crate::model::validated(&b)?;
-        Ok(p)
+        Ok(crate::model::validated_in(&b, &self.rails)?)
     }
 
     /// Each point's weighted relative residuals (one per target; NaN where a run failed or a
@@ -412,7 +415,7 @@ impl FitProblem {
                     if m != model {
                         continue;
                     }
-                    if let Ok(p) = self.params(u, speed) {
+                    if let Ok(p) = self.model(u, speed) {
                         if model == Model::Nonlinear
                             && crate::model::build::check_nonlinear(&p).is_err()
                         {

@@ -9,7 +9,7 @@
 //!    [`COARSE_STEP_KMH`] apart), and the speeds the modes predict: V = f_i L (V/L = f_i),
 //!    V = f_i L / 2 (2V/L = f_i), V = 2 f_i L (V/L = 2 f_i, the parametric band of the
 //!    periodic stiffness) and V = f_i L_b (the finger plates) for each coupled mode f_i of the
-//!    design in contact with K0 (`model::modes_hz`).
+//!    design in contact with K0 (`BuiltModel::modes_hz`).
 //! 2. **Rounds.** Among everything evaluated for a design, take the [`REFINE_TOP`] best local
 //!    maxima of the objective (a point no worse than both neighbours in speed); bracket each by
 //!    its neighbours and evaluate [`REFINE_POINTS`] evenly spaced speeds inside every bracket
@@ -29,7 +29,7 @@ pub use job::{BatchDone, HuntJob, HuntOutcome};
 use super::plan::{Instance, SweepPlan};
 use super::SweepError;
 use crate::engine::{Engine, RunResult};
-use crate::params::Params;
+use crate::model::BuiltModel;
 
 /// The fewest coarse grid points over the speed range.
 pub const COARSE_POINTS: usize = 29;
@@ -235,9 +235,9 @@ fn top_brackets(points: &[(f64, f64)], lo: f64, hi: f64) -> Vec<(f64, f64)> {
 
 /// The speeds (km/h) where an excitation frequency of `p` meets one of its coupled modes:
 /// V/L = f_i, 2V/L = f_i, V/L = 2 f_i and V/L_b = f_i.
-pub fn mode_seeds(p: &Params) -> Vec<f64> {
+pub fn mode_seeds(p: &BuiltModel) -> Vec<f64> {
     let (l, lb) = (p.catenary.span, p.track.beam_length);
-    crate::model::modes_hz(p)
+    p.modes_hz()
         .into_iter()
         .flat_map(|f| [f * l, 0.5 * f * l, 2.0 * f * l, f * lb])
         .map(|v_mps| v_mps * 3.6)
@@ -248,7 +248,7 @@ pub fn mode_seeds(p: &Params) -> Vec<f64> {
 /// V/L = 2 f_i and V/L_b = f_i, the nearest (relatively) to a coupled mode, as text with its
 /// mismatch, e.g. `V/L = 13.07 Hz ≈ mode 1 (13.53 Hz, -3.4 %)`. Always the nearest: read the
 /// mismatch before calling it the cause.
-pub fn matching_excitation(p: &Params, speed_kmh: f64) -> String {
+pub fn matching_excitation(p: &BuiltModel, speed_kmh: f64) -> String {
     let v = speed_kmh / 3.6;
     let excitations = [
         ("V/L", v / p.catenary.span, 1.0),
@@ -256,7 +256,7 @@ pub fn matching_excitation(p: &Params, speed_kmh: f64) -> String {
         ("V/L = 2 f_i: V/L", v / p.catenary.span, 2.0),
         ("V/L_b", v / p.track.beam_length, 1.0),
     ];
-    let modes = crate::model::modes_hz(p);
+    let modes = p.modes_hz();
     let mut best: Option<(f64, String)> = None;
     for (name, f, times) in excitations {
         for (i, m) in modes.iter().enumerate() {
@@ -339,7 +339,7 @@ pub fn hunt_designs(
     // A measured profile must cover the run at every speed searched: on the stiffness rail the
     // run's length grows with the speed, up to the range's top.
     for i in instances {
-        let mut fastest = i.params.clone();
+        let mut fastest = i.model.params().clone();
         fastest.simulation.speed_kmh = spec.max_kmh;
         crate::model::build::check_profile_covers(&fastest).map_err(|e| SweepError::Invalid {
             file: plan.source.clone(),
@@ -353,7 +353,7 @@ pub fn hunt_designs(
             ),
         })?;
     }
-    let designs: Vec<&Params> = instances.iter().map(|i| &i.params).collect();
+    let designs: Vec<&BuiltModel> = instances.iter().map(|i| &i.model).collect();
     let seeds: Vec<Vec<f64>> = designs.iter().map(|p| mode_seeds(p)).collect();
     let mut runs = 0u64;
     let mut failure: Option<SweepError> = None;
@@ -363,14 +363,29 @@ pub fn hunt_designs(
         if failure.is_some() {
             return vec![f64::NEG_INFINITY; batch.len()];
         }
-        let params: Vec<Params> = batch
+        // Each design at each speed is built again through the plan's rails: nothing derived
+        // from the speed is carried over, and the rails are shared.
+        let params: Result<Vec<BuiltModel>, SweepError> = batch
             .iter()
             .map(|&(d, v)| {
-                let mut p = designs[d].clone();
+                let mut p = designs[d].params().clone();
                 p.simulation.speed_kmh = v;
-                p
+                crate::model::build_in(&p, plan.rails()).map_err(|e| SweepError::Invalid {
+                    file: plan.source.clone(),
+                    line: None,
+                    key: e.key().to_string(),
+                    value: e.value(),
+                    reason: format!("design {d} at {v} km/h: {}", e.reason()),
+                })
             })
             .collect();
+        let params = match params {
+            Ok(p) => p,
+            Err(e) => {
+                failure = Some(e);
+                return vec![f64::NEG_INFINITY; batch.len()];
+            }
+        };
         match engine.run_linear(&params, plan.precision, &|n| progress(runs + n as u64)) {
             Ok(out) => {
                 runs += batch.len() as u64;

@@ -9,11 +9,11 @@ use super::plan::{Instance, Model, SweepPlan};
 use super::shard::Shard;
 use super::SweepError;
 use crate::engine::Engine;
-use crate::model::modes_hz;
+use crate::model::modes::collector_modes_hz;
+use crate::model::BuiltModel;
 use crate::output::parquet::{meta, ResultRow};
 use crate::output::store::{Layout, Store, StoreSpec};
 use crate::output::summary::RunSummary;
-use crate::params::Params;
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 
@@ -103,14 +103,15 @@ pub fn plan_metadata(plan: &SweepPlan, engine: &Engine) -> BTreeMap<String, Stri
     ])
 }
 
-/// The coupled modes of `model` on `p`, Hz: [`modes_hz`] for the linear model; for the
-/// nonlinear model, those of its frame linearised at its working angle (docs/model.md §5, paper
-/// Eq. 6), which follow `frame.*` (empty when the frame cannot be built: that run is diverged).
-pub fn model_modes_hz(model: Model, p: &Params) -> Vec<f64> {
+/// The coupled modes of `model` on `built`, Hz: [`BuiltModel::modes_hz`] for the linear model;
+/// for the nonlinear model, those of its frame linearised at its working angle (docs/model.md
+/// §5, paper Eq. 6), which follow `frame.*` (empty when the frame cannot be built: that run is
+/// diverged).
+pub fn model_modes_hz(model: Model, built: &BuiltModel) -> Vec<f64> {
     match model {
-        Model::Linear => modes_hz(p),
-        Model::Nonlinear => crate::integrate::nonlinear::NonlinearModel::new(p)
-            .map(|m| modes_hz(&m.linearized_params(p)))
+        Model::Linear => built.modes_hz(),
+        Model::Nonlinear => crate::integrate::nonlinear::NonlinearModel::new(built)
+            .map(|m| collector_modes_hz(&m.linearized_params(built), built.catenary().k0))
             .unwrap_or_default(),
     }
 }
@@ -124,7 +125,7 @@ pub fn run_instances(
     instances: &[Instance],
     progress: &(dyn Fn(usize) + Sync),
 ) -> Result<Vec<ResultRow>, SweepError> {
-    let params: Vec<Params> = instances.iter().map(|i| i.params.clone()).collect();
+    let params: Vec<BuiltModel> = instances.iter().map(|i| i.model.clone()).collect();
     let mut per_model = Vec::with_capacity(plan.models.len());
     for (m, model) in plan.models.iter().enumerate() {
         let offset = m * instances.len();
@@ -144,9 +145,9 @@ pub fn run_instances(
         for (m, model) in plan.models.iter().enumerate() {
             let summaries = RunSummary::per_collector(
                 model.name(),
-                inst.params.simulation.speed_kmh,
+                inst.model.simulation.speed_kmh,
                 &per_model[m][k],
-                &model_modes_hz(*model, &inst.params),
+                &model_modes_hz(*model, &inst.model),
             );
             rows.extend(summaries.into_iter().map(|summary| ResultRow {
                 instance_id: inst.id,
@@ -227,8 +228,7 @@ fn engine_can_run(
     engine: &Engine,
     instance: &Instance,
 ) -> Result<(), SweepError> {
-    let coupled =
-        crate::engine::StepperKind::of(&instance.params) == crate::engine::StepperKind::Coupled;
+    let coupled = instance.model.kind() == crate::engine::StepperKind::Coupled;
     if coupled && plan.precision == crate::engine::Precision::F32 && matches!(engine, Engine::Cpu) {
         return Err(SweepError::Invalid {
             file: plan.source.clone(),

@@ -54,15 +54,17 @@ fn setup(p: &Params) -> ChainSetup {
     }
 }
 
+/// The stiffness law of `p`, a physical rail's from its FE model: the chain's coefficients
+/// are formed here whatever Δt, where a set beyond the stability limit would not build.
+fn law(p: &Params) -> Catenary {
+    let fe = p.catenary.rail().map(|rail| {
+        pantosweep::model::catenary::rail_stiffness(&rail).expect("a rail the FE model takes")
+    });
+    Catenary::with_rail(&p.catenary, fe.as_ref())
+}
+
 fn coefficients(spec: &ChainSpec, p: &Params) -> ChainCoefficients<f64> {
-    ChainCoefficients::new(
-        spec,
-        &Catenary::new(&p.catenary),
-        &p.track,
-        &Bogie::new(&p.bogie),
-        &setup(p),
-    )
-    .unwrap()
+    ChainCoefficients::new(spec, &law(p), &p.track, &Bogie::new(&p.bogie), &setup(p)).unwrap()
 }
 
 /// F_c at steps 0 ..= steps of a chain in `T`.
@@ -120,7 +122,7 @@ fn two_mass_chain_is_the_two_dof_model_without_friction() {
         let steps = p.simulation.steps();
         let spec = ChainSpec::two_mass(&p.pantograph);
         let chain = chain_forces::<f64>(&spec, &p, steps);
-        let c = LinearCoefficients::new(&p);
+        let c = LinearCoefficients::new(&crate::common::built(&p));
         let (mut s, out) = explicit::initial_state(&c, phase(&p, 0));
         let mut reference = vec![out.contact_force];
         for n in 1..=steps {
@@ -155,7 +157,7 @@ fn two_mass_chain_is_the_two_dof_model_without_friction() {
 fn two_mass_chain_modes_and_stability_are_the_two_dof_ones() {
     let p = params(&[]);
     let spec = ChainSpec::two_mass(&p.pantograph);
-    let catenary = Catenary::new(&p.catenary);
+    let catenary = law(&p);
     let panto = LinearPantograph::new(&p.pantograph);
     let (chain_hz, panto_hz) = (spec.modes_hz(catenary.k0), panto.modes_hz(catenary.k0));
     for (a, b) in chain_hz.iter().zip(panto_hz) {
@@ -307,7 +309,7 @@ fn three_and_four_mass_chains_match_a_dense_reference() {
 fn dense_reference(spec: &ChainSpec, p: &Params, steps: u64) -> Vec<f64> {
     use nalgebra::DVector;
     let n = spec.len();
-    let catenary = Catenary::new(&p.catenary);
+    let catenary = law(p);
     let dt = p.simulation.dt;
     let base = BaseMotion::new(
         &p.track,
@@ -458,7 +460,7 @@ fn the_stability_limit_is_sharp() {
     let mut spec = four_mass();
     spec.dampings = vec![0.0; 4];
     let base = quiet(&[]);
-    let catenary = Catenary::new(&base.catenary);
+    let catenary = law(&base);
     let limit = stability_limit(&spec, &catenary, &Bogie::new(&base.bogie));
     let top = spec.modes(catenary.k_max()).pop().unwrap().1;
     let growth = |factor: f64| -> f64 {

@@ -191,7 +191,7 @@ pub fn builder<S: AsRef<str>>(assignments: &[S]) -> pantosweep::params::ParamsBu
 }
 
 /// [`builder`] through the model's checks ([`pantosweep::model::validated`]), which must pass.
-pub fn validated<S: AsRef<str>>(assignments: &[S]) -> pantosweep::params::Params {
+pub fn validated<S: AsRef<str>>(assignments: &[S]) -> pantosweep::model::BuiltModel {
     let b = builder(assignments);
     let names: Vec<&str> = assignments.iter().map(AsRef::as_ref).collect();
     pantosweep::model::validated(&b).unwrap_or_else(|e| panic!("{names:?}: {e}"))
@@ -240,4 +240,18 @@ pub fn metro_fem(spans: usize, elements_per_span: usize) -> pantosweep::model::r
 /// `--set A` for each assignment A.
 pub fn set_args<'a>(assignments: &[&'a str]) -> Vec<&'a str> {
     assignments.iter().flat_map(|a| ["--set", *a]).collect()
+}
+
+/// `p` built into its model ([`pantosweep::model::build`]), which must pass: for a test that
+/// changes a parameter set's fields before it runs.
+pub fn built(p: &pantosweep::params::Params) -> pantosweep::model::BuiltModel {
+    pantosweep::model::build(p).unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// Every one of `ps` built ([`built`]), through one rail bank.
+pub fn all_built(ps: &[pantosweep::params::Params]) -> Vec<pantosweep::model::BuiltModel> {
+    let rails = pantosweep::model::RailBank::new();
+    ps.iter()
+        .map(|p| pantosweep::model::build_in(p, &rails).unwrap_or_else(|e| panic!("{e}")))
+        .collect()
 }

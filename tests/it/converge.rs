@@ -2,7 +2,7 @@
 //! sweep's `check_convergence` (docs/model.md §6, "Numerical resolution").
 
 use super::common::{pantosweep, scratch, validated};
-use pantosweep::model::rail_dynamic::{shared_rail, DynamicRailSpec};
+use pantosweep::model::rail_dynamic::DynamicRailSpec;
 use pantosweep::model::resolution::{band_hz, MODES_BAND_FACTOR};
 
 /// The `[set]` of a shipped sweep file as `--set` arguments.
@@ -174,13 +174,14 @@ fn the_default_mode_count_reaches_ten_times_the_band_in_whole_tens() {
     let n = p.catenary.modes.expect("the default count is put in place") as usize;
     assert_eq!(n % 10, 0, "{n}");
     let spec = DynamicRailSpec::of(&p.catenary).unwrap();
-    let hz: Vec<f64> = shared_rail(&spec)
-        .unwrap()
+    let hz: Vec<f64> = p
+        .dynamic_rail()
+        .expect("a dynamic rail")
         .omegas()
         .iter()
         .map(|w| w / std::f64::consts::TAU)
         .collect();
-    let cut = MODES_BAND_FACTOR * band_hz(&p);
+    let cut = MODES_BAND_FACTOR * band_hz(&p, p.catenary().k0);
     assert!(
         (cut - 200.0).abs() < 1.0,
         "the band is the 20 Hz low-pass: {cut}"

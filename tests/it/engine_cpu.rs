@@ -3,9 +3,10 @@
 
 use pantosweep::engine::cpu::{run_linear, run_linear_at, run_single, SimdLevel};
 use pantosweep::engine::{Precision, RunResult};
-use pantosweep::params::{Params, ParamsBuilder};
+use pantosweep::model::BuiltModel;
+use pantosweep::params::ParamsBuilder;
 
-fn instances(n: usize) -> Vec<Params> {
+fn instances(n: usize) -> Vec<BuiltModel> {
     (0..n)
         .map(|i| {
             let mut b = ParamsBuilder::defaults();
@@ -34,7 +35,7 @@ fn with_threads(n: usize, f: impl FnOnce() -> Vec<RunResult> + Send) -> Vec<RunR
 fn every_simd_level_gives_bitwise_the_portable_result() {
     // The 2-DOF collector over speed, tolerance and stiffness (some instances lose contact,
     // groups fill unevenly), and the 3-mass chain on the stiffness rail.
-    let mut ps: Vec<Params> = (0..45)
+    let mut ps: Vec<BuiltModel> = (0..45)
         .map(|i| {
             let mut b = ParamsBuilder::defaults();
             let mut set = |k: &str, v: f64| b.set(k, toml::Value::Float(v), "test").unwrap();
@@ -101,7 +102,7 @@ fn a_lane_gives_bitwise_the_scalar_result_whatever_its_neighbours() {
         assert_eq!(&single, r);
     }
     // A different batch around the same instance gives the same result for it.
-    let reversed: Vec<Params> = ps.iter().rev().cloned().collect();
+    let reversed: Vec<BuiltModel> = ps.iter().rev().cloned().collect();
     let back = run_linear(&reversed, Precision::F64, &|_| {});
     assert_eq!(back[10], batch[0]);
 }

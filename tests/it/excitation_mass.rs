@@ -9,10 +9,11 @@
 //! - bad values exit with status 2 naming the key;
 //! - `sweeps/paper-table1-base-excitation.toml` runs Table 1 with both excitation masses.
 
-use crate::common::rel;
+use crate::common::{built, rel};
 use pantosweep::engine::cpu::{run_single, run_single_nonlinear};
 use pantosweep::engine::RunResult;
 use pantosweep::integrate::nonlinear::NonlinearModel;
+use pantosweep::model::BuiltModel;
 use pantosweep::params::{Params, ParamsBuilder, DEFAULT_COLLECTOR_TOML};
 
 const KEY: &str = "pantograph.frame_excitation_mass";
@@ -22,7 +23,7 @@ fn set(b: &mut ParamsBuilder, key: &str, value: toml::Value) {
 }
 
 /// The default collector with full base excitation and `sets` (dotted key, number).
-fn full_base_excitation(sets: &[(&str, f64)]) -> Params {
+fn full_base_excitation(sets: &[(&str, f64)]) -> BuiltModel {
     let mut b = ParamsBuilder::defaults();
     set(
         &mut b,
@@ -32,7 +33,7 @@ fn full_base_excitation(sets: &[(&str, f64)]) -> Params {
     for (k, v) in sets {
         set(&mut b, k, toml::Value::Float(*v));
     }
-    b.build().unwrap()
+    pantosweep::model::validated(&b).unwrap()
 }
 
 /// The default collector file without its `frame_excitation_mass` line.
@@ -51,7 +52,7 @@ fn collector_without_the_key() -> String {
 
 #[test]
 fn the_default_collector_carries_the_linearised_excitation_mass() {
-    let p = Params::default();
+    let p = built(&Params::default());
     let lin = NonlinearModel::new(&p).unwrap().linear;
     let shipped = p.pantograph.frame_excitation_mass;
     println!(
@@ -73,15 +74,15 @@ fn the_default_collector_carries_the_linearised_excitation_mass() {
 
 /// σ of the nonlinear run of `p`, and of the linear run of `p`'s linearisation with its
 /// excitation mass and with M_exc = M_F.
-fn sigmas(p: &Params) -> (f64, f64, f64) {
+fn sigmas(p: &BuiltModel) -> (f64, f64, f64) {
     let lp = NonlinearModel::new(p).unwrap().linearized_params(p);
     let mut with_m_frame = lp.clone();
     with_m_frame.pantograph.frame_excitation_mass = lp.pantograph.m_frame;
     let sigma = |r: RunResult| r.stats.std_n;
     (
         sigma(run_single_nonlinear(p, false).0),
-        sigma(run_single(&lp, false).0),
-        sigma(run_single(&with_m_frame, false).0),
+        sigma(run_single(&built(&lp), false).0),
+        sigma(run_single(&built(&with_m_frame), false).0),
     )
 }
 
@@ -141,14 +142,17 @@ fn without_the_key_the_excitation_mass_is_m_frame_bit_for_bit() {
         set(&mut b, KEY, toml::Value::Float(m_frame));
         let with = b.build().unwrap();
         assert_eq!(with, without);
-        let (a, b_) = (run_single(&without, false).0, run_single(&with, false).0);
+        let (a, b_) = (
+            run_single(&built(&without), false).0,
+            run_single(&built(&with), false).0,
+        );
         assert_eq!(a, b_);
         assert_eq!(a.stats.std_n.to_bits(), b_.stats.std_n.to_bits());
         // ... and the shipped excitation mass changes the run exactly when ζ loads the frame.
         let mut shipped = with.clone();
         shipped.pantograph.frame_excitation_mass =
             Params::default().pantograph.frame_excitation_mass;
-        let other = run_single(&shipped, false).0;
+        let other = run_single(&built(&shipped), false).0;
         if full {
             println!(
                 "full base excitation: sigma {:.6} N with M_exc = M_F, {:.6} N with the shipped M_exc",
@@ -271,7 +275,7 @@ fn the_base_excitation_table_sweep_runs_both_masses() {
     assert_eq!(plan.all_instances().unwrap().len(), 8);
     let default = Params::default().pantograph;
     for (n, i) in plan.all_instances().unwrap().iter().enumerate() {
-        let p = &i.params;
+        let p = &i.model;
         assert!(p.simulation.full_base_excitation);
         assert_eq!(p.simulation.speed_kmh, [20.0, 40.0, 60.0, 80.0][n % 4]);
         // First M_F (the old linear load), then the shipped linearised M_exc.

@@ -12,7 +12,7 @@ use crate::common;
 use crate::common::validated as params;
 
 use pantosweep::engine::{cpu, Precision, RunResult, RunStatus, StepperKind};
-use pantosweep::params::Params;
+use pantosweep::model::BuiltModel;
 
 /// Parameters from TOML assignments (`key = value`) over the defaults.
 /// The monorail's side rail of `sweeps/monorail-dynamic-rail.toml`, shortened to 30 spans
@@ -97,7 +97,7 @@ fn chain_collector(masses: usize) -> Vec<String> {
 /// F_s 20–60 N (the light, fast, rough ones lose contact), every third one low-passed at 20 Hz;
 /// then the metro rail (sag, joints) under chains of 3 and 4 masses at 60 km/h, light ones
 /// losing contact, two of them on a stiffer rail (two rails in one batch).
-fn mixed_batch() -> Vec<Params> {
+fn mixed_batch() -> Vec<BuiltModel> {
     let mut out = Vec::new();
     for i in 0..6 {
         let mut a = metro_rail();
@@ -206,7 +206,7 @@ fn every_kernel_matches_the_cpu_in_f64_and_f32_with_contact_loss() {
         return;
     };
     let ps = mixed_batch();
-    let kinds: std::collections::HashSet<StepperKind> = ps.iter().map(StepperKind::of).collect();
+    let kinds: std::collections::HashSet<StepperKind> = ps.iter().map(|p| p.kind()).collect();
     assert_eq!(kinds.len(), 3, "the batch runs every kernel");
     let reference = cpu::run_linear(&ps, Precision::F64, &|_| {});
     // Instances of different run lengths (a line at different speeds) share a batch: one per
@@ -248,7 +248,7 @@ fn every_kernel_matches_the_cpu_in_f64_and_f32_with_contact_loss() {
 
 /// `gpu` with its storage bindings forced down to `bytes` splits `ps` into more batches than
 /// without, and gives the same results bit for bit.
-fn check_forced_split(gpu: pantosweep::engine::gpu::GpuEngine, ps: &[Params], bytes: u64) {
+fn check_forced_split(gpu: pantosweep::engine::gpu::GpuEngine, ps: &[BuiltModel], bytes: u64) {
     let precision = if gpu.supports_f64() {
         Precision::F64
     } else {
@@ -273,7 +273,7 @@ fn a_binding_forced_below_a_batch_splits_it_without_changing_a_result() {
     let Some(gpu) = common::gpu_or_skip() else {
         return;
     };
-    let ps: Vec<Params> = (0..8)
+    let ps: Vec<BuiltModel> = (0..8)
         .map(|i| {
             let mut a = side_rail("stiffness");
             a.extend(chain_collector(1 + i % 4));
@@ -291,7 +291,7 @@ fn rails_whose_tables_exceed_a_binding_go_to_separate_batches() {
     let Some(gpu) = common::gpu_or_skip() else {
         return;
     };
-    let ps: Vec<Params> = mixed_batch()
+    let ps: Vec<BuiltModel> = mixed_batch()
         .into_iter()
         .filter(|p| p.catenary.spans == Some(6))
         .collect();

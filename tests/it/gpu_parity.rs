@@ -12,12 +12,13 @@ use crate::common;
 use pantosweep::engine::cpu;
 use pantosweep::engine::gpu::Kernel;
 use pantosweep::engine::{Precision, RunResult, RunStatus};
-use pantosweep::params::{Params, ParamsBuilder};
+use pantosweep::model::BuiltModel;
+use pantosweep::params::ParamsBuilder;
 
 /// `n` instances: speed 10–120 km/h, K_max 1.21e5–2.4e5 N/m with K_min 55–98 % of it,
 /// tolerance 3–50 mm, F_s 15–75 N; 3 s with 0.5 s skipped, every fifth instance 2.5 s (a second
 /// timing group, so results must come back in input order across groups).
-fn instances(n: usize) -> Vec<Params> {
+fn instances(n: usize) -> Vec<BuiltModel> {
     (0..n)
         .map(|i| {
             let mut b = ParamsBuilder::defaults();
@@ -327,7 +328,7 @@ fn fe_profile_instances_match_the_cpu() {
     let Some(gpu) = common::gpu_f64_or_skip() else {
         return;
     };
-    let ps: Vec<Params> = (0..24)
+    let ps: Vec<BuiltModel> = (0..24)
         .map(|i| {
             let mut b = pantosweep::params::ParamsBuilder::defaults();
             let f = |v: f64| toml::Value::Float(v);
@@ -365,7 +366,7 @@ fn full_base_excitation_with_an_excitation_mass_matches_the_cpu() {
     let Some(gpu) = common::gpu_or_skip() else {
         return;
     };
-    let ps: Vec<Params> = (0..24)
+    let ps: Vec<BuiltModel> = (0..24)
         .map(|i| {
             let mut b = ParamsBuilder::defaults();
             let f = |v: f64| toml::Value::Float(v);
@@ -387,17 +388,17 @@ fn full_base_excitation_with_an_excitation_mass_matches_the_cpu() {
             b.set("track.tolerance", f(0.01), "test").unwrap();
             b.set("simulation.duration", f(2.0), "test").unwrap();
             b.set("simulation.skip", f(0.5), "test").unwrap();
-            b.build().unwrap()
+            pantosweep::model::validated(&b).unwrap()
         })
         .collect();
     let reference = cpu::run_linear(&ps, Precision::F64, &|_| {});
     // The excitation mass acts: with M_exc = M_F the CPU gives other σ under χ = 1.
-    let with_m_frame: Vec<Params> = ps
+    let with_m_frame: Vec<BuiltModel> = ps
         .iter()
         .map(|p| {
-            let mut q = p.clone();
+            let mut q = p.params().clone();
             q.pantograph.frame_excitation_mass = q.pantograph.m_frame;
-            q
+            crate::common::built(&q)
         })
         .collect();
     let old = cpu::run_linear(&with_m_frame, Precision::F64, &|_| {});

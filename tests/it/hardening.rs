@@ -4,7 +4,6 @@
 use crate::common;
 
 use common::{pantosweep, scratch};
-use pantosweep::model::modes_hz;
 use pantosweep::output::parquet::{meta, read_file};
 use pantosweep::sweep::plan::SweepPlan;
 use pantosweep::sweep::run::run_instances;
@@ -56,14 +55,15 @@ fn nonlinear_rows_carry_the_modes_of_their_own_frame() {
         (linear.model.as_str(), nonlinear.model.as_str()),
         ("linear", "nonlinear")
     );
-    let p = &plan.all_instances().unwrap()[0].params;
+    let p = &plan.all_instances().unwrap()[0].model;
     let frame = pantosweep::integrate::nonlinear::NonlinearModel::new(p).unwrap();
-    let want = modes_hz(&frame.linearized_params(p));
+    let want =
+        pantosweep::model::modes::collector_modes_hz(&frame.linearized_params(p), p.catenary().k0);
     println!(
         "linear {:?} Hz, nonlinear {:?} Hz",
         linear.modes_hz, nonlinear.modes_hz
     );
-    assert_eq!(linear.modes_hz, modes_hz(p));
+    assert_eq!(linear.modes_hz, p.modes_hz());
     assert_eq!(nonlinear.modes_hz, want);
     assert!((nonlinear.modes_hz[0] - linear.modes_hz[0]).abs() > 0.01 * linear.modes_hz[0]);
     std::fs::remove_dir_all(&dir).ok();

@@ -42,9 +42,9 @@ fn hunt_finds_the_fine_grids_critical_speed_in_a_tenth_of_its_runs() {
         let params: Vec<_> = grid
             .iter()
             .map(|&v| {
-                let mut p = design.params.clone();
+                let mut p = design.model.params().clone();
                 p.simulation.speed_kmh = v;
-                p
+                pantosweep::model::build_in(&p, plan.rails()).unwrap()
             })
             .collect();
         let out = run_linear(&params, Precision::F64, &|_| {});

@@ -6,7 +6,7 @@ use pantosweep::engine::cpu::{run_linear, run_single};
 use pantosweep::engine::{Precision, RunResult};
 use pantosweep::model::irregularity::{bracket_heights, run_length, ContactFace, FaceCursor};
 use pantosweep::model::rail_dynamic::DynamicRail;
-use pantosweep::params::Params;
+use pantosweep::model::BuiltModel;
 use std::path::{Path, PathBuf};
 
 /// Writes a CSV profile of the points (x, h) (full precision: `{:?}` round-trips an f64).
@@ -63,19 +63,19 @@ fn dynamic_case() -> Vec<String> {
     .collect()
 }
 
-fn with(case: &[String], extra: &[String]) -> Params {
+fn with(case: &[String], extra: &[String]) -> BuiltModel {
     let mut all = case.to_vec();
     all.extend_from_slice(extra);
     validated(&all)
 }
 
 /// The contact point's position at step n, as the engines compute it.
-fn x_of(p: &Params, n: u64) -> f64 {
+fn x_of(p: &BuiltModel, n: u64) -> f64 {
     n as f64 * (p.simulation.speed_mps() * p.simulation.dt)
 }
 
 /// A profile file sampled at every step's contact point (and one beyond the last).
-fn sampled_profile(dir: &Path, name: &str, p: &Params, h: impl Fn(f64) -> f64) -> PathBuf {
+fn sampled_profile(dir: &Path, name: &str, p: &BuiltModel, h: impl Fn(f64) -> f64) -> PathBuf {
     let path = dir.join(name);
     let steps = (run_length(p) / (p.simulation.speed_mps() * p.simulation.dt)).round() as u64;
     write_profile(&path, (0..=steps + 1).map(|n| (x_of(p, n), h(x_of(p, n)))));

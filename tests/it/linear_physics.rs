@@ -6,12 +6,12 @@ use pantosweep::engine::cpu::{run_lane_group, run_single, LinearModel};
 use pantosweep::engine::timing::Timing;
 use pantosweep::integrate::explicit::{initial_state, step, LinearCoefficients, LinearState};
 use pantosweep::integrate::stepper::TrackPhase;
-use pantosweep::model::catenary::Catenary;
 use pantosweep::model::pantograph::LinearPantograph;
-use pantosweep::params::{Params, ParamsBuilder};
+use pantosweep::model::BuiltModel;
+use pantosweep::params::ParamsBuilder;
 use pantosweep::stats::{spectral_peaks, ContactStats, StatsAccumulator};
 
-fn params(sets: &[(&str, f64)]) -> Params {
+fn params(sets: &[(&str, f64)]) -> BuiltModel {
     let mut b = ParamsBuilder::defaults();
     for (k, v) in sets {
         b.set(k, toml::Value::Float(*v), "test").unwrap();
@@ -27,8 +27,10 @@ fn equilibrium_is_exact_without_excitation_at_any_speed() {
             ("simulation.speed_kmh", speed),
             ("track.tolerance", 0.0),
             ("simulation.duration", 2.0),
-        ]);
+        ])
+        .into_params();
         p.catenary.k_min = p.catenary.k_max;
+        let p = crate::common::built(&p);
         let (result, samples) = run_single(&p, true);
         let f_s = p.pantograph.static_force;
         for s in &samples {
@@ -52,7 +54,7 @@ fn equilibrium_is_exact_without_excitation_at_any_speed() {
 }
 
 /// A quiet collector (λ = 0, no plates) with the given sets, and no damping or friction.
-fn conservative(sets: &[(&str, f64)]) -> Params {
+fn conservative(sets: &[(&str, f64)]) -> BuiltModel {
     let mut all = vec![
         ("track.tolerance", 0.0),
         ("pantograph.c_head", 0.0),
@@ -60,14 +62,14 @@ fn conservative(sets: &[(&str, f64)]) -> Params {
         ("pantograph.friction_frame", 0.0),
     ];
     all.extend_from_slice(sets);
-    let mut p = params(&all);
+    let mut p = params(&all).into_params();
     p.catenary.k_min = p.catenary.k_max;
-    p
+    crate::common::built(&p)
 }
 
 /// Integrates `p` from a displaced start for `steps`, calling `see` with each state.
 fn free_vibration(
-    p: &Params,
+    p: &BuiltModel,
     u_frame: f64,
     u_head: f64,
     steps: u64,
@@ -100,7 +102,7 @@ fn free_vibration(
 #[test]
 fn free_vibration_oscillates_at_the_modal_frequencies() {
     let p = conservative(&[("simulation.dt", 1e-4)]);
-    let k0 = Catenary::new(&p.catenary).k0;
+    let k0 = p.catenary().k0;
     let modes = LinearPantograph::new(&p.pantograph).modes_hz(k0);
     let mut head = Vec::new();
     // A start that excites both modes; 2e-5 m keeps the head in contact (z_H,s ≈ 4.9e-4 m).
@@ -131,10 +133,12 @@ fn harmonic_excitation_matches_the_closed_form_frequency_response() {
             ("simulation.speed_kmh", speed),
             ("simulation.duration", 16.0),
             ("simulation.skip", 6.0),
-        ]);
+        ])
+        .into_params();
         let k0 = 1.2e5;
         p.catenary.k_max = k0 * (1.0 + lambda);
         p.catenary.k_min = k0 * (1.0 - lambda);
+        let p = crate::common::built(&p);
         let (result, _) = run_single(&p, false);
         let measured = result.stats.std_n * 2f64.sqrt();
 
@@ -230,7 +234,7 @@ fn undamped_energy_is_conserved_to_the_order_of_the_scheme() {
     let drift = |dt: f64| {
         let p = conservative(&[("simulation.dt", dt)]);
         let panto = LinearPantograph::new(&p.pantograph);
-        let k = panto.stiffness(Catenary::new(&p.catenary).k0);
+        let k = panto.stiffness(p.catenary().k0);
         let m = panto.mass();
         let energy = |s: &LinearState<f64>| {
             let (u, v) = ([s.u_frame, s.u_head], [s.v_frame, s.v_head]);

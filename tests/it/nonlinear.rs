@@ -15,9 +15,10 @@ use pantosweep::integrate::explicit as linear;
 use pantosweep::integrate::nonlinear::*;
 use pantosweep::integrate::stepper::TrackPhase;
 use pantosweep::model::frame::FrameParams;
+use pantosweep::model::BuiltModel;
 use pantosweep::params::{Params, ParamsBuilder};
 
-fn build(sets: &[(&str, toml::Value)]) -> Params {
+fn build(sets: &[(&str, toml::Value)]) -> BuiltModel {
     let mut b = ParamsBuilder::defaults();
     for (k, v) in sets {
         b.set(k, v.clone(), "test").unwrap();
@@ -25,7 +26,7 @@ fn build(sets: &[(&str, toml::Value)]) -> Params {
     pantosweep::model::validated(&b).unwrap()
 }
 
-fn params(sets: &[(&str, f64)]) -> Params {
+fn params(sets: &[(&str, f64)]) -> BuiltModel {
     let sets: Vec<(&str, toml::Value)> = sets
         .iter()
         .map(|(k, v)| (*k, toml::Value::Float(*v)))
@@ -38,7 +39,7 @@ fn params(sets: &[(&str, f64)]) -> Params {
 
 #[test]
 fn shipped_linear_defaults_are_the_linearised_default_frame() {
-    let p = Params::default();
+    let p = crate::common::built(&Params::default());
     // The [frame] section of the collector is FrameParams::default (bit for bit).
     assert_eq!(p.frame, FrameParams::default());
     let m = NonlinearModel::new(&p).unwrap();
@@ -255,9 +256,12 @@ fn the_collector_at_rest_at_the_working_height_stays_at_rest() {
 // Linearisation
 
 /// The nonlinear run of `p` and the linear run of the model derived from it by linearize().
-fn both(p: &Params) -> (RunResult, RunResult) {
+fn both(p: &BuiltModel) -> (RunResult, RunResult) {
     let lp = NonlinearModel::new(p).unwrap().linearized_params(p);
-    (run_single_nonlinear(p, false).0, run_single(&lp, false).0)
+    (
+        run_single_nonlinear(p, false).0,
+        run_single(&crate::common::built(&lp), false).0,
+    )
 }
 
 #[test]
@@ -297,7 +301,7 @@ fn small_disturbances_follow_the_linearised_model() {
 /// Every step's (F_c in N, u_F in m).
 type History = Vec<(f64, f64)>;
 
-fn release(p: &Params, d_alpha: f64, t_end: f64) -> (History, History) {
+fn release(p: &BuiltModel, d_alpha: f64, t_end: f64) -> (History, History) {
     let m = NonlinearModel::new(p).unwrap();
     let alpha = m.frame.working_angle + d_alpha;
     let u = m.frame.frame_displacement(alpha).unwrap();
@@ -323,7 +327,7 @@ fn release(p: &Params, d_alpha: f64, t_end: f64) -> (History, History) {
             (o.contact_force, s.u_frame)
         })
         .collect();
-    let c = linear::LinearCoefficients::new(&m.linearized_params(p));
+    let c = linear::LinearCoefficients::new(&crate::common::built(&m.linearized_params(p)));
     let mut s = linear::LinearState {
         u_frame: u,
         u_head: u,
@@ -399,7 +403,7 @@ fn large_amplitudes_leave_the_linearised_model() {
 /// 1e-5 s; `error` measures the scheme's state against the reference at the end, or the
 /// contact-force history on the common grid.
 fn orders(
-    p_of: impl Fn(f64) -> Params,
+    p_of: impl Fn(f64) -> BuiltModel,
     y0: impl Fn(&NonlinearModel) -> OdeState,
     t_end: f64,
     sample_every: f64,
@@ -514,7 +518,7 @@ fn the_paper_scheme_converges_to_rk4_at_second_order() {
 // ------------------------------------------------------------------------------------------
 // Engine
 
-fn instances(n: usize) -> Vec<Params> {
+fn instances(n: usize) -> Vec<BuiltModel> {
     (0..n)
         .map(|i| {
             params(&[
@@ -572,12 +576,13 @@ fn the_scalar_time_loop_reproduces_the_lane_engine_statistics() {
 }
 
 #[test]
-fn a_failing_linkage_is_a_diverged_run() {
-    // A frame that cannot be built (it does not close at its working angle) ...
-    let mut p = params(&[("simulation.duration", 0.5), ("simulation.skip", 0.1)]);
+fn a_failing_linkage_is_refused_before_it_runs_and_an_error_mid_run() {
+    // A frame that cannot be built (it does not close at its working angle) has no model to
+    // run: the build names the key ...
+    let mut p = params(&[("simulation.duration", 0.5), ("simulation.skip", 0.1)]).into_params();
     p.frame.working_angle = 1.6;
-    let (r, _) = run_single_nonlinear(&p, false);
-    assert_eq!(r.status, pantosweep::engine::RunStatus::Diverged, "{r:?}");
+    let e = pantosweep::model::build(&p).unwrap_err();
+    assert_eq!(e.key(), "frame.working_angle", "{e}");
     // ... and a step that throws the frame out of the range where its loops close: an error
     // (which the engine reports as a diverged run), not a panic.
     let p = params(&[]);

@@ -16,9 +16,10 @@ use pantosweep::integrate::nonlinear::{initial_state, step, NonlinearModel};
 use pantosweep::integrate::nonlinear_lanes::NonlinearLanes;
 use pantosweep::integrate::stepper::Stepper;
 use pantosweep::model::frame_lanes::{step_terms, FrameLanes};
+use pantosweep::model::BuiltModel;
 use pantosweep::params::{Params, ParamsBuilder};
 
-fn build(sets: &[(&str, toml::Value)]) -> Params {
+fn build(sets: &[(&str, toml::Value)]) -> BuiltModel {
     let mut b = ParamsBuilder::defaults();
     for (k, v) in sets {
         b.set(k, v.clone(), "test").unwrap();
@@ -28,7 +29,7 @@ fn build(sets: &[(&str, toml::Value)]) -> Params {
 
 /// Instances over speed and plates (one without), with the hinge friction scaled ×0–×20, the
 /// dynamic bogie and the full base excitation on some, gravity on one.
-fn instances(n: usize) -> Vec<Params> {
+fn instances(n: usize) -> Vec<BuiltModel> {
     (0..n)
         .map(|i| {
             let f = |x: f64| toml::Value::Float(x);
@@ -57,7 +58,7 @@ fn instances(n: usize) -> Vec<Params> {
 
 #[test]
 fn frame_step_terms_are_the_f64_coefficients_to_rounding() {
-    let p = Params::default();
+    let p = crate::common::built(&Params::default());
     let m = NonlinearModel::new(&p).unwrap();
     let lanes = FrameLanes::new(&m.frame);
     let (lo, hi) = m.frame.working_range();
@@ -92,7 +93,7 @@ fn frame_step_terms_are_the_f64_coefficients_to_rounding() {
 
 /// The scalar reference with z_G(α0) one ulp up: a perturbation at the rounding of the
 /// frame's kinematics, to measure how far rounding alone moves each statistic.
-fn reference_one_ulp_off(p: &Params) -> RunResult {
+fn reference_one_ulp_off(p: &BuiltModel) -> RunResult {
     let mut m = NonlinearModel::new(p).unwrap();
     m.z_g0 = m.z_g0.next_up();
     run_group::<f64, _, _>(&mut m, &[LaneClock::of(p)], Timing::of(p), &mut NoObserver).remove(0)
@@ -163,20 +164,13 @@ fn every_simd_level_gives_bitwise_the_portable_result() {
 }
 
 #[test]
-fn a_frame_that_does_not_build_is_diverged_and_leaves_the_others_unchanged() {
-    let mut ps = instances(4);
-    let alone = run_nonlinear(&ps, &|_| {});
-    let mut bad = ps[1].clone();
+fn a_frame_that_does_not_build_never_reaches_the_engine() {
+    // The engine takes built models only, and a frame that does not close at its working
+    // angle does not build: the build refuses it, naming the key.
+    let mut bad = instances(2)[1].clone().into_params();
     bad.frame.working_angle = 1.6;
-    ps.insert(2, bad);
-    let done = std::sync::atomic::AtomicUsize::new(0);
-    let with_bad = run_nonlinear(&ps, &|n| {
-        done.fetch_max(n, std::sync::atomic::Ordering::Relaxed);
-    });
-    assert_eq!(with_bad[2].status, RunStatus::Diverged);
-    assert_eq!(done.into_inner(), ps.len());
-    let others: Vec<_> = [0, 1, 3, 4].iter().map(|&i| with_bad[i].clone()).collect();
-    assert_eq!(others, alone);
+    let e = pantosweep::model::build(&bad).unwrap_err();
+    assert_eq!(e.key(), "frame.working_angle", "{e}");
 }
 
 #[test]

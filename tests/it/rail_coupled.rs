@@ -8,6 +8,7 @@ use pantosweep::integrate::coupled::*;
 use pantosweep::model::chain::ChainSpec;
 use pantosweep::model::rail_dynamic::*;
 use std::f64::consts::PI;
+use std::sync::Arc;
 
 const KC: f64 = 82_300.0;
 
@@ -21,7 +22,7 @@ fn coefficients_with(
     base: BaseExcitation,
     dt: f64,
 ) -> CoupledCoefficients {
-    let rail = shared_rail(spec).unwrap();
+    let rail = Arc::new(DynamicRail::new(spec).unwrap());
     let window = (spec.span, rail.length() - spec.span);
     let z0 = head_static_height(&rail, chain.static_force, KC, window).unwrap();
     CoupledCoefficients::new(chain, base, rail, KC, dt, z0).unwrap()
@@ -79,7 +80,7 @@ fn slow_motion_follows_the_static_equilibrium() {
         ..metro(5, 8, 40)
     };
     let chain = metro_chain();
-    let rail = shared_rail(&spec).unwrap();
+    let rail = Arc::new(DynamicRail::new(&spec).unwrap());
     let kc = 1e9;
     let z0 = head_static_height(&rail, chain.static_force, kc, (8.0, 32.0)).unwrap();
     let c = CoupledCoefficients::new(&chain, BaseExcitation::Head, rail, kc, 1e-3, z0).unwrap();

@@ -9,6 +9,7 @@ use pantosweep::integrate::coupled::*;
 use pantosweep::model::chain::ChainSpec;
 use pantosweep::model::rail_dynamic::*;
 use pantosweep::model::rail_fem::{FemOptions, RailFem, RailSpec};
+use pantosweep::model::RailBank;
 use std::f64::consts::PI;
 use std::sync::Arc;
 
@@ -367,7 +368,7 @@ fn bad_specs_name_the_field() {
     };
     assert_eq!(rigid.free_dofs(), ok.free_dofs() - (ok.spans + 1));
 
-    let rail = shared_rail(&ok).unwrap();
+    let rail = Arc::new(DynamicRail::new(&ok).unwrap());
     let window = rail.mean_static_sag(-1.0, 8.0).unwrap_err().to_string();
     assert!(window.contains("window start"), "{window}");
     let window = rail.mean_static_sag(0.0, 1e3).unwrap_err().to_string();
@@ -413,13 +414,19 @@ fn bad_specs_name_the_field() {
 }
 
 #[test]
-fn shared_rail_is_built_once_per_spec() {
+fn a_rail_bank_builds_each_rail_once_and_a_new_bank_again() {
     let spec = metro(3, 4, 8);
-    let a = shared_rail(&spec).unwrap();
-    let b = shared_rail(&spec).unwrap();
+    let bank = RailBank::new();
+    let a = bank.dynamic(&spec).unwrap();
+    let b = bank.dynamic(&spec).unwrap();
     assert!(Arc::ptr_eq(&a, &b));
-    let c = shared_rail(&DynamicRailSpec { modes: 9, ..spec }).unwrap();
+    let c = bank.dynamic(&DynamicRailSpec { modes: 9, ..spec }).unwrap();
     assert!(!Arc::ptr_eq(&a, &c));
+    assert_eq!(bank.dynamic_rails(), 2);
+    // Nothing is kept beyond the bank: another bank builds the rail anew.
+    let d = RailBank::new().dynamic(&spec).unwrap();
+    assert!(!Arc::ptr_eq(&a, &d));
+    assert_eq!(a.omegas(), d.omegas());
     // The table is laid out [element][mode][4] and the weights go through the shape functions.
     let (e, xi) = a.shape_at(1.3 * spec.span);
     let n = a.shape_functions(xi);

@@ -92,7 +92,7 @@ fn the_fe_profile_series_reproduces_the_fe_stiffness() {
         )
         .unwrap();
         let p = pantosweep::model::validated(&b).unwrap();
-        let law = Catenary::new(&p.catenary);
+        let law = *p.catenary();
         let rail = p.catenary.rail().unwrap();
         let fe = stiffness_profile(&rail, &FemOptions::default()).unwrap();
         let mut worst: f64 = 0.0;

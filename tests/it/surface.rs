@@ -231,7 +231,7 @@ fn modes_prints_the_chains_own_modes_and_the_coupled_rails() {
         "pantograph.stiffnesses = [53415.8, 6754.2, 40687.0]",
         "pantograph.dampings = [29.6, 0.2, 1.14]",
     ]);
-    let k0 = pantosweep::model::catenary::Catenary::new(&p.catenary).k0;
+    let k0 = p.catenary().k0;
     for f in ChainSpec::of(&p.pantograph).modes_hz(k0) {
         assert!(
             text.contains(&format!("{f:.3} Hz")),

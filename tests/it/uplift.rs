@@ -68,7 +68,7 @@ fn on_the_stiffness_rail_the_uplift_is_the_springs_deflection() {
         "no filter, no chain: no extra column"
     );
     let p = crate::common::validated(&["simulation.duration=3"]);
-    let k = pantosweep::model::catenary::Catenary::new(&p.catenary);
+    let k = *p.catenary();
     let (x, f, w) = (
         column(&df, "x_m"),
         column(&df, "contact_force_n"),

@@ -33,7 +33,7 @@ use crate::integrate::explicit::LinearStepper;
 use crate::integrate::nonlinear::NonlinearModel;
 use crate::integrate::nonlinear_lanes::NonlinearLanes;
 use crate::integrate::stepper::{StepOutput, Stepper, CHAIN_MASSES};
-use crate::params::Params;
+use crate::model::BuiltModel;
 use crate::real::{LaneBundle, Lanes, Scalar};
 use crate::record::SAMPLE_MASSES;
 use crate::stats::lowpass::{Butterworth, ButterworthState};
@@ -145,7 +145,7 @@ pub trait LaneModel: Sync {
     /// The model's stepper on the lane bundle `V`.
     type Stepper<V: LaneBundle>: Stepper<V>;
     /// The stepper of `params`, one instance per lane (`V::WIDTH` of them).
-    fn stepper<V: LaneBundle>(&self, params: &[&Params]) -> Self::Stepper<V>;
+    fn stepper<V: LaneBundle>(&self, params: &[&BuiltModel]) -> Self::Stepper<V>;
 }
 
 /// The lumped, linearised 2-DOF model (`integrate::explicit`).
@@ -154,7 +154,7 @@ pub struct LinearModel;
 
 impl LaneModel for LinearModel {
     type Stepper<V: LaneBundle> = LinearStepper<V>;
-    fn stepper<V: LaneBundle>(&self, params: &[&Params]) -> LinearStepper<V> {
+    fn stepper<V: LaneBundle>(&self, params: &[&BuiltModel]) -> LinearStepper<V> {
         LinearStepper::new(params)
     }
 }
@@ -165,7 +165,7 @@ pub struct ChainModel;
 
 impl LaneModel for ChainModel {
     type Stepper<V: LaneBundle> = ChainCoefficients<V>;
-    fn stepper<V: LaneBundle>(&self, params: &[&Params]) -> ChainCoefficients<V> {
+    fn stepper<V: LaneBundle>(&self, params: &[&BuiltModel]) -> ChainCoefficients<V> {
         ChainCoefficients::lane_group(params)
     }
 }
@@ -177,7 +177,7 @@ pub struct NonlinearLaneModel;
 
 impl LaneModel for NonlinearLaneModel {
     type Stepper<V: LaneBundle> = NonlinearLanes<V>;
-    fn stepper<V: LaneBundle>(&self, params: &[&Params]) -> NonlinearLanes<V> {
+    fn stepper<V: LaneBundle>(&self, params: &[&BuiltModel]) -> NonlinearLanes<V> {
         NonlinearLanes::new(params)
             .unwrap_or_else(|e| panic!("a nonlinear lane group of frames that build: {e}"))
     }
@@ -186,7 +186,7 @@ impl LaneModel for NonlinearLaneModel {
 /// Runs `W` instances that share `timing` in lockstep lanes of `T` with `model`.
 pub fn run_lane_group<T: Scalar, const W: usize, M: LaneModel>(
     model: &M,
-    params: &[&Params; W],
+    params: &[&BuiltModel; W],
     timing: Timing,
 ) -> [RunResult; W] {
     let out = run_portable::<Lanes<T, W>, M>(model, params, timing);
@@ -200,7 +200,7 @@ pub fn run_lane_group<T: Scalar, const W: usize, M: LaneModel>(
 #[inline(always)]
 pub(super) fn run_portable<V: LaneBundle, M: LaneModel>(
     model: &M,
-    params: &[&Params],
+    params: &[&BuiltModel],
     timing: Timing,
 ) -> Vec<RunResult> {
     let mut stepper = model.stepper::<V>(params);
@@ -216,7 +216,7 @@ pub(super) fn run_portable<V: LaneBundle, M: LaneModel>(
 /// instances finished so far, from whichever thread finished them. The groups are compiled for
 /// the best [`SimdLevel`] of the processor; the results are the same on every level.
 pub fn run_linear(
-    params: &[Params],
+    params: &[BuiltModel],
     precision: Precision,
     progress: &(dyn Fn(usize) + Sync),
 ) -> Vec<RunResult> {
@@ -226,7 +226,7 @@ pub fn run_linear(
 /// [`run_linear`] at a given SIMD level (one of [`SimdLevel::available`]).
 pub fn run_linear_at(
     level: SimdLevel,
-    params: &[Params],
+    params: &[BuiltModel],
     precision: Precision,
     progress: &(dyn Fn(usize) + Sync),
 ) -> Vec<RunResult> {
@@ -239,7 +239,7 @@ pub fn run_linear_at(
 
 /// Runs every instance of `params` on the dynamic rail (`catenary.model = "dynamic"`), one
 /// instance per rayon task, in f64; results in the order of `params`.
-pub fn run_coupled(params: &[Params], progress: &(dyn Fn(usize) + Sync)) -> Vec<RunResult> {
+pub fn run_coupled(params: &[BuiltModel], progress: &(dyn Fn(usize) + Sync)) -> Vec<RunResult> {
     let done = AtomicUsize::new(0);
     params
         .par_iter()
@@ -255,7 +255,7 @@ pub fn run_coupled(params: &[Params], progress: &(dyn Fn(usize) + Sync)) -> Vec<
 pub fn run_lanes_at<M: LaneModel>(
     model: &M,
     level: SimdLevel,
-    params: &[Params],
+    params: &[BuiltModel],
     precision: Precision,
     progress: &(dyn Fn(usize) + Sync),
 ) -> Vec<RunResult> {
@@ -270,7 +270,7 @@ pub fn run_lanes_at<M: LaneModel>(
 fn run_lanes_in<T: LanePrecision, M: LaneModel>(
     model: &M,
     level: SimdLevel,
-    params: &[Params],
+    params: &[BuiltModel],
     progress: &(dyn Fn(usize) + Sync),
 ) -> Vec<RunResult> {
     assert!(
@@ -288,10 +288,10 @@ fn run_lanes_in<T: LanePrecision, M: LaneModel>(
 /// results in the order of `params`. A short group is padded with copies of its last instance,
 /// whose results are dropped. `progress` gets the number of instances finished.
 fn run_in_groups(
-    params: &[Params],
+    params: &[BuiltModel],
     width: usize,
     progress: &(dyn Fn(usize) + Sync),
-    run_group: impl Fn(&[&Params], Timing) -> Vec<RunResult> + Sync,
+    run_group: impl Fn(&[&BuiltModel], Timing) -> Vec<RunResult> + Sync,
 ) -> Vec<RunResult> {
     let mut order: Vec<usize> = (0..params.len()).collect();
     order.sort_by_key(|&i| Timing::of(&params[i]));
@@ -308,7 +308,7 @@ fn run_in_groups(
     let results: Vec<(Vec<usize>, Vec<RunResult>)> = groups
         .into_par_iter()
         .map(|g| {
-            let lane_params: Vec<&Params> =
+            let lane_params: Vec<&BuiltModel> =
                 (0..width).map(|l| &params[g[l.min(g.len() - 1)]]).collect();
             let out = run_group(&lane_params, Timing::of(lane_params[0]));
             let finished = done.fetch_add(g.len(), Ordering::Relaxed) + g.len();
@@ -346,7 +346,7 @@ trait LanePrecision: Scalar {
     fn run_group<M: LaneModel>(
         model: &M,
         level: SimdLevel,
-        params: &[&Params],
+        params: &[&BuiltModel],
         timing: Timing,
     ) -> Vec<RunResult>;
 }
@@ -356,7 +356,7 @@ impl LanePrecision for f64 {
     fn run_group<M: LaneModel>(
         model: &M,
         level: SimdLevel,
-        params: &[&Params],
+        params: &[&BuiltModel],
         timing: Timing,
     ) -> Vec<RunResult> {
         match level {
@@ -378,7 +378,7 @@ impl LanePrecision for f32 {
     fn run_group<M: LaneModel>(
         model: &M,
         level: SimdLevel,
-        params: &[&Params],
+        params: &[&BuiltModel],
         timing: Timing,
     ) -> Vec<RunResult> {
         match level {
@@ -400,7 +400,7 @@ impl LanePrecision for f32 {
 /// library's unit-test build, which compiles no x86 entry point).
 #[doc(hidden)]
 pub fn run_linear_avx512_variant(
-    params: &[Params],
+    params: &[BuiltModel],
     precision: Precision,
     autovectorised: bool,
 ) -> Option<Vec<RunResult>> {
@@ -408,7 +408,7 @@ pub fn run_linear_avx512_variant(
     if std::arch::is_x86_feature_detected!("avx512f") {
         let width = SimdLevel::Avx512.group_width(precision);
         let model = &LinearModel;
-        let run = |lanes: &[&Params], timing: Timing| {
+        let run = |lanes: &[&BuiltModel], timing: Timing| {
             // SAFETY: AVX-512F was detected above.
             unsafe {
                 match (precision, autovectorised) {
@@ -429,14 +429,14 @@ pub fn run_linear_avx512_variant(
 /// build).
 #[doc(hidden)]
 pub fn run_nonlinear_avx512_variant(
-    params: &[Params],
+    params: &[BuiltModel],
     autovectorised: bool,
 ) -> Option<Vec<RunResult>> {
     #[cfg(all(target_arch = "x86_64", not(test)))]
     if std::arch::is_x86_feature_detected!("avx512f") {
         let width = SimdLevel::Avx512.group_width(Precision::F64);
         let model = &NonlinearLaneModel;
-        let run = |lanes: &[&Params], timing: Timing| match autovectorised {
+        let run = |lanes: &[&BuiltModel], timing: Timing| match autovectorised {
             true => x86::autovec_avx512_f64(model, lanes, timing),
             // SAFETY: AVX-512F was detected above.
             false => unsafe { x86::avx512_f64(model, lanes, timing) },
@@ -499,7 +499,7 @@ impl<S: Stepper<f64>> Observer<f64, S> for Recorder<'_> {
 /// Runs one f64 instance of `stepper`, handing every step's sample to `sink` when there is one.
 fn run_scalar<S: Stepper<f64>>(
     stepper: &mut S,
-    p: &Params,
+    p: &BuiltModel,
     sink: Option<&mut dyn FnMut(Sample)>,
 ) -> RunResult {
     let timing = Timing::of(p);
@@ -544,21 +544,21 @@ fn collected(
 
 /// Runs one instance of its linear model ([`StepperKind`]) in f64, returning its result and,
 /// when `record`, every step's sample (in memory: [`run_single_into`] streams them instead).
-pub fn run_single(params: &Params, record: bool) -> (RunResult, Vec<Sample>) {
+pub fn run_single(params: &BuiltModel, record: bool) -> (RunResult, Vec<Sample>) {
     collected(record, |sink| run_single_into(params, sink))
 }
 
 /// Runs one instance of the nonlinear model, returning its result and, when `record`, every
 /// step's sample (z_F there is z_F,s + z_G(α) − z_G(α0)).
-pub fn run_single_nonlinear(params: &Params, record: bool) -> (RunResult, Vec<Sample>) {
+pub fn run_single_nonlinear(params: &BuiltModel, record: bool) -> (RunResult, Vec<Sample>) {
     collected(record, |sink| run_single_nonlinear_into(params, sink))
 }
 
 /// Runs one instance of its linear model ([`StepperKind`]) in f64, handing every step's sample
 /// to `sink` as it is computed, when there is one. `params` must have passed
 /// [`crate::model::build()`].
-pub fn run_single_into(params: &Params, sink: Option<&mut dyn FnMut(Sample)>) -> RunResult {
-    match StepperKind::of(params) {
+pub fn run_single_into(params: &BuiltModel, sink: Option<&mut dyn FnMut(Sample)>) -> RunResult {
+    match params.kind() {
         StepperKind::TwoMass => run_scalar(&mut LinearStepper::<f64>::new(&[params]), params, sink),
         StepperKind::Chain => match ChainCoefficients::of(params) {
             Ok(mut c) => run_scalar(&mut c, params, sink),
@@ -578,7 +578,7 @@ pub fn run_single_into(params: &Params, sink: Option<&mut dyn FnMut(Sample)>) ->
 /// A model that cannot be built (a frame that does not close at its working angle) is a
 /// diverged run, as is a linkage that leaves the range where it closes mid-run.
 pub fn run_single_nonlinear_into(
-    params: &Params,
+    params: &BuiltModel,
     sink: Option<&mut dyn FnMut(Sample)>,
 ) -> RunResult {
     match NonlinearLanes::<f64>::new(&[params]) {
@@ -590,7 +590,10 @@ pub fn run_single_nonlinear_into(
 /// The scalar f64 reference of the nonlinear model ([`NonlinearModel`] as a [`Stepper`], the
 /// frame's own `kinematics` with `atan2`, `sin_cos` and `tanh` of the standard library): one
 /// instance, its result and, when `record`, every step's sample.
-pub fn run_single_nonlinear_reference(params: &Params, record: bool) -> (RunResult, Vec<Sample>) {
+pub fn run_single_nonlinear_reference(
+    params: &BuiltModel,
+    record: bool,
+) -> (RunResult, Vec<Sample>) {
     collected(record, |sink| match NonlinearModel::new(params) {
         Ok(mut model) => run_scalar(&mut model, params, sink),
         Err(_) => RunResult::diverged_at_start(params),
@@ -604,7 +607,7 @@ pub fn run_single_nonlinear_reference(params: &Params, record: bool) -> (RunResu
 /// Results come back in the order of `params`, are the same on every SIMD level and do not
 /// depend on the number of threads; each is bit for bit [`run_single_nonlinear`]'s. `progress`
 /// is called with the number of instances finished so far, from whichever thread finished them.
-pub fn run_nonlinear(params: &[Params], progress: &(dyn Fn(usize) + Sync)) -> Vec<RunResult> {
+pub fn run_nonlinear(params: &[BuiltModel], progress: &(dyn Fn(usize) + Sync)) -> Vec<RunResult> {
     run_nonlinear_at(SimdLevel::detect(), params, progress)
 }
 
@@ -612,13 +615,13 @@ pub fn run_nonlinear(params: &[Params], progress: &(dyn Fn(usize) + Sync)) -> Ve
 /// frame cannot be built are diverged at the start and take no lane.
 pub fn run_nonlinear_at(
     level: SimdLevel,
-    params: &[Params],
+    params: &[BuiltModel],
     progress: &(dyn Fn(usize) + Sync),
 ) -> Vec<RunResult> {
     let (built, failed): (Vec<usize>, Vec<usize>) =
         (0..params.len()).partition(|&i| NonlinearModel::new(&params[i]).is_ok());
     progress(failed.len());
-    let runnable: Vec<Params> = built.iter().map(|&i| params[i].clone()).collect();
+    let runnable: Vec<BuiltModel> = built.iter().map(|&i| params[i].clone()).collect();
     let done = failed.len();
     let ran = run_lanes_in::<f64, _>(&NonlinearLaneModel, level, &runnable, &|n| {
         progress(done + n)
@@ -639,7 +642,7 @@ pub fn run_nonlinear_at(
 /// ([`run_single_nonlinear_reference`]); results in the order of `params`, independent of the
 /// thread count. For tests and `pantosweep bench --model nonlinear --scalar-reference`.
 pub fn run_nonlinear_reference(
-    params: &[Params],
+    params: &[BuiltModel],
     progress: &(dyn Fn(usize) + Sync),
 ) -> Vec<RunResult> {
     let done = AtomicUsize::new(0);

@@ -10,7 +10,7 @@ use crate::params::ParamsBuilder;
 use crate::stats::StatsAccumulator;
 
 /// Instances over speed, tolerance and stiffness, some losing contact, with uneven group fill.
-fn instances(n: usize) -> Vec<Params> {
+fn instances(n: usize) -> Vec<BuiltModel> {
     (0..n)
         .map(|i| {
             let mut b = ParamsBuilder::defaults();
@@ -20,7 +20,7 @@ fn instances(n: usize) -> Vec<Params> {
             set("catenary.k_max", 1.21e5 + 3e4 * (i % 3) as f64);
             set("simulation.duration", 0.5 + 0.1 * (i % 2) as f64);
             set("simulation.skip", 0.1);
-            b.build().unwrap()
+            crate::model::validated(&b).unwrap()
         })
         .collect()
 }

@@ -11,7 +11,7 @@ use super::{GpuEngine, MAX_SLOTS, ROUND_READBACK_BUDGET};
 use crate::engine::timing::{LaneClock, PhaseRates, Timing};
 use crate::engine::{Precision, RunResult, CHUNK_STEPS};
 use crate::error::SimError;
-use crate::params::Params;
+use crate::model::BuiltModel;
 use crate::stats::StatsAccumulator;
 use std::sync::mpsc;
 
@@ -212,7 +212,7 @@ impl GpuEngine {
     pub(super) fn run_batch(
         &self,
         kernel: Kernel,
-        params: &[&Params],
+        params: &[&BuiltModel],
         timing: Timing,
         precision: Precision,
     ) -> Result<Vec<RunResult>, SimError> {
@@ -296,7 +296,7 @@ impl GpuEngine {
         &self,
         buffers: &Buffers,
         model: &ModelData,
-        params: &[&Params],
+        params: &[&BuiltModel],
         windows: &[Timing],
         plan: &BatchPlan,
     ) {

@@ -45,9 +45,8 @@ pub use adapter::{list_adapters, AdapterSummary};
 
 use super::timing::Timing;
 use super::{Precision, RunResult};
-use crate::engine::StepperKind;
 use crate::error::SimError;
-use crate::params::Params;
+use crate::model::BuiltModel;
 use adapter::{choose_adapter, has_compute, new_instance};
 use batch::{series_stride, Buffers};
 use layout::{ChunkUniform, BLOCK_REALS, CARRY_REALS, CLOCK_REALS};
@@ -400,7 +399,7 @@ impl GpuEngine {
             .min(u32::MAX as u64) as usize
     }
 
-    /// Runs every instance of `params` with its model ([`StepperKind`]); results in the order
+    /// Runs every instance of `params` with its model ([`crate::model::StepperKind`]); results in the order
     /// of `params`.
     ///
     /// Instances are grouped by model and [`Timing`] (as on the CPU) and each group runs in
@@ -408,7 +407,7 @@ impl GpuEngine {
     /// finished.
     pub fn run_linear(
         &self,
-        params: &[Params],
+        params: &[BuiltModel],
         precision: Precision,
         progress: &(dyn Fn(usize) + Sync),
     ) -> Result<Vec<RunResult>, SimError> {
@@ -419,7 +418,7 @@ impl GpuEngine {
         let mut slots: Vec<Option<RunResult>> = vec![None; params.len()];
         let mut done = 0usize;
         for batch in self.batch_plan(params, precision) {
-            let batch_params: Vec<&Params> = batch.iter().map(|&i| &params[i]).collect();
+            let batch_params: Vec<&BuiltModel> = batch.iter().map(|&i| &params[i]).collect();
             let results = self.run_batch(batch.kernel, &batch_params, batch.timing, precision)?;
             for (&i, r) in batch.iter().zip(results) {
                 slots[i] = Some(r);
@@ -439,7 +438,7 @@ impl GpuEngine {
     /// once per process and reason, on stderr.
     fn run_some_on_cpu(
         &self,
-        params: &[Params],
+        params: &[BuiltModel],
         precision: Precision,
         progress: &(dyn Fn(usize) + Sync),
     ) -> Result<Vec<RunResult>, SimError> {
@@ -478,11 +477,11 @@ impl GpuEngine {
 
     /// How [`GpuEngine::run_linear`] batches `params` in `precision`: by model and [`Timing`],
     /// each group cut by [`GpuEngine::batch_limit`] and by its rails' tables.
-    pub fn batch_plan(&self, params: &[Params], precision: Precision) -> Vec<Batch> {
+    pub fn batch_plan(&self, params: &[BuiltModel], precision: Precision) -> Vec<Batch> {
         // Instances share a batch when they share a kernel, a decimation and a filter order;
         // their run lengths may differ (the kernel stops each at its own last step), except in
         // f32 beyond 2²⁴ steps, where step indices held as reals would round.
-        let key = |p: &Params| {
+        let key = |p: &BuiltModel| {
             let t = Timing::of(p);
             let exact = precision == Precision::F64 || t.steps < (1 << 24);
             let window = if exact {
@@ -495,7 +494,7 @@ impl GpuEngine {
                 first_counted: window.1,
                 ..t
             };
-            (Kernel::of(StepperKind::of(p)), shape)
+            (Kernel::of(p.kind()), shape)
         };
         let keys: Vec<(Kernel, Timing)> = params.iter().map(key).collect();
         let mut order: Vec<usize> = (0..params.len()).collect();
@@ -523,7 +522,7 @@ impl GpuEngine {
     fn batches<'a>(
         &self,
         kernel: Kernel,
-        params: &[Params],
+        params: &[BuiltModel],
         group: &'a [usize],
         limit: usize,
         precision: Precision,
@@ -608,7 +607,7 @@ impl CpuOnly {
 }
 
 /// Why `p` runs on the CPU engine under the GPU engine, if it does.
-fn cpu_only(p: &Params) -> Option<CpuOnly> {
+fn cpu_only(p: &BuiltModel) -> Option<CpuOnly> {
     if p.train.collectors() > 1 {
         Some(CpuOnly::Train)
     } else if p.catenary.sections > 1 {

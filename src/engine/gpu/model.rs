@@ -11,7 +11,7 @@ use crate::error::SimError;
 use crate::integrate::chain::{ChainCoefficients, ChainConstants, ChainState};
 use crate::integrate::coupled::{CoupledConstants, CoupledStepper, RailRef};
 use crate::integrate::explicit::{LinearCoefficients, LinearState};
-use crate::params::Params;
+use crate::model::BuiltModel;
 use std::collections::HashMap;
 
 /// The code every kernel shares: the chunk loop, the statistics, the low-pass, the excitation.
@@ -65,7 +65,7 @@ impl Kernel {
 
     /// Reals of state per instance in a batch of `params` (the coupled model's grows with the
     /// most modes of any rail in the batch).
-    pub fn state_reals<'a>(self, params: impl IntoIterator<Item = &'a Params>) -> u64 {
+    pub fn state_reals<'a>(self, params: impl IntoIterator<Item = &'a BuiltModel>) -> u64 {
         let reals = |bytes: usize| (bytes / std::mem::size_of::<f64>()) as u64;
         match self {
             Kernel::Linear => reals(std::mem::size_of::<LinearState<f64>>()),
@@ -99,7 +99,7 @@ impl Kernel {
 
     /// The rail an instance of this kernel shares tables with, as a key, and an upper bound of
     /// the reals its tables take in the rail buffer (`None` for the stiffness rail).
-    pub fn rail_of(self, p: &Params) -> Option<(RailKey, u64)> {
+    pub fn rail_of(self, p: &BuiltModel) -> Option<(RailKey, u64)> {
         if self != Kernel::Coupled {
             return None;
         }
@@ -143,7 +143,11 @@ pub const F32_EXACT_OFFSETS: usize = 1 << 24;
 
 impl ModelData {
     /// The data of `params` (all of `kernel`'s kind, all built) in `precision`.
-    pub fn new(kernel: Kernel, params: &[&Params], precision: Precision) -> Result<Self, SimError> {
+    pub fn new(
+        kernel: Kernel,
+        params: &[&BuiltModel],
+        precision: Precision,
+    ) -> Result<Self, SimError> {
         let state_reals = kernel.state_reals(params.iter().copied());
         match kernel {
             Kernel::Linear => {
@@ -181,19 +185,21 @@ const COUPLED_FIXED_SLOTS: u64 = 15;
 /// The coupled model's batch: each distinct (rail, Δt) once in the rail buffer, each instance
 /// pointing at its own.
 fn coupled(
-    params: &[&Params],
+    params: &[&BuiltModel],
     state_reals: u64,
     precision: Precision,
 ) -> Result<ModelData, SimError> {
     let mut rail: Vec<f64> = Vec::new();
-    let mut placed: HashMap<(usize, u64), RailRef<f64>> = HashMap::new();
+    // By the rail's value (its spec's bits, as [`Kernel::rail_of`] counts them), not by which
+    // shared copy an instance holds: models built through different banks share tables too.
+    let mut placed: HashMap<RailKey, RailRef<f64>> = HashMap::new();
     let mut constants = Vec::with_capacity(params.len());
     for p in params {
         let stepper = CoupledStepper::of(p).map_err(|e| {
             SimError::Gpu(format!("a dynamic rail that model::build accepted: {e}"))
         })?;
         let c = stepper.coefficients();
-        let key = (std::sync::Arc::as_ptr(c.rail()) as usize, c.dt().to_bits());
+        let key = (c.rail().spec().key(), c.dt().to_bits());
         let at = *placed
             .entry(key)
             .or_insert_with(|| append_rail(&mut rail, &stepper));
@@ -271,7 +277,7 @@ mod tests {
     use super::*;
 
     /// The side rail of `tests/it/gpu_models.rs` with `modes` modes.
-    fn side_rail(modes: u32) -> Params {
+    fn side_rail(modes: u32) -> BuiltModel {
         let mut b = crate::params::ParamsBuilder::defaults();
         for a in [
             "pantograph.friction_frame = 0.0",

@@ -11,10 +11,11 @@ use super::{
 use crate::integrate::base_motion::BaseMotion;
 use crate::integrate::stepper::{self as stepping, Positions, Stepper, TrackPhase};
 use crate::model::chain::ChainSpec;
-use crate::model::rail_dynamic::{shared_rail, DynamicRailSpec};
 use crate::model::track::Bogie;
+use crate::model::BuiltModel;
 use crate::params::Params;
 use crate::real::Reals;
+use std::sync::Arc;
 
 /// The coupled model of a parameter set as a [`Stepper`] (f64, one instance): the chain
 /// ([`ChainSpec::of`]) on the shared dynamic rail, the contact point at x_c = V t (from the
@@ -68,17 +69,18 @@ pub struct CoupledRun {
 }
 
 impl CoupledStepper {
-    /// The stepper of `p` (`catenary.model = "dynamic"`), built on [`shared_rail`]: instances
-    /// on one rail share its reduction. The head's static height z_H0 makes F_s the static
-    /// contact force at the rail's mean height over the statistics window in spans
-    /// ([`head_static_height`]). `p` must have passed [`crate::model::build()`].
-    pub fn of(p: &Params) -> Result<Self, CoupledError> {
-        let spec = DynamicRailSpec::of(&p.catenary).map_err(|key| CoupledError::Invalid {
-            field: key,
+    /// The stepper of `model` (`catenary.model = "dynamic"`), on the model's reduced rail
+    /// ([`BuiltModel::dynamic_rail`]: the models built through one bank share it). The head's
+    /// static height z_H0 makes F_s the static contact force at the rail's mean height over the
+    /// statistics window in spans ([`head_static_height`]).
+    pub fn of(model: &BuiltModel) -> Result<Self, CoupledError> {
+        let p: &Params = model;
+        let rail = Arc::clone(model.dynamic_rail().ok_or(CoupledError::Invalid {
+            field: "model",
             value: f64::NAN,
-            reason: "the dynamic rail needs this key",
-        })?;
-        let rail = shared_rail(&spec)?;
+            reason: "the coupled step needs the dynamic rail (catenary.model = dynamic)",
+        })?);
+        let spec = *rail.spec();
         let kc = p.catenary.contact_stiffness.unwrap_or(f64::NAN);
         let s = &p.simulation;
         // Collector i's statistics window on its own path, from D − d_i to L − d_i (the train

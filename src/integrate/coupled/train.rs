@@ -367,7 +367,7 @@ mod tests {
         }
         let p = crate::model::validated(&b).unwrap();
         let stepper = crate::integrate::coupled::CoupledStepper::of(&p).unwrap();
-        (p, stepper)
+        (p.into_params(), stepper)
     }
 
     #[test]

@@ -7,7 +7,6 @@
 
 use super::{hunt_designs, HuntSpec};
 use crate::engine::Engine;
-use crate::model::modes_hz;
 use crate::output::hunt::{self, HuntRecord, HUNT_KEY_META, HUNT_META};
 use crate::output::parquet::{ResultRow, ResultTable};
 use crate::output::parts::write_err;
@@ -183,8 +182,6 @@ impl HuntJob<'_> {
             .iter()
             .zip(&instances)
             .map(|(h, inst)| {
-                let mut p = inst.params.clone();
-                p.simulation.speed_kmh = h.found.speed_kmh;
                 HuntRecord {
                     row: ResultRow {
                         instance_id: inst.id,
@@ -194,7 +191,8 @@ impl HuntJob<'_> {
                             "linear",
                             h.found.speed_kmh,
                             &h.result,
-                            &modes_hz(&p),
+                            // The collector's modes do not depend on the speed.
+                            &inst.model.modes_hz(),
                         )
                         .swap_remove(self.spec.objective.worst(&h.result).0),
                     },

@@ -1,5 +1,6 @@
-//! Instance i's parameters from its swept values, by one of two routes that give the same
-//! [`Params`]:
+//! Instance i's model from its swept values, by one of two routes that give the same
+//! [`BuiltModel`] (both build through the plan's [`RailBank`], so that instances on one rail
+//! share it):
 //!
 //! - the builder's (the reference): the base [`ParamsBuilder`] with every axis value set, built
 //!   and checked by [`crate::model::validated`], tens of microseconds;
@@ -10,9 +11,11 @@
 //!   so a message is the same whichever route found it.
 
 use super::super::SweepError;
+use crate::model::{BuiltModel, RailBank};
 use crate::params::fields::set_field;
 use crate::params::{Params, ParamsBuilder};
 use std::path::PathBuf;
+use std::sync::Arc;
 
 /// One swept key: its dotted name and where the sweep file sets it (for messages).
 #[derive(Debug, Clone)]
@@ -35,6 +38,8 @@ pub(super) struct Generator {
     /// The typed route's starting point (instance 0 assembled, unchecked); `None`: every
     /// instance takes the builder's route.
     pub template: Option<Params>,
+    /// The rails built for the plan's instances, shared by key.
+    pub rails: Arc<RailBank>,
 }
 
 impl Generator {
@@ -53,6 +58,7 @@ impl Generator {
             axes,
             nonlinear,
             template: None,
+            rails: Arc::new(RailBank::new()),
         };
         if let Ok(b) = g.builder(first) {
             if g.axes.iter().all(|a| b.is_plain_key(&a.key)) {
@@ -66,16 +72,16 @@ impl Generator {
         self.template.is_some()
     }
 
-    /// Instance `id`'s parameters from its swept `values` (in axis order).
-    pub fn params(&self, id: u64, values: &[toml::Value]) -> Result<Params, SweepError> {
+    /// Instance `id`'s model from its swept `values` (in axis order).
+    pub fn model(&self, id: u64, values: &[toml::Value]) -> Result<BuiltModel, SweepError> {
         if let Some(p) = self.template.as_ref().and_then(|t| self.typed(t, values)) {
             return Ok(p);
         }
-        self.params_by_builder(id, values)
+        self.model_by_builder(id, values)
     }
 
     /// The typed route; `None` at any fault (the builder's route then names it).
-    fn typed(&self, template: &Params, values: &[toml::Value]) -> Option<Params> {
+    fn typed(&self, template: &Params, values: &[toml::Value]) -> Option<BuiltModel> {
         let mut p = template.clone();
         for (axis, v) in self.axes.iter().zip(values) {
             if !set_field(&mut p, &axis.key, v) {
@@ -83,11 +89,11 @@ impl Generator {
             }
         }
         p.check_keys().ok()?;
-        let built = crate::model::build(&p).ok()?;
+        let built = crate::model::build_in(&p, &self.rails).ok()?;
         if self.nonlinear.is_some() {
-            crate::model::build::check_nonlinear(&built.params).ok()?;
+            crate::model::build::check_nonlinear(&built).ok()?;
         }
-        Some(built.params)
+        Some(built)
     }
 
     /// The base builder with `values` set.
@@ -100,20 +106,25 @@ impl Generator {
     }
 
     /// The builder's route, and every message.
-    pub fn params_by_builder(&self, id: u64, values: &[toml::Value]) -> Result<Params, SweepError> {
+    pub fn model_by_builder(
+        &self,
+        id: u64,
+        values: &[toml::Value],
+    ) -> Result<BuiltModel, SweepError> {
         let b = self.builder(values)?;
-        let params = crate::model::validated(&b).map_err(|source| SweepError::Instance {
-            file: self.file.clone(),
-            id,
-            values: self
-                .axes
-                .iter()
-                .zip(values)
-                .map(|(a, v)| format!("{} = {v}", a.key))
-                .collect::<Vec<_>>()
-                .join(", "),
-            source: Box::new(source),
-        })?;
+        let params =
+            crate::model::validated_in(&b, &self.rails).map_err(|source| SweepError::Instance {
+                file: self.file.clone(),
+                id,
+                values: self
+                    .axes
+                    .iter()
+                    .zip(values)
+                    .map(|(a, v)| format!("{} = {v}", a.key))
+                    .collect::<Vec<_>>()
+                    .join(", "),
+                source: Box::new(source),
+            })?;
         if let Some(line) = self.nonlinear {
             crate::model::build::check_nonlinear(&params).map_err(|e| SweepError::Invalid {
                 file: self.file.clone(),

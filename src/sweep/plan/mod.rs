@@ -47,6 +47,7 @@ pub use sampling::{latin_hypercube, SplitMix64};
 use super::spec::Combine;
 use super::SweepError;
 use crate::engine::{EngineChoice, Precision};
+use crate::model::{BuiltModel, RailBank};
 use crate::params::Params;
 /// Re-exported from [`crate::record`], where the output layer reads it too.
 pub use crate::record::SweptValue;
@@ -94,8 +95,8 @@ pub struct Instance {
     pub id: u64,
     /// The swept values, in the order of [`SweepPlan::axes`].
     pub values: Vec<SweptValue>,
-    /// The full, validated parameter set.
-    pub params: Params,
+    /// Its model, built and checked.
+    pub model: BuiltModel,
 }
 
 /// The key whose axis changes how many rows an instance has (one per collector).
@@ -190,7 +191,13 @@ impl SweepPlan {
         if !self.axes.iter().any(|a| a == TRAIN_AXIS) {
             return self.base.train.collectors();
         }
-        self.instance(id).map_or(1, |i| i.params.train.collectors())
+        self.instance(id).map_or(1, |i| i.model.train.collectors())
+    }
+
+    /// The rails built for the plan's instances ([`RailBank`]): whoever builds variants of
+    /// them (a hunt's speeds) builds through it to share them.
+    pub fn rails(&self) -> &RailBank {
+        &self.generator.rails
     }
 
     /// Whether instances are made by writing the swept values straight into the parameters
@@ -216,10 +223,10 @@ impl SweepPlan {
     fn make(&self, id: u64, by_builder: bool) -> Result<Instance, SweepError> {
         assert!(id < self.len(), "instance {id} of a plan of {}", self.len());
         let raw = self.space.values(id);
-        let params = if by_builder {
-            self.generator.params_by_builder(id, &raw)?
+        let model = if by_builder {
+            self.generator.model_by_builder(id, &raw)?
         } else {
-            self.generator.params(id, &raw)?
+            self.generator.model(id, &raw)?
         };
         Ok(Instance {
             id,
@@ -227,7 +234,7 @@ impl SweepPlan {
                 .iter()
                 .map(|v| SweptValue::of(v).expect("axis values are checked scalars"))
                 .collect(),
-            params,
+            model,
         })
     }
 

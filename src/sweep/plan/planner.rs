@@ -187,8 +187,10 @@ impl Planner<'_> {
         let generator = Generator::new(self.file.clone(), base.clone(), keys, nonlinear, &first);
         // Instance 0 is built now: its faults are the plan's, and it stands in for a base that
         // is not a valid set on its own. The others are checked before a run writes anything.
-        let first_params = generator.params(0, &first)?;
-        let base_params = crate::model::validated(&base).unwrap_or(first_params);
+        let first_model = generator.model(0, &first)?;
+        let base_params = crate::model::validated_in(&base, &generator.rails)
+            .unwrap_or(first_model)
+            .into_params();
         let mut plan = SweepPlan {
             source: self.file.clone(),
             base: base_params,

@@ -12,7 +12,7 @@ use super::super::LaneModel;
 use super::{F32x16, F32x8, F64x4, F64x8, Wide};
 use crate::engine::timing::Timing;
 use crate::engine::RunResult;
-use crate::params::Params;
+use crate::model::BuiltModel;
 
 pub(in crate::engine::cpu) use self::autovec_f32::autovec_avx512_f32;
 pub(in crate::engine::cpu) use self::autovec_f64::autovec_avx512_f64;
@@ -28,7 +28,7 @@ mod avx512_f64 {
     #[target_feature(enable = "avx512f")]
     pub(in crate::engine::cpu) fn avx512_f64<M: LaneModel>(
         m: &M,
-        p: &[&Params],
+        p: &[&BuiltModel],
         timing: Timing,
     ) -> Vec<RunResult> {
         group::<Wide<F64x8, 2>, M>(m, p, timing)
@@ -42,7 +42,7 @@ mod avx512_f32 {
     #[target_feature(enable = "avx512f")]
     pub(in crate::engine::cpu) fn avx512_f32<M: LaneModel>(
         m: &M,
-        p: &[&Params],
+        p: &[&BuiltModel],
         timing: Timing,
     ) -> Vec<RunResult> {
         group::<Wide<F32x16, 2>, M>(m, p, timing)
@@ -56,7 +56,7 @@ mod avx2_f64 {
     #[target_feature(enable = "avx2,fma")]
     pub(in crate::engine::cpu) fn avx2_f64<M: LaneModel>(
         m: &M,
-        p: &[&Params],
+        p: &[&BuiltModel],
         timing: Timing,
     ) -> Vec<RunResult> {
         group::<Wide<F64x4, 2>, M>(m, p, timing)
@@ -70,7 +70,7 @@ mod avx2_f32 {
     #[target_feature(enable = "avx2,fma")]
     pub(in crate::engine::cpu) fn avx2_f32<M: LaneModel>(
         m: &M,
-        p: &[&Params],
+        p: &[&BuiltModel],
         timing: Timing,
     ) -> Vec<RunResult> {
         group::<Wide<F32x8, 2>, M>(m, p, timing)
@@ -89,12 +89,12 @@ mod autovec_f64 {
     /// hand-written types run.
     pub(in crate::engine::cpu) fn autovec_avx512_f64<M: LaneModel>(
         m: &M,
-        p: &[&Params],
+        p: &[&BuiltModel],
         timing: Timing,
     ) -> Vec<RunResult> {
         struct Group<'a, M> {
             m: &'a M,
-            p: &'a [&'a Params],
+            p: &'a [&'a BuiltModel],
             timing: Timing,
         }
         impl<M: LaneModel> pulp::WithSimd for Group<'_, M> {
@@ -121,7 +121,7 @@ mod autovec_f32 {
     #[target_feature(enable = "avx512f")]
     pub(in crate::engine::cpu) fn autovec_avx512_f32<M: LaneModel>(
         m: &M,
-        p: &[&Params],
+        p: &[&BuiltModel],
         timing: Timing,
     ) -> Vec<RunResult> {
         group::<crate::real::Lanes<f32, 32>, M>(m, p, timing)
