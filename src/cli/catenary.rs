@@ -25,7 +25,9 @@ pub fn catenary(args: CatenaryArgs) -> Result<()> {
         println!("K_max and K_min are given (no physical rail): K(x) = K0 (1 + λ cos 2πx/L)");
         println!(
             "  K_max = {:.6e} N/m, K_min = {:.6e} N/m, L = {} m",
-            p.catenary.k_max, p.catenary.k_min, p.catenary.span
+            p.catenary.k_max.expect("given without a physical rail"),
+            p.catenary.k_min.expect("given without a physical rail"),
+            p.catenary.span
         );
         println!("  K0 = {:.6e} N/m, λ = {:.6}", cosine.k0, cosine.lambda);
         println!(

@@ -139,11 +139,21 @@ impl ParamArgs {
     /// Validated parameters (every key, then the model's checks), with the speed overridden
     /// when given.
     pub fn build_at_speed(&self, speed_kmh: Option<f64>) -> Result<BuiltModel, ParamError> {
+        self.build_at_speed_in(speed_kmh, &model::RailBank::new())
+    }
+
+    /// [`ParamArgs::build_at_speed`] on the rails of `bank` (several speeds of one case share
+    /// them).
+    pub fn build_at_speed_in(
+        &self,
+        speed_kmh: Option<f64>,
+        bank: &model::RailBank,
+    ) -> Result<BuiltModel, ParamError> {
         let mut b = self.builder()?;
         if let Some(v) = speed_kmh {
             b.set("simulation.speed_kmh", toml::Value::Float(v), "--speed-kmh")?;
         }
-        model::validated(&b)
+        model::validated_in(&b, bank)
     }
 }
 

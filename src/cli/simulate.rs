@@ -300,10 +300,11 @@ fn print_table(rows: &[RunSummary]) {
 }
 
 pub fn table(args: TableArgs) -> Result<()> {
+    let rails = model::RailBank::new();
     let runs: Vec<BuiltModel> = args
         .speeds
         .iter()
-        .map(|&v| args.params.build_at_speed(Some(v)))
+        .map(|&v| args.params.build_at_speed_in(Some(v), &rails))
         .collect::<Result<_, _>>()?;
     super::warn_about(&runs);
     let (engine, precision) = args.engine.select()?;

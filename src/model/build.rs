@@ -5,7 +5,7 @@
 //! business, and [`build()`] works it out:
 //!
 //! - a physical rail (`catenary.ei`, `catenary.k_support`) gets its finite-element K_max and K_min
-//!   ([`RailBank::stiffness`]), which take the place of the NaN the parameter set holds for them;
+//!   ([`RailBank::stiffness`]), which its stiffness law takes (the parameter set gives none);
 //! - a dynamic rail is assembled and reduced to its modes ([`RailBank::dynamic`]), its default
 //!   mode count put in place;
 //! - Δt must be below the explicit scheme's stability limit ([`stability_limit`]);
@@ -68,8 +68,8 @@ impl PartialEq for BuiltModel {
 }
 
 impl BuiltModel {
-    /// The parameter set the engines run: a physical rail's FE K_max and K_min in place, a
-    /// dynamic rail's default mode count in place.
+    /// The parameter set the engines run, a dynamic rail's default mode count in place (a
+    /// physical rail's K_max and K_min are the stiffness law's: [`BuiltModel::catenary`]).
     pub fn params(&self) -> &Params {
         &self.params
     }
@@ -107,8 +107,8 @@ impl BuiltModel {
 
     /// The model of this parameter set with `change` made to it, built again ([`build_in`])
     /// on this model's rails where the change leaves them alone (a speed, a tolerance), so
-    /// that no rail is computed twice. What the first build put in place (a physical rail's
-    /// K_max and K_min, a default mode count) is kept as it was.
+    /// that no rail is computed twice. What the first build put in place (a default mode
+    /// count) is kept as it was.
     pub fn rebuilt(&self, change: impl FnOnce(&mut Params)) -> Result<BuiltModel, ModelError> {
         let bank = RailBank::new();
         bank.keep(self);
@@ -289,17 +289,26 @@ pub fn build_in(p: &Params, bank: &RailBank) -> Result<BuiltModel, ModelError> {
             let fe = bank
                 .stiffness(&spec)
                 .map_err(|fault| rail_error(&spec, fault))?;
-            params.catenary.k_max = fe.k_max;
-            params.catenary.k_min = fe.k_min;
             Some(fe)
         }
         None => None,
     };
+    if rail.is_none() && (params.catenary.k_max.is_none() || params.catenary.k_min.is_none()) {
+        let key = match params.catenary.k_max {
+            None => "catenary.k_max",
+            Some(_) => "catenary.k_min",
+        };
+        return Err(ModelError::invalid(
+            key,
+            "(missing)",
+            "is required unless the rail is given physically (catenary.ei and k_support)",
+        ));
+    }
     let catenary = Catenary::with_rail(&params.catenary, rail.as_ref());
     let kind = StepperKind::of(&params);
     resolve_default_modes(&mut params, catenary.k0, bank);
     let dynamic_rail = check_extensions(&params, bank)?;
-    let limit = stability_limit(&params);
+    let limit = stability_limit(&params, catenary.k_max());
     if params.simulation.dt > limit {
         return Err(ModelError::Unstable {
             dt: params.simulation.dt,
@@ -492,22 +501,21 @@ fn check_dynamic_rail(p: &Params, bank: &RailBank) -> Result<Arc<DynamicRail>, M
 /// The undamped limit is ω_max Δt ≤ 2 whatever the viscous damping (Newmark's Ω_crit = 2 for
 /// γ = ½); ω_max is the highest natural frequency of the linear pantograph with the rail at its
 /// stiffest, K_max (losing contact only lowers it). Friction, linearised implicitly in the step,
-/// adds no limit. A dynamic bogie adds ω_b Δt ≤ 2. This is the smaller of the two, for `p` with
-/// its K_max in place (a physical rail's from [`build()`]).
+/// adds no limit. A dynamic bogie adds ω_b Δt ≤ 2. This is the smaller of the two, for `p` on a
+/// rail whose stiffest point is `k_max` (N/m; a built model's
+/// [`Catenary::k_max`], which [`BuiltModel::stability_limit`] gives).
 ///
 /// The chain collector's explicit step has the same limit with the chain's highest frequency
 /// ([`ChainSpec::natural_omegas`]). The dynamic rail's step (Newmark average acceleration) is
 /// unconditionally stable: only a dynamic bogie limits it.
-pub fn stability_limit(p: &Params) -> f64 {
+pub fn stability_limit(p: &Params, k_max: f64) -> f64 {
     let omega_max = match StepperKind::of(p) {
         StepperKind::Coupled => 0.0,
         StepperKind::Chain => ChainSpec::of(&p.pantograph)
-            .natural_omegas(p.catenary.k_max)
+            .natural_omegas(k_max)
             .into_iter()
             .fold(0.0, f64::max),
-        StepperKind::TwoMass => {
-            LinearPantograph::new(&p.pantograph).natural_omegas(p.catenary.k_max)[1]
-        }
+        StepperKind::TwoMass => LinearPantograph::new(&p.pantograph).natural_omegas(k_max)[1],
     };
     let mut limit = 2.0 / omega_max;
     if p.bogie.dynamic {
@@ -573,15 +581,12 @@ mod tests {
     #[test]
     fn the_stability_limit_is_two_over_the_highest_natural_frequency() {
         let p = Params::default();
-        let limit = stability_limit(&p);
+        let k_max = p.catenary.k_max.unwrap();
+        let limit = stability_limit(&p, k_max);
         // The 2×2 system with K_max: ω_max² is the larger root of det(K − ω² M) = 0.
         let ph = &p.pantograph;
         let (m_f, m_h) = (ph.m_frame, ph.m_head);
-        let (k11, k12, k22) = (
-            ph.k_frame + ph.k_head,
-            -ph.k_head,
-            ph.k_head + p.catenary.k_max,
-        );
+        let (k11, k12, k22) = (ph.k_frame + ph.k_head, -ph.k_head, ph.k_head + k_max);
         let (a, b, c) = (m_f * m_h, -(k11 * m_h + k22 * m_f), k11 * k22 - k12 * k12);
         let omega2 = (-b + (b * b - 4.0 * a * c).sqrt()) / (2.0 * a);
         assert!((limit * omega2.sqrt() / 2.0 - 1.0).abs() < 1e-9, "{limit}");
@@ -601,26 +606,24 @@ mod tests {
     }
 
     #[test]
-    fn a_physical_rail_is_nan_until_built_and_its_fe_extremes_after() {
+    fn a_physical_rail_gives_no_k_and_its_model_the_fe_extremes() {
         let mut b = ParamsBuilder::defaults();
         for (k, v) in [("catenary.ei", 12_000.0), ("catenary.k_support", 5.5e4)] {
             b.set(k, toml::Value::Float(v), "test").unwrap();
         }
         let parsed = b.build().unwrap();
-        assert!(parsed.catenary.k_max.is_nan() && parsed.catenary.k_min.is_nan());
+        // The defaults' K_max and K_min are left out: they are not this rail's.
+        assert_eq!((parsed.catenary.k_max, parsed.catenary.k_min), (None, None));
         let model = build(&parsed).unwrap();
         let fe = model.rail.expect("a physical rail");
-        assert_eq!(
-            (model.params.catenary.k_max, model.params.catenary.k_min),
-            (fe.k_max, fe.k_min)
-        );
+        assert_eq!(model.params.catenary.k_max, None);
         assert!(fe.k_max > fe.k_min && fe.k_min > 0.0);
-        // Built, the set holds the FE extremes, so the cosine law needs no FE model again.
         assert_eq!(
             model.catenary,
-            Catenary::with_rail(&model.params.catenary, None)
+            Catenary::with_rail(&model.params.catenary, Some(&fe))
         );
-        assert_eq!(model.catenary.k_max(), fe.k_max);
+        let k0 = 0.5 * (fe.k_max + fe.k_min);
+        assert_eq!((model.catenary.k_max(), model.catenary.k0), (fe.k_max, k0));
     }
 
     #[test]

@@ -31,9 +31,22 @@ pub struct Catenary {
 impl Catenary {
     /// The law of `p` with `fe`, the FE stiffness of its physical rail (`None` without one):
     /// K_max and K_min are then the FE model's, and `catenary.profile = "fem"` takes its series.
+    ///
+    /// # Panics
+    ///
+    /// Without `fe`, if `p` does not give K_max and K_min ([`CatenaryParams::k_max`]): a
+    /// checked parameter set gives them unless its rail is physical.
     /// A built model holds its own ([`crate::model::BuiltModel::catenary`]).
     pub fn with_rail(p: &CatenaryParams, fe: Option<&RailStiffness>) -> Self {
-        let (k_max, k_min) = fe.map_or((p.k_max, p.k_min), |fe| (fe.k_max, fe.k_min));
+        let (k_max, k_min) = match fe {
+            Some(fe) => (fe.k_max, fe.k_min),
+            None => (
+                p.k_max
+                    .expect("K_max is given where the rail is not physical"),
+                p.k_min
+                    .expect("K_min is given where the rail is not physical"),
+            ),
+        };
         let cosine = Catenary {
             k0: 0.5 * (k_max + k_min),
             lambda: (k_max - k_min) / (k_max + k_min),

@@ -7,8 +7,8 @@
 //! them holds one [`RailBank`] and builds them all through it
 //! ([`build_in`](super::build::build_in)): each distinct rail is computed once, keyed by the bits
 //! of every value it depends on, and shared ([`Arc`]) by the models built on it. There is no
-//! process-wide cache: a bank lives as long as its owner (a sweep plan, a hunt, a fit) and no
-//! longer.
+//! process-wide cache: a bank lives as long as its owner (a sweep plan, whose hunts build
+//! through it, a fit, a convergence study) and no longer.
 
 use super::catenary::{rail_stiffness, RailStiffness};
 use super::rail_dynamic::{DynamicRail, DynamicRailError, DynamicRailSpec};

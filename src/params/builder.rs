@@ -240,8 +240,8 @@ impl ParamsBuilder {
     /// Fills extension keys with their defaults, deserialises and checks every key.
     ///
     /// With a physical rail (`catenary.ei` and `catenary.k_support`) K_max and K_min are left
-    /// NaN: the model computes them ([`crate::model::build()`]), so a parameter set that was not
-    /// built cannot run with the defaults' stiffness by mistake.
+    /// out (`None`), the defaults' included: the model computes them ([`crate::model::build()`]),
+    /// so a physical rail never runs with the defaults' stiffness.
     pub fn build(&self) -> Result<Params, ParamError> {
         let params = self.assemble()?;
         validate(&params).map_err(|fault| {
@@ -284,19 +284,24 @@ impl ParamsBuilder {
     /// instances' values into it ([`super::fields`]).
     pub fn assemble(&self) -> Result<Params, ParamError> {
         let mut table = self.table.clone();
-        if self.physical_rail()? {
-            let body = table
-                .entry("catenary")
-                .or_insert_with(|| toml::Value::Table(toml::Table::new()))
-                .as_table_mut()
-                .expect("sections are tables");
-            for key in ["k_max", "k_min"] {
-                body.insert(key.into(), toml::Value::Float(f64::NAN));
+        // A physical rail's K_max and K_min are its FE model's: the defaults' are left out.
+        let physical = self.physical_rail()?;
+        let computed = |section: &str, name: &str| {
+            physical && section == "catenary" && matches!(name, "k_max" | "k_min")
+        };
+        if physical {
+            if let Some(body) = table.get_mut("catenary").and_then(|b| b.as_table_mut()) {
+                for key in ["k_max", "k_min"] {
+                    body.remove(key);
+                }
             }
         }
         default_excitation_mass(&mut table);
         for k in super::keys::keys() {
             let Some(value) = &k.default else { continue };
+            if computed(k.section, k.name) {
+                continue;
+            }
             let body = table
                 .entry(k.section)
                 .or_insert_with(|| toml::Value::Table(toml::Table::new()))

@@ -123,16 +123,18 @@ pub enum RailModel {
 /// The rigid catenary as a spring of periodic stiffness (docs/model.md §2, paper Eq. 12–13).
 ///
 /// Either K_max and K_min are given, or the rail is given physically (`ei` and `k_support`,
-/// optionally `mass_per_m` and `m_support`): then [`ParamsBuilder::build`] leaves K_max and
-/// K_min NaN, and building the model ([`crate::model::build()`]) puts those of the rail's
-/// finite-element model ([`crate::model::rail_fem`]) in their place.
+/// optionally `mass_per_m` and `m_support`): then K_max and K_min are absent here, and the
+/// built model's stiffness law holds those of the rail's finite-element model
+/// ([`crate::model::BuiltModel::catenary`], [`crate::model::rail_fem`]).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct CatenaryParams {
-    /// K_max, point stiffness at a support, N/m. NaN for a physical rail until the model is built.
-    pub k_max: f64,
-    /// K_min, point stiffness at mid-span, N/m. NaN for a physical rail until the model is built.
-    pub k_min: f64,
+    /// K_max, point stiffness at a support, N/m, as given; `None` for a physical rail.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub k_max: Option<f64>,
+    /// K_min, point stiffness at mid-span, N/m, as given; `None` for a physical rail.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub k_min: Option<f64>,
     /// L, span (support spacing), m.
     pub span: f64,
     /// Extension: bending stiffness EI of rail + contact strip, N·m².
@@ -451,7 +453,7 @@ impl SimulationParams {
 }
 
 /// A complete parameter set, every key checked ([`ParamsBuilder::build`]). The checks that need
-/// the model are [`crate::model::build()`]'s; the engines run the parameter set it returns.
+/// the model are [`crate::model::build()`]'s; the engines run the [`crate::model::BuiltModel`] it returns.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Params {

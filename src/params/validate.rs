@@ -60,16 +60,27 @@ pub(super) fn validate(p: &Params) -> Result<(), Fault> {
     positive("pantograph.frame_excitation_mass", ph.frame_excitation_mass)?;
     positive("pantograph.static_force", ph.static_force)?;
     let c = &p.catenary;
-    // A physical rail's K_max and K_min are the model's to compute (NaN until then).
+    // A physical rail's K_max and K_min are the model's to compute (absent here).
     if c.rail().is_none() {
-        positive("catenary.k_min", c.k_min)?;
-        positive("catenary.k_max", c.k_max)?;
-        if c.k_max < c.k_min {
+        let given = |key: &'static str, v: Option<f64>| {
+            v.ok_or_else(|| {
+                (
+                    key,
+                    "is required unless the rail is given physically (catenary.ei and k_support)"
+                        .to_string(),
+                )
+            })
+        };
+        let k_min = given("catenary.k_min", c.k_min)?;
+        let k_max = given("catenary.k_max", c.k_max)?;
+        positive("catenary.k_min", k_min)?;
+        positive("catenary.k_max", k_max)?;
+        if k_max < k_min {
             return Err(relation(
                 "catenary.k_max",
-                format!("must be ≥ catenary.k_min = {}", c.k_min),
+                format!("must be ≥ catenary.k_min = {k_min}"),
                 "catenary.k_min",
-                format!("must be ≤ catenary.k_max = {}", c.k_max),
+                format!("must be ≤ catenary.k_max = {k_max}"),
             ));
         }
     }

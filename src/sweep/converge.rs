@@ -201,7 +201,9 @@ impl Study {
     /// The study of `base` (built) over `choices` (each once; empty: every choice that applies),
     /// with `levels` runs per choice counting the base (2 to 4).
     pub fn plan(base: &BuiltModel, choices: &[Choice], levels: usize) -> Result<Study, StudyError> {
+        // The refinements are built on the base's rails where they leave them alone (Δt/2).
         let rails = RailBank::new();
+        rails.keep(base);
         if !(2..=4).contains(&levels) {
             return Err(StudyError::Levels(levels));
         }

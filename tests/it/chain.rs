@@ -164,7 +164,7 @@ fn two_mass_chain_modes_and_stability_are_the_two_dof_ones() {
         assert!((a - b).abs() <= 1e-12 * b, "{a} vs {b} Hz");
     }
     let limit = stability_limit(&spec, &catenary, &Bogie::new(&p.bogie));
-    let reference = two_dof_stability_limit(&p);
+    let reference = two_dof_stability_limit(&p, catenary.k_max());
     assert!((limit - reference).abs() <= 1e-12 * reference);
 }
 
@@ -285,7 +285,7 @@ fn three_and_four_mass_chains_match_a_dense_reference() {
             "simulation.full_base_excitation=true",
             "bogie.dynamic=true",
         ]);
-        p.catenary.k_min = 0.6 * p.catenary.k_max;
+        p.catenary.k_min = p.catenary.k_max.map(|k| 0.6 * k);
         let steps = p.simulation.steps();
         let chain = chain_forces::<f64>(&spec, &p, steps);
         let reference = dense_reference(&spec, &p, steps);
@@ -425,7 +425,7 @@ fn check_lanes<T: Scalar + pantosweep::real::LaneBundle>(
 fn the_step_converges_at_second_order() {
     let spec = three_mass();
     let mut p = params(&["simulation.speed_kmh=80", "simulation.dt=1e-4"]);
-    p.catenary.k_min = 0.6 * p.catenary.k_max;
+    p.catenary.k_min = p.catenary.k_max.map(|k| 0.6 * k);
     let end = 1.2; // s: past the first finger plate at x = 22 m
     let runs: Vec<(f64, Vec<f64>)> = (0..4)
         .map(|level| {

@@ -136,8 +136,8 @@ fn harmonic_excitation_matches_the_closed_form_frequency_response() {
         ])
         .into_params();
         let k0 = 1.2e5;
-        p.catenary.k_max = k0 * (1.0 + lambda);
-        p.catenary.k_min = k0 * (1.0 - lambda);
+        p.catenary.k_max = Some(k0 * (1.0 + lambda));
+        p.catenary.k_min = Some(k0 * (1.0 - lambda));
         let p = crate::common::built(&p);
         let (result, _) = run_single(&p, false);
         let measured = result.stats.std_n * 2f64.sqrt();

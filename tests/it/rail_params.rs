@@ -23,19 +23,22 @@ fn a_physical_rail_gives_the_fe_extremes() {
         m_support: 0.0,
     };
     let profile = stiffness_profile(&rail, &FemOptions::default()).unwrap();
-    assert_eq!(p.catenary.k_max, profile.k_max);
-    assert_eq!(p.catenary.k_min, profile.k_min);
+    // The parameter set gives no K (the defaults' are not this rail's); the model's law holds
+    // the FE extremes.
+    assert_eq!((p.catenary.k_max, p.catenary.k_min), (None, None));
+    let fe = *p.rail_stiffness().expect("a physical rail");
+    assert_eq!((fe.k_max, fe.k_min), (profile.k_max, profile.k_min));
+    assert_eq!(p.catenary().k_max(), profile.k_max);
     // The shipped example of docs/collector-and-rail.md and sweeps/rail-brackets.toml: close to the default collector.
     assert!(
-        (p.catenary.k_max / 1.2025e5 - 1.0).abs() < 1e-3
-            && (p.catenary.k_min / 1.1830e5 - 1.0).abs() < 1e-3,
-        "{:?}",
-        p.catenary
+        (fe.k_max / 1.2025e5 - 1.0).abs() < 1e-3 && (fe.k_min / 1.1830e5 - 1.0).abs() < 1e-3,
+        "{fe:?}"
     );
     // A softer bracket lowers both.
     set(&mut b, "catenary.k_support", 3.0e4);
     let soft = pantosweep::model::validated(&b).unwrap();
-    assert!(soft.catenary.k_max < p.catenary.k_max && soft.catenary.k_min < p.catenary.k_min);
+    let soft = *soft.rail_stiffness().unwrap();
+    assert!(soft.k_max < fe.k_max && soft.k_min < fe.k_min);
 }
 
 #[test]

@@ -78,7 +78,10 @@ values = [130000, 140000, 150000]
     assert_eq!(p.all_instances().unwrap().len(), 3);
     assert_eq!(floats(&p, 0), [20.0, 40.0, 60.0]);
     assert_eq!(floats(&p, 1), [130000.0, 140000.0, 150000.0]);
-    assert_eq!(p.all_instances().unwrap()[2].model.catenary.k_max, 150000.0);
+    assert_eq!(
+        p.all_instances().unwrap()[2].model.catenary.k_max,
+        Some(150000.0)
+    );
 
     let e = plan(
         r#"
@@ -139,8 +142,8 @@ fn lhs_puts_one_sample_in_every_stratum_of_every_axis() {
     assert_eq!(strata(&floats(&p, 0), 120000.0, 200000.0), all);
     assert_eq!(strata(&floats(&p, 1), 0.001, 0.005), all);
     for i in &p.all_instances().unwrap() {
-        assert_eq!(i.model.catenary.k_max, i.values[0].as_f64());
-        assert!((120000.0..=200000.0).contains(&i.model.catenary.k_max));
+        assert_eq!(i.model.catenary.k_max, Some(i.values[0].as_f64()));
+        assert!((120000.0..=200000.0).contains(&i.model.catenary.k_max.unwrap()));
     }
     // The two axes are permuted independently: not the same order.
     let order = |v: Vec<f64>| {
@@ -310,8 +313,11 @@ speed_kmh = { values = [20.0, 40.0] }
     assert_eq!(a.all_instances().unwrap(), c.all_instances().unwrap());
     assert_eq!(a.hash(), b.hash());
     assert_eq!(a.hash(), c.hash());
-    assert_eq!(a.all_instances().unwrap()[1].model.catenary.k_max, 130000.0);
-    assert_eq!(a.base.catenary.k_max, 130000.0);
+    assert_eq!(
+        a.all_instances().unwrap()[1].model.catenary.k_max,
+        Some(130000.0)
+    );
+    assert_eq!(a.base.catenary.k_max, Some(130000.0));
     assert_eq!(a.base.simulation.duration, 2.0);
 }
 
@@ -336,7 +342,10 @@ fn a_base_file_is_read_relative_to_the_sweep_file() {
     )
     .unwrap();
     let p = SweepPlan::from_file(&file).unwrap();
-    assert_eq!(p.all_instances().unwrap()[0].model.catenary.k_max, 125000.0);
+    assert_eq!(
+        p.all_instances().unwrap()[0].model.catenary.k_max,
+        Some(125000.0)
+    );
     std::fs::write(&file, "base = \"missing.toml\"\n").unwrap();
     let e = SweepPlan::from_file(&file).unwrap_err().to_string();
     assert!(

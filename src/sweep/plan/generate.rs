@@ -5,7 +5,7 @@
 //! - the builder's (the reference): the base [`ParamsBuilder`] with every axis value set, built
 //!   and checked by [`crate::model::validated`], tens of microseconds;
 //! - the typed one: instance 0's assembled parameters with the values written into their
-//!   fields ([`set_field`]), then [`Params::check_keys`] and [`crate::model::build()`], well under
+//!   fields ([`set_field`]), then [`Params::check_keys`] and [`crate::model::build_in`], well under
 //!   a microsecond. It is taken where every axis is a plain key of the table
 //!   ([`ParamsBuilder::is_plain_key`]); any fault on it is reported through the builder's route,
 //!   so a message is the same whichever route found it.
