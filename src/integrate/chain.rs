@@ -210,8 +210,8 @@ impl ChainCoefficients<f64> {
         )
     }
 
-    /// The constants of one lane group, one parameter set per lane of `V`. Every set must
-    /// have passed [`crate::model::build()`].
+    /// The constants of one lane group, one built model per lane of `V` (the build checked
+    /// each chain).
     pub fn lane_group<V: LaneBundle>(models: &[&BuiltModel]) -> ChainCoefficients<V> {
         let parts: Vec<ChainCoefficients<f64>> = models
             .iter()

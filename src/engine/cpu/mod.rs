@@ -555,8 +555,7 @@ pub fn run_single_nonlinear(params: &BuiltModel, record: bool) -> (RunResult, Ve
 }
 
 /// Runs one instance of its linear model ([`StepperKind`]) in f64, handing every step's sample
-/// to `sink` as it is computed, when there is one. `params` must have passed
-/// [`crate::model::build()`].
+/// to `sink` as it is computed, when there is one.
 pub fn run_single_into(params: &BuiltModel, sink: Option<&mut dyn FnMut(Sample)>) -> RunResult {
     match params.kind() {
         StepperKind::TwoMass => run_scalar(&mut LinearStepper::<f64>::new(&[params]), params, sink),
