@@ -137,6 +137,17 @@ pub fn simulate_json(args: &[&str]) -> serde_json::Value {
     serde_json::from_slice(&out.stdout).expect("simulate --json prints one JSON object")
 }
 
+/// `pantosweep ARGS` (a command with `--json`), which must succeed: the JSON object it prints,
+/// and its stderr.
+pub fn json_of(args: &[&str]) -> (serde_json::Value, String) {
+    let out = pantosweep(args, &[]);
+    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert!(out.status.success(), "{args:?}: {stderr}");
+    let json = serde_json::from_slice(&out.stdout)
+        .unwrap_or_else(|e| panic!("{args:?} prints one JSON object: {e}"));
+    (json, stderr)
+}
+
 /// `pantosweep run SWEEP --engine cpu --out OUT` with `extra` arguments.
 pub fn run_sweep(
     sweep: &std::path::Path,

@@ -1,7 +1,7 @@
 //! `fit`: the search on test functions with known minima (src/sweep/fit/search.rs), and the
 //! command recovering the parameters that made its targets, end to end on the CPU engine.
 
-use crate::common::{pantosweep, scratch, simulate_json};
+use crate::common::{json_of, pantosweep, scratch, simulate_json};
 use pantosweep::sweep::fit::search::{minimise, Stage};
 
 #[test]
@@ -112,25 +112,19 @@ fn a_fit_recovers_the_parameters_that_made_its_targets() {
     let out = dir.join("fit.parquet");
     let best = dir.join("best.toml");
     let png = dir.join("fit.png");
-    let run = pantosweep(
-        &[
-            "fit",
-            file.to_str().unwrap(),
-            "--engine",
-            "cpu",
-            "--out",
-            out.to_str().unwrap(),
-            "--params-out",
-            best.to_str().unwrap(),
-            "--plot",
-            png.to_str().unwrap(),
-            "--json",
-        ],
-        &[],
-    );
-    let stderr = String::from_utf8_lossy(&run.stderr);
-    assert!(run.status.success(), "{stderr}");
-    let json: serde_json::Value = serde_json::from_slice(&run.stdout).unwrap();
+    let (json, _) = json_of(&[
+        "fit",
+        file.to_str().unwrap(),
+        "--engine",
+        "cpu",
+        "--out",
+        out.to_str().unwrap(),
+        "--params-out",
+        best.to_str().unwrap(),
+        "--plot",
+        png.to_str().unwrap(),
+        "--json",
+    ]);
     println!("{json}");
     let found = |k: &str| json["best"][k].as_f64().unwrap();
     assert!(
@@ -160,26 +154,17 @@ fn a_fit_recovers_the_parameters_that_made_its_targets() {
         text.replace("[[target]]\n", "[[target]]\nweight = 2.0\n"),
     )
     .unwrap();
-    let weighted = pantosweep(
-        &[
-            "fit",
-            file.to_str().unwrap(),
-            "--engine",
-            "cpu",
-            "--out",
-            dir.join("w.parquet").to_str().unwrap(),
-            "--params-out",
-            dir.join("w.toml").to_str().unwrap(),
-            "--json",
-        ],
-        &[],
-    );
-    assert!(
-        weighted.status.success(),
-        "{}",
-        String::from_utf8_lossy(&weighted.stderr)
-    );
-    let w: serde_json::Value = serde_json::from_slice(&weighted.stdout).unwrap();
+    let (w, _) = json_of(&[
+        "fit",
+        file.to_str().unwrap(),
+        "--engine",
+        "cpu",
+        "--out",
+        dir.join("w.parquet").to_str().unwrap(),
+        "--params-out",
+        dir.join("w.toml").to_str().unwrap(),
+        "--json",
+    ]);
     assert_eq!(w["best"], json["best"], "{w}");
     let w_sigma = w["uncertainty"]["pantograph.static_force"]
         .as_f64()

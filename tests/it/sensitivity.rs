@@ -1,7 +1,7 @@
 //! `sensitivity`: the designs (src/sweep/plan/design.rs), the estimators against analytical
 //! indices (src/sweep/sensitivity.rs), and the command end to end on the CPU engine.
 
-use crate::common::{pantosweep, scratch};
+use crate::common::{json_of, pantosweep, scratch};
 use pantosweep::sweep::plan::{Morris, Saltelli, SaltelliMatrix};
 use pantosweep::sweep::sensitivity::{elementary_effects, morris_indices, sobol_indices};
 use pantosweep::sweep::spec::Range;
@@ -174,26 +174,20 @@ fn sensitivity_runs_the_design_into_parquet_and_an_inert_factor_has_zero_indices
     std::fs::write(&sweep, SWEEP).unwrap();
     let out = dir.join("sobol.parquet");
     let png = dir.join("sobol.png");
-    let run = pantosweep(
-        &[
-            "sensitivity",
-            sweep.to_str().unwrap(),
-            "--samples",
-            "24",
-            "--engine",
-            "cpu",
-            "--out",
-            out.to_str().unwrap(),
-            "--plot",
-            png.to_str().unwrap(),
-            "--json",
-        ],
-        &[],
-    );
-    let stderr = String::from_utf8_lossy(&run.stderr);
-    assert!(run.status.success(), "{stderr}");
+    let (json, stderr) = json_of(&[
+        "sensitivity",
+        sweep.to_str().unwrap(),
+        "--samples",
+        "24",
+        "--engine",
+        "cpu",
+        "--out",
+        out.to_str().unwrap(),
+        "--plot",
+        png.to_str().unwrap(),
+        "--json",
+    ]);
     assert!(stderr.contains("120 runs over 3 factors"), "{stderr}");
-    let json: serde_json::Value = serde_json::from_slice(&run.stdout).unwrap();
     for output in ["std_n", "max_n"] {
         let inert = &json[output]["frame.spring_damping"];
         assert_eq!(inert["S1"], 0.0, "{json}");
@@ -262,30 +256,21 @@ fn morris_screening_gives_the_inert_factor_no_effect() {
     let sweep = dir.join("s.toml");
     std::fs::write(&sweep, SWEEP).unwrap();
     let out = dir.join("morris.parquet");
-    let run = pantosweep(
-        &[
-            "sensitivity",
-            sweep.to_str().unwrap(),
-            "--method",
-            "morris",
-            "--samples",
-            "6",
-            "--output",
-            "std_n,contact_loss_pct",
-            "--engine",
-            "cpu",
-            "--out",
-            out.to_str().unwrap(),
-            "--json",
-        ],
-        &[],
-    );
-    assert!(
-        run.status.success(),
-        "{}",
-        String::from_utf8_lossy(&run.stderr)
-    );
-    let json: serde_json::Value = serde_json::from_slice(&run.stdout).unwrap();
+    let (json, _) = json_of(&[
+        "sensitivity",
+        sweep.to_str().unwrap(),
+        "--method",
+        "morris",
+        "--samples",
+        "6",
+        "--output",
+        "std_n,contact_loss_pct",
+        "--engine",
+        "cpu",
+        "--out",
+        out.to_str().unwrap(),
+        "--json",
+    ]);
     let std = &json["std_n"];
     assert_eq!(std["frame.spring_damping"]["mu_star"], 0.0, "{json}");
     assert_eq!(std["frame.spring_damping"]["sigma"], 0.0, "{json}");
