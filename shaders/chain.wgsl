@@ -51,7 +51,7 @@ fn accelerations(at: TrackPhase) -> StepOutput {
     let zeta = base_acceleration(c.base, at.beam_cycles, s.y_bogie, s.v_bogie);
     s.a_bogie = zeta;
     let variation = profile_variation(c.lambda, c.profile, c.profile_terms, at.span_cycles);
-    let contact = penalty_contact(c.k0, variation, c.z_head_static, c.static_force, s.u[0]);
+    let contact = penalty_contact(c.k0, variation, c.z_head_static, c.static_force, s.u[0], at.gap);
     // Residuals r = F − C ũ − K u (deviation form).
     var r: array<real, 4>;
     var below = real(0.0); // f_{i−1}

@@ -12,8 +12,9 @@
 //   model_store(i) -> real     writes the state back and returns its excursion (m), which the
 //                              host checks for divergence (finite and ≤ 1 m) as the CPU does;
 //
-// and the model declares its own bindings 6 (`instances`, read), 7 (`states`, read_write) and,
-// where it has one, 8 (`rail`, read: tables shared by every instance on a rail).
+// and the model declares its own bindings 6 (`instances`, read) and 7 (`states`, read_write).
+// Binding 8 (`tables`, read) is declared here: the tables the batch's instances share (the
+// dynamic rails', then the contact faces': gpu/model.rs `ModelData::tables`).
 //
 // Precision: f64 needs the device feature SHADER_F64 (naga takes f64 without an `enable`
 // directive). GLSL.std.450 has no f64 cos/exp, so the transcendental functions are the CPU's
@@ -39,6 +40,20 @@ struct Lowpass {
     offset: real,     // subtracted before and added after filtering: F_s in f32, 0 in f64, N
 }
 
+// The contact face's irregularity of one instance (gpu/layout.rs `Face`): its wave wear, and
+// the offsets of its tables in `tables` (src/model/irregularity.rs `ContactFace`).
+struct Face {
+    half_wear: real,       // d/2, m (0: no wear)
+    d_wear: real,          // V Δt / λ_w, wear cycles per step
+    beam_length: real,     // L_b, m: x = beam cycles · L_b
+    span: real,            // L, m: bracket j at x = j L
+    profile_points: real,  // the measured profile's points (0: none)
+    profile: real,         // offset of its x, m; its heights, m, follow
+    brackets: real,        // the stiffness rail's brackets (0: none)
+    bracket_heights: real, // offset of their heights, m
+    bracket_shape: real,   // offset of the dynamic rail's bracket displacement (w, θ per node); −1: none
+}
+
 // The time loop's per-instance constants (gpu/layout.rs `Clock`).
 struct Clock {
     d_span: real,         // PhaseRates.span: V Δt / L, cycles per step
@@ -48,6 +63,7 @@ struct Clock {
     first_counted: real,  // Timing.first_counted of this instance
     last_step: real,      // Timing.steps of this instance: it stops there
     lowpass: Lowpass,
+    face: Face,
 }
 
 // What a chunk hands to the next besides the model's state (gpu/layout.rs `Carry`).
@@ -57,12 +73,21 @@ struct Carry {
     decimated_count: real, // counted steps in it
     s1: array<real, 5>,  // the low-pass registers
     s2: array<real, 5>,
+    face_cursor: real,   // the measured profile's segment last used
 }
 
-// `TrackPhase`: the chunk's anchor (host, f64 → real) or one step's position.
-struct TrackPhase {
-    span_cycles: real, // x / L reduced to [0, 1) at the anchor
+// A chunk's anchor (host, f64 → real: gpu/batch.rs `AnchorRates::at`).
+struct Anchor {
+    span_cycles: real, // x / L reduced to [0, 1)
     beam_cycles: real, // x / L_b
+    wear_cycles: real, // x / λ_w reduced to [0, 1)
+}
+
+// `TrackPhase`: one step's position, and the contact face there.
+struct TrackPhase {
+    span_cycles: real, // x / L from the anchor's
+    beam_cycles: real, // x / L_b
+    gap: real,         // h(x), m: the face's irregularity (0 on the ideal line)
 }
 
 // One chunk's partial sums (src/stats/mod.rs `Block`, merged on the host in f64).
@@ -112,10 +137,11 @@ const NO_SUPPORT = -1.0e30;
 
 @group(0) @binding(0) var<uniform> chunk: Chunk;
 @group(0) @binding(1) var<storage, read> clocks: array<Clock>;            // [instance]
-@group(0) @binding(2) var<storage, read> phases: array<TrackPhase>;       // [slot][instance]
+@group(0) @binding(2) var<storage, read> phases: array<Anchor>;           // [slot][instance]
 @group(0) @binding(3) var<storage, read_write> carries: array<Carry>;     // [instance]
 @group(0) @binding(4) var<storage, read_write> blocks: array<Block>;      // [slot][instance]
 @group(0) @binding(5) var<storage, read_write> series: array<real>;       // [slot][instance][sample]
+@group(0) @binding(8) var<storage, read> tables: array<real>;              // shared tables
 
 // Invocations per workgroup, set by the host from the adapter's limits.
 override WORKGROUP_SIZE: u32 = 64;
@@ -255,8 +281,9 @@ struct Contact {
     excess: real,    // F_s − F_c in deviation form, N
 }
 
-// `penalty_contact`: K = K0 (1 + variation), F_c = K · max(z_H,s + u_H, 0).
-fn penalty_contact(k0: real, variation: real, z_head_static: real, static_force: real, u_head: real) -> Contact {
+// `penalty_contact`: K = K0 (1 + variation), F_c = K · max(z_H,s + u_H − h, 0), h = `face`.
+fn penalty_contact(k0: real, variation: real, z_head_static: real, static_force: real, u_head_raw: real, face: real) -> Contact {
+    let u_head = u_head_raw - face;
     let k = k0 + k0 * variation;
     let penetration = z_head_static + u_head;
     let in_contact = penetration > real(0.0);
@@ -264,6 +291,65 @@ fn penalty_contact(k0: real, variation: real, z_head_static: real, static_force:
     let force = k * deflection;
     let excess = select(static_force, -(variation * static_force) - k * u_head, in_contact);
     return Contact(force, deflection, in_contact, excess);
+}
+
+// ---- src/model/irregularity.rs: ContactFace -------------------------------------------------
+
+// The profile segment last used (the contact point only moves forward); kept in `Carry`.
+var<private> face_cursor: u32;
+// This instance's face (the dynamic rail reads its bracket displacement).
+var<private> face: Face;
+
+// `HeightProfile::height_at` on the profile at `tables[f.profile]`: linear between its points,
+// its end values held beyond them.
+fn profile_height(f: Face, x: real) -> real {
+    let points = u32(f.profile_points);
+    let xs = u32(f.profile);
+    let hs = xs + points;
+    let last = points - 2u;
+    var i = min(face_cursor, last);
+    while (i < last && x >= tables[xs + i + 1u]) {
+        i += 1u;
+    }
+    face_cursor = i;
+    let x0 = tables[xs + i];
+    let x1 = tables[xs + i + 1u];
+    let h0 = tables[hs + i];
+    let h1 = tables[hs + i + 1u];
+    let t = clamp((x - x0) / (x1 - x0), real(0.0), real(1.0));
+    if (t == real(0.0)) {
+        return h0;
+    }
+    if (t == real(1.0)) {
+        return h1;
+    }
+    return h0 + t * (h1 - h0);
+}
+
+// `ContactFace::height_at`: h (m, + away from the collector) at the contact point x = beam
+// cycles · L_b, the wear's phase `wear_cycles` (x / λ_w) given; the sources in the CPU's order.
+fn face_height(f: Face, beam_cycles: real, wear_cycles: real) -> real {
+    var h = real(0.0);
+    if (f.half_wear > real(0.0)) {
+        h += f.half_wear * (real(1.0) - cos_cycles(wear_cycles));
+    }
+    let x = beam_cycles * f.beam_length;
+    if (f.profile_points > real(0.5)) {
+        h += profile_height(f, x);
+    }
+    let count = u32(f.brackets);
+    if (count > 0u) {
+        let s = max(x / f.span, real(0.0));
+        let j = min(u32(s), count - 2u);
+        let t = s - real(j);
+        let b = u32(f.bracket_heights) + j;
+        h += tables[b] + t * (tables[b + 1u] - tables[b]);
+    }
+    return h;
+}
+
+fn is_irregular(f: Face) -> bool {
+    return f.half_wear > real(0.0) || f.profile_points > real(0.5) || f.brackets > real(0.5);
 }
 
 // ---- src/stats/lowpass.rs: ButterworthState ------------------------------------------------
@@ -309,6 +395,9 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     let carry = carries[i];
     filter_s1 = carry.s1;
     filter_s2 = carry.s2;
+    face = clock.face;
+    face_cursor = u32(carry.face_cursor);
+    let irregular = is_irregular(face);
     model_load(i);
     let base = phases[chunk.slot * chunk.instances + i];
     let out_block = chunk.slot * chunk.instances + i;
@@ -339,7 +428,12 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         }
         // The track position of step n from the chunk's anchor (time_loop.rs: base + k · d).
         let kr = real(chunk.anchor_offset + k);
-        let at = TrackPhase(fma(kr, clock.d_span, base.span_cycles), fma(kr, clock.d_beam, base.beam_cycles));
+        let beam = fma(kr, clock.d_beam, base.beam_cycles);
+        var gap = real(0.0);
+        if (irregular) {
+            gap = face_height(face, beam, fma(kr, face.d_wear, base.wear_cycles));
+        }
+        let at = TrackPhase(fma(kr, clock.d_span, base.span_cycles), beam, gap);
         var out: StepOutput;
         if (n == 0u) {
             // Step 0 is the initial evaluation; the filter starts settled on its force.
@@ -381,7 +475,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         prev_contact = contact;
     }
 
-    carries[i] = Carry(prev_contact, decimated_sum, real(decimated_count), filter_s1, filter_s2);
+    carries[i] = Carry(prev_contact, decimated_sum, real(decimated_count), filter_s1, filter_s2, real(face_cursor));
     let excursion = model_store(i);
     blocks[out_block] = Block(sum, sum2, max_n, min_n, max_step, losses, events, uplift_max, uplift_min, support_max, excursion);
 }

@@ -10,7 +10,7 @@
 // keeps the stiffness that 4M/Δt² would swamp in the total form.
 //
 // Memory: the rail's tables (per-mode Newmark coefficients, the mode table `[element][mode][4]`,
-// the nodal sag and the joints) are in `rail`, shared by every instance on that rail and read
+// the nodal sag and the joints) are in `tables` (shaders/common.wgsl), shared by every instance on that rail and read
 // through the cache; each instance's state is in `states` as a structure of arrays across the
 // batch (value k of instance i at k · instances + i), so that neighbouring invocations touch
 // neighbouring words. The chain and the bogie are held in private variables within a chunk; the
@@ -41,7 +41,7 @@ struct NewmarkChainConstants {
     half_dt: real,            // Δt/2, s
 }
 
-// `RailRef` (src/integrate/coupled.rs): the mesh's scalars and this rail's offsets in `rail`.
+// `RailRef` (src/integrate/coupled.rs): the mesh's scalars and this rail's offsets in `tables`.
 struct RailRef {
     modes: real,
     elements: real,
@@ -72,7 +72,6 @@ struct CoupledConstants {
 
 @group(0) @binding(6) var<storage, read> instances: array<CoupledConstants>; // [instance]
 @group(0) @binding(7) var<storage, read_write> states: array<real>;          // [slot][instance]
-@group(0) @binding(8) var<storage, read> rail: array<real>;                  // shared tables
 
 var<private> c: CoupledConstants;
 var<private> n_chain: u32;
@@ -121,17 +120,28 @@ fn bubble_at(xi: real) -> real {
     return s * s * s * c.rail.bubble_scale;
 }
 
+// `CoupledCoefficients::static_height`: the sag, plus the brackets' displacement where they
+// are not at design height (`face.bracket_shape`, nodal like the sag), m.
+fn rail_static_height(e: u32, xi: real, n: vec4<real>) -> real {
+    let sag = static_sag_local(e, xi, n);
+    if (face.bracket_shape < real(0.0)) {
+        return sag;
+    }
+    let d = u32(face.bracket_shape) + 2u * e;
+    return sag + (n[0] * tables[d] + n[1] * tables[d + 1u] + n[2] * tables[d + 2u] + n[3] * tables[d + 3u]);
+}
+
 // `static_sag_local` with `Mesh::joint_bubbles`, m.
 fn static_sag_local(e: u32, xi: real, n: vec4<real>) -> real {
     let d = u32(c.rail.sag) + 2u * e;
-    let nodal = n[0] * rail[d] + n[1] * rail[d + 1u] + n[2] * rail[d + 2u] + n[3] * rail[d + 3u];
+    let nodal = n[0] * tables[d] + n[1] * tables[d + 1u] + n[2] * tables[d + 2u] + n[3] * tables[d + 3u];
     let s = xi * (real(1.0) - xi);
     let starts = u32(c.rail.joint_start) + e;
-    let first = u32(rail[starts]);
-    let last = u32(rail[starts + 1u]);
+    let first = u32(tables[starts]);
+    let last = u32(tables[starts + 1u]);
     var w = real(0.0);
     for (var k = first; k < last; k++) {
-        let p = rail[u32(c.rail.joints) + k];
+        let p = tables[u32(c.rail.joints) + k];
         var x = xi;
         var at = p;
         if (xi > p) {
@@ -164,13 +174,13 @@ fn nearest_bracket(x: real) -> Bracket {
 
 // φ_j at the bracket b.
 fn bracket_mode(b: Bracket, j: u32) -> real {
-    return rail[u32(c.rail.table) + (b.e * n_modes + j) * 4u + b.dof];
+    return tables[u32(c.rail.table) + (b.e * n_modes + j) * 4u + b.dof];
 }
 
 // φ_j at the shape functions `n` of element e.
 fn mode_value(e: u32, j: u32, n: vec4<real>) -> real {
     let b = u32(c.rail.table) + (e * n_modes + j) * 4u;
-    return n[0] * rail[b] + n[1] * rail[b + 1u] + n[2] * rail[b + 2u] + n[3] * rail[b + 3u];
+    return n[0] * tables[b] + n[1] * tables[b + 1u] + n[2] * tables[b + 2u] + n[3] * tables[b + 3u];
 }
 
 // ---- src/integrate/coupled/chain.rs ---------------------------------------------------------
@@ -238,9 +248,9 @@ fn modal_predict(i: u32, e: u32, n: vec4<real>, b: Bracket) -> ModalPrediction {
         let q = states[slot(SLOT_MODES + 3u * j, i)];
         let qd = states[slot(SLOT_MODES + 3u * j + 1u, i)];
         let qdd = states[slot(SLOT_MODES + 3u * j + 2u, i)];
-        let ca = rail[coefs + 4u * j];
-        let cb = rail[coefs + 4u * j + 1u];
-        let cc = rail[coefs + 4u * j + 2u];
+        let ca = tables[coefs + 4u * j];
+        let cb = tables[coefs + 4u * j + 1u];
+        let cc = tables[coefs + 4u * j + 2u];
         let y = q + (ca * q + cb * qd + cc * qdd);
         let pb = bracket_mode(b, j);
         phi_y += p * y;
@@ -262,9 +272,9 @@ fn modal_correct(i: u32, e: u32, n: vec4<real>, force: real) {
         let q = states[iq];
         let qd = states[iqd];
         let qdd = states[iqdd];
-        let ca = rail[coefs + 4u * j];
-        let cb = rail[coefs + 4u * j + 1u];
-        let cc = rail[coefs + 4u * j + 2u];
+        let ca = tables[coefs + 4u * j];
+        let cb = tables[coefs + 4u * j + 1u];
+        let cc = tables[coefs + 4u * j + 2u];
         let dq = ca * q + cb * qd + cc * (qdd + p * force);
         let a_new = k.a0 * dq - k.a1 * qd - qdd;
         states[iqd] = qd + k.half_dt * (qdd + a_new);
@@ -299,20 +309,20 @@ fn model_initial(i: u32, at: TrackPhase) -> StepOutput {
     var c_rail = bubble_at(loc.xi);
     for (var j = 0u; j < n_modes; j++) {
         let p = mode_value(loc.e, j, n);
-        let w = rail[coefs + 4u * j + 3u];
+        let w = tables[coefs + 4u * j + 3u];
         c_rail += p * p / (w * w);
     }
     let k = c.chain;
     let s0 = k.statics[0];
-    let static_height = static_sag_local(loc.e, loc.xi, n);
-    let g_free = c.head_static - static_height + k.f_s * s0;
+    let static_height = rail_static_height(loc.e, loc.xi, n);
+    let g_free = c.head_static - static_height - at.gap + k.f_s * s0;
     let kc = c.contact_stiffness;
     let force = kc * positive_part(g_free) / (real(1.0) + kc * (s0 + c_rail));
     let b = nearest_bracket(at.beam_cycles * c.beam_length);
     var support = real(0.0);
     for (var j = 0u; j < n_modes; j++) {
         let p = mode_value(loc.e, j, n);
-        let w = rail[coefs + 4u * j + 3u];
+        let w = tables[coefs + 4u * j + 3u];
         let q = p * force / (w * w);
         support += bracket_mode(b, j) * q;
         states[slot(SLOT_MODES + 3u * j, i)] = q;
@@ -346,8 +356,8 @@ fn model_step(i: u32, at: TrackPhase) -> StepOutput {
     let modal = modal_predict(i, loc.e, n, b);
     let y = chain_predict(zeta);
     let s_chain = c.chain.gc[0];
-    let static_height = static_sag_local(loc.e, loc.xi, n);
-    let g_free = c.head_static - static_height + (u[0] + y[0]) - modal.phi_y;
+    let static_height = rail_static_height(loc.e, loc.xi, n);
+    let g_free = c.head_static - static_height - at.gap + (u[0] + y[0]) - modal.phi_y;
     let kc = c.contact_stiffness;
     let bubble = bubble_at(loc.xi);
     let total = s_chain + modal.compliance + bubble;

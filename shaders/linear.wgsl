@@ -62,7 +62,7 @@ fn accelerations(at: TrackPhase) -> StepOutput {
     let zeta = s.a_bogie;
     // Contact (Eq. 12–13).
     let variation = profile_variation(c.lambda, c.profile, c.profile_terms, at.span_cycles);
-    let contact = penalty_contact(c.k0, variation, c.z_head_static, c.static_force, s.u_head);
+    let contact = penalty_contact(c.k0, variation, c.z_head_static, c.static_force, s.u_head, at.gap);
     // Suspension and frame forces (deviation form).
     let spring = fma(c.c_head, s.v_frame - s.v_head, c.k_head * (s.u_frame - s.u_head));
     let sign = tanh_poly(s.v_frame * c.inv_friction_velocity);

@@ -4,6 +4,7 @@ use super::InputError;
 use anyhow::Result;
 use clap::Args;
 use pantosweep::output::parquet::{meta, write_frame};
+use pantosweep::sweep::fit::journal::Journal;
 use pantosweep::sweep::fit::{fit, FitProblem};
 use std::collections::BTreeMap;
 use std::io::IsTerminal;
@@ -28,6 +29,10 @@ pub struct FitArgs {
     /// Print one JSON object instead of the report.
     #[arg(long)]
     json: bool,
+    /// Continue a fit that was stopped, from the batches its journal (`<out>.parts/fit=…/`)
+    /// holds: the result is the uninterrupted fit's.
+    #[arg(long)]
+    resume: bool,
     #[command(flatten)]
     engine: super::EngineArgs,
 }
@@ -65,15 +70,30 @@ pub fn fit_command(args: FitArgs) -> Result<()> {
         engine.name(),
         precision.name()
     );
+    let hash = problem.hash(engine.name(), precision);
+    let mut journal = Journal::open(&out, &hash, args.resume).map_err(super::sweep::lift)?;
     let started = Instant::now();
     let tty = std::io::stderr().is_terminal();
-    let outcome = fit(&problem, &engine, precision, &mut |n, best| {
-        if tty {
-            eprint!("\rpantosweep: {n} evaluations, best objective {best:.4e}   ");
-        }
-    })?;
+    let outcome = fit(
+        &problem,
+        &engine,
+        precision,
+        Some(&mut journal),
+        &mut |n, best| {
+            if tty {
+                eprint!("\rpantosweep: {n} evaluations, best objective {best:.4e}   ");
+            }
+        },
+    )?;
     if tty {
         eprintln!();
+    }
+    let (replayed, recorded) = journal.replayed();
+    if args.resume {
+        eprintln!(
+            "pantosweep: resumed {replayed} of the {recorded} batches in {}",
+            journal.dir().display()
+        );
     }
     if !outcome.objective.is_finite() {
         return Err(InputError(format!(
@@ -117,6 +137,7 @@ pub fn fit_command(args: FitArgs) -> Result<()> {
         outcome.plot_convergence(png).map_err(super::sweep::lift)?;
         eprintln!("pantosweep: wrote {}", png.display());
     }
+    journal.finish().map_err(super::sweep::lift)?;
     if args.json {
         println!("{}", serde_json::to_string(&outcome.to_json(&problem))?);
     } else {

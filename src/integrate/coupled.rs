@@ -238,6 +238,12 @@ impl CoupledCoefficients {
         self.modal.dt()
     }
 
+    /// The rail's static displacement by its brackets' installation heights, nodal (w, θ) laid
+    /// out like the sag, m; `None` with every bracket at design height.
+    pub fn bracket_shape(&self) -> Option<&[f64]> {
+        self.bracket_shape.as_deref()
+    }
+
     /// z_H0, m.
     pub fn head_static(&self) -> f64 {
         self.head_static

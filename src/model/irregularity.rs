@@ -68,6 +68,31 @@ impl ContactFace {
             .then_some(face)
     }
 
+    /// d/2 of the wave wear, m (0: no wear).
+    pub fn half_wear(&self) -> f64 {
+        self.half_wear
+    }
+
+    /// λ_w, m (∞ without wear).
+    pub fn wear_wavelength(&self) -> f64 {
+        self.wear_wavelength
+    }
+
+    /// The measured profile, if any.
+    pub fn profile(&self) -> Option<&Arc<HeightProfile>> {
+        self.profile.as_ref()
+    }
+
+    /// The stiffness rail's bracket heights, m, bracket j at x = j L (empty: none).
+    pub fn bracket_heights(&self) -> &[f64] {
+        &self.brackets
+    }
+
+    /// L, m: the brackets' pitch.
+    pub fn span(&self) -> f64 {
+        self.span
+    }
+
     /// h(x) \[m\] at the contact point `x` \[m\] (+ away from the collector).
     #[inline]
     pub fn height_at(&self, x: f64, cursor: &mut FaceCursor) -> f64 {

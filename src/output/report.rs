@@ -194,7 +194,7 @@ fn hunt_summary(s: &mut String, table: &ResultTable) {
         .collect();
     let _ = writeln!(
         s,
-        "{}  V* km/h     σ N   mean N    min N F_m−3σ N  loss %  verdict",
+        "{}  V* km/h     σ N   mean N    min N F_m−3σ N  loss % w max mm  verdict",
         header.join("  ")
     );
     let mut order: Vec<usize> = (0..table.rows.len()).collect();
@@ -217,7 +217,7 @@ fn hunt_summary(s: &mut String, table: &ResultTable) {
         let m = &r.summary;
         let _ = writeln!(
             s,
-            "{} {:8.3} {:7.3} {:8.3} {:8.3} {:8.3} {:7.3}  {}",
+            "{} {:8.3} {:7.3} {:8.3} {:8.3} {:8.3} {:7.3} {:8.3}  {}",
             values.join("  "),
             m.speed_kmh,
             m.std_n,
@@ -225,6 +225,7 @@ fn hunt_summary(s: &mut String, table: &ResultTable) {
             m.min_n,
             m.lower_extreme_n,
             m.contact_loss_pct,
+            m.rail_uplift_max_m * 1e3,
             if fails(r) { "fail" } else { "pass" }
         );
     }
@@ -661,13 +662,14 @@ fn checks(s: &mut String, table: &ResultTable) {
             .collect();
         let _ = writeln!(
             s,
-            "  instance {:>6} {:>9}: σ {:.3} N, F_m {:.3} N, F_m − 3σ {:.3} N, loss {:.3} %{}  [{}]",
+            "  instance {:>6} {:>9}: σ {:.3} N, F_m {:.3} N, F_m − 3σ {:.3} N, loss {:.3} %, rail uplift {:.3} mm{}  [{}]",
             r.instance_id,
             r.summary.label(),
             r.summary.std_n,
             r.summary.mean_n,
             r.summary.lower_extreme_n,
             r.summary.contact_loss_pct,
+            r.summary.rail_uplift_max_m * 1e3,
             if r.summary.status == "ok" { String::new() } else { format!(" ({})", r.summary.status) },
             values.join(", ")
         );

@@ -33,6 +33,7 @@
 //! so (fewer targets than free keys, or targets blind to a key), the fit is not identifiable
 //! and says which key is least determined.
 
+pub mod journal;
 mod report;
 pub mod search;
 mod uncertainty;
@@ -167,6 +168,8 @@ pub struct FitProblem {
     pub seed: u64,
     /// The rails the evaluations are built on, shared by key.
     rails: std::sync::Arc<crate::model::RailBank>,
+    /// The fit file's text.
+    text: String,
 }
 
 impl FitProblem {
@@ -354,6 +357,7 @@ impl FitProblem {
             budget: spec.budget as usize,
             seed: spec.seed.unwrap_or(0),
             rails: Default::default(),
+            text: text.clone(),
         };
         // The box's centre must build at every target's speed, or nothing would.
         let centre = vec![0.5; problem.free.len()];
@@ -368,6 +372,24 @@ impl FitProblem {
             }
         }
         Ok(problem)
+    }
+
+    /// The hash a fit's [`journal`] is kept under: SHA-256 (hex) over the fit file's text, the
+    /// base parameters it builds on (with its `[set]`; a height profile by its contents), and
+    /// the engine and precision that evaluate it.
+    pub fn hash(&self, engine: &str, precision: Precision) -> String {
+        use sha2::{Digest, Sha256};
+        let base = self
+            .base
+            .assemble()
+            .map(|p| crate::sweep::plan::canonical_params(&p))
+            .unwrap_or_else(|e| format!("unassembled: {e}"));
+        let text = format!(
+            "pantosweep fit v1\nengine={engine}\nprecision={}\nbase={base}\nfile=\n{}",
+            precision.name(),
+            self.text
+        );
+        format!("{:x}", Sha256::digest(text.as_bytes()))
     }
 
     /// The model at box point `u` and `speed_kmh`, built and checked.
@@ -539,13 +561,27 @@ pub struct FitOutcome {
     pub converged: bool,
 }
 
+/// A journal's fault as the fit's error.
+fn output_error(e: crate::output::OutputError) -> crate::error::SimError {
+    use crate::output::OutputError as E;
+    let (path, message) = match e {
+        E::Io { path, source } => (path, format!("cannot read: {source}")),
+        E::Results { path, reason } => (path, reason),
+        E::Write { path, message } => (path, message),
+    };
+    crate::error::SimError::Output { path, message }
+}
+
 /// Runs the fit of `problem` on `engine`: the global stage (a third of the budget, at least
 /// 4 points per free key), CMA-ES, then the Jacobian at the best point. `progress` is told the
-/// evaluations so far and the best objective.
+/// evaluations so far and the best objective. With a `journal`, each search batch is answered
+/// from it where an earlier run recorded it, and recorded there once evaluated
+/// ([`journal`]: `fit --resume`).
 pub fn fit(
     problem: &FitProblem,
     engine: &Engine,
     precision: Precision,
+    mut journal: Option<&mut journal::Journal>,
     progress: &mut dyn FnMut(usize, f64),
 ) -> Result<FitOutcome, crate::error::SimError> {
     let d = problem.free.len();
@@ -558,12 +594,24 @@ pub fn fit(
             values.extend(points.iter().map(|_| vec![f64::NAN; problem.targets.len()]));
             return vec![f64::NAN; points.len()];
         }
-        let residuals = match problem.residuals(points, engine, precision) {
-            Ok(r) => r,
-            Err(e) => {
-                error.get_or_insert(e);
-                vec![vec![f64::NAN; problem.targets.len()]; points.len()]
-            }
+        let failed = |error: &mut Option<crate::error::SimError>, e| {
+            error.get_or_insert(e);
+            vec![vec![f64::NAN; problem.targets.len()]; points.len()]
+        };
+        let replayed = match journal.as_deref_mut().map(|j| j.replay(points)) {
+            Some(Ok(r)) => r,
+            Some(Err(e)) => Some(failed(&mut error, output_error(e))),
+            None => None,
+        };
+        let residuals = match replayed {
+            Some(r) => r,
+            None => match problem.residuals(points, engine, precision) {
+                Ok(r) => match journal.as_deref_mut().map(|j| j.record(points, &r)) {
+                    Some(Err(e)) => failed(&mut error, output_error(e)),
+                    _ => r,
+                },
+                Err(e) => failed(&mut error, e),
+            },
         };
         let out: Vec<f64> = residuals
             .iter()

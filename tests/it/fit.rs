@@ -204,6 +204,132 @@ fn a_fit_recovers_the_parameters_that_made_its_targets() {
     );
 }
 
+/// The batch files in the journal folders under `parts`.
+fn journal_batches(parts: &std::path::Path) -> usize {
+    let Ok(dirs) = std::fs::read_dir(parts) else {
+        return 0;
+    };
+    dirs.flatten()
+        .filter_map(|d| std::fs::read_dir(d.path()).ok())
+        .flat_map(|files| files.flatten())
+        .filter(|f| {
+            let name = f.file_name().to_string_lossy().into_owned();
+            name.starts_with("batch-") && name.ends_with(".json")
+        })
+        .count()
+}
+
+fn evaluations(path: &std::path::Path) -> polars::prelude::DataFrame {
+    use polars::prelude::{ParquetReader, SerReader};
+    ParquetReader::new(std::fs::File::open(path).unwrap())
+        .finish()
+        .unwrap()
+}
+
+#[test]
+fn a_killed_fit_resumes_from_its_journal_to_the_uninterrupted_result() {
+    let dir = scratch("fit-resume");
+    let slow = truth(40.0);
+    let file = fit_file(
+        &dir,
+        &[
+            (40.0, "mean_n", slow["mean_n"].as_f64().unwrap()),
+            (40.0, "std_n", slow["std_n"].as_f64().unwrap()),
+        ],
+    );
+    // Longer runs than the other fits', so that the fit can be stopped between its batches.
+    let text = std::fs::read_to_string(&file).unwrap();
+    std::fs::write(
+        &file,
+        text.replace(
+            "\"simulation.duration\" = 3.0",
+            "\"simulation.duration\" = 40.0",
+        ),
+    )
+    .unwrap();
+    let args = |out: &std::path::Path, best: &std::path::Path| -> Vec<String> {
+        [
+            "fit",
+            file.to_str().unwrap(),
+            "--engine",
+            "cpu",
+            "--out",
+            out.to_str().unwrap(),
+            "--params-out",
+            best.to_str().unwrap(),
+            "--json",
+        ]
+        .map(String::from)
+        .to_vec()
+    };
+    let whole = dir.join("whole.parquet");
+    let whole_args = args(&whole, &dir.join("whole.toml"));
+    let (uninterrupted, _) = json_of(&whole_args.iter().map(String::as_str).collect::<Vec<_>>());
+    assert!(
+        !dir.join("whole.parts").exists(),
+        "a finished fit removes its journal"
+    );
+
+    // The same fit, killed once its journal holds three batches.
+    let out = dir.join("fit.parquet");
+    let parts = dir.join("fit.parts");
+    let fit_args = args(&out, &dir.join("fit.toml"));
+    let mut child = crate::common::command()
+        .args(&fit_args)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let started = std::time::Instant::now();
+    while journal_batches(&parts) < 3 {
+        assert!(
+            child.try_wait().unwrap().is_none(),
+            "the fit ended before it could be stopped"
+        );
+        assert!(started.elapsed().as_secs() < 300, "no batch in 300 s");
+        std::thread::sleep(std::time::Duration::from_millis(2));
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let kept = journal_batches(&parts);
+    assert!(!out.exists(), "a killed fit writes no result");
+
+    // Without --resume the journal is refused, naming its folder, and nothing is written.
+    let refused = pantosweep(
+        &fit_args.iter().map(String::as_str).collect::<Vec<_>>(),
+        &[],
+    );
+    let stderr = String::from_utf8_lossy(&refused.stderr);
+    assert_eq!(refused.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("fit.parts") && stderr.contains("--resume"),
+        "{stderr}"
+    );
+    assert!(!out.exists());
+    assert_eq!(
+        journal_batches(&parts),
+        kept,
+        "the journal is left as it was"
+    );
+
+    // --resume answers the recorded batches from the journal and finishes the fit: the same
+    // evaluations, bit for bit, and the same best point.
+    let mut resume_args: Vec<&str> = fit_args.iter().map(String::as_str).collect();
+    resume_args.push("--resume");
+    let (resumed, stderr) = json_of(&resume_args);
+    assert!(
+        stderr.contains(&format!("resumed {kept} of the {kept} batches")),
+        "{stderr}"
+    );
+    assert_eq!(resumed["best"], uninterrupted["best"]);
+    assert_eq!(resumed["objective"], uninterrupted["objective"]);
+    assert_eq!(resumed["evaluations"], uninterrupted["evaluations"]);
+    let (a, b) = (evaluations(&out), evaluations(&whole));
+    assert!(a.height() > 0);
+    assert!(a.equals_missing(&b), "{a}\n{b}");
+    assert!(!parts.exists(), "the resumed fit removes its journal");
+}
+
 #[test]
 fn a_fit_with_fewer_targets_than_free_keys_says_it_is_not_identifiable() {
     let dir = scratch("fit-unidentifiable");

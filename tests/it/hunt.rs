@@ -144,6 +144,24 @@ fn the_hunt_file_has_one_row_per_design_and_bad_options_exit_2() {
     assert!(speeds
         .into_iter()
         .all(|v| v.is_some_and(|v| (36.0..=50.0).contains(&v))));
+    // Each printed design shows the rail's largest uplift at its critical speed, in mm.
+    assert!(printed.contains("w max mm"), "{printed}");
+    let mut printed_uplift: Vec<String> = printed
+        .lines()
+        .filter(|l| l.ends_with(" pass") || l.ends_with(" fail"))
+        .map(|l| l.split_whitespace().rev().nth(1).unwrap().to_string())
+        .collect();
+    let mut uplift: Vec<String> = df
+        .column("rail_uplift_max_m")
+        .unwrap()
+        .f64()
+        .unwrap()
+        .into_iter()
+        .map(|w| format!("{:.3}", w.unwrap() * 1e3))
+        .collect();
+    printed_uplift.sort();
+    uplift.sort();
+    assert_eq!(printed_uplift, uplift, "{printed}");
     // `report` knows a hunt file.
     let report = pantosweep(&["report", out_s], &[]);
     let text = String::from_utf8_lossy(&report.stdout);

@@ -104,18 +104,7 @@ fn assert_close(a: &RunResult, b: &RunResult, tol: f64, what: &str) {
 fn a_profile_file_holding_the_wear_cosine_gives_the_wave_wear_result() {
     let dir = scratch("irregularity-cosine");
     let (depth, wavelength) = (1.5e-3, 0.7);
-    let chain_on_stiffness: Vec<String> = stiffness_case()
-        .into_iter()
-        .chain(
-            [
-                "pantograph.model = \"chain\"",
-                "pantograph.masses = [7.2, 11.0]",
-                "pantograph.stiffnesses = [9400.0, 1300.0]",
-                "pantograph.dampings = [50.0, 24.0]",
-            ]
-            .map(String::from),
-        )
-        .collect();
+    let chain_on_stiffness = chain_case();
     for (name, case) in [
         ("stiffness", stiffness_case()),
         ("chain", chain_on_stiffness),
@@ -466,30 +455,149 @@ fn on_the_dynamic_rail_the_brackets_heights_move_its_static_shape() {
     );
 }
 
+/// The 2-DOF case's collector as a 2-mass chain on the stiffness rail.
+fn chain_case() -> Vec<String> {
+    stiffness_case()
+        .into_iter()
+        .chain(
+            [
+                "pantograph.model = \"chain\"",
+                "pantograph.masses = [7.2, 11.0]",
+                "pantograph.stiffnesses = [9400.0, 1300.0]",
+                "pantograph.dampings = [50.0, 24.0]",
+            ]
+            .map(String::from),
+        )
+        .collect()
+}
+
+/// Each GPU kernel's model (the 2-DOF and the chain collector on the stiffness rail, the chain
+/// on the dynamic rail), on its ideal line and with each source of irregularity alone and all
+/// together: wave wear, a measured profile (points 5 cm apart, which no step lands on) and
+/// bracket heights.
+fn irregular_batch(dir: &Path) -> Vec<(String, BuiltModel)> {
+    let mut batch = Vec::new();
+    for (name, case) in [
+        ("2-DOF", stiffness_case()),
+        ("chain", chain_case()),
+        ("dynamic", dynamic_case()),
+    ] {
+        let ideal = with(&case, &[]);
+        let reach = run_length(&ideal) + 1.0;
+        let file = dir.join(format!("{name}.csv"));
+        write_profile(
+            &file,
+            (0..=(reach / 0.05).ceil() as usize).map(|k| {
+                let x = 0.05 * k as f64;
+                let h = 4.0e-4 * (std::f64::consts::TAU * x / 3.1).sin()
+                    + 2.0e-4 * (std::f64::consts::TAU * x / 0.9).cos();
+                (x, h)
+            }),
+        );
+        let wear = [
+            "catenary.wear_depth = 1.0e-3".to_string(),
+            "catenary.wear_wavelength = 0.6".into(),
+        ];
+        let profile = [format!(
+            "catenary.profile_file = {:?}",
+            file.display().to_string()
+        )];
+        let brackets = [
+            "catenary.bracket_height_std = 1.0e-3".to_string(),
+            "catenary.irregularity_seed = 7".into(),
+        ];
+        let all: Vec<String> = wear
+            .iter()
+            .chain(&profile)
+            .chain(&brackets)
+            .cloned()
+            .collect();
+        batch.push((format!("{name}, ideal"), ideal));
+        batch.push((format!("{name}, wear"), with(&case, &wear)));
+        batch.push((format!("{name}, profile"), with(&case, &profile)));
+        batch.push((format!("{name}, brackets"), with(&case, &brackets)));
+        batch.push((format!("{name}, all three"), with(&case, &all)));
+    }
+    batch
+}
+
+/// `got` against the CPU's f64 `reference`: mean and σ relative to themselves, max and min
+/// relative to F_m, the rail's uplift relative to its largest magnitude, all within `tol`; the
+/// steps without contact within `losses` of the counted steps. Returns the largest of the
+/// relative deviations.
+fn assert_gpu_close(
+    what: &str,
+    got: &RunResult,
+    reference: &RunResult,
+    tol: f64,
+    losses: f64,
+) -> f64 {
+    let (g, r) = (&got.stats, &reference.stats);
+    let ctx = || format!("{what}:\n  gpu {g:?}\n  cpu {r:?}");
+    let scale = r.rail_uplift_max_m.abs().max(r.rail_uplift_min_m.abs());
+    let deviations = [
+        ("mean", rel(g.mean_n, r.mean_n)),
+        ("σ", rel(g.std_n, r.std_n)),
+        ("max", (g.max_n - r.max_n).abs() / r.mean_n),
+        ("min", (g.min_n - r.min_n).abs() / r.mean_n),
+        (
+            "uplift max",
+            (g.rail_uplift_max_m - r.rail_uplift_max_m).abs() / scale,
+        ),
+        (
+            "uplift min",
+            (g.rail_uplift_min_m - r.rail_uplift_min_m).abs() / scale,
+        ),
+    ];
+    for (name, d) in deviations {
+        assert!(d <= tol, "{name} off by {d:.2e}: {}", ctx());
+    }
+    assert_eq!(g.samples, r.samples, "{}", ctx());
+    let lost = (g.contact_loss_pct - r.contact_loss_pct).abs() / 100.0;
+    assert!(lost <= losses, "loss of contact: {}", ctx());
+    deviations.iter().map(|d| d.1).fold(0.0, f64::max)
+}
+
 #[test]
-fn the_gpu_engine_hands_irregular_instances_to_the_cpu_engine() {
-    let Some(gpu) = common::gpu_f64_or_skip() else {
+fn the_gpu_kernels_run_irregular_faces_as_the_cpu_does() {
+    let Some(gpu) = common::gpu_or_skip() else {
         return;
     };
-    let mut batch = Vec::new();
-    for (i, case) in [stiffness_case(), dynamic_case()].iter().enumerate() {
-        batch.push(with(case, &[]));
-        batch.push(with(
-            case,
-            &[
-                "catenary.wear_depth = 1.0e-3".into(),
-                "catenary.wear_wavelength = 0.6".into(),
-                format!("catenary.bracket_height_std = {}", 1.0e-3 * (i + 1) as f64),
-            ],
+    let dir = scratch("irregularity-gpu");
+    let (names, batch): (Vec<String>, Vec<BuiltModel>) = irregular_batch(&dir).into_iter().unzip();
+    let reference = run_linear(&batch, Precision::F64, &|_| {});
+    // The irregularities change every model's force (the comparison is not of ideal lines).
+    for (k, name) in names.iter().enumerate() {
+        let ideal = &reference[k - k % 5].stats;
+        if k % 5 > 0 {
+            assert!(
+                rel(reference[k].stats.std_n, ideal.std_n) > 0.01,
+                "{name}: σ {} vs the ideal line's {}",
+                reference[k].stats.std_n,
+                ideal.std_n
+            );
+        }
+    }
+    let mut precisions = vec![(Precision::F32, 1e-3, 1e-3)];
+    if gpu.supports_f64() {
+        precisions.push((Precision::F64, 1e-10, 0.0));
+    } else {
+        common::skip_gpu_test(&format!(
+            "adapter {} has no SHADER_F64: irregular faces in f64",
+            gpu.adapter_name()
         ));
     }
-    let on_gpu = gpu.run_linear(&batch, Precision::F64, &|_| {}).unwrap();
-    let on_cpu = run_linear(&batch, Precision::F64, &|_| {});
-    for i in [1, 3] {
-        assert_eq!(on_gpu[i], on_cpu[i], "irregular instance {i}");
-    }
-    for i in [0, 2] {
-        assert_close(&on_gpu[i], &on_cpu[i], 1e-9, "ideal instance on the GPU");
+    for (precision, tol, losses) in precisions {
+        let got = gpu.run_linear(&batch, precision, &|_| {}).unwrap();
+        let mut worst = 0.0f64;
+        for ((name, g), r) in names.iter().zip(&got).zip(&reference) {
+            let what = format!("{name}, GPU {} vs CPU f64", precision.name());
+            worst = worst.max(assert_gpu_close(&what, g, r, tol, losses));
+        }
+        eprintln!(
+            "irregular faces, GPU {} vs CPU f64: largest relative deviation {worst:.2e}",
+            precision.name()
+        );
     }
 }
 

@@ -236,7 +236,12 @@ fn host_layouts_match_the_shader_structs() {
             Precision::F32 => naga::Scalar::F32,
             Precision::F64 => naga::Scalar::F64,
         };
-        assert_eq!(leaves(&module, "TrackPhase", real).len(), 2);
+        assert_eq!(leaves(&module, "TrackPhase", real).len(), 3);
+        assert_eq!(
+            leaves(&module, "Anchor", real).len(),
+            3,
+            "span, beam and wear cycles"
+        );
         let chunk = module
             .types
             .iter()

@@ -1,6 +1,6 @@
 //! One batch on the device: buffers sized for it, its chunks encoded in rounds of slots, the
 //! blocks and series read back and merged in f64 as the CPU's time loop merges them. The same
-//! for every model: only the `instances`, `states` and `rail` buffers' contents differ
+//! for every model: only the `instances`, `states` and `tables` buffers' contents differ
 //! ([`ModelData`]).
 
 use super::layout::{
@@ -15,8 +15,8 @@ use crate::model::BuiltModel;
 use crate::stats::StatsAccumulator;
 use std::sync::mpsc;
 
-/// Reals per `TrackPhase` (span_cycles, beam_cycles).
-const PHASE_REALS: u64 = 2;
+/// Reals per chunk anchor (`shaders/common.wgsl` `Anchor`: span, beam and wear cycles).
+const PHASE_REALS: u64 = 3;
 
 /// Buffers sized for the largest batch so far, with their bind group.
 pub(super) struct Buffers {
@@ -25,7 +25,7 @@ pub(super) struct Buffers {
     carries: wgpu::Buffer,
     instances: wgpu::Buffer,
     states: wgpu::Buffer,
-    rail: wgpu::Buffer,
+    tables: wgpu::Buffer,
     blocks: wgpu::Buffer,
     series: wgpu::Buffer,
     chunks: wgpu::Buffer,
@@ -42,7 +42,7 @@ struct BufferSizes {
     carries: u64,
     instances: u64,
     states: u64,
-    rail: u64,
+    tables: u64,
     blocks: u64,
     series: u64,
     chunks: u64,
@@ -56,7 +56,7 @@ impl BufferSizes {
             && self.carries >= need.carries
             && self.instances >= need.instances
             && self.states >= need.states
-            && self.rail >= need.rail
+            && self.tables >= need.tables
             && self.blocks >= need.blocks
             && self.series >= need.series
             && self.chunks >= need.chunks
@@ -69,7 +69,7 @@ impl BufferSizes {
             carries: self.carries.max(o.carries),
             instances: self.instances.max(o.instances),
             states: self.states.max(o.states),
-            rail: self.rail.max(o.rail),
+            tables: self.tables.max(o.tables),
             blocks: self.blocks.max(o.blocks),
             series: self.series.max(o.series),
             chunks: self.chunks.max(o.chunks),
@@ -89,10 +89,10 @@ struct BatchPlan {
     series_stride: usize,
     /// Chunks encoded per submission.
     slots: usize,
-    /// Bytes of the model's instances, its states and its rail tables.
+    /// Bytes of the model's instances, its states and its tables.
     instance_bytes: u64,
     state_bytes: u64,
-    rail_bytes: u64,
+    table_bytes: u64,
     /// Bytes between two slots' chunk uniforms (the adapter's uniform offset alignment).
     chunk_align: u64,
     /// Steps per spectrum sample.
@@ -115,7 +115,7 @@ impl BatchPlan {
             carries: n * CARRY_REALS * self.real,
             instances: self.instance_bytes,
             states: self.state_bytes,
-            rail: self.rail_bytes,
+            tables: self.table_bytes,
             blocks,
             series,
             chunks: r * self.chunk_align,
@@ -156,7 +156,7 @@ impl GpuEngine {
         let carries = buffer("carries", size.carries, U::STORAGE | U::COPY_DST);
         let instances = buffer("instances", size.instances, U::STORAGE | U::COPY_DST);
         let states = buffer("states", size.states, U::STORAGE | U::COPY_DST);
-        let rail = buffer("rail", size.rail, U::STORAGE | U::COPY_DST);
+        let tables = buffer("tables", size.tables, U::STORAGE | U::COPY_DST);
         let blocks = buffer("blocks", size.blocks, U::STORAGE | U::COPY_SRC);
         let series = buffer("series", size.series, U::STORAGE | U::COPY_SRC);
         let chunks = buffer("chunks", size.chunks, U::UNIFORM | U::COPY_DST);
@@ -186,7 +186,7 @@ impl GpuEngine {
                 whole(5, &series),
                 whole(6, &instances),
                 whole(7, &states),
-                whole(8, &rail),
+                whole(8, &tables),
             ],
         });
         Buffers {
@@ -195,7 +195,7 @@ impl GpuEngine {
             carries,
             instances,
             states,
-            rail,
+            tables,
             blocks,
             series,
             chunks,
@@ -222,7 +222,7 @@ impl GpuEngine {
         let windows: Vec<Timing> = params.iter().map(|p| Timing::of(p)).collect();
         let last_step = windows.iter().map(|w| w.steps).max().unwrap_or(0);
         // Steps per dispatch: a chunk, or less on a software adapter (see `dispatch_steps`).
-        let span = self.dispatch_steps(kernel, model.state_reals);
+        let span = self.dispatch_steps(kernel, model.state_reals, model.face_loops);
         let plan = self.size_batch(
             &model,
             params.len(),
@@ -230,8 +230,8 @@ impl GpuEngine {
             last_step / span + 1,
             precision,
         )?;
-        let rates: Vec<PhaseRates> = params.iter().map(|p| PhaseRates::of(p)).collect();
         let clocks: Vec<LaneClock> = params.iter().map(|p| LaneClock::of(p)).collect();
+        let anchors: Vec<AnchorRates> = clocks.iter().map(AnchorRates::of).collect();
 
         let mut guard = self.buffers.lock().unwrap_or_else(|p| p.into_inner());
         let buffers = self.ensure_buffers(&mut guard, plan.sizes());
@@ -243,7 +243,7 @@ impl GpuEngine {
         while step <= last_step {
             let round = Round::from(step, last_step, span, plan.slots);
             step = round.dispatches.last().map_or(last_step, |&(_, end)| end) + 1;
-            self.encode_round(buffers, pipeline, kernel, &round, &rates, &plan);
+            self.encode_round(buffers, pipeline, kernel, &round, &anchors, &plan);
             let values = self.read_round(buffers, &round, &plan)?;
             fold.add(&round, &values, &plan);
         }
@@ -251,7 +251,7 @@ impl GpuEngine {
     }
 
     /// The batch's layout on the device: slots per round within the readback budget and one
-    /// binding, and the model's byte sizes; an error when its rail tables exceed a binding.
+    /// binding, and the model's byte sizes; an error when its tables exceed a binding.
     fn size_batch(
         &self,
         model: &ModelData,
@@ -267,12 +267,13 @@ impl GpuEngine {
         let slots = (ROUND_READBACK_BUDGET.min(binding) / per_slot.max(1))
             .clamp(1, MAX_SLOTS as u64)
             .min(dispatches) as usize;
-        if model.rail.len() as u64 > binding {
+        if model.tables.len() as u64 > binding {
             return Err(SimError::Gpu(format!(
-                "adapter {}: the rail tables of one batch take {} bytes, more than one storage \
-                 binding holds ({binding} bytes): use fewer modes or elements",
+                "adapter {}: the rail and face tables of one batch take {} bytes, more than one \
+                 storage binding holds ({binding} bytes): use fewer modes or elements, or a \
+                 coarser height profile",
                 self.info.name,
-                model.rail.len()
+                model.tables.len()
             )));
         }
         Ok(BatchPlan {
@@ -282,7 +283,7 @@ impl GpuEngine {
             slots,
             instance_bytes: model.instances.len() as u64,
             state_bytes: n as u64 * model.state_reals * real,
-            rail_bytes: model.rail.len() as u64,
+            table_bytes: model.tables.len() as u64,
             chunk_align: (std::mem::size_of::<ChunkUniform>() as u64)
                 .next_multiple_of(self.limits.min_uniform_buffer_offset_alignment.max(1) as u64),
             decimation: timing.decimation,
@@ -290,7 +291,7 @@ impl GpuEngine {
         })
     }
 
-    /// Writes the model's instances, clocks and rail tables, and zeroes the states and carries:
+    /// Writes the model's instances, clocks and tables, and zeroes the states and carries:
     /// every model starts from a zero state and carry (its equilibrium, set at step 0).
     fn upload(
         &self,
@@ -303,7 +304,8 @@ impl GpuEngine {
         let kernel_clocks: Vec<Clock<f64>> = params
             .iter()
             .zip(windows)
-            .map(|(p, &w)| Clock::new(p, w, plan.precision))
+            .zip(&model.faces)
+            .map(|((p, &w), &face)| Clock::new(p, w, plan.precision, face))
             .collect();
         self.queue
             .write_buffer(&buffers.instances, 0, &model.instances);
@@ -312,8 +314,8 @@ impl GpuEngine {
             0,
             &buffer_bytes(&kernel_clocks, plan.precision),
         );
-        if !model.rail.is_empty() {
-            self.queue.write_buffer(&buffers.rail, 0, &model.rail);
+        if !model.tables.is_empty() {
+            self.queue.write_buffer(&buffers.tables, 0, &model.tables);
         }
         let sizes = plan.sizes();
         let mut encoder = self
@@ -326,15 +328,15 @@ impl GpuEngine {
         self.queue.submit(Some(encoder.finish()));
     }
 
-    /// Writes the round's chunk uniforms and phases, and submits its dispatches (one per slot)
-    /// with the copies of their blocks and series into the readback buffer.
+    /// Writes the round's chunk uniforms and phase anchors, and submits its dispatches (one per
+    /// slot) with the copies of their blocks and series into the readback buffer.
     fn encode_round(
         &self,
         buffers: &Buffers,
         pipeline: &wgpu::ComputePipeline,
         kernel: Kernel,
         round: &Round,
-        rates: &[PhaseRates],
+        anchors: &[AnchorRates],
         plan: &BatchPlan,
     ) {
         let n = plan.instances;
@@ -356,10 +358,8 @@ impl GpuEngine {
             };
             chunk_bytes[slot * align..slot * align + std::mem::size_of::<ChunkUniform>()]
                 .copy_from_slice(bytemuck::bytes_of(&uniform));
-            for r in rates {
-                let (span_cycles, beam_cycles) = r.at(chunk_start);
-                phase_reals.push(span_cycles);
-                phase_reals.push(beam_cycles);
+            for a in anchors {
+                phase_reals.extend(a.at(chunk_start));
             }
         }
         self.queue.write_buffer(&buffers.chunks, 0, &chunk_bytes);
@@ -426,6 +426,36 @@ impl GpuEngine {
         };
         buffers.readback.unmap();
         Ok(values)
+    }
+}
+
+/// How an instance's chunk anchors (`shaders/common.wgsl` `Anchor`) are computed on the host,
+/// in f64: its track phases ([`PhaseRates::at`]) and its wave wear's phase.
+struct AnchorRates {
+    rates: PhaseRates,
+    /// 1 / λ_w, 1/m (0 without wear).
+    wear_per_m: f64,
+}
+
+impl AnchorRates {
+    fn of(clock: &LaneClock) -> AnchorRates {
+        let wear_per_m = match &clock.face {
+            Some(face) if face.half_wear() > 0.0 => 1.0 / face.wear_wavelength(),
+            _ => 0.0,
+        };
+        AnchorRates {
+            rates: clock.rates,
+            wear_per_m,
+        }
+    }
+
+    /// The anchor of the chunk that starts at step `n`: span cycles reduced to [0, 1), beam
+    /// cycles whole, and x_n / λ_w reduced to [0, 1) (the kernel adds k V Δt / λ_w at step
+    /// n + k, and takes cos 2π of it: h_w's phase, exactly periodic).
+    fn at(&self, n: u64) -> [f64; 3] {
+        let (span, beam) = self.rates.at(n);
+        let wear = self.rates.x_at(n) * self.wear_per_m;
+        [span, beam, wear - wear.floor()]
     }
 }
 
@@ -546,11 +576,11 @@ impl GpuEngine {
     /// dispatch is as many steps as keep the kernel's loops below that
     /// ([`Kernel::loop_iterations_per_step`]). The phases stay anchored per chunk as on the
     /// CPU; only the statistics blocks are merged more often.
-    fn dispatch_steps(&self, kernel: Kernel, state_reals: u64) -> u64 {
+    fn dispatch_steps(&self, kernel: Kernel, state_reals: u64, face_loops: u64) -> u64 {
         const SOFTWARE_LOOP_BUDGET: u64 = 60_000;
         if self.is_software() {
-            (SOFTWARE_LOOP_BUDGET / kernel.loop_iterations_per_step(state_reals))
-                .clamp(1, CHUNK_STEPS as u64)
+            let per_step = kernel.loop_iterations_per_step(state_reals) + face_loops;
+            (SOFTWARE_LOOP_BUDGET / per_step).clamp(1, CHUNK_STEPS as u64)
         } else {
             CHUNK_STEPS as u64
         }

@@ -6,6 +6,8 @@
 
 use crate::engine::timing::{PhaseRates, Timing};
 use crate::engine::Precision;
+#[cfg(doc)]
+use crate::model::irregularity::ContactFace;
 use crate::params::Params;
 use crate::real::{reals_of, Reals};
 use crate::stats::lowpass::{Butterworth, SectionState, MAX_SECTIONS};
@@ -29,7 +31,7 @@ pub struct Lowpass<T> {
 }
 
 /// What the time loop needs of an instance beside its model (`shaders/common.wgsl` `Clock`).
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 #[repr(C)]
 pub struct Clock<T> {
     /// V Δt / L, cycles per step ([`PhaseRates::span`]).
@@ -45,6 +47,54 @@ pub struct Clock<T> {
     pub first_counted: T,
     pub last_step: T,
     pub lowpass: Lowpass<T>,
+    pub face: Face<T>,
+}
+
+/// The contact face's irregularity as the kernel evaluates it (`shaders/common.wgsl` `Face`,
+/// the twin of [`ContactFace::height_at`]): its wear, and where its tables sit in the batch's
+/// `tables` buffer. Every source is absent on the ideal line ([`Face::IDEAL`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[repr(C)]
+pub struct Face<T> {
+    /// d/2 of the wave wear, m (0: no wear).
+    pub half_wear: T,
+    /// V Δt / λ_w, wear cycles per step (the chunk's anchor holds the cycles at its start).
+    pub d_wear: T,
+    /// L_b, m: the contact point is at x = (beam cycles) · L_b, as on the CPU's dynamic rail.
+    pub beam_length: T,
+    /// L, m: bracket j of the stiffness rail is at x = j L.
+    pub span: T,
+    /// The measured profile's points (0: none), and the offset of its x in `tables`, m (its
+    /// heights, m, follow them).
+    pub profile_points: T,
+    pub profile: T,
+    /// The stiffness rail's brackets (0: none), and the offset of their heights in `tables`, m.
+    pub brackets: T,
+    pub bracket_heights: T,
+    /// The offset in `tables` of the dynamic rail's static displacement by its brackets'
+    /// heights (nodal (w, θ) like the sag, m), −1 with every bracket at design height.
+    pub bracket_shape: T,
+}
+
+impl Face<f64> {
+    /// The paper's ideal line: no source.
+    pub const IDEAL: Face<f64> = Face {
+        half_wear: 0.0,
+        d_wear: 0.0,
+        beam_length: 1.0,
+        span: 1.0,
+        profile_points: 0.0,
+        profile: 0.0,
+        brackets: 0.0,
+        bracket_heights: 0.0,
+        bracket_shape: -1.0,
+    };
+}
+
+impl Default for Face<f64> {
+    fn default() -> Self {
+        Face::IDEAL
+    }
 }
 
 /// What a chunk hands to the next beside the model's state (`shaders/common.wgsl` `Carry`).
@@ -60,10 +110,13 @@ pub struct Carry<T> {
     /// The low-pass registers.
     pub s1: [T; MAX_SECTIONS],
     pub s2: [T; MAX_SECTIONS],
+    /// The measured profile's segment last used ([`crate::model::irregularity::FaceCursor`]).
+    pub face_cursor: T,
 }
 
-// SAFETY (all three): `#[repr(C)]`, and every field is a `T` or made of `T` alone.
+// SAFETY (all four): `#[repr(C)]`, and every field is a `T` or made of `T` alone.
 unsafe impl<T: Copy> Reals<T> for Lowpass<T> {}
+unsafe impl<T: Copy> Reals<T> for Face<T> {}
 unsafe impl<T: Copy> Reals<T> for Clock<T> {}
 unsafe impl<T: Copy> Reals<T> for Carry<T> {}
 unsafe impl<T: bytemuck::Zeroable> bytemuck::Zeroable for Clock<T> {}
@@ -73,10 +126,11 @@ unsafe impl<T: bytemuck::Pod> bytemuck::Pod for Carry<T> {}
 
 impl Clock<f64> {
     /// The clock of `p`, whose own window is `window` ([`Timing::of`]), run in `precision`: its
-    /// phase rates, its statistics window and, when `window` filters, its Butterworth cascade
-    /// with each section's numerator formed again in `precision` (unit DC gain in the kernel's
-    /// own rounding, as [`ButterworthState`](crate::stats::lowpass::ButterworthState) does).
-    pub fn new(p: &Params, window: Timing, precision: Precision) -> Self {
+    /// phase rates, its statistics window, its contact face `face` and, when `window` filters,
+    /// its Butterworth cascade with each section's numerator formed again in `precision` (unit
+    /// DC gain in the kernel's own rounding, as
+    /// [`ButterworthState`](crate::stats::lowpass::ButterworthState) does).
+    pub fn new(p: &Params, window: Timing, precision: Precision, face: Face<f64>) -> Self {
         let rates = PhaseRates::of(p);
         let mut lowpass = Lowpass {
             b0: [1.0; MAX_SECTIONS],
@@ -127,6 +181,7 @@ impl Clock<f64> {
             first_counted: window.first_counted as f64,
             last_step: window.steps as f64,
             lowpass,
+            face,
         }
     }
 }
@@ -203,7 +258,7 @@ mod tests {
     fn f32_buffers_are_the_f64_values_rounded_field_by_field() {
         let p = Params::default();
         let timing = Timing::of(&p);
-        let wide = [Clock::new(&p, timing, Precision::F64)];
+        let wide = [Clock::new(&p, timing, Precision::F64, Face::IDEAL)];
         let narrow: Vec<f32> = bytemuck::cast_slice(&buffer_bytes(&wide, Precision::F32)).to_vec();
         let reals = crate::real::reals_of(&wide[0]);
         assert_eq!(narrow.len(), reals.len());
@@ -215,7 +270,7 @@ mod tests {
     #[test]
     fn an_unfiltered_clock_has_identity_sections() {
         let p = Params::default();
-        let c = Clock::new(&p, Timing::of(&p), Precision::F64);
+        let c = Clock::new(&p, Timing::of(&p), Precision::F64, Face::IDEAL);
         assert_eq!(c.lowpass.sections, 0.0);
         assert_eq!(c.lowpass.b0, [1.0; MAX_SECTIONS]);
     }

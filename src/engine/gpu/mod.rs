@@ -15,6 +15,9 @@
 //!   dynamic rail's modal coordinates, kept as a structure of arrays across instances);
 //! - the track phases of each chunk are anchored on the host in f64 ([`PhaseRates::at`](crate::engine::timing::PhaseRates::at)) and
 //!   advanced in the kernel by k · (rate per step), in the working precision, as on the CPU;
+//! - the contact face's irregularity h(x) is evaluated in the kernel at each step, from the
+//!   chunk's wear phase and the profile and bracket tables shared in the `tables` buffer (the
+//!   CPU evaluates the same h in f64 on the host: the two agree to rounding);
 //! - each chunk's statistics sums (working precision) come back per instance and are merged in
 //!   f64 with [`StatsAccumulator::merge`](crate::stats::StatsAccumulator::merge), and the
 //!   contact force averaged over blocks of [`Timing::decimation`] steps is appended to each
@@ -224,7 +227,7 @@ impl GpuEngine {
                 storage(5, false), // series
                 storage(6, true),  // instances
                 storage(7, false), // states
-                storage(8, true),  // rail
+                storage(8, true),  // tables
             ],
         });
         let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
@@ -442,11 +445,9 @@ impl GpuEngine {
         precision: Precision,
         progress: &(dyn Fn(usize) + Sync),
     ) -> Result<Vec<RunResult>, SimError> {
-        static SAID_IRREGULAR: std::sync::Once = std::sync::Once::new();
         static SAID_TRAIN: std::sync::Once = std::sync::Once::new();
         static SAID_SECTIONS: std::sync::Once = std::sync::Once::new();
         for (reason, said) in [
-            (CpuOnly::Irregular, &SAID_IRREGULAR),
             (CpuOnly::Train, &SAID_TRAIN),
             (CpuOnly::Sections, &SAID_SECTIONS),
         ] {
@@ -585,8 +586,6 @@ impl GpuEngine {
 /// What an instance needs that the kernels do not model yet.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum CpuOnly {
-    /// An irregular contact face (docs/model.md §7).
-    Irregular,
     /// A train of several collectors (docs/model.md §7, a train).
     Train,
     /// A line of several sections with overlaps (docs/line-models.md §5.6).
@@ -596,10 +595,6 @@ enum CpuOnly {
 impl CpuOnly {
     fn what(self) -> &'static str {
         match self {
-            CpuOnly::Irregular => {
-                "the contact face's irregularity (catenary.wear_depth, profile_file, \
-                 bracket_height_std)"
-            }
             CpuOnly::Train => "several collectors (train.pantograph_offsets)",
             CpuOnly::Sections => "a line of several sections (catenary.sections)",
         }
@@ -612,8 +607,6 @@ fn cpu_only(p: &BuiltModel) -> Option<CpuOnly> {
         Some(CpuOnly::Train)
     } else if p.catenary.sections > 1 {
         Some(CpuOnly::Sections)
-    } else if p.catenary.is_irregular() {
-        Some(CpuOnly::Irregular)
     } else {
         None
     }

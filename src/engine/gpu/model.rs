@@ -1,16 +1,18 @@
 //! The models the GPU runs: each one's kernel source and what a batch uploads for it (its
-//! coefficient structs, the size of its state, the rail tables it shares).
+//! coefficient structs, the size of its state, and the tables its instances share: the dynamic
+//! rails' and the contact faces').
 //!
 //! Adding a model to the GPU means a [`Kernel`] variant, its `shaders/*.wgsl` (the four hooks
 //! of `shaders/common.wgsl`) and its arm in [`ModelData::new`]; the batch runner, the chunk
 //! loop and the statistics are the same for all.
 
-use super::layout::{buffer_bytes, reals_to_bytes};
+use super::layout::{buffer_bytes, reals_to_bytes, Face};
 use crate::engine::{Precision, StepperKind};
 use crate::error::SimError;
 use crate::integrate::chain::{ChainCoefficients, ChainConstants, ChainState};
 use crate::integrate::coupled::{CoupledConstants, CoupledStepper, RailRef};
 use crate::integrate::explicit::{LinearCoefficients, LinearState};
+use crate::model::irregularity::ContactFace;
 use crate::model::BuiltModel;
 use std::collections::HashMap;
 
@@ -133,12 +135,19 @@ pub struct ModelData {
     pub instances: Vec<u8>,
     /// Reals of state per instance (the `states` buffer holds `instances ×` this, zeroed).
     pub state_reals: u64,
-    /// The `rail` buffer: the tables of every distinct rail in the batch (empty for the
-    /// stiffness rail).
-    pub rail: Vec<u8>,
+    /// The `tables` buffer, in `precision`: the tables of every distinct dynamic rail in the
+    /// batch, then those of every distinct contact face (a measured profile, the stiffness
+    /// rail's bracket heights, the dynamic rail's bracket displacement). Empty on the ideal
+    /// stiffness rail.
+    pub tables: Vec<u8>,
+    /// Each instance's contact face, its offsets into `tables` (the clocks carry them).
+    pub faces: Vec<Face<f64>>,
+    /// An upper bound of the profile points the contact point passes in one step, over the
+    /// batch (0 without a profile): the kernel's profile cursor loops that often a step.
+    pub face_loops: u64,
 }
 
-/// The most reals an f32 rail buffer may hold: its offsets are reals, exact up to 2²⁴.
+/// The most reals an f32 tables buffer may hold: its offsets are reals, exact up to 2²⁴.
 pub const F32_EXACT_OFFSETS: usize = 1 << 24;
 
 impl ModelData {
@@ -149,15 +158,12 @@ impl ModelData {
         precision: Precision,
     ) -> Result<Self, SimError> {
         let state_reals = kernel.state_reals(params.iter().copied());
-        match kernel {
+        let mut tables: Vec<f64> = Vec::new();
+        let (instances, bracket_shapes) = match kernel {
             Kernel::Linear => {
                 let c: Vec<LinearCoefficients<f64>> =
                     params.iter().map(|p| LinearCoefficients::new(p)).collect();
-                Ok(ModelData {
-                    instances: buffer_bytes(&c, precision),
-                    state_reals,
-                    rail: Vec::new(),
-                })
+                (buffer_bytes(&c, precision), vec![None; params.len()])
             }
             Kernel::Chain => {
                 let c = params
@@ -167,33 +173,113 @@ impl ModelData {
                     .map_err(|e| {
                         SimError::Gpu(format!("a chain that model::build accepted: {e}"))
                     })?;
-                Ok(ModelData {
-                    instances: buffer_bytes(&c, precision),
-                    state_reals,
-                    rail: Vec::new(),
-                })
+                (buffer_bytes(&c, precision), vec![None; params.len()])
             }
-            Kernel::Coupled => coupled(params, state_reals, precision),
+            Kernel::Coupled => coupled(params, &mut tables, precision)?,
+        };
+        let (faces, face_loops) = faces(params, &bracket_shapes, &mut tables);
+        if precision == Precision::F32 && tables.len() >= F32_EXACT_OFFSETS {
+            return Err(SimError::Gpu(format!(
+                "the batch's rail and face tables hold {} reals, more than f32 offsets address \
+                 exactly (2^24): use --precision f64 or fewer modes or elements",
+                tables.len()
+            )));
         }
+        Ok(ModelData {
+            instances,
+            state_reals,
+            tables: reals_to_bytes(&tables, precision),
+            faces,
+            face_loops,
+        })
     }
+}
+
+/// Each instance's contact face ([`ContactFace::of`], and on the dynamic rail its bracket
+/// displacement at `bracket_shapes`' offset), its tables appended to `tables` once per distinct
+/// profile (by its digest) and per distinct set of bracket heights; and the most profile
+/// points a step passes.
+fn faces(
+    params: &[&BuiltModel],
+    bracket_shapes: &[Option<f64>],
+    tables: &mut Vec<f64>,
+) -> (Vec<Face<f64>>, u64) {
+    let mut profiles: HashMap<String, (f64, f64)> = HashMap::new();
+    let mut brackets: HashMap<(u64, u32, usize), f64> = HashMap::new();
+    let mut loops = 0u64;
+    let faces = params
+        .iter()
+        .zip(bracket_shapes)
+        .map(|(p, &shape)| {
+            let mut face = Face {
+                beam_length: p.track.beam_length,
+                span: p.catenary.span,
+                bracket_shape: shape.unwrap_or(-1.0),
+                ..Face::IDEAL
+            };
+            let Some(c) = ContactFace::of(p) else {
+                return face;
+            };
+            let step_length = p.simulation.speed_mps() * p.simulation.dt;
+            if c.half_wear() > 0.0 {
+                face.half_wear = c.half_wear();
+                face.d_wear = step_length / c.wear_wavelength();
+            }
+            if let Some(profile) = c.profile() {
+                let (at, min_dx) = *profiles.entry(profile.digest.clone()).or_insert_with(|| {
+                    let at = tables.len() as f64;
+                    tables.extend_from_slice(&profile.x);
+                    tables.extend_from_slice(&profile.height);
+                    let min_dx = profile
+                        .x
+                        .windows(2)
+                        .map(|w| w[1] - w[0])
+                        .fold(f64::INFINITY, f64::min);
+                    (at, min_dx)
+                });
+                face.profile_points = profile.x.len() as f64;
+                face.profile = at;
+                loops = loops.max((step_length / min_dx).ceil() as u64 + 1);
+            }
+            let heights = c.bracket_heights();
+            if !heights.is_empty() {
+                let cat = &p.catenary;
+                let key = (
+                    cat.bracket_height_std.to_bits(),
+                    cat.irregularity_seed,
+                    heights.len(),
+                );
+                face.brackets = heights.len() as f64;
+                face.bracket_heights = *brackets.entry(key).or_insert_with(|| {
+                    let at = tables.len() as f64;
+                    tables.extend_from_slice(heights);
+                    at
+                });
+            }
+            face
+        })
+        .collect();
+    (faces, loops)
 }
 
 /// State slots of a coupled instance before its modes (`shaders/coupled.wgsl` SLOT_MODES):
 /// u, v, a of a chain of at most four masses and the bogie's y, ẏ, ÿ.
 const COUPLED_FIXED_SLOTS: u64 = 15;
 
-/// The coupled model's batch: each distinct (rail, Δt) once in the rail buffer, each instance
-/// pointing at its own.
+/// The coupled model's batch: each distinct (rail, Δt) once in `tables`, each instance
+/// pointing at its own; and each distinct bracket displacement once (by rail and heights' std
+/// and seed), at the offset returned per instance (`None`: brackets at design height).
 fn coupled(
     params: &[&BuiltModel],
-    state_reals: u64,
+    tables: &mut Vec<f64>,
     precision: Precision,
-) -> Result<ModelData, SimError> {
-    let mut rail: Vec<f64> = Vec::new();
+) -> Result<(Vec<u8>, Vec<Option<f64>>), SimError> {
     // By the rail's value (its spec's bits, as [`Kernel::rail_of`] counts them), not by which
     // shared copy an instance holds: models built through different banks share tables too.
     let mut placed: HashMap<RailKey, RailRef<f64>> = HashMap::new();
+    let mut shapes: HashMap<(RailKey, u64, u32), f64> = HashMap::new();
     let mut constants = Vec::with_capacity(params.len());
+    let mut shape_at = Vec::with_capacity(params.len());
     for p in params {
         let stepper = CoupledStepper::of(p).map_err(|e| {
             SimError::Gpu(format!("a dynamic rail that model::build accepted: {e}"))
@@ -202,21 +288,19 @@ fn coupled(
         let key = (c.rail().spec().key(), c.dt().to_bits());
         let at = *placed
             .entry(key)
-            .or_insert_with(|| append_rail(&mut rail, &stepper));
+            .or_insert_with(|| append_rail(tables, &stepper));
         constants.push(stepper.constants(at));
+        shape_at.push(c.bracket_shape().map(|shape| {
+            let cat = &p.catenary;
+            let shape_key = (key, cat.bracket_height_std.to_bits(), cat.irregularity_seed);
+            *shapes.entry(shape_key).or_insert_with(|| {
+                let at = tables.len() as f64;
+                tables.extend_from_slice(shape);
+                at
+            })
+        }));
     }
-    if precision == Precision::F32 && rail.len() >= F32_EXACT_OFFSETS {
-        return Err(SimError::Gpu(format!(
-            "the batch's rail tables hold {} reals, more than f32 offsets address exactly (2^24): \
-             use --precision f64 or fewer modes or elements",
-            rail.len()
-        )));
-    }
-    Ok(ModelData {
-        instances: buffer_bytes(&constants, precision),
-        state_reals,
-        rail: reals_to_bytes(&rail, precision),
-    })
+    Ok((buffer_bytes(&constants, precision), shape_at))
 }
 
 /// Reals one rail's tables take in the rail buffer ([`append_rail`]'s layout): (A − 1, B, C, ω)
@@ -303,7 +387,7 @@ mod tests {
     fn the_rail_buffer_holds_the_cpu_rails_tables_where_the_instance_points() {
         let p = side_rail(7);
         let data = ModelData::new(Kernel::Coupled, &[&p], Precision::F64).unwrap();
-        let rail: Vec<f64> = bytemuck::pod_collect_to_vec(&data.rail);
+        let rail: Vec<f64> = bytemuck::pod_collect_to_vec(&data.tables);
         let c: Vec<CoupledConstants<f64>> = bytemuck::pod_collect_to_vec(&data.instances);
         let r = c[0].rail;
         let stepper = CoupledStepper::of(&p).unwrap();

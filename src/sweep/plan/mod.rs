@@ -287,13 +287,7 @@ impl SweepPlan {
         s.push_str(&format!("precision={}\n", self.precision.name()));
         s.push_str(&format!("combine={}\n", self.combine.name()));
         s.push_str("base=");
-        let mut base = serde_json::to_value(&self.base).expect("parameters serialise");
-        if let Some(profile) = &self.base.catenary.profile_data {
-            // The profile's contents, not the path it was reached by (which depends on the
-            // working directory): the same line hashes alike from anywhere.
-            base["catenary"]["profile_file"] = format!("sha256:{}", profile.digest).into();
-        }
-        s.push_str(&serde_json::to_string(&base).expect("parameters serialise"));
+        s.push_str(&canonical_params(&self.base));
         s.push('\n');
         self.space.canonical(&self.axes, &mut s);
         s
@@ -402,4 +396,15 @@ pub fn ids_of(list: &[u64]) -> impl IndexedParallelIterator<Item = u64> + '_ {
 fn hash_hex(text: &str) -> String {
     let digest = Sha256::digest(text.as_bytes());
     digest.iter().map(|b| format!("{b:02x}")).collect()
+}
+
+/// `p` as the text a hash is taken over: its JSON, with a height profile named by its contents
+/// (`sha256:…`), not by the path it was reached by (which depends on the working directory), so
+/// that the same line hashes alike from anywhere.
+pub fn canonical_params(p: &Params) -> String {
+    let mut json = serde_json::to_value(p).expect("parameters serialise");
+    if let Some(profile) = &p.catenary.profile_data {
+        json["catenary"]["profile_file"] = format!("sha256:{}", profile.digest).into();
+    }
+    serde_json::to_string(&json).expect("parameters serialise")
 }
