@@ -30,6 +30,10 @@ pub struct HuntArgs {
     /// (largest share of the window without contact).
     #[arg(long, value_enum, default_value = "std")]
     objective: Objective,
+    /// The collector of a train whose score is hunted, 0 the leading one (default: the worst
+    /// of them at each speed).
+    #[arg(long, value_name = "N")]
+    collector: Option<usize>,
     /// The hunt file (default: `results/<sweep name>-hunt-<objective>.parquet`).
     #[arg(long, value_name = "PATH")]
     out: Option<PathBuf>,
@@ -66,6 +70,7 @@ pub fn hunt(args: HuntArgs) -> Result<()> {
         max_kmh,
         tolerance_kmh: args.tolerance,
         objective,
+        collector: args.collector,
     };
     spec.validate().map_err(InputError)?;
     let mut plan = SweepPlan::from_file(&args.sweep).map_err(super::sweep::lift)?;

@@ -74,9 +74,26 @@ impl Objective {
         Self::ALL.into_iter().find(|o| o.name() == name)
     }
 
-    /// The score the search maximises: that of the worst collector ([`Objective::worst`]).
-    pub fn score(self, r: &RunResult) -> f64 {
-        self.worst(r).1
+    /// The score of collector `c` of `r` (0 the leading one), `None` where `r` has no such
+    /// collector. A diverged run scores +∞: it is the worst case.
+    pub fn of_collector(self, r: &RunResult, c: usize) -> Option<f64> {
+        if r.status != crate::engine::RunStatus::Ok {
+            return Some(f64::INFINITY);
+        }
+        let run = match c {
+            0 => r,
+            _ => r.trailing.get(c - 1)?,
+        };
+        Some(self.one(run))
+    }
+
+    /// The score of one collector's result.
+    fn one(self, c: &RunResult) -> f64 {
+        match self {
+            Objective::MaxStd => c.stats.std_n,
+            Objective::MinLowerExtreme => -c.stats.lower_extreme_n(),
+            Objective::MaxLoss => c.stats.contact_loss_pct,
+        }
     }
 
     /// The collector of `r` that scores highest (0 the leading one, [`RunResult::trailing`]
@@ -86,14 +103,9 @@ impl Objective {
         if r.status != crate::engine::RunStatus::Ok {
             return (0, f64::INFINITY);
         }
-        let one = |c: &RunResult| match self {
-            Objective::MaxStd => c.stats.std_n,
-            Objective::MinLowerExtreme => -c.stats.lower_extreme_n(),
-            Objective::MaxLoss => c.stats.contact_loss_pct,
-        };
         let trailing = r.trailing.iter().enumerate();
-        trailing.fold((0, one(r)), |best, (i, c)| {
-            let s = one(c);
+        trailing.fold((0, self.one(r)), |best, (i, c)| {
+            let s = self.one(c);
             if s > best.1 {
                 (i + 1, s)
             } else {
@@ -111,9 +123,25 @@ pub struct HuntSpec {
     /// Half-width of the final bracket, km/h (> 0).
     pub tolerance_kmh: f64,
     pub objective: Objective,
+    /// The collector scored: `None` the worst of a train's (the default), `Some(c)` collector
+    /// c (0 the leading one).
+    pub collector: Option<usize>,
 }
 
 impl HuntSpec {
+    /// The collector of `r` the search scores ([`HuntSpec::collector`]) and its score.
+    pub fn scored(&self, r: &RunResult) -> (usize, f64) {
+        match self.collector {
+            None => self.objective.worst(r),
+            Some(c) => (
+                c,
+                self.objective
+                    .of_collector(r, c)
+                    .expect("designs are checked to run the collector scored"),
+            ),
+        }
+    }
+
     /// Checks the range and tolerance; the message names the option.
     pub fn validate(&self) -> Result<(), String> {
         let (lo, hi, tol) = (self.min_kmh, self.max_kmh, self.tolerance_kmh);
@@ -339,6 +367,21 @@ pub fn hunt_designs(
     // A measured profile must cover the run at every speed searched: on the stiffness rail the
     // run's length grows with the speed, up to the range's top.
     for i in instances {
+        if let Some(c) = spec.collector {
+            let runs = i.model.train.collectors();
+            if c >= runs {
+                return Err(SweepError::Invalid {
+                    file: plan.source.clone(),
+                    line: None,
+                    key: "--collector".into(),
+                    value: c.to_string(),
+                    reason: format!(
+                        "design {} runs {runs} collector(s), numbered from 0 (the leading one)",
+                        i.id
+                    ),
+                });
+            }
+        }
         let mut fastest = i.model.params().clone();
         fastest.simulation.speed_kmh = spec.max_kmh;
         crate::model::build::check_profile_covers(&fastest).map_err(|e| SweepError::Invalid {
@@ -393,7 +436,7 @@ pub fn hunt_designs(
                     .iter()
                     .zip(out)
                     .map(|(&(d, v), r)| {
-                        let s = spec.objective.score(&r);
+                        let s = spec.scored(&r).1;
                         results[d].push((v, r));
                         s
                     })
@@ -447,6 +490,7 @@ mod tests {
             max_kmh: 50.0,
             tolerance_kmh: 0.01,
             objective: Objective::MaxStd,
+            collector: None,
         };
         let found = search(1, &spec, &[vec![]], |batch| {
             batch.iter().map(|&(_, v)| synthetic(v)).collect()
@@ -474,6 +518,7 @@ mod tests {
             max_kmh: 50.0,
             tolerance_kmh: 0.01,
             objective: Objective::MaxStd,
+            collector: None,
         };
         assert!(ok.validate().is_ok());
         for (bad, word) in [

@@ -34,6 +34,7 @@ fn hunt_finds_the_fine_grids_critical_speed_in_a_tenth_of_its_runs() {
         max_kmh: 50.0,
         tolerance_kmh: 0.01,
         objective: Objective::MaxStd,
+        collector: None,
     };
     let found = hunt(&plan, &Engine::Cpu, &spec, &|_| {}).unwrap();
     // The grid it replaces: every 0.01 km/h over 36–50 km/h (1 401 speeds per design).
@@ -250,6 +251,7 @@ fn the_gpu_engine_hunts_the_same_critical_speeds() {
         max_kmh: 50.0,
         tolerance_kmh: 0.01,
         objective: Objective::MaxStd,
+        collector: None,
     };
     let on_cpu = hunt(&plan, &Engine::Cpu, &spec, &|_| {}).unwrap();
     let on_gpu = hunt(&plan, &Engine::Gpu(Box::new(gpu)), &spec, &|_| {}).unwrap();

@@ -318,3 +318,61 @@ fn the_gpu_engine_runs_a_train_on_the_cpu_and_says_so() {
     let cpu = simulate_json(&cpu_args);
     assert_eq!(gpu["collectors"], cpu["collectors"]);
 }
+
+#[test]
+fn a_hunt_scores_the_worst_collector_or_the_one_asked() {
+    use pantosweep::sweep::hunt::{HuntSpec, Objective};
+    let train = validated(&metro_with(&["train.pantograph_offsets=[0.0, 16.0]"]));
+    let (r, _) = cpu::run_single(&train, false);
+    let (lead, trail) = (r.stats.std_n, r.trailing[0].stats.std_n);
+    assert_ne!(lead, trail, "the two collectors' σ differ");
+    let spec = |collector| HuntSpec {
+        min_kmh: 60.0,
+        max_kmh: 120.0,
+        tolerance_kmh: 0.5,
+        objective: Objective::MaxStd,
+        collector,
+    };
+    assert_eq!(spec(Some(0)).scored(&r), (0, lead));
+    assert_eq!(spec(Some(1)).scored(&r), (1, trail));
+    let worst = if trail > lead { (1, trail) } else { (0, lead) };
+    assert_eq!(spec(None).scored(&r), worst);
+    assert_eq!(Objective::MaxStd.of_collector(&r, 2), None);
+
+    // `hunt --collector` past the train's collectors is refused before anything runs.
+    let dir = scratch("hunt-collector");
+    let sweep = dir.join("one.toml");
+    let mut text = String::from("[set]\n");
+    for a in METRO
+        .iter()
+        .filter(|a| !a.starts_with("simulation.speed_kmh"))
+    {
+        let (k, v) = a.split_once('=').unwrap();
+        text.push_str(&format!("\"{k}\" = {v}\n"));
+    }
+    text.push_str("\n[[axis]]\nkey = \"track.tolerance\"\nvalues = [0.001, 0.002]\n");
+    std::fs::write(&sweep, text).unwrap();
+    let out = dir.join("hunt.parquet");
+    let run = pantosweep(
+        &[
+            "hunt",
+            sweep.to_str().unwrap(),
+            "--speed-kmh",
+            "60..120",
+            "--collector",
+            "1",
+            "--engine",
+            "cpu",
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        &[],
+    );
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert_eq!(run.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("--collector") && stderr.contains("1 collector(s)"),
+        "{stderr}"
+    );
+    assert!(!out.exists());
+}

@@ -58,12 +58,16 @@ pub struct BatchDone {
 impl HuntJob<'_> {
     /// The search settings as the hunt file's metadata records them (JSON).
     pub fn settings(&self) -> String {
-        serde_json::json!({
+        let mut settings = serde_json::json!({
             "speed_kmh": [self.spec.min_kmh, self.spec.max_kmh],
             "tolerance_kmh": self.spec.tolerance_kmh,
             "objective": self.spec.objective.name(),
-        })
-        .to_string()
+        });
+        // Left out for the default (the worst collector), so that earlier hunts' keys hold.
+        if let Some(c) = self.spec.collector {
+            settings["collector"] = c.into();
+        }
+        settings.to_string()
     }
 
     /// The hunt's key (8 hex digits): plan, settings, batching, precision, engine and build.
@@ -186,7 +190,7 @@ impl HuntJob<'_> {
                     row: ResultRow {
                         instance_id: inst.id,
                         values: inst.values.clone(),
-                        // The collector the hunt scored: the worst of a train.
+                        // The collector the hunt scored: the worst of a train, or the one asked.
                         summary: RunSummary::per_collector(
                             "linear",
                             h.found.speed_kmh,
@@ -194,7 +198,7 @@ impl HuntJob<'_> {
                             // The collector's modes do not depend on the speed.
                             &inst.model.modes_hz(),
                         )
-                        .swap_remove(self.spec.objective.worst(&h.result).0),
+                        .swap_remove(self.spec.scored(&h.result).0),
                     },
                     objective: self.spec.objective.name().to_string(),
                     critical_speed_kmh: h.found.speed_kmh,
