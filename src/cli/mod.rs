@@ -261,7 +261,12 @@ pub(crate) fn print_out(text: &str) -> std::io::Result<bool> {
 pub(crate) fn warn_about(runs: &[BuiltModel]) {
     let mut first: Vec<(&'static str, String, usize)> = Vec::new();
     for p in runs {
-        let implausible = pantosweep::params::plausible::implausible(p)
+        // A physical rail's K_max and K_min come from its FE model: checked too.
+        let fe: Vec<(&str, f64)> = p
+            .rail_stiffness()
+            .map(|k| vec![("catenary.k_max", k.k_max), ("catenary.k_min", k.k_min)])
+            .unwrap_or_default();
+        let implausible = pantosweep::params::plausible::implausible_with(p, &fe)
             .into_iter()
             .map(|i| (i.usual.key, i.to_string()));
         let coarse = pantosweep::model::resolution::warnings(p)

@@ -75,12 +75,23 @@ pub struct Implausible {
     pub usual: Usual,
     /// The value (the first entry outside, for an array).
     pub value: f64,
+    /// Whether the value was derived (K_max and K_min of a physical rail, from its FE model),
+    /// not given.
+    pub derived: bool,
 }
 
 impl std::fmt::Display for Implausible {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         let u = &self.usual;
         let unit = u.unit();
+        if self.derived {
+            return write!(
+                f,
+                "{} = {} {unit}, from the FE model of the physical rail, is outside its usual \
+                 range {} … {} {unit} (check the rail's keys: catenary.ei, k_support, span)",
+                u.key, self.value, u.min, u.max
+            );
+        }
         write!(
             f,
             "{} = {} {unit} is outside its usual range {} … {} {unit} (the value is read in \
@@ -92,9 +103,27 @@ impl std::fmt::Display for Implausible {
 
 /// The values of `p` outside their [`USUAL`] range, in the table's order.
 pub fn implausible(p: &Params) -> Vec<Implausible> {
-    let Ok(tree) = serde_json::to_value(p) else {
+    implausible_with(p, &[])
+}
+
+/// As [`implausible`], with `derived` values (dotted key, value) checked where `p` leaves the
+/// key out (a physical rail's K_max and K_min, which its FE model gives).
+pub fn implausible_with(p: &Params, derived: &[(&str, f64)]) -> Vec<Implausible> {
+    let Ok(mut tree) = serde_json::to_value(p) else {
         return Vec::new();
     };
+    let mut filled: Vec<&str> = Vec::new();
+    for &(dotted, value) in derived {
+        let Some((section, key)) = dotted.split_once('.') else {
+            continue;
+        };
+        if let Some(table) = tree.get_mut(section).and_then(|t| t.as_object_mut()) {
+            if table.get(key).is_none_or(|v| v.is_null()) {
+                table.insert(key.to_string(), value.into());
+                filled.push(dotted);
+            }
+        }
+    }
     USUAL
         .iter()
         .filter_map(|u| {
@@ -106,7 +135,11 @@ pub fn implausible(p: &Params) -> Vec<Implausible> {
             entries
                 .into_iter()
                 .find(|v| v.is_finite() && !(u.min..=u.max).contains(v))
-                .map(|value| Implausible { usual: *u, value })
+                .map(|value| Implausible {
+                    usual: *u,
+                    value,
+                    derived: filled.contains(&u.key),
+                })
         })
         .collect()
 }

@@ -16,7 +16,9 @@
 //!
 //! A statistic's change is `|S₁ − S₀| / d`, where d is its own base value |S₀|, except that σ's
 //! is at least 0.1 % of F_m (a nearly constant force is not judged on its noise) and the
-//! minimum's at least 10 % of F_m (it reaches 0 at a loss of contact).
+//! minimum's at least 10 % of F_m (it reaches 0 at a loss of contact). On a train of several
+//! collectors, each statistic's change is the largest over the collectors, and its order is
+//! that collector's: a study converges when every collector's statistics do.
 
 use crate::engine::{RunResult, RunStatus};
 use crate::model::rail_dynamic::{DynamicRailSpec, MAX_ELEMENTS};
@@ -169,6 +171,34 @@ fn scale(base: &RunResult, name: &str) -> f64 {
     }
 }
 
+/// The results of `r`'s collectors: the leading one's, then each trailing one's.
+fn collectors(r: &RunResult) -> impl Iterator<Item = &RunResult> {
+    std::iter::once(r).chain(r.trailing.iter())
+}
+
+/// The largest change of `name` from `from` to `to` over their collectors (a NaN first), and
+/// the collector it is of.
+fn worst_change(from: &RunResult, to: &RunResult, name: &str) -> (usize, f64) {
+    collectors(from)
+        .zip(collectors(to))
+        .map(|(a, b)| (statistic(b, name) - statistic(a, name)).abs() / scale(a, name))
+        .enumerate()
+        .fold((0, f64::NEG_INFINITY), |worst, (c, d)| {
+            if d.is_nan() || (!worst.1.is_nan() && d > worst.1) {
+                (c, d)
+            } else {
+                worst
+            }
+        })
+}
+
+/// Collector `c`'s result of `r` (0 the leading one).
+fn collector(r: &RunResult, c: usize) -> &RunResult {
+    collectors(r)
+        .nth(c)
+        .expect("the runs of a study share their train")
+}
+
 /// One choice's runs: the base's value, then each refinement's.
 #[derive(Debug, Clone)]
 pub struct Ladder {
@@ -296,20 +326,23 @@ impl Study {
             for i in 1..chain.len() {
                 let (from_p, from_r) = chain[i - 1];
                 let (to_p, to_r) = chain[i];
-                let changes = STATISTICS
+                let worst: Vec<(&'static str, (usize, f64))> = STATISTICS
                     .iter()
-                    .map(|&s| {
-                        let d = (statistic(to_r, s) - statistic(from_r, s)).abs();
-                        (s, d / scale(from_r, s))
-                    })
+                    .map(|&s| (s, worst_change(from_r, to_r, s)))
                     .collect();
+                let changes = worst.iter().map(|&(s, (_, d))| (s, d)).collect();
                 let order = (i >= 2).then(|| {
                     let (_, before) = chain[i - 2];
-                    STATISTICS
+                    worst
                         .iter()
-                        .filter_map(|&s| {
-                            let d1 = (statistic(from_r, s) - statistic(before, s)).abs();
-                            let d2 = (statistic(to_r, s) - statistic(from_r, s)).abs();
+                        .filter_map(|&(s, (c, _))| {
+                            let (before, from, to) = (
+                                collector(before, c),
+                                collector(from_r, c),
+                                collector(to_r, c),
+                            );
+                            let d1 = (statistic(from, s) - statistic(before, s)).abs();
+                            let d2 = (statistic(to, s) - statistic(from, s)).abs();
                             (d1 > 0.0 && d2 > 0.0).then(|| (s, (d1 / d2).log2()))
                         })
                         .collect()

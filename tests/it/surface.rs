@@ -472,6 +472,33 @@ fn a_value_outside_its_usual_range_is_warned_about_once() {
         stderr.contains("(4 of 4 runs; the first shown)"),
         "{stderr}"
     );
+    // A physical rail's K comes from its FE model, and is checked too: brackets of 2e8 N/m
+    // under a rail of EI 5e7 N·m² (each in its usual range) make a K above any rigid
+    // catenary's, 4.5e8 N/m.
+    let stiff = common::pantosweep(
+        &[
+            "simulate",
+            "--set",
+            "catenary.ei=5e7",
+            "--set",
+            "catenary.k_support=2e8",
+            "--set",
+            "catenary.span=0.85",
+            "--set",
+            "simulation.dt=2e-6",
+            "--set",
+            "simulation.duration=1.2",
+        ],
+        &[],
+    );
+    let stderr = stderr_of(&stiff);
+    assert!(stiff.status.success(), "{stderr}");
+    assert!(
+        stderr.contains("warning: catenary.k_max = 451123323")
+            && stderr.contains("from the FE model of the physical rail"),
+        "{stderr}"
+    );
+    assert!(!stderr.contains("catenary.k_support"), "{stderr}");
     let plain = common::pantosweep(&["simulate", "--set", "simulation.duration=2"], &[]);
     assert!(
         !stderr_of(&plain).contains("warning"),

@@ -376,3 +376,50 @@ fn a_hunt_scores_the_worst_collector_or_the_one_asked() {
     );
     assert!(!out.exists());
 }
+
+#[test]
+fn a_convergence_study_of_a_train_judges_its_worst_collector() {
+    use pantosweep::sweep::converge::{Choice, Study};
+    let train = validated(&metro_with(&["train.pantograph_offsets=[0.0, 16.0]"]));
+    let study = Study::plan(&train, &[Choice::Dt], 3).unwrap();
+    let results = cpu::run_linear(&study.runs(), pantosweep::engine::Precision::F64, &|_| {});
+    assert!(results.iter().all(|r| r.trailing.len() == 1));
+    let report = study.evaluate(&results, 1e-2);
+    let collectors =
+        |r: &pantosweep::engine::RunResult| vec![r.stats.clone(), r.trailing[0].stats.clone()];
+    let (base, half) = (collectors(&results[0]), collectors(&results[1]));
+    let first = &report.refinements[0];
+    let mut from_trailing = 0;
+    for &(name, change) in &first.changes {
+        let stat = |s: &pantosweep::stats::ContactStats| match name {
+            "mean_n" => s.mean_n,
+            "std_n" => s.std_n,
+            "max_n" => s.max_n,
+            "min_n" => s.min_n,
+            _ => unreachable!(),
+        };
+        // Each collector's change, on the study's scale (σ's at least 0.1 % of F_m, the
+        // minimum's at least 10 %).
+        let each: Vec<f64> = (0..2)
+            .map(|c| {
+                let scale = match name {
+                    "std_n" => stat(&base[c]).abs().max(1e-3 * base[c].mean_n.abs()),
+                    "min_n" => stat(&base[c]).abs().max(0.1 * base[c].mean_n.abs()),
+                    _ => stat(&base[c]).abs(),
+                };
+                (stat(&half[c]) - stat(&base[c])).abs() / scale
+            })
+            .collect();
+        assert_eq!(change, each[0].max(each[1]), "{name}: {each:?}");
+        from_trailing += (each[1] > each[0]) as usize;
+    }
+    println!("{:?}", report.to_json());
+    assert!(
+        from_trailing > 0,
+        "some statistic changes most on the trailing collector: {:?}",
+        first.changes
+    );
+    // The second step's observed orders are finite where both changes are not 0.
+    let second = report.refinements[1].order.as_ref().expect("an order");
+    assert!(second.iter().all(|(_, p)| p.is_finite()), "{second:?}");
+}
