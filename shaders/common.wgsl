@@ -316,6 +316,9 @@ fn profile_height(f: Face, x: real) -> real {
     let x1 = tables[xs + i + 1u];
     let h0 = tables[hs + i];
     let h1 = tables[hs + i + 1u];
+    if (x1 <= x0) {
+        return h1; // two points one real apart in f32 (strictly increasing in f64)
+    }
     let t = clamp((x - x0) / (x1 - x0), real(0.0), real(1.0));
     if (t == real(0.0)) {
         return h0;

@@ -70,8 +70,16 @@ pub fn fit_command(args: FitArgs) -> Result<()> {
         engine.name(),
         precision.name()
     );
-    let hash = problem.hash(engine.name(), precision);
+    let hash = problem.hash(&engine, precision);
     let mut journal = Journal::open(&out, &hash, args.resume).map_err(super::sweep::lift)?;
+    for other in journal.others() {
+        eprintln!(
+            "pantosweep: warning: {} is the journal of another fit (another fit file, base, \
+             engine, precision or build) to {}: it is left alone; remove it when it is not wanted",
+            other.display(),
+            out.display()
+        );
+    }
     let started = Instant::now();
     let tty = std::io::stderr().is_terminal();
     let outcome = fit(
@@ -96,6 +104,7 @@ pub fn fit_command(args: FitArgs) -> Result<()> {
         );
     }
     if !outcome.objective.is_finite() {
+        journal.finish().map_err(super::sweep::lift)?;
         return Err(InputError(format!(
             "{}: no parameter set in the free keys' box could be evaluated (each failed to \
              build against the base, or diverged): nothing written",

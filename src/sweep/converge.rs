@@ -184,7 +184,7 @@ fn worst_change(from: &RunResult, to: &RunResult, name: &str) -> (usize, f64) {
         .map(|(a, b)| (statistic(b, name) - statistic(a, name)).abs() / scale(a, name))
         .enumerate()
         .fold((0, f64::NEG_INFINITY), |worst, (c, d)| {
-            if d.is_nan() || (!worst.1.is_nan() && d > worst.1) {
+            if !worst.1.is_nan() && (d.is_nan() || d > worst.1) {
                 (c, d)
             } else {
                 worst

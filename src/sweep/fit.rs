@@ -375,9 +375,10 @@ impl FitProblem {
     }
 
     /// The hash a fit's [`journal`] is kept under: SHA-256 (hex) over the fit file's text, the
-    /// base parameters it builds on (with its `[set]`; a height profile by its contents), and
-    /// the engine and precision that evaluate it.
-    pub fn hash(&self, engine: &str, precision: Precision) -> String {
+    /// base parameters it builds on (with its `[set]`; a height profile by its contents), the
+    /// engine, its adapter and the precision that evaluate it, and the build (version and git
+    /// revision): a journal is replayed only into the very fit, and arithmetic, that wrote it.
+    pub fn hash(&self, engine: &Engine, precision: Precision) -> String {
         use sha2::{Digest, Sha256};
         let base = self
             .base
@@ -385,8 +386,13 @@ impl FitProblem {
             .map(|p| crate::sweep::plan::canonical_params(&p))
             .unwrap_or_else(|e| format!("unassembled: {e}"));
         let text = format!(
-            "pantosweep fit v1\nengine={engine}\nprecision={}\nbase={base}\nfile=\n{}",
+            "pantosweep fit v1\nengine={}\nadapter={}\nprecision={}\nversion={}\ngit={}\n\
+             base={base}\nfile=\n{}",
+            engine.name(),
+            engine.adapter().unwrap_or_default(),
             precision.name(),
+            env!("CARGO_PKG_VERSION"),
+            crate::sweep::run::git_revision(),
             self.text
         );
         format!("{:x}", Sha256::digest(text.as_bytes()))

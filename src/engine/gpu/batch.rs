@@ -4,7 +4,8 @@
 //! ([`ModelData`]).
 
 use super::layout::{
-    self, buffer_bytes, real_bytes, ChunkUniform, Clock, BLOCK_REALS, CARRY_REALS, CLOCK_REALS,
+    self, buffer_bytes, real_bytes, Carry, ChunkUniform, Clock, BLOCK_REALS, CARRY_REALS,
+    CLOCK_REALS,
 };
 use super::model::{Kernel, ModelData};
 use super::{GpuEngine, MAX_SLOTS, ROUND_READBACK_BUDGET};
@@ -291,8 +292,9 @@ impl GpuEngine {
         })
     }
 
-    /// Writes the model's instances, clocks and tables, and zeroes the states and carries:
-    /// every model starts from a zero state and carry (its equilibrium, set at step 0).
+    /// Writes the model's instances, clocks and tables, and zeroes the states and carries (but
+    /// for the profile cursors): every model starts from a zero state and carry (its
+    /// equilibrium, set at step 0).
     fn upload(
         &self,
         buffers: &Buffers,
@@ -324,8 +326,18 @@ impl GpuEngine {
                 label: Some("clear"),
             });
         encoder.clear_buffer(&buffers.states, 0, Some(sizes.states.next_multiple_of(4)));
-        encoder.clear_buffer(&buffers.carries, 0, Some(sizes.carries.next_multiple_of(4)));
         self.queue.submit(Some(encoder.finish()));
+        // Zero carries, but for each profile cursor at the segment of its first step.
+        let carries: Vec<Carry<f64>> = model
+            .face_cursors
+            .iter()
+            .map(|&face_cursor| Carry {
+                face_cursor,
+                ..Carry::default()
+            })
+            .collect();
+        self.queue
+            .write_buffer(&buffers.carries, 0, &buffer_bytes(&carries, plan.precision));
     }
 
     /// Writes the round's chunk uniforms and phase anchors, and submits its dispatches (one per

@@ -517,9 +517,10 @@ impl GpuEngine {
     }
 
     /// `group` (indices into `params`, one kernel and timing) cut into batches of at most
-    /// `limit` instances whose distinct rails' tables fit one storage binding (and, in f32, the
-    /// 2²⁴ reals its offsets address): a sweep over many rail designs streams through as many
-    /// batches as its tables need. Instances on one rail are kept together where they fit.
+    /// `limit` instances whose distinct shared tables (dynamic rails, height profiles, bracket
+    /// tables: [`Kernel::tables_of`]) fit one storage binding (and, in f32, the 2²⁴ reals its
+    /// offsets address): a sweep over many rail designs or seeds streams through as many
+    /// batches as its tables need. Instances that share tables are kept together where they fit.
     fn batches<'a>(
         &self,
         kernel: Kernel,
@@ -529,43 +530,44 @@ impl GpuEngine {
         precision: Precision,
     ) -> Vec<std::borrow::Cow<'a, [usize]>> {
         let real = layout::real_bytes(precision);
-        let mut rail_budget = self.binding_limit() / real;
+        let mut budget = self.binding_limit() / real;
         if precision == Precision::F32 {
-            rail_budget = rail_budget.min(model::F32_EXACT_OFFSETS as u64 - 1);
+            budget = budget.min(model::F32_EXACT_OFFSETS as u64 - 1);
         }
-        if kernel.rail_of(&params[group[0]]).is_none() {
+        let tables: Vec<Vec<(model::TableKey, u64)>> = group
+            .iter()
+            .map(|&i| kernel.tables_of(&params[i]))
+            .collect();
+        if tables.iter().all(Vec::is_empty) {
             return group
                 .chunks(limit)
                 .map(std::borrow::Cow::Borrowed)
                 .collect();
         }
-        // (rail, its tables' reals, instance), sorted so that one rail's instances are adjacent.
-        let mut by_rail: Vec<(model::RailKey, u64, usize)> = group
-            .iter()
-            .map(|&i| {
-                let (key, size) = kernel
-                    .rail_of(&params[i])
-                    .expect("a coupled instance has a rail");
-                (key, size, i)
-            })
-            .collect();
-        by_rail.sort_by_key(|&(key, _, i)| (key, i));
+        // Sorted by their tables, so that instances sharing them are adjacent.
+        let mut order: Vec<usize> = (0..group.len()).collect();
+        order.sort_by(|&a, &b| tables[a].cmp(&tables[b]).then(group[a].cmp(&group[b])));
         let mut out = Vec::new();
         let mut batch: Vec<usize> = Vec::new();
-        let mut rails: std::collections::HashSet<model::RailKey> = Default::default();
+        let mut held: std::collections::HashSet<&model::TableKey> = Default::default();
         let mut reals = 0u64;
-        for (key, size, i) in by_rail {
-            let new_rail = !rails.contains(&key);
-            let full = batch.len() >= limit || (new_rail && reals + size > rail_budget);
+        for k in order {
+            let new = |held: &std::collections::HashSet<&model::TableKey>| -> u64 {
+                tables[k]
+                    .iter()
+                    .filter(|(key, _)| !held.contains(key))
+                    .map(|&(_, size)| size)
+                    .sum()
+            };
+            let full = batch.len() >= limit || reals + new(&held) > budget;
             if full && !batch.is_empty() {
                 out.push(std::borrow::Cow::Owned(std::mem::take(&mut batch)));
-                rails.clear();
+                held.clear();
                 reals = 0;
             }
-            if rails.insert(key) {
-                reals += size;
-            }
-            batch.push(i);
+            reals += new(&held);
+            held.extend(tables[k].iter().map(|(key, _)| key));
+            batch.push(group[k]);
         }
         if !batch.is_empty() {
             out.push(std::borrow::Cow::Owned(batch));

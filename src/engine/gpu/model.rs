@@ -22,6 +22,20 @@ pub const COMMON_WGSL: &str = include_str!("../../../shaders/common.wgsl");
 /// A rail's identity in a batch: its spec's bits and the time step's (one table per pair).
 pub type RailKey = ([u64; 14], u64);
 
+/// A shared table's identity in a batch (what [`ModelData::new`] writes once however many
+/// instances use it).
+#[derive(Debug, Clone, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum TableKey {
+    /// A dynamic rail's tables.
+    Rail(RailKey),
+    /// The dynamic rail's displacement by its brackets' heights: the rail, σ_b's bits, the seed.
+    BracketShape(RailKey, u64, u32),
+    /// A measured profile, by its digest.
+    Profile(String),
+    /// The stiffness rail's bracket heights: σ_b's bits, the seed, the count.
+    BracketHeights(u64, u32, usize),
+}
+
 /// A model's kernel.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub enum Kernel {
@@ -119,6 +133,43 @@ impl Kernel {
         ))
     }
 
+    /// Every shared table an instance of this kernel uses, with an upper bound of the reals it
+    /// takes in the `tables` buffer: its dynamic rail's, its bracket displacement's, its
+    /// profile's and its bracket heights' ([`ModelData::new`]'s layout).
+    pub fn tables_of(self, p: &BuiltModel) -> Vec<(TableKey, u64)> {
+        let mut out = Vec::new();
+        let cat = &p.catenary;
+        if let Some((rail, size)) = self.rail_of(p) {
+            out.push((TableKey::Rail(rail), size));
+            let spec = crate::model::rail_dynamic::DynamicRailSpec::of(cat);
+            if let (true, Ok(spec)) = (cat.bracket_height_std > 0.0, spec) {
+                let nodes = (spec.spans * spec.elements_per_span) as u64 + 1;
+                let key = TableKey::BracketShape(
+                    rail,
+                    cat.bracket_height_std.to_bits(),
+                    cat.irregularity_seed,
+                );
+                out.push((key, 2 * nodes));
+            }
+        }
+        if let Some(face) = ContactFace::of(p) {
+            if let Some(profile) = face.profile() {
+                let key = TableKey::Profile(profile.digest.clone());
+                out.push((key, 2 * profile.x.len() as u64));
+            }
+            let heights = face.bracket_heights();
+            if !heights.is_empty() {
+                let key = TableKey::BracketHeights(
+                    cat.bracket_height_std.to_bits(),
+                    cat.irregularity_seed,
+                    heights.len(),
+                );
+                out.push((key, heights.len() as u64));
+            }
+        }
+        out
+    }
+
     /// The model's WGSL (before `shaders/common.wgsl` and the precision are prepended).
     pub fn source(self) -> &'static str {
         match self {
@@ -142,6 +193,9 @@ pub struct ModelData {
     pub tables: Vec<u8>,
     /// Each instance's contact face, its offsets into `tables` (the clocks carry them).
     pub faces: Vec<Face<f64>>,
+    /// Each instance's first profile segment: the one that holds its contact point at step 0
+    /// (the kernel's cursor starts there; 0 without a profile).
+    pub face_cursors: Vec<f64>,
     /// An upper bound of the profile points the contact point passes in one step, over the
     /// batch (0 without a profile): the kernel's profile cursor loops that often a step.
     pub face_loops: u64,
@@ -177,7 +231,7 @@ impl ModelData {
             }
             Kernel::Coupled => coupled(params, &mut tables, precision)?,
         };
-        let (faces, face_loops) = faces(params, &bracket_shapes, &mut tables);
+        let (faces, face_cursors, face_loops) = faces(params, &bracket_shapes, &mut tables);
         if precision == Precision::F32 && tables.len() >= F32_EXACT_OFFSETS {
             return Err(SimError::Gpu(format!(
                 "the batch's rail and face tables hold {} reals, more than f32 offsets address \
@@ -190,6 +244,7 @@ impl ModelData {
             state_reals,
             tables: reals_to_bytes(&tables, precision),
             faces,
+            face_cursors,
             face_loops,
         })
     }
@@ -197,20 +252,22 @@ impl ModelData {
 
 /// Each instance's contact face ([`ContactFace::of`], and on the dynamic rail its bracket
 /// displacement at `bracket_shapes`' offset), its tables appended to `tables` once per distinct
-/// profile (by its digest) and per distinct set of bracket heights; and the most profile
-/// points a step passes.
+/// profile (by its digest) and per distinct set of bracket heights; each instance's first
+/// profile segment; and the most loops the profile cursor makes in a step.
 fn faces(
     params: &[&BuiltModel],
     bracket_shapes: &[Option<f64>],
     tables: &mut Vec<f64>,
-) -> (Vec<Face<f64>>, u64) {
-    let mut profiles: HashMap<String, (f64, f64)> = HashMap::new();
+) -> (Vec<Face<f64>>, Vec<f64>, u64) {
+    let mut profiles: HashMap<String, f64> = HashMap::new();
     let mut brackets: HashMap<(u64, u32, usize), f64> = HashMap::new();
     let mut loops = 0u64;
+    let mut cursors = vec![0.0; params.len()];
     let faces = params
         .iter()
         .zip(bracket_shapes)
-        .map(|(p, &shape)| {
+        .zip(&mut cursors)
+        .map(|((p, &shape), cursor)| {
             let mut face = Face {
                 beam_length: p.track.beam_length,
                 span: p.catenary.span,
@@ -226,20 +283,21 @@ fn faces(
                 face.d_wear = step_length / c.wear_wavelength();
             }
             if let Some(profile) = c.profile() {
-                let (at, min_dx) = *profiles.entry(profile.digest.clone()).or_insert_with(|| {
+                let at = *profiles.entry(profile.digest.clone()).or_insert_with(|| {
                     let at = tables.len() as f64;
                     tables.extend_from_slice(&profile.x);
                     tables.extend_from_slice(&profile.height);
-                    let min_dx = profile
-                        .x
-                        .windows(2)
-                        .map(|w| w[1] - w[0])
-                        .fold(f64::INFINITY, f64::min);
-                    (at, min_dx)
+                    at
                 });
                 face.profile_points = profile.x.len() as f64;
                 face.profile = at;
-                loops = loops.max((step_length / min_dx).ceil() as u64 + 1);
+                // The segment of x_0, as `HeightProfile::height_at` finds it.
+                let x0 = crate::engine::timing::PhaseRates::of(p).x_at(0);
+                let last = profile.x.len() - 2;
+                *cursor =
+                    (profile.x.partition_point(|&q| q <= x0).saturating_sub(1)).min(last) as f64;
+                // A step passes at most the points of one step's length, then fails the test.
+                loops = loops.max(most_points_within(&profile.x, step_length) + 1);
             }
             let heights = c.bracket_heights();
             if !heights.is_empty() {
@@ -259,7 +317,21 @@ fn faces(
             face
         })
         .collect();
-    (faces, loops)
+    (faces, cursors, loops)
+}
+
+/// The most of the increasing `x` that any interval [a, a + `length`] holds.
+fn most_points_within(x: &[f64], length: f64) -> u64 {
+    let mut most = 0;
+    let mut end = 0;
+    for (start, &a) in x.iter().enumerate() {
+        end = end.max(start);
+        while end < x.len() && x[end] <= a + length {
+            end += 1;
+        }
+        most = most.max(end - start);
+    }
+    most as u64
 }
 
 /// State slots of a coupled instance before its modes (`shaders/coupled.wgsl` SLOT_MODES):
@@ -381,6 +453,14 @@ mod tests {
         b.set_assignment(&format!("catenary.modes = {modes}"), "test")
             .unwrap();
         crate::model::validated(&b).unwrap()
+    }
+
+    #[test]
+    fn the_cursor_bound_counts_the_most_points_one_step_passes() {
+        let x = [0.0, 0.5, 1.0, 1.2, 5.0];
+        assert_eq!(most_points_within(&x, 1.0), 3);
+        assert_eq!(most_points_within(&x, 0.1), 1);
+        assert_eq!(most_points_within(&x, 10.0), 5);
     }
 
     #[test]

@@ -180,15 +180,41 @@ impl Journal {
         &self.dir
     }
 
-    /// Removes the journal (the fit's files are written), and the parts folder above it if that
-    /// is left empty.
+    /// The journals of other fits (`fit=…` folders beside this one) to the same output.
+    pub fn others(&self) -> Vec<PathBuf> {
+        let Some(root) = self.dir.parent() else {
+            return Vec::new();
+        };
+        let Ok(entries) = std::fs::read_dir(root) else {
+            return Vec::new();
+        };
+        let mut out: Vec<PathBuf> = entries
+            .flatten()
+            .map(|e| e.path())
+            .filter(|p| {
+                *p != self.dir
+                    && p.file_name()
+                        .is_some_and(|n| n.to_string_lossy().starts_with("fit="))
+            })
+            .collect();
+        out.sort();
+        out
+    }
+
+    /// Removes the journal (the fit's files are written, or it ended in an error that a rerun
+    /// would meet again), and the parts folder above it if that is left empty. Its batches are
+    /// removed while the lock is held.
     pub fn finish(self) -> Result<(), OutputError> {
+        let remove_err = |path: &Path, e: std::io::Error| OutputError::Write {
+            path: path.to_path_buf(),
+            message: format!("cannot remove the fit's journal: {e}"),
+        };
+        for path in batch_files(&self.dir)? {
+            std::fs::remove_file(&path).map_err(|e| remove_err(&path, e))?;
+        }
         let dir = self.dir.clone();
         drop(self);
-        std::fs::remove_dir_all(&dir).map_err(|e| OutputError::Write {
-            path: dir.clone(),
-            message: format!("cannot remove the fit's journal: {e}"),
-        })?;
+        std::fs::remove_dir_all(&dir).map_err(|e| remove_err(&dir, e))?;
         if let Some(root) = dir.parent() {
             let _ = std::fs::remove_dir(root); // only if empty
         }
@@ -200,24 +226,27 @@ impl Journal {
     }
 }
 
-/// The batch files of a journal folder, in order.
+/// The batch files of a journal folder, by their batch index.
 fn batch_files(dir: &Path) -> Result<Vec<PathBuf>, OutputError> {
     let entries = std::fs::read_dir(dir).map_err(|source| OutputError::Io {
         path: dir.to_path_buf(),
         source,
     })?;
-    let mut files: Vec<PathBuf> = entries
+    let mut files: Vec<(u64, PathBuf)> = entries
         .flatten()
         .map(|e| e.path())
-        .filter(|p| {
-            p.file_name().is_some_and(|n| {
-                let n = n.to_string_lossy();
-                n.starts_with("batch-") && n.ends_with(".json")
-            })
+        .filter_map(|p| {
+            let name = p.file_name()?.to_string_lossy().into_owned();
+            let index = name
+                .strip_prefix("batch-")?
+                .strip_suffix(".json")?
+                .parse()
+                .ok()?;
+            Some((index, p))
         })
         .collect();
     files.sort();
-    Ok(files)
+    Ok(files.into_iter().map(|(_, p)| p).collect())
 }
 
 fn bits(values: &[Vec<f64>]) -> Vec<Vec<u64>> {
