@@ -165,7 +165,7 @@ impl HuntSpec {
 pub struct Found {
     /// The critical speed, km/h.
     pub speed_kmh: f64,
-    /// Its objective score ([`Objective::score`]).
+    /// Its objective score ([`HuntSpec::scored`]).
     pub score: f64,
     /// Runs spent on this design.
     pub runs: u64,

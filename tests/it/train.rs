@@ -385,8 +385,7 @@ fn a_convergence_study_of_a_train_judges_its_worst_collector() {
     let results = cpu::run_linear(&study.runs(), pantosweep::engine::Precision::F64, &|_| {});
     assert!(results.iter().all(|r| r.trailing.len() == 1));
     let report = study.evaluate(&results, 1e-2);
-    let collectors =
-        |r: &pantosweep::engine::RunResult| vec![r.stats.clone(), r.trailing[0].stats.clone()];
+    let collectors = |r: &pantosweep::engine::RunResult| vec![r.stats, r.trailing[0].stats];
     let (base, half) = (collectors(&results[0]), collectors(&results[1]));
     let first = &report.refinements[0];
     let mut from_trailing = 0;
