@@ -84,7 +84,15 @@ pub struct Sample {
     /// (rail a), then the 2nd, 4th … (rail b), so that each value follows one rail through an
     /// overlap; NaN on a line of one section.
     pub rail_forces: [f64; 2],
+    /// A train's collectors behind the leading one, the nearest first: each one's F_c, N, and
+    /// the rail's displacement at its contact point, m (NaN beyond the train's collectors).
+    pub trailing_forces: [f64; SAMPLE_TRAILING],
+    pub trailing_uplifts: [f64; SAMPLE_TRAILING],
 }
+
+/// The most trailing collectors a [`Sample`] holds: a train's limit (`params::MAX_COLLECTORS`)
+/// less the leading one (the engine checks the two at compile time).
+pub const SAMPLE_TRAILING: usize = 3;
 
 /// The most chain masses a [`Sample`] holds (the chain collector's limit).
 pub const SAMPLE_MASSES: usize = 4;

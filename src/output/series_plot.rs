@@ -127,6 +127,8 @@ mod tests {
             rail_uplift: 0.0,
             masses: [f64::NAN; crate::record::SAMPLE_MASSES],
             rail_forces: [f64::NAN; 2],
+            trailing_forces: [f64::NAN; crate::record::SAMPLE_TRAILING],
+            trailing_uplifts: [f64::NAN; crate::record::SAMPLE_TRAILING],
         }
     }
 

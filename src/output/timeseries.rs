@@ -1,6 +1,7 @@
 //! Time series of one run: t (s), x (m), z_H (m), z_F (m), F_c (N), the rail's uplift (m), and
-//! where the run has them the filtered force (N) and a chain's masses (m); Parquet or CSV,
-//! streamed.
+//! where the run has them the filtered force (N), the rails' shares over an overlap (N), a
+//! chain's masses (m) and a train's trailing collectors' F_c (N) and uplift (m); Parquet or
+//! CSV, streamed.
 //!
 //! [`SeriesWriter`] takes the samples as the run makes them (`engine::cpu::run_single_into`):
 //! CSV line by line, Parquet in row groups of [`ROWS_PER_GROUP`] samples, so memory stays
@@ -51,6 +52,9 @@ pub struct SeriesLayout {
     /// `contact_force_rail_a_n`, `contact_force_rail_b_n`: what the 1st, 3rd … and the 2nd,
     /// 4th … rail of a line of several sections carry.
     pub sections: bool,
+    /// `contact_force_collector_k_n` and `rail_uplift_collector_k_m`, k = 1 … this: a train's
+    /// collectors behind the leading one (0: one collector).
+    pub trailing: usize,
 }
 
 /// A column of a series: its name and a sample's value.
@@ -58,7 +62,7 @@ type SeriesColumn = (String, Box<dyn Fn(&Sample) -> f64>);
 
 impl SeriesLayout {
     /// The layout of a run of `p`: the chain collector's masses, the filtered force where a
-    /// low-pass is set.
+    /// low-pass is set, the rails' shares on a line of sections, a train's trailing collectors.
     pub fn of(p: &crate::params::Params) -> SeriesLayout {
         let chain = p.pantograph.model == crate::params::CollectorModel::Chain;
         SeriesLayout {
@@ -71,6 +75,7 @@ impl SeriesLayout {
             },
             filtered: p.simulation.lowpass_hz > 0.0,
             sections: p.catenary.sections > 1,
+            trailing: (p.train.collectors() - 1).min(crate::record::SAMPLE_TRAILING),
         }
     }
 
@@ -107,6 +112,16 @@ impl SeriesLayout {
             c.push((
                 format!("z_mass_{}_m", i + 1),
                 Box::new(move |s: &Sample| s.masses[i]),
+            ));
+        }
+        for k in 0..self.trailing {
+            c.push((
+                format!("contact_force_collector_{}_n", k + 1),
+                Box::new(move |s: &Sample| s.trailing_forces[k]),
+            ));
+            c.push((
+                format!("rail_uplift_collector_{}_m", k + 1),
+                Box::new(move |s: &Sample| s.trailing_uplifts[k]),
             ));
         }
         c

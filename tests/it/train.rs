@@ -12,6 +12,19 @@ fn metro_with<'a>(extra: &[&'a str]) -> Vec<&'a str> {
     METRO.iter().copied().chain(extra.iter().copied()).collect()
 }
 
+/// METRO but its speed, as a sweep file's `[set]` table.
+fn metro_set_table() -> String {
+    let mut text = String::from("[set]\n");
+    for a in METRO
+        .iter()
+        .filter(|a| !a.starts_with("simulation.speed_kmh"))
+    {
+        let (k, v) = a.split_once('=').unwrap();
+        text.push_str(&format!("\"{k}\" = {v}\n"));
+    }
+    text
+}
+
 #[test]
 fn one_collector_at_offset_zero_is_the_single_collectors_run_bit_for_bit() {
     let single = validated(&METRO);
@@ -176,14 +189,7 @@ fn a_train_reports_every_collector_in_json_parquet_and_report() {
     // A sweep over one collector and two: one row per collector, the `collector` column.
     let dir = scratch("train-sweep");
     let sweep = dir.join("train.toml");
-    let mut text = String::from("models = [\"linear\"]\n\n[set]\n");
-    for a in METRO
-        .iter()
-        .filter(|a| !a.starts_with("simulation.speed_kmh"))
-    {
-        let (k, v) = a.split_once('=').unwrap();
-        text.push_str(&format!("\"{k}\" = {v}\n"));
-    }
+    let mut text = format!("models = [\"linear\"]\n\n{}", metro_set_table());
     text.push_str(
         "\n[[axis]]\nkey = \"train.pantograph_offsets\"\nvalues = [[0.0], [0.0, 16.0]]\n\n\
          [[axis]]\nkey = \"simulation.speed_kmh\"\nvalues = [80.0, 100.0]\n",
@@ -342,14 +348,7 @@ fn a_hunt_scores_the_worst_collector_or_the_one_asked() {
     // `hunt --collector` past the train's collectors is refused before anything runs.
     let dir = scratch("hunt-collector");
     let sweep = dir.join("one.toml");
-    let mut text = String::from("[set]\n");
-    for a in METRO
-        .iter()
-        .filter(|a| !a.starts_with("simulation.speed_kmh"))
-    {
-        let (k, v) = a.split_once('=').unwrap();
-        text.push_str(&format!("\"{k}\" = {v}\n"));
-    }
+    let mut text = metro_set_table();
     text.push_str("\n[[axis]]\nkey = \"track.tolerance\"\nvalues = [0.001, 0.002]\n");
     std::fs::write(&sweep, text).unwrap();
     let out = dir.join("hunt.parquet");

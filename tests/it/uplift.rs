@@ -200,3 +200,55 @@ fn the_report_of_many_groups_gives_the_largest_uplift_per_speed() {
     assert_eq!(fields[fields.len() - 1], "–", "no brackets: {line}");
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn a_trains_series_records_each_trailing_collector_over_its_own_path() {
+    let dir = scratch("uplift-train");
+    // Two collectors 16 m apart on the 80 m metro line, the force unfiltered: the trailing
+    // collector runs over [0, 64] m of its own path, its window [24, 40] m (3 spans left out
+    // at each end), while the leading one is at x_m = its x + 16.
+    let mut sets = METRO.clone();
+    sets.extend([
+        "train.pantograph_offsets=[0.0, 16.0]",
+        "simulation.lowpass_hz=0",
+    ]);
+    let args = crate::common::set_args(&sets);
+    let df = series(&args, &dir.join("s.parquet"));
+    let names = column_names(&df);
+    for name in ["contact_force_collector_1_n", "rail_uplift_collector_1_m"] {
+        assert!(names.iter().any(|n| n == name), "{name} in {names:?}");
+    }
+    assert!(
+        !names.iter().any(|n| n.contains("collector_2")),
+        "one trailing collector: {names:?}"
+    );
+    let json = simulate_json(&args);
+    let trailing = &json["collectors"][1];
+    let x = column(&df, "x_m");
+    let in_window = |name: &str| -> Vec<f64> {
+        x.iter()
+            .zip(column(&df, name))
+            .filter(|(x, _)| **x - 16.0 >= 24.0 - 1e-9 && **x - 16.0 <= 40.0 + 1e-9)
+            .map(|(_, v)| v)
+            .collect()
+    };
+    let max = |v: &[f64]| v.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+    let min = |v: &[f64]| v.iter().cloned().fold(f64::INFINITY, f64::min);
+    let force = in_window("contact_force_collector_1_n");
+    assert_eq!(
+        trailing["samples"].as_u64(),
+        Some(force.len() as u64),
+        "{trailing}"
+    );
+    near(trailing, "max_n", max(&force));
+    near(trailing, "min_n", min(&force));
+    let rail = in_window("rail_uplift_collector_1_m");
+    near(trailing, "rail_uplift_max_m", max(&rail));
+    near(trailing, "rail_uplift_min_m", min(&rail));
+    // The trailing collector's force is not the leading one's.
+    assert_ne!(
+        column(&df, "contact_force_collector_1_n"),
+        column(&df, "contact_force_n")
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -35,7 +35,10 @@ use crate::integrate::nonlinear_lanes::NonlinearLanes;
 use crate::integrate::stepper::{StepOutput, Stepper, CHAIN_MASSES};
 use crate::model::BuiltModel;
 use crate::real::{LaneBundle, Lanes, Scalar};
-use crate::record::SAMPLE_MASSES;
+use crate::record::{SAMPLE_MASSES, SAMPLE_TRAILING};
+
+// A sample holds every collector of the longest train.
+const _: () = assert!(SAMPLE_TRAILING + 1 == crate::params::MAX_COLLECTORS);
 use crate::stats::lowpass::{Butterworth, ButterworthState};
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -482,6 +485,12 @@ impl<S: Stepper<f64>> Observer<f64, S> for Recorder<'_> {
             }
             None => f64::NAN,
         };
+        let mut trailing_forces = [f64::NAN; SAMPLE_TRAILING];
+        let mut trailing_uplifts = [f64::NAN; SAMPLE_TRAILING];
+        for (k, t) in stepper.trailing(s).iter().take(SAMPLE_TRAILING).enumerate() {
+            trailing_forces[k] = t.contact_force;
+            trailing_uplifts[k] = t.rail_uplift;
+        }
         (self.sink)(Sample {
             t: n as f64 * self.dt,
             x: self.rates.x_at(n),
@@ -492,6 +501,8 @@ impl<S: Stepper<f64>> Observer<f64, S> for Recorder<'_> {
             rail_uplift: out.rail_uplift,
             masses,
             rail_forces: stepper.rail_forces(s).unwrap_or([f64::NAN; 2]),
+            trailing_forces,
+            trailing_uplifts,
         });
     }
 }
