@@ -20,6 +20,25 @@ fn column_names(df: &DataFrame) -> Vec<String> {
         .collect()
 }
 
+/// The values of column `name` at the rows whose x_m − `behind` lies in [`lo`, `hi`] m (a
+/// collector `behind` m behind the leading one, over its statistics window).
+fn over_window(df: &DataFrame, name: &str, behind: f64, (lo, hi): (f64, f64)) -> Vec<f64> {
+    column(df, "x_m")
+        .iter()
+        .zip(column(df, name))
+        .filter(|(x, _)| **x - behind >= lo - 1e-9 && **x - behind <= hi + 1e-9)
+        .map(|(_, v)| v)
+        .collect()
+}
+
+fn max_of(v: &[f64]) -> f64 {
+    v.iter().cloned().fold(f64::NEG_INFINITY, f64::max)
+}
+
+fn min_of(v: &[f64]) -> f64 {
+    v.iter().cloned().fold(f64::INFINITY, f64::min)
+}
+
 /// `json[key]` is `want` to the decimal round trip's last bit or two.
 fn near(json: &serde_json::Value, key: &str, want: f64) {
     let got = json[key]
@@ -125,16 +144,8 @@ fn a_chain_on_the_dynamic_rail_records_every_mass_the_filtered_force_and_the_rai
     // The statistics are those of the filtered column and the rail column over the window
     // (x from 3 spans to 7), exactly.
     let json = simulate_json(&args);
-    let x = column(&df, "x_m");
-    let in_window = |name: &str| -> Vec<f64> {
-        x.iter()
-            .zip(column(&df, name))
-            .filter(|(x, _)| **x >= 24.0 - 1e-9 && **x <= 56.0 + 1e-9)
-            .map(|(_, v)| v)
-            .collect()
-    };
-    let max = |v: &[f64]| v.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
-    let min = |v: &[f64]| v.iter().cloned().fold(f64::INFINITY, f64::min);
+    let in_window = |name: &str| over_window(&df, name, 0.0, (24.0, 56.0));
+    let (max, min) = (max_of, min_of);
     let filtered = in_window("contact_force_filtered_n");
     assert_eq!(
         json["samples"].as_u64(),
@@ -224,16 +235,8 @@ fn a_trains_series_records_each_trailing_collector_over_its_own_path() {
     );
     let json = simulate_json(&args);
     let trailing = &json["collectors"][1];
-    let x = column(&df, "x_m");
-    let in_window = |name: &str| -> Vec<f64> {
-        x.iter()
-            .zip(column(&df, name))
-            .filter(|(x, _)| **x - 16.0 >= 24.0 - 1e-9 && **x - 16.0 <= 40.0 + 1e-9)
-            .map(|(_, v)| v)
-            .collect()
-    };
-    let max = |v: &[f64]| v.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
-    let min = |v: &[f64]| v.iter().cloned().fold(f64::INFINITY, f64::min);
+    let in_window = |name: &str| over_window(&df, name, 16.0, (24.0, 40.0));
+    let (max, min) = (max_of, min_of);
     let force = in_window("contact_force_collector_1_n");
     assert_eq!(
         trailing["samples"].as_u64(),
