@@ -31,6 +31,33 @@ fn the_search_finds_the_minima_of_rosenbrock_and_rastrigin() {
     }
     assert!(found.evaluations.len() <= 3000);
 
+    // Rosenbrock in 5 dimensions on [−2, 2]⁵: Σ (1 − x_i)² + 100 (x_{i+1} − x_i²)², its
+    // minimum 0 at (1, …, 1).
+    let mut rosenbrock5 = |points: &[Vec<f64>], _: Stage, _: u64| -> Vec<f64> {
+        points
+            .iter()
+            .map(|u| {
+                let x: Vec<f64> = u.iter().map(|v| -2.0 + 4.0 * v).collect();
+                x.windows(2)
+                    .map(|w| (1.0 - w[0]).powi(2) + 100.0 * (w[1] - w[0] * w[0]).powi(2))
+                    .sum()
+            })
+            .collect()
+    };
+    let found = minimise(5, 20_000, 500, 3, &mut rosenbrock5);
+    let best = found.best();
+    println!(
+        "Rosenbrock 5-D: {:.3e} at {:?} after {} evaluations",
+        best.objective,
+        best.point,
+        found.evaluations.len()
+    );
+    assert!(best.objective < 1e-10, "{}", best.objective);
+    for u in &best.point {
+        assert!((u - 0.75).abs() < 1e-5, "{:?}", best.point);
+    }
+    assert!(found.evaluations.len() <= 20_000);
+
     // Rastrigin on [−5.12, 5.12]³: 10³ local minima around the global one, 0 at the origin.
     let mut rastrigin = |points: &[Vec<f64>], _: Stage, _: u64| -> Vec<f64> {
         points
@@ -435,4 +462,91 @@ fn the_shipped_fit_files_check() {
         checked += 1;
     }
     assert!(checked >= 1, "a shipped fit file in {}", dir.display());
+}
+
+/// A short metro line on the dynamic rail (6 spans of 8 m, 12 modes, the 3-mass collector).
+const SMALL_DYNAMIC: [(&str, &str); 17] = [
+    ("catenary.model", "\"dynamic\""),
+    ("catenary.span", "8.0"),
+    ("catenary.spans", "6"),
+    ("catenary.ei", "2.69e5"),
+    ("catenary.mass_per_m", "7.25"),
+    ("catenary.m_support", "7.0"),
+    ("catenary.rayleigh_alpha", "0.0125"),
+    ("catenary.rayleigh_beta", "1.0e-4"),
+    ("catenary.contact_stiffness", "82300.0"),
+    ("catenary.modes", "12"),
+    ("pantograph.model", "\"chain\""),
+    ("pantograph.masses", "[10.31, 6.15, 15.30]"),
+    ("pantograph.stiffnesses", "[53415.8, 6754.2, 40687.0]"),
+    ("pantograph.dampings", "[29.6, 0.2, 1.14]"),
+    ("simulation.skip", "0.0"),
+    ("simulation.skip_spans", "1"),
+    ("simulation.end_skip_spans", "1"),
+];
+
+#[test]
+fn a_fit_on_the_dynamic_rail_recovers_the_bracket_stiffness_and_the_static_force() {
+    let dir = scratch("fit-dynamic");
+    // The truth: brackets of 6e4 N/m and a static force of 110 N.
+    let truth = |speed: f64| {
+        let mut args: Vec<String> = Vec::new();
+        for (k, v) in SMALL_DYNAMIC {
+            args.extend(["--set".into(), format!("{k}={v}")]);
+        }
+        for set in ["catenary.k_support=6.0e4", "pantograph.static_force=110"] {
+            args.extend(["--set".into(), set.into()]);
+        }
+        args.extend([
+            "--speed-kmh".into(),
+            speed.to_string(),
+            "--engine".into(),
+            "cpu".into(),
+        ]);
+        simulate_json(&args.iter().map(String::as_str).collect::<Vec<_>>())
+    };
+    let (slow, fast) = (truth(60.0), truth(90.0));
+    let mut text = String::from("base = \"builtin\"\nbudget = 240\nseed = 2\n[set]\n");
+    for (k, v) in SMALL_DYNAMIC {
+        text.push_str(&format!("\"{k}\" = {v}\n"));
+    }
+    text.push_str(
+        "[[free]]\nkey = \"catenary.k_support\"\nmin = 3.0e4\nmax = 1.2e5\nscale = \"log\"\n\
+         [[free]]\nkey = \"pantograph.static_force\"\nmin = 80.0\nmax = 140.0\n",
+    );
+    for (speed, statistic, json) in [
+        (60.0, "mean_n", &slow),
+        (60.0, "std_n", &slow),
+        (90.0, "std_n", &fast),
+    ] {
+        let value = json[statistic].as_f64().unwrap();
+        text.push_str(&format!(
+            "[[target]]\nspeed_kmh = {speed}\nstatistic = \"{statistic}\"\nvalue = {value:e}\n"
+        ));
+    }
+    let file = dir.join("fit.toml");
+    std::fs::write(&file, text).unwrap();
+    let (json, _) = json_of(&[
+        "fit",
+        file.to_str().unwrap(),
+        "--engine",
+        "cpu",
+        "--out",
+        dir.join("fit.parquet").to_str().unwrap(),
+        "--params-out",
+        dir.join("best.toml").to_str().unwrap(),
+        "--json",
+    ]);
+    println!("{json}");
+    let found = |k: &str| json["best"][k].as_f64().unwrap();
+    let k_support = found("catenary.k_support");
+    let force = found("pantograph.static_force");
+    assert!(
+        (k_support / 6.0e4 - 1.0).abs() < 0.02,
+        "k_support {k_support}: {json}"
+    );
+    assert!(
+        (force / 110.0 - 1.0).abs() < 0.02,
+        "static force {force}: {json}"
+    );
 }

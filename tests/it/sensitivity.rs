@@ -61,29 +61,39 @@ fn sobol_indices_of_the_ishigami_function_are_its_analytic_ones() {
     let want_s1 = [v1 / v, v2 / v, 0.0];
     let want_st = [(v1 + v13) / v, v2 / v, v13 / v];
 
-    let d = Saltelli::new(&[range(-PI, PI); 3], 8192, 1);
-    let y: Vec<f64> = (0..d.len())
-        .map(|id| {
-            let x = d.values(id);
-            x[0].sin() + a * x[1].sin().powi(2) + b * x[2].powi(4) * x[0].sin()
-        })
-        .collect();
-    let ix = sobol_indices(&d, &y, 3);
-    for i in 0..3 {
-        println!(
-            "x{}: S1 {:.4} ± {:.4} (exact {:.4}), ST {:.4} ± {:.4} (exact {:.4})",
-            i + 1,
-            ix[i].s1,
-            ix[i].s1_conf,
-            want_s1[i],
-            ix[i].st,
-            ix[i].st_conf,
-            want_st[i]
-        );
-        assert!((ix[i].s1 - want_s1[i]).abs() < 0.03, "S1 of x{}", i + 1);
-        assert!((ix[i].st - want_st[i]).abs() < 0.03, "ST of x{}", i + 1);
-        for conf in [ix[i].s1_conf, ix[i].st_conf] {
-            assert!(conf > 1e-4 && conf < 0.06, "interval half-width {conf}");
+    for (n, tol, seed) in [(8192, 0.03, 1), (4096, 0.02, 2)] {
+        let d = Saltelli::new(&[range(-PI, PI); 3], n, seed);
+        let y: Vec<f64> = (0..d.len())
+            .map(|id| {
+                let x = d.values(id);
+                x[0].sin() + a * x[1].sin().powi(2) + b * x[2].powi(4) * x[0].sin()
+            })
+            .collect();
+        let ix = sobol_indices(&d, &y, 3);
+        for i in 0..3 {
+            println!(
+                "N = {n}, x{}: S1 {:.4} ± {:.4} (exact {:.4}), ST {:.4} ± {:.4} (exact {:.4})",
+                i + 1,
+                ix[i].s1,
+                ix[i].s1_conf,
+                want_s1[i],
+                ix[i].st,
+                ix[i].st_conf,
+                want_st[i]
+            );
+            assert!(
+                (ix[i].s1 - want_s1[i]).abs() < tol,
+                "N = {n}: S1 of x{}",
+                i + 1
+            );
+            assert!(
+                (ix[i].st - want_st[i]).abs() < tol,
+                "N = {n}: ST of x{}",
+                i + 1
+            );
+            for conf in [ix[i].s1_conf, ix[i].st_conf] {
+                assert!(conf > 1e-4 && conf < 0.06, "interval half-width {conf}");
+            }
         }
     }
 }
