@@ -135,10 +135,13 @@ pub fn fit_command(args: FitArgs) -> Result<()> {
         std::io::Write::write_all(f, best.as_bytes())
     })
     .map_err(|e| anyhow::anyhow!("{}: {e}", params_out.display()))?;
+    let wall = started.elapsed().as_secs_f64();
+    let engine_s = problem.engine_seconds();
     eprintln!(
-        "pantosweep: {} evaluations in {:.1} s; wrote {} and the best parameters to {}",
+        "pantosweep: {} evaluations in {wall:.1} s ({engine_s:.1} s in engine batches, {:.1} % \
+         outside them); wrote {} and the best parameters to {}",
         outcome.evaluations.len(),
-        started.elapsed().as_secs_f64(),
+        100.0 * (1.0 - engine_s / wall.max(1e-9)),
         out.display(),
         params_out.display()
     );

@@ -170,6 +170,8 @@ pub struct FitProblem {
     rails: std::sync::Arc<crate::model::RailBank>,
     /// The fit file's text.
     text: String,
+    /// Wall time spent in engine calls by [`FitProblem::residuals`] so far, ns.
+    engine_ns: std::sync::Arc<std::sync::atomic::AtomicU64>,
 }
 
 impl FitProblem {
@@ -358,6 +360,7 @@ impl FitProblem {
             seed: spec.seed.unwrap_or(0),
             rails: Default::default(),
             text: text.clone(),
+            engine_ns: Default::default(),
         };
         // The box's centre must build at every target's speed, or nothing would.
         let centre = vec![0.5; problem.free.len()];
@@ -437,31 +440,38 @@ impl FitProblem {
         // runs[model] = (point, case) → params; results back in the same order.
         let mut results: BTreeMap<(usize, usize), RunResult> = BTreeMap::new();
         for model in [Model::Linear, Model::Nonlinear] {
-            let mut keys = Vec::new();
-            let mut runs = Vec::new();
-            for (pi, u) in points.iter().enumerate() {
-                for (ci, &(m, speed)) in cases.iter().enumerate() {
-                    if m != model {
-                        continue;
-                    }
-                    if let Ok(p) = self.model(u, speed) {
-                        if model == Model::Nonlinear
-                            && crate::model::build::check_nonlinear(&p).is_err()
-                        {
-                            continue;
-                        }
-                        keys.push((pi, ci));
-                        runs.push(p);
-                    }
-                }
-            }
+            // Every (point, case) of this model built in parallel (a dynamic rail's reduction is
+            // most of a build), in order; those that do not build are left out.
+            let jobs: Vec<(usize, usize)> = (0..points.len())
+                .flat_map(|pi| (0..cases.len()).map(move |ci| (pi, ci)))
+                .filter(|&(_, ci)| cases[ci].0 == model)
+                .collect();
+            use rayon::prelude::*;
+            let built: Vec<Option<BuiltModel>> = jobs
+                .par_iter()
+                .map(|&(pi, ci)| {
+                    let p = self.model(&points[pi], cases[ci].1).ok()?;
+                    let runs_nonlinear = model != Model::Nonlinear
+                        || crate::model::build::check_nonlinear(&p).is_ok();
+                    runs_nonlinear.then_some(p)
+                })
+                .collect();
+            let (keys, runs): (Vec<(usize, usize)>, Vec<BuiltModel>) = jobs
+                .into_iter()
+                .zip(built)
+                .filter_map(|(key, p)| Some((key, p?)))
+                .unzip();
             if runs.is_empty() {
                 continue;
             }
+            let started = std::time::Instant::now();
             let out = match model {
                 Model::Linear => engine.run_linear(&runs, precision, &|_| {})?,
                 Model::Nonlinear => cpu::run_nonlinear(&runs, &|_| {}),
             };
+            let ns = started.elapsed().as_nanos() as u64;
+            self.engine_ns
+                .fetch_add(ns, std::sync::atomic::Ordering::Relaxed);
             results.extend(keys.into_iter().zip(out));
         }
         Ok(points
@@ -490,6 +500,12 @@ impl FitProblem {
                     .collect()
             })
             .collect())
+    }
+
+    /// Wall time spent in engine calls by [`FitProblem::residuals`] so far (this problem and
+    /// its clones), s: what a fit spends outside it is the search's and the building's.
+    pub fn engine_seconds(&self) -> f64 {
+        self.engine_ns.load(std::sync::atomic::Ordering::Relaxed) as f64 * 1e-9
     }
 
     /// The model's values of the targets from their residuals.
