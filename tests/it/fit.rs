@@ -106,6 +106,23 @@ fn fit_file(dir: &std::path::Path, targets: &[(f64, &str, f64)]) -> std::path::P
     path
 }
 
+/// `fit FILE --engine cpu --out OUT --params-out BEST --json`.
+fn fit_args(file: &std::path::Path, out: &std::path::Path, best: &std::path::Path) -> Vec<String> {
+    [
+        "fit",
+        file.to_str().unwrap(),
+        "--engine",
+        "cpu",
+        "--out",
+        out.to_str().unwrap(),
+        "--params-out",
+        best.to_str().unwrap(),
+        "--json",
+    ]
+    .map(String::from)
+    .to_vec()
+}
+
 fn truth(speed: f64) -> serde_json::Value {
     simulate_json(&[
         "--set",
@@ -181,17 +198,8 @@ fn a_fit_recovers_the_parameters_that_made_its_targets() {
         text.replace("[[target]]\n", "[[target]]\nweight = 2.0\n"),
     )
     .unwrap();
-    let (w, _) = json_of(&[
-        "fit",
-        file.to_str().unwrap(),
-        "--engine",
-        "cpu",
-        "--out",
-        dir.join("w.parquet").to_str().unwrap(),
-        "--params-out",
-        dir.join("w.toml").to_str().unwrap(),
-        "--json",
-    ]);
+    let w_args = fit_args(&file, &dir.join("w.parquet"), &dir.join("w.toml"));
+    let (w, _) = json_of(&w_args.iter().map(String::as_str).collect::<Vec<_>>());
     assert_eq!(w["best"], json["best"], "{w}");
     let w_sigma = w["uncertainty"]["pantograph.static_force"]
         .as_f64()
@@ -274,21 +282,7 @@ fn a_killed_fit_resumes_from_its_journal_to_the_uninterrupted_result() {
         ),
     )
     .unwrap();
-    let args = |out: &std::path::Path, best: &std::path::Path| -> Vec<String> {
-        [
-            "fit",
-            file.to_str().unwrap(),
-            "--engine",
-            "cpu",
-            "--out",
-            out.to_str().unwrap(),
-            "--params-out",
-            best.to_str().unwrap(),
-            "--json",
-        ]
-        .map(String::from)
-        .to_vec()
-    };
+    let args = |out: &std::path::Path, best: &std::path::Path| fit_args(&file, out, best);
     let whole = dir.join("whole.parquet");
     let whole_args = args(&whole, &dir.join("whole.toml"));
     let (uninterrupted, _) = json_of(&whole_args.iter().map(String::as_str).collect::<Vec<_>>());
@@ -526,17 +520,8 @@ fn a_fit_on_the_dynamic_rail_recovers_the_bracket_stiffness_and_the_static_force
     }
     let file = dir.join("fit.toml");
     std::fs::write(&file, text).unwrap();
-    let (json, _) = json_of(&[
-        "fit",
-        file.to_str().unwrap(),
-        "--engine",
-        "cpu",
-        "--out",
-        dir.join("fit.parquet").to_str().unwrap(),
-        "--params-out",
-        dir.join("best.toml").to_str().unwrap(),
-        "--json",
-    ]);
+    let args = fit_args(&file, &dir.join("fit.parquet"), &dir.join("best.toml"));
+    let (json, _) = json_of(&args.iter().map(String::as_str).collect::<Vec<_>>());
     println!("{json}");
     let found = |k: &str| json["best"][k].as_f64().unwrap();
     let k_support = found("catenary.k_support");
