@@ -28,14 +28,15 @@ const TAU = 6.283185307179586; // 2π (std::f64::consts::TAU)
 // Low-pass sections at most (src/stats/lowpass.rs MAX_SECTIONS).
 const MAX_SECTIONS = 5;
 
-// The Butterworth cascade of one instance (gpu/layout.rs `Lowpass`): section j is
-// y = b0 x + s1; s1 = b1 x − a1 y + s2; s2 = b2 x − a2 y (transposed direct form II).
+// The Butterworth cascade of one instance (gpu/layout.rs `Lowpass`): section j is the
+// state-variable filter v3 = x − ic2, v1 = p ic1 + q v3, v2 = ic2 + r ic1 + t v3, y = v2,
+// ic1 ← 2 v1 − ic1, ic2 ← m (2 v2 − ic2) (src/stats/lowpass.rs, "The realisation").
 struct Lowpass {
-    b0: array<real, 5>,
-    b1: array<real, 5>,
-    b2: array<real, 5>,
-    a1: array<real, 5>,
-    a2: array<real, 5>,
+    p: array<real, 5>,
+    q: array<real, 5>,
+    r: array<real, 5>,
+    t: array<real, 5>,
+    m: array<real, 5>,
     sections: real,   // sections in use; 0: no filter
     offset: real,     // subtracted before and added after filtering: F_s in f32, 0 in f64, N
 }
@@ -71,8 +72,8 @@ struct Carry {
     prev_contact: real,  // 1 in contact at the previous step, else 0
     decimated_sum: real, // Σ (F_c − F_s) of the unfinished spectrum block, N
     decimated_count: real, // counted steps in it
-    s1: array<real, 5>,  // the low-pass registers
-    s2: array<real, 5>,
+    ic1: array<real, 5>, // the low-pass registers
+    ic2: array<real, 5>,
     face_cursor: real,   // the measured profile's segment last used
 }
 
@@ -357,18 +358,20 @@ fn is_irregular(f: Face) -> bool {
 
 // ---- src/stats/lowpass.rs: ButterworthState ------------------------------------------------
 
-var<private> filter_s1: array<real, 5>;
-var<private> filter_s2: array<real, 5>;
+var<private> filter_ic1: array<real, 5>;
+var<private> filter_ic2: array<real, 5>;
 
 // `ButterworthState::process` on x − offset.
 fn lowpass(f: Lowpass, x_in: real) -> real {
     let n = u32(f.sections);
     var x = x_in - f.offset;
     for (var j = 0u; j < n; j++) {
-        let y = f.b0[j] * x + filter_s1[j];
-        filter_s1[j] = f.b1[j] * x - f.a1[j] * y + filter_s2[j];
-        filter_s2[j] = f.b2[j] * x - f.a2[j] * y;
-        x = y;
+        let v3 = x - filter_ic2[j];
+        let v1 = f.p[j] * filter_ic1[j] + f.q[j] * v3;
+        let v2 = filter_ic2[j] + f.r[j] * filter_ic1[j] + f.t[j] * v3;
+        filter_ic1[j] = v1 + v1 - filter_ic1[j];
+        filter_ic2[j] = f.m[j] * (v2 + v2 - filter_ic2[j]);
+        x = v2;
     }
     return x + f.offset;
 }
@@ -376,12 +379,10 @@ fn lowpass(f: Lowpass, x_in: real) -> real {
 // `ButterworthState::steady_state` of the constant input x0 − offset.
 fn lowpass_settle(f: Lowpass, x0: real) {
     let n = u32(f.sections);
-    var x = x0 - f.offset;
+    let x = x0 - f.offset;
     for (var j = 0u; j < n; j++) {
-        let y = (f.b0[j] + f.b1[j] + f.b2[j]) * x / (real(1.0) + f.a1[j] + f.a2[j]);
-        filter_s2[j] = f.b2[j] * x - f.a2[j] * y;
-        filter_s1[j] = f.b1[j] * x - f.a1[j] * y + filter_s2[j];
-        x = y;
+        filter_ic1[j] = real(0.0);
+        filter_ic2[j] = f.m[j] * x;
     }
 }
 
@@ -396,8 +397,8 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     let clock = clocks[i];
     let filtered = clock.lowpass.sections > real(0.5);
     let carry = carries[i];
-    filter_s1 = carry.s1;
-    filter_s2 = carry.s2;
+    filter_ic1 = carry.ic1;
+    filter_ic2 = carry.ic2;
     face = clock.face;
     face_cursor = u32(carry.face_cursor);
     let irregular = is_irregular(face);
@@ -478,7 +479,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         prev_contact = contact;
     }
 
-    carries[i] = Carry(prev_contact, decimated_sum, real(decimated_count), filter_s1, filter_s2, real(face_cursor));
+    carries[i] = Carry(prev_contact, decimated_sum, real(decimated_count), filter_ic1, filter_ic2, real(face_cursor));
     let excursion = model_store(i);
     blocks[out_block] = Block(sum, sum2, max_n, min_n, max_step, losses, events, uplift_max, uplift_min, support_max, excursion);
 }

@@ -306,6 +306,9 @@ pub struct DynamicRail {
     coupling: f64,
     /// `[element][mode][4]`: the mode's dof values (w1, θ1, w2, θ2) on each element.
     table: Vec<f64>,
+    /// `[element][dof][mode]`: the same values with each dof's modes contiguous, as the CPU's
+    /// vectorised modal sums read them ([`DynamicRail::element_dofs`]).
+    dof_table: Vec<f64>,
     /// `[bracket][mode]`: each mode's w at each bracket node (a copy of the table's entries, laid
     /// out so that the corrector reads it at unit stride).
     bracket_table: Vec<f64>,
@@ -337,6 +340,11 @@ impl DynamicRail {
                     .collect::<Vec<f64>>()
             })
             .collect();
+        let dof_table = modal
+            .table
+            .chunks_exact(4 * modes)
+            .flat_map(|block| (0..4).flat_map(move |a| block[a..].iter().step_by(4).copied()))
+            .collect();
         Ok(DynamicRail {
             spec: *spec,
             mesh,
@@ -344,6 +352,7 @@ impl DynamicRail {
             zetas: modal.zetas,
             coupling: modal.coupling,
             table: modal.table,
+            dof_table,
             bracket_table,
             sag,
             means: Default::default(),
@@ -405,6 +414,18 @@ impl DynamicRail {
     pub fn element_modes(&self, e: usize) -> &[f64] {
         let m4 = 4 * self.omegas.len();
         &self.table[e * m4..(e + 1) * m4]
+    }
+
+    /// Element e's four dofs' values for every mode, `[w1, θ1, w2, θ2]`, each `modes` long: the
+    /// block of [`DynamicRail::element_modes`] transposed, so that one dof's modes are contiguous.
+    #[inline]
+    pub fn element_dofs(&self, e: usize) -> [&[f64]; 4] {
+        let m = self.omegas.len();
+        let block = &self.dof_table[4 * m * e..4 * m * (e + 1)];
+        let (w1, rest) = block.split_at(m);
+        let (t1, rest) = rest.split_at(m);
+        let (w2, t2) = rest.split_at(m);
+        [w1, t1, w2, t2]
     }
 
     /// Element index and local coordinate ξ ∈ [0, 1] of position x \[m\]; x is clamped to the rail

@@ -20,8 +20,8 @@
 //! H_1(z) = K (1 + z⁻¹) / [(1 + K) + (K − 1) z⁻¹]                                     (odd N)
 //! ```
 //!
-//! each with unit gain at DC (z = 1), and the filter is their cascade, run sample by sample in
-//! the transposed direct form II. It is **single-pass (causal)**, as a measurement chain is, not
+//! each with unit gain at DC (z = 1), and the filter is their cascade, run sample by sample as
+//! state-variable sections ([`SectionState`], below). It is **single-pass (causal)**, as a measurement chain is, not
 //! zero-phase: the filtered force lags the force by the filter's group delay, at low frequency
 //! τ(0) = 1 / (Ω_c sin(π/2N)) with Ω_c = 2 f_s K the pre-warped cut-off in rad/s
 //! ([`Butterworth::dc_group_delay`]: 31 ms for N = 6 at 20 Hz). That moves no statistic of a
@@ -30,18 +30,30 @@
 //! The filter is run over the whole F_c history from [`ButterworthState::steady_state`] of its
 //! first sample, so a constant force passes unchanged from the first step on.
 //!
-//! Each section's numerator is formed from its rounded denominator so that its DC gain is 1
-//! exactly in the coefficients' own precision ([`ButterworthState`] in f32 too).
+//! ## The realisation, and precision
 //!
-//! ## Precision
+//! Each section runs as the trapezoidal (topology-preserving) state-variable filter: with
+//! g = K and k = b (the section's damping, 2 sin(…); for the first-order section its own form),
+//! two registers (ic1, ic2) per section and
 //!
-//! With f_c ≪ f_s the poles sit close to z = 1 and the registers' rounding is amplified by about
-//! 1/4K² per section (K = tan(π f_c/f_s); 4K² = 1.6e-4 for 20 Hz at Δt = 1e-4 s). In f64 that
-//! floor is ~1e-12 of the signal (tests/it/lowpass.rs measures 5e-12 for N = 10); in f32 it is ~1e-4
-//! (2.4e-4 measured for N = 6 holding a constant), and the coefficients' rounding moves the
-//! response's shape by about as much. So run the filter in f64 (five sections a step at most,
-//! cheap beside the step), or in f32 only on the deviation F_c − F_s, where the floor applies to
-//! the small vibration rather than to the static force.
+//! ```text
+//! v3 = x − ic2,   v1 = p ic1 + q v3,   v2 = ic2 + r ic1 + t v3,   y = v2
+//! ic1 ← 2 v1 − ic1,   ic2 ← m (2 v2 − ic2)
+//! second order:  p = 1/(1 + g(g + k)),  q = r = g p,  t = g q,   m = 1
+//! first order:   p = q = r = 0,  t = g/(1 + g),                   m = 1
+//! identity:      p = q = r = 0,  t = 1,  m = 0   (y = x bit for bit: the padding of lanes)
+//! ```
+//!
+//! which is the bilinear transform of the same analogue section, H_k(z) above, exactly in exact
+//! arithmetic. A constant input from the steady state (ic1 = 0, ic2 = x0) passes bit for bit in any
+//! precision. The transposed direct form II that came before it amplified its registers'
+//! rounding by about 1/4K² per section (4K² = 1.6e-4 for 20 Hz at Δt = 1e-4 s): ~1e-4 of the
+//! signal in f32, which on the GPU's f32 metro runs took σ 1.5e-3 away from the f64 CPU
+//! (`tests/it/gpu_models.rs`). The state-variable form's registers hold the output and its
+//! scaled derivative, whose rounding is amplified by about 1/K instead, and the coefficients'
+//! rounding moves the poles by O(ε K) rather than O(ε). `tests/it/lowpass.rs` measures both
+//! precisions' floors. In f32 the engines still filter the deviation F_c − F_s, so that the
+//! floor applies to the vibration rather than to the static force.
 
 use crate::real::{Lanes, Real, Scalar};
 use rustfft::num_complex::Complex64;
@@ -70,19 +82,15 @@ pub enum FilterError {
     },
 }
 
-/// The numerator shapes of the sections, (1 + z⁻¹)², 1 + z⁻¹ and 1, as ([w_0, w_1, w_2], 1/Σw).
-const SECOND_ORDER: ([f64; 3], f64) = ([1.0, 2.0, 1.0], 0.25);
-const FIRST_ORDER: ([f64; 3], f64) = ([1.0, 1.0, 0.0], 0.5);
-const PASS: ([f64; 3], f64) = ([1.0, 0.0, 0.0], 1.0);
-
-/// The numerator w · g of a section with denominator 1 + a1 z⁻¹ + a2 z⁻², g = (1 + a1 + a2)/Σw:
-/// its DC gain (b0 + b1 + b2)/(1 + a1 + a2) is 1 exactly in the coefficients' own precision (the
-/// w_i and 1/Σw are powers of two or 3 = 1 + 2, and for poles near z = 1 the sum 1 + a1 + a2 is
-/// exact by Sterbenz' lemma). Analytically g = K²/a0 (or K/(1 + K)); formed so, the numerator
-/// carries the rounding of 1 + a1 + a2 (relative ε/4K²) instead of the DC gain.
-fn unit_dc_numerator<T: Real>(shape: ([f64; 3], f64), a1: T, a2: T) -> [T; 3] {
-    let g = (T::ONE + a1 + a2) * T::of(shape.1);
-    shape.0.map(|w| T::of(w) * g)
+/// The numerator of a section with denominator 1 + a1 z⁻¹ + a2 z⁻² and numerator shape `w`
+/// ((1 + z⁻¹)² or 1 + z⁻¹, weights summing to `w_sum`): w · (1 + a1 + a2)/Σw, whose DC gain is 1
+/// exactly (the w_i and 1/Σw are powers of two or 3 = 1 + 2, and for poles near z = 1 the sum
+/// 1 + a1 + a2 is exact by Sterbenz' lemma). Analytically (1 + a1 + a2)/Σw = K²/a0 (or K/(1 + K));
+/// formed so, the transfer function [`Butterworth::response`] describes has unit DC gain to the
+/// last bit, as the running sections do.
+fn unit_dc_numerator(w: [f64; 3], w_sum: f64, a1: f64, a2: f64) -> [f64; 3] {
+    let g = (1.0 + a1 + a2) / w_sum;
+    w.map(|w| w * g)
 }
 
 /// One section y_n = b0 x_n + b1 x_{n−1} + b2 x_{n−2} − a1 y_{n−1} − a2 y_{n−2} (a first-order
@@ -111,17 +119,6 @@ impl Biquad {
         self.a2 == 0.0 && self.b2 == 0.0 && self.b1 != 0.0
     }
 
-    /// The numerator's shape (see [`unit_dc_numerator`]).
-    fn shape(&self) -> ([f64; 3], f64) {
-        if self.b1 == 0.0 {
-            PASS
-        } else if self.is_first_order() {
-            FIRST_ORDER
-        } else {
-            SECOND_ORDER
-        }
-    }
-
     /// H(z) at `z_inv` = z⁻¹.
     pub fn response(&self, z_inv: Complex64) -> Complex64 {
         let num = self.b0 + z_inv * (self.b1 + z_inv * self.b2);
@@ -146,6 +143,29 @@ pub struct Butterworth {
     cutoff_hz: f64,
     sample_hz: f64,
     sections: Vec<Biquad>,
+    /// The state-variable coefficients of each section ([`SectionState`]).
+    realised: Vec<Realised>,
+}
+
+/// A section's state-variable coefficients (p, q, r, t, m) of [`SectionState`], in f64.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Realised {
+    p: f64,
+    q: f64,
+    r: f64,
+    t: f64,
+    m: f64,
+}
+
+impl Realised {
+    /// y = x.
+    const IDENTITY: Realised = Realised {
+        p: 0.0,
+        q: 0.0,
+        r: 0.0,
+        t: 1.0,
+        m: 0.0,
+    };
 }
 
 impl Butterworth {
@@ -180,16 +200,26 @@ impl Butterworth {
         let k = (PI * cutoff_hz / sample_hz).tan();
         let k2 = k * k;
         let mut sections = Vec::with_capacity(order.div_ceil(2));
+        let mut realised = Vec::with_capacity(order.div_ceil(2));
         for j in 1..=order / 2 {
             let b = 2.0 * ((2 * j - 1) as f64 * PI / (2 * order) as f64).sin();
             let a0 = 1.0 + b * k + k2;
             let (a1, a2) = (2.0 * (k2 - 1.0) / a0, (1.0 - b * k + k2) / a0);
-            let [b0, b1, b2] = unit_dc_numerator(SECOND_ORDER, a1, a2);
+            let [b0, b1, b2] = unit_dc_numerator([1.0, 2.0, 1.0], 4.0, a1, a2);
             sections.push(Biquad { b0, b1, b2, a1, a2 });
+            let p = 1.0 / (1.0 + k * (k + b));
+            let q = k * p;
+            realised.push(Realised {
+                p,
+                q,
+                r: q,
+                t: k * q,
+                m: 1.0,
+            });
         }
         if order % 2 == 1 {
             let a1 = (k - 1.0) / (k + 1.0);
-            let [b0, b1, b2] = unit_dc_numerator(FIRST_ORDER, a1, 0.0);
+            let [b0, b1, b2] = unit_dc_numerator([1.0, 1.0, 0.0], 2.0, a1, 0.0);
             sections.push(Biquad {
                 b0,
                 b1,
@@ -197,12 +227,18 @@ impl Butterworth {
                 a1,
                 a2: 0.0,
             });
+            realised.push(Realised {
+                t: k / (1.0 + k),
+                m: 1.0,
+                ..Realised::IDENTITY
+            });
         }
         Ok(Butterworth {
             order,
             cutoff_hz,
             sample_hz,
             sections,
+            realised,
         })
     }
 
@@ -221,7 +257,7 @@ impl Butterworth {
         self.sample_hz
     }
 
-    /// The cascade, second-order sections first.
+    /// The cascade's transfer functions, second-order sections first.
     pub fn sections(&self) -> &[Biquad] {
         &self.sections
     }
@@ -249,9 +285,9 @@ impl Butterworth {
         ButterworthState::pack(self.sections.len(), |get| T::of(get(self)))
     }
 
-    /// The section `i` of the cascade, or the identity beyond it.
-    fn section(&self, i: usize) -> Biquad {
-        self.sections.get(i).copied().unwrap_or(Biquad::IDENTITY)
+    /// The section `i` of the cascade as it runs, or the identity beyond it.
+    fn realised(&self, i: usize) -> Realised {
+        self.realised.get(i).copied().unwrap_or(Realised::IDENTITY)
     }
 }
 
@@ -262,17 +298,20 @@ pub fn bilinear_butterworth_gain(order: usize, cutoff_hz: f64, sample_hz: f64, f
     1.0 / (1.0 + ratio.abs().powi(2 * order as i32)).sqrt()
 }
 
-/// One section's coefficients and its two delay registers, in `T`.
+/// One section as it runs: its state-variable coefficients and its two registers, in `T` (the
+/// module doc, "The realisation"): v3 = x − ic2, v1 = p ic1 + q v3, v2 = ic2 + r ic1 + t v3,
+/// y = v2, ic1 ← 2 v1 − ic1, ic2 ← m (2 v2 − ic2).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct SectionState<T> {
-    pub b0: T,
-    pub b1: T,
-    pub b2: T,
-    pub a1: T,
-    pub a2: T,
-    /// The transposed direct form II registers.
-    pub s1: T,
-    pub s2: T,
+    pub p: T,
+    pub q: T,
+    pub r: T,
+    pub t: T,
+    /// 1, or 0 for an identity section (whose registers stay 0).
+    pub m: T,
+    /// The registers: twice the section's first state (ic1) and its output's (ic2).
+    pub ic1: T,
+    pub ic2: T,
 }
 
 /// A running Butterworth cascade in `T` (a scalar, or lockstep [`Lanes`] of filters that may
@@ -288,23 +327,16 @@ pub struct ButterworthState<T> {
 impl<U: Real> ButterworthState<U> {
     /// Packs f64 filters into `U` with `len` sections in use, registers zero: `pick` receives a
     /// coefficient accessor and returns that coefficient of every filter packed (a scalar cast,
-    /// or lanes). The numerators are formed again from the rounded denominators, so that every
-    /// section keeps unit DC gain in `U` (in f64 this reproduces the design bit for bit).
+    /// or lanes).
     fn pack(len: usize, pick: impl Fn(&dyn Fn(&Butterworth) -> f64) -> U) -> Self {
-        let sections = std::array::from_fn(|i| {
-            let a1 = pick(&|f| f.section(i).a1);
-            let a2 = pick(&|f| f.section(i).a2);
-            let g = (U::ONE + a1 + a2) * pick(&|f| f.section(i).shape().1);
-            let weight = |j: usize| pick(&|f| f.section(i).shape().0[j]);
-            SectionState {
-                b0: weight(0) * g,
-                b1: weight(1) * g,
-                b2: weight(2) * g,
-                a1,
-                a2,
-                s1: U::ZERO,
-                s2: U::ZERO,
-            }
+        let sections = std::array::from_fn(|i| SectionState {
+            p: pick(&|f| f.realised(i).p),
+            q: pick(&|f| f.realised(i).q),
+            r: pick(&|f| f.realised(i).r),
+            t: pick(&|f| f.realised(i).t),
+            m: pick(&|f| f.realised(i).m),
+            ic1: U::ZERO,
+            ic2: U::ZERO,
         });
         ButterworthState { sections, len }
     }
@@ -326,24 +358,23 @@ impl<T: Real> ButterworthState<T> {
     pub fn process(&mut self, x: T) -> T {
         let mut x = x;
         for s in self.sections.iter_mut().take(self.len) {
-            let y = s.b0 * x + s.s1;
-            s.s1 = s.b1 * x - s.a1 * y + s.s2;
-            s.s2 = s.b2 * x - s.a2 * y;
-            x = y;
+            let v3 = x - s.ic2;
+            let v1 = s.p * s.ic1 + s.q * v3;
+            let v2 = s.ic2 + s.r * s.ic1 + s.t * v3;
+            s.ic1 = v1 + v1 - s.ic1;
+            s.ic2 = s.m * (v2 + v2 - s.ic2);
+            x = v2;
         }
         x
     }
 
-    /// Sets every section's registers to the steady state of the constant input `x0`: each
-    /// section's output is then its DC gain (b0 + b1 + b2)/(1 + a1 + a2) ≈ 1 times its input,
-    /// and a constant input passes unchanged from the first sample on.
+    /// Sets every section's registers to the steady state of the constant input `x0` (ic1 = 0,
+    /// ic2 = m x0): each section's output is then its input, and a constant input passes
+    /// unchanged, bit for bit, from the first sample on.
     pub fn steady_state(&mut self, x0: T) {
-        let mut x = x0;
         for s in self.sections.iter_mut().take(self.len) {
-            let y = (s.b0 + s.b1 + s.b2) * x / (T::ONE + s.a1 + s.a2);
-            s.s2 = s.b2 * x - s.a2 * y;
-            s.s1 = s.b1 * x - s.a1 * y + s.s2;
-            x = y;
+            s.ic1 = T::ZERO;
+            s.ic2 = s.m * x0;
         }
     }
 }

@@ -246,6 +246,64 @@ fn every_kernel_matches_the_cpu_in_f64_and_f32_with_contact_loss() {
     assert!(worst <= 1e-3, "f32: {worst:.2e} > 1e-3");
 }
 
+/// The metro case of issue 27's figure, long and with many modes: 12 spans, 60 modes, Δt 5e-5 s
+/// and the 20 Hz filter, the 3-mass metro collector at 110 N, 16 instances at 150–170 km/h
+/// (40 600–46 100 steps), and the same without the filter. f32 on the GPU keeps within 1e-3 of the CPU's f64 (σ relative to σ,
+/// max and min relative to F_m).
+#[test]
+fn a_long_many_mode_metro_run_keeps_f32_within_1e_3() {
+    let Some(gpu) = common::gpu_or_skip() else {
+        return;
+    };
+    let batch = |filtered: bool| -> Vec<BuiltModel> {
+        (0..16)
+            .map(|i| {
+                let mut a = metro_rail();
+                a.extend([
+                    "pantograph.model = \"chain\"".to_string(),
+                    "pantograph.masses = [10.31, 6.15, 15.30]".into(),
+                    "pantograph.stiffnesses = [53415.8, 6754.2, 40687.0]".into(),
+                    "pantograph.dampings = [29.6, 0.2, 1.14]".into(),
+                    "catenary.spans = 12".into(),
+                    "catenary.modes = 60".into(),
+                    "simulation.dt = 5.0e-5".into(),
+                    "simulation.skip_spans = 2".into(),
+                    "simulation.end_skip_spans = 2".into(),
+                    "pantograph.static_force = 110.0".into(),
+                    format!("simulation.speed_kmh = {}", 150.0 + 20.0 * i as f64 / 15.0),
+                ]);
+                if filtered {
+                    a.push("simulation.lowpass_hz = 20.0".into());
+                }
+                params(&a)
+            })
+            .collect()
+    };
+    for filtered in [false, true] {
+        let ps = batch(filtered);
+        let reference = cpu::run_linear(&ps, Precision::F64, &|_| {});
+        assert!(reference[0].stats.samples > 20_000);
+        let got = gpu
+            .run_linear(&ps, Precision::F32, &|_| {})
+            .expect("f32 gpu run");
+        let (mut sigma, mut extremes) = (0.0f64, 0.0f64);
+        for (g, r) in got.iter().zip(&reference) {
+            let (g, r) = (&g.stats, &r.stats);
+            sigma = sigma.max((g.std_n - r.std_n).abs() / r.std_n);
+            extremes = extremes
+                .max((g.max_n - r.max_n).abs() / r.mean_n)
+                .max((g.min_n - r.min_n).abs() / r.mean_n);
+        }
+        eprintln!(
+            "filtered {filtered}: f32 GPU against f64 CPU: σ {sigma:.2e} of σ, max/min {extremes:.2e} of F_m"
+        );
+        assert!(
+            sigma <= 1e-3 && extremes <= 1e-3,
+            "filtered {filtered}: σ {sigma:.2e}, extremes {extremes:.2e}"
+        );
+    }
+}
+
 /// `gpu` with its storage bindings forced down to `bytes` splits `ps` into more batches than
 /// without, and gives the same results bit for bit.
 fn check_forced_split(gpu: pantosweep::engine::gpu::GpuEngine, ps: &[BuiltModel], bytes: u64) {

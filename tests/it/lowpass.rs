@@ -87,11 +87,10 @@ fn filtered_sines_have_the_closed_form_amplitude() {
 }
 
 /// Unit DC gain (to a few ulps: the numerators are formed for it); from the steady state of a
-/// constant its value passes unchanged from the first sample, to the rounding floor of the
-/// registers (ε amplified by about 1/4K² per section near z = 1); from rest a step settles on it.
+/// constant its value passes unchanged, bit for bit, from the first sample (the state-variable
+/// sections: v3 = 0, v2 = ic2); from rest a step settles on it.
 #[test]
 fn dc_gain_is_one_and_the_steady_state_is_exact() {
-    let k = (PI * 20.0 / FS).tan();
     for order in 1..=MAX_ORDER {
         let filter = Butterworth::new(order, 20.0, FS).unwrap();
         let dc = filter.response(0.0).norm();
@@ -99,17 +98,19 @@ fn dc_gain_is_one_and_the_steady_state_is_exact() {
             (dc - 1.0).abs() <= 8.0 * f64::EPSILON,
             "N = {order}: DC gain {dc}"
         );
-        let floor = filter.sections().len() as f64 * f64::EPSILON / (k * k);
         let x0 = 59.2;
         let mut state = filter.state::<f64>();
         state.steady_state(x0);
         let mut worst = 0.0_f64;
         for n in 0..5000 {
             let y = state.process(x0);
-            assert!(rel(y, x0) <= floor, "N = {order}, sample {n}: {y}");
+            assert!(y == x0, "N = {order}, sample {n}: {y}");
             worst = worst.max(rel(y, x0));
         }
-        println!("N = {order:2}: DC gain − 1 = {:.1e}, steady state held to {worst:.1e} (floor {floor:.1e})", dc - 1.0);
+        println!(
+            "N = {order:2}: DC gain − 1 = {:.1e}, steady state held to {worst:.1e}",
+            dc - 1.0
+        );
         let mut state = filter.state::<f64>();
         let mut y = 0.0;
         for _ in 0..20_000 {
@@ -189,8 +190,10 @@ fn lanes_of_mixed_filters_equal_each_filter() {
 }
 
 /// In f32 (on the deviation F_c − F_s, as the module doc says) the 20 Hz filter at Δt = 1e-4 s
-/// follows f64 within its rounding floor, about ε_f32 / K² per section of the signal's amplitude,
-/// and a constant, from its steady state or from rest, stays within that floor of its value.
+/// follows f64 within its rounding floor, about ε_f32 / K per section of the signal's amplitude
+/// (the state-variable sections; the transposed direct form II before them had ε_f32 / K², 160×
+/// more here), a constant from its steady state passes bit for bit, and one from rest settles
+/// within that floor of its value.
 #[test]
 fn f32_stays_within_its_rounding_floor() {
     let filter = Butterworth::new(DEFAULT_ORDER, 20.0, FS).unwrap();
@@ -203,12 +206,12 @@ fn f32_stays_within_its_rounding_floor() {
         amplitude = amplitude.max(d(n).abs());
     }
     let k = (PI * 20.0 / FS).tan();
-    let bound = amplitude * filter.sections().len() as f64 * f32::EPSILON as f64 / (k * k);
+    let bound = amplitude * filter.sections().len() as f64 * f32::EPSILON as f64 / k;
     println!("f32 vs f64: worst {worst:.2e} N on ±{amplitude:.2} N (bound {bound:.2e} N)");
     assert!(worst <= bound, "f32 off by {worst} N");
 
     // A constant, from its steady state or from rest, within the registers' rounding floor.
-    let floor = filter.sections().len() as f32 * f32::EPSILON / (k * k) as f32;
+    let floor = filter.sections().len() as f32 * f32::EPSILON / k as f32;
     let x0 = 2.5_f32;
     let mut s = filter.state::<f32>();
     s.steady_state(x0);
@@ -223,7 +226,7 @@ fn f32_stays_within_its_rounding_floor() {
     }
     let settled = (y - x0).abs() / x0;
     println!("f32 constant held to {held:.1e}, step settled to {settled:.1e} (floor {floor:.1e})");
-    assert!(held <= floor && settled <= floor, "{held} {settled}");
+    assert!(held == 0.0 && settled <= floor, "{held} {settled}");
 }
 
 /// Bad orders, cut-offs and sample rates are rejected, naming the key.

@@ -7,6 +7,7 @@ use common::{metro, metro_chain};
 use pantosweep::integrate::coupled::*;
 use pantosweep::model::chain::ChainSpec;
 use pantosweep::model::rail_dynamic::*;
+use pantosweep::real::SimdLevel;
 use std::f64::consts::PI;
 use std::sync::Arc;
 
@@ -335,4 +336,76 @@ fn each_step_reports_the_rails_displacement_at_the_contact_and_at_the_nearest_br
         (nearest_max - all_max).abs() <= 1e-15,
         "{nearest_max} m: a bracket away from the collector rose higher, {all_max} m"
     );
+}
+
+#[test]
+fn the_modal_loops_give_bitwise_the_same_run_at_every_simd_level() {
+    // The one-load predictor and corrector run over the modes in vector chunks of 8
+    // (`ModalNewmark`); 37 modes leave a tail of 5. The whole coupled run (forces, uplifts and
+    // the final state) is bitwise the same at every level, and the corrector's modal state
+    // under a moving force is bitwise that of the update written mode by mode.
+    let spec = metro(6, 8, 37);
+    let rail = Arc::new(DynamicRail::new(&spec).unwrap());
+    let dt = 1e-4;
+    let chain = metro_chain();
+    let window = (spec.span, rail.length() - spec.span);
+    let z0 = head_static_height(&rail, chain.static_force, KC, window).unwrap();
+    let modal = ModalNewmark::new(Arc::clone(&rail), dt).unwrap();
+    let (speed, x0) = (90.0 / 3.6, spec.span);
+    let steps = ((3.0 * spec.span / speed) / dt) as usize;
+    let run = |level: SimdLevel| {
+        let at = Arc::new(modal.clone().at_level(level));
+        let c = CoupledCoefficients::with_modal(&chain, BaseExcitation::Head, at, KC, z0).unwrap();
+        let (mut s, _) = c.initial(x0, 0.0, 0.0);
+        let mut bits = Vec::new();
+        for k in 1..=steps {
+            let t = k as f64 * dt;
+            let zeta = 3.0 * (2.0 * PI * 5.0 * t).sin();
+            let o = c.step(&mut s, x0 + speed * t, zeta, 0.0);
+            bits.extend([o.contact_force, o.rail_uplift, o.support_uplift].map(f64::to_bits));
+        }
+        let state = [&s.u, &s.v, &s.a, &s.rail.q, &s.rail.qd, &s.rail.qdd];
+        bits.extend(state.iter().flat_map(|v| v.iter().map(|x| x.to_bits())));
+        bits
+    };
+    let levels = [SimdLevel::Portable, SimdLevel::Avx2, SimdLevel::Avx512];
+    let portable = run(SimdLevel::Portable);
+    for level in &levels[1..] {
+        assert!(
+            run(*level) == portable,
+            "{level:?} differs from the portable run"
+        );
+    }
+
+    // The corrector alone under a moving force, against Newmark's update mode by mode.
+    let (ca, cb, cc) = modal.coefficients();
+    let (a0, a1) = (4.0 / (dt * dt), 4.0 / dt);
+    for level in levels {
+        let at = modal.clone().at_level(level);
+        let mut s = ModalState::rest(rail.modes());
+        let mut r = ModalState::rest(rail.modes());
+        for k in 1..=2000 {
+            let (x, force) = (
+                x0 + speed * k as f64 * dt,
+                100.0 + 30.0 * (k as f64 * 0.01).sin(),
+            );
+            at.step_force(&mut s, x, force);
+            let (e, xi) = rail.shape_at(x);
+            let n = rail.shape_functions(xi);
+            for (j, b) in rail.element_modes(e).chunks_exact(4).enumerate() {
+                let p = n[0] * b[0] + n[1] * b[1] + n[2] * b[2] + n[3] * b[3];
+                let (q, qd, qdd) = (r.q[j], r.qd[j], r.qdd[j]);
+                let dq = ca[j] * q + cb[j] * qd + cc[j] * (qdd + p * force);
+                let a_new = a0 * dq - a1 * qd - qdd;
+                r.qd[j] += dt / 2.0 * (qdd + a_new);
+                r.q[j] += dq;
+                r.qdd[j] = a_new;
+            }
+        }
+        assert!(
+            s == r,
+            "{level:?}: the corrector differs from the update mode by mode"
+        );
+        assert!(s.q.iter().any(|q| q.abs() > 0.0));
+    }
 }

@@ -47,84 +47,9 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 /// vector paths use [`SimdLevel::group_width`].
 pub const LANES: usize = 8;
 
-/// The instruction set the lane groups of [`run_linear`] are compiled for, chosen at run time.
-///
-/// The step is the same generic function on every level, and every level gives bitwise the
-/// same results (IEEE-754 add, sub, mul, div, compare, select and the fused multiply-add of
-/// [`Real::mul_add`](crate::real::Real::mul_add) are exactly rounded on each; nothing is reassociated), so the choice only
-/// changes the speed. `PANTOSWEEP_CPU_SIMD=portable|
-/// avx2|avx512` lowers the level (for tests and comparisons); it never raises it beyond what the
-/// processor has.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
-pub enum SimdLevel {
-    /// [`Lanes`] of [`LANES`] elements; the compiler vectorises what it can (SSE2 on x86-64).
-    Portable,
-    /// x86-64 AVX2 with FMA: two 256-bit vectors per group (8 f64 or 16 f32 instances).
-    Avx2,
-    /// x86-64 AVX-512F: two 512-bit vectors per group (16 f64 or 32 f32 instances).
-    Avx512,
-}
+pub use crate::real::SimdLevel;
 
 impl SimdLevel {
-    /// The best level this processor has, lowered by `PANTOSWEEP_CPU_SIMD`.
-    ///
-    /// In the library's own unit-test build it is always [`SimdLevel::Portable`]: that build
-    /// compiles no x86 entry point (the lane groups of `x86::entry`), so that it
-    /// compiles in a fraction of the time; the levels are checked against each other in
-    /// `tests/it/engine_cpu.rs`, on the library as users build it.
-    pub fn detect() -> Self {
-        #[cfg(all(target_arch = "x86_64", not(test)))]
-        let best = if std::arch::is_x86_feature_detected!("avx512f") {
-            SimdLevel::Avx512
-        } else if std::arch::is_x86_feature_detected!("avx2")
-            && std::arch::is_x86_feature_detected!("fma")
-        {
-            SimdLevel::Avx2
-        } else {
-            SimdLevel::Portable
-        };
-        #[cfg(not(all(target_arch = "x86_64", not(test))))]
-        let best = SimdLevel::Portable;
-        best.min(Self::asked().ok().flatten().unwrap_or(SimdLevel::Avx512))
-    }
-
-    /// The level `PANTOSWEEP_CPU_SIMD` asks for: `None` when unset; an error naming the variable
-    /// and the known values for any other value (the command line checks it before it runs).
-    pub fn asked() -> Result<Option<Self>, String> {
-        let Some(value) = std::env::var_os("PANTOSWEEP_CPU_SIMD") else {
-            return Ok(None);
-        };
-        let value = value.to_string_lossy();
-        [SimdLevel::Portable, SimdLevel::Avx2, SimdLevel::Avx512]
-            .into_iter()
-            .find(|l| l.name() == value)
-            .map(Some)
-            .ok_or_else(|| {
-                format!(
-                    "PANTOSWEEP_CPU_SIMD = {value:?}: known levels are portable, avx2, avx512 \
-                     (it lowers the CPU engine's SIMD level; unset it for the best one)"
-                )
-            })
-    }
-
-    /// Every level this processor can run, lowest first.
-    pub fn available() -> Vec<Self> {
-        let best = Self::detect();
-        [SimdLevel::Portable, SimdLevel::Avx2, SimdLevel::Avx512]
-            .into_iter()
-            .filter(|l| *l <= best)
-            .collect()
-    }
-
-    /// `portable`, `avx2` or `avx512`.
-    pub fn name(self) -> &'static str {
-        match self {
-            SimdLevel::Portable => "portable",
-            SimdLevel::Avx2 => "avx2",
-            SimdLevel::Avx512 => "avx512",
-        }
-    }
-
     /// Instances per lockstep group at this level.
     ///
     /// Two vectors per group, not one: the step is a long chain of dependent operations (the
@@ -236,18 +161,27 @@ pub fn run_linear_at(
     super::run_by_kind(params, progress, |kind, part, progress| match kind {
         StepperKind::TwoMass => run_lanes_at(&LinearModel, level, part, precision, progress),
         StepperKind::Chain => run_lanes_at(&ChainModel, level, part, precision, progress),
-        StepperKind::Coupled => run_coupled(part, progress),
+        StepperKind::Coupled => run_coupled(level, part, progress),
     })
 }
 
 /// Runs every instance of `params` on the dynamic rail (`catenary.model = "dynamic"`), one
-/// instance per rayon task, in f64; results in the order of `params`.
-pub fn run_coupled(params: &[BuiltModel], progress: &(dyn Fn(usize) + Sync)) -> Vec<RunResult> {
+/// instance per rayon task, in f64, its modal loops vectorised over the modes at `level`
+/// ([`crate::integrate::coupled::ModalNewmark`]); results in the order of `params`, the same
+/// at every level.
+pub fn run_coupled(
+    level: SimdLevel,
+    params: &[BuiltModel],
+    progress: &(dyn Fn(usize) + Sync),
+) -> Vec<RunResult> {
     let done = AtomicUsize::new(0);
     params
         .par_iter()
         .map(|p| {
-            let (r, _) = run_single(p, false);
+            let r = match CoupledStepper::of(p) {
+                Ok(c) => run_scalar(&mut c.at_level(level), p, None),
+                Err(_) => RunResult::diverged_at_start(p),
+            };
             progress(done.fetch_add(1, Ordering::Relaxed) + 1);
             r
         })

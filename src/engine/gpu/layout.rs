@@ -18,11 +18,11 @@ use crate::stats::Block;
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 #[repr(C)]
 pub struct Lowpass<T> {
-    pub b0: [T; MAX_SECTIONS],
-    pub b1: [T; MAX_SECTIONS],
-    pub b2: [T; MAX_SECTIONS],
-    pub a1: [T; MAX_SECTIONS],
-    pub a2: [T; MAX_SECTIONS],
+    pub p: [T; MAX_SECTIONS],
+    pub q: [T; MAX_SECTIONS],
+    pub r: [T; MAX_SECTIONS],
+    pub t: [T; MAX_SECTIONS],
+    pub m: [T; MAX_SECTIONS],
     /// Sections in use, 0 when the force is not filtered.
     pub sections: T,
     /// Subtracted from F_c before filtering and added after, N: F_s in f32 (whose rounding is
@@ -107,9 +107,9 @@ pub struct Carry<T> {
     pub decimated_sum: T,
     /// Counted steps in the unfinished spectrum sample.
     pub decimated_count: T,
-    /// The low-pass registers.
-    pub s1: [T; MAX_SECTIONS],
-    pub s2: [T; MAX_SECTIONS],
+    /// The low-pass registers ([`SectionState`]'s ic1 and ic2).
+    pub ic1: [T; MAX_SECTIONS],
+    pub ic2: [T; MAX_SECTIONS],
     /// The measured profile's segment last used ([`crate::model::irregularity::FaceCursor`]).
     pub face_cursor: T,
 }
@@ -127,13 +127,12 @@ unsafe impl<T: bytemuck::Pod> bytemuck::Pod for Carry<T> {}
 impl Clock<f64> {
     /// The clock of `p`, whose own window is `window` ([`Timing::of`]), run in `precision`: its
     /// phase rates, its statistics window, its contact face `face` and, when `window` filters,
-    /// its Butterworth cascade with each section's numerator formed again in `precision` (unit
-    /// DC gain in the kernel's own rounding, as
-    /// [`ButterworthState`](crate::stats::lowpass::ButterworthState) does).
+    /// its Butterworth cascade's state-variable coefficients in `precision`, as
+    /// [`ButterworthState`](crate::stats::lowpass::ButterworthState) holds them.
     pub fn new(p: &Params, window: Timing, precision: Precision, face: Face<f64>) -> Self {
         let rates = PhaseRates::of(p);
         let mut lowpass = Lowpass {
-            b0: [1.0; MAX_SECTIONS],
+            t: [1.0; MAX_SECTIONS],
             ..Lowpass::default()
         };
         if window.lowpass_order > 0 {
@@ -150,22 +149,22 @@ impl Clock<f64> {
                     .sections
                     .iter()
                     .map(|s| SectionState {
-                        b0: s.b0 as f64,
-                        b1: s.b1 as f64,
-                        b2: s.b2 as f64,
-                        a1: s.a1 as f64,
-                        a2: s.a2 as f64,
-                        s1: 0.0,
-                        s2: 0.0,
+                        p: s.p as f64,
+                        q: s.q as f64,
+                        r: s.r as f64,
+                        t: s.t as f64,
+                        m: s.m as f64,
+                        ic1: 0.0,
+                        ic2: 0.0,
                     })
                     .collect(),
             };
             for (j, s) in sections.iter().enumerate() {
-                lowpass.b0[j] = s.b0;
-                lowpass.b1[j] = s.b1;
-                lowpass.b2[j] = s.b2;
-                lowpass.a1[j] = s.a1;
-                lowpass.a2[j] = s.a2;
+                lowpass.p[j] = s.p;
+                lowpass.q[j] = s.q;
+                lowpass.r[j] = s.r;
+                lowpass.t[j] = s.t;
+                lowpass.m[j] = s.m;
             }
             lowpass.sections = design.sections().len() as f64;
             lowpass.offset = match precision {
@@ -272,6 +271,7 @@ mod tests {
         let p = Params::default();
         let c = Clock::new(&p, Timing::of(&p), Precision::F64, Face::IDEAL);
         assert_eq!(c.lowpass.sections, 0.0);
-        assert_eq!(c.lowpass.b0, [1.0; MAX_SECTIONS]);
+        assert_eq!(c.lowpass.t, [1.0; MAX_SECTIONS]);
+        assert_eq!(c.lowpass.m, [0.0; MAX_SECTIONS]);
     }
 }

@@ -2,7 +2,10 @@
 
 use super::CoupledError;
 use crate::model::rail_dynamic::{BracketRef, DynamicRail};
+use crate::real::SimdLevel;
 use std::sync::Arc;
+
+mod sums;
 
 /// The rail's modal coordinates q_j [√kg·m], q̇_j, q̈_j, one entry per retained mode.
 #[derive(Debug, Clone, PartialEq)]
@@ -34,9 +37,14 @@ impl ModalState {
 /// `Δq_j = (A_j − 1) q_j,n + B_j q̇_j,n + C_j (q̈_j,n + φ_j F)` and `A_j − 1 = −ω_j² C_j`
 /// formed in f64: A_j itself is 1 − O(ω²Δt²), whose rounding in f32 would take the low modes'
 /// stiffness with it (the GPU's f32 kernel evaluates the same form).
+///
+/// The step of one load ([`Self::predict`], [`Self::correct`]) runs over the modes in vector
+/// chunks at the processor's [`SimdLevel`] (`sums`: bitwise the same result at every level).
 #[derive(Debug, Clone)]
 pub struct ModalNewmark {
     rail: Arc<DynamicRail>,
+    /// The instructions of the one-load loops.
+    level: SimdLevel,
     dt: f64,
     a0: f64,
     a1: f64,
@@ -105,6 +113,7 @@ impl ModalNewmark {
         }
         Ok(ModalNewmark {
             rail,
+            level: SimdLevel::detect(),
             dt,
             a0,
             a1,
@@ -115,9 +124,29 @@ impl ModalNewmark {
         })
     }
 
+    /// These coefficients with the one-load loops at `level` (the default is
+    /// [`SimdLevel::detect`]); a level the processor lacks runs the best one below it.
+    pub fn at_level(mut self, level: SimdLevel) -> Self {
+        self.level = level;
+        self
+    }
+
     /// The rail.
     pub fn rail(&self) -> &Arc<DynamicRail> {
         &self.rail
+    }
+
+    /// What the one-load loops read: the coefficients and element `e`'s mode values at the
+    /// shape functions `n`.
+    #[inline]
+    fn load(&self, e: usize, n: &[f64; 4]) -> sums::Load<'_> {
+        sums::Load {
+            coef_a: &self.coef_a,
+            coef_b: &self.coef_b,
+            coef_c: &self.coef_c,
+            dofs: self.rail.element_dofs(e),
+            n: *n,
+        }
     }
 
     /// The time step, s.
@@ -141,22 +170,15 @@ impl ModalNewmark {
         n: &[f64; 4],
         bracket: BracketRef,
     ) -> Prediction {
-        let block = self.rail.element_modes(e);
         let at_bracket = self.rail.bracket_modes(bracket);
-        let mut out = Prediction::default();
-        let coefs = self.coef_a.iter().zip(&self.coef_b).zip(&self.coef_c);
-        let states = s.q.iter().zip(&s.qd).zip(&s.qdd);
-        for (((((ca, cb), cc), ((q, qd), qdd)), b), pb) in
-            coefs.zip(states).zip(block.chunks_exact(4)).zip(at_bracket)
-        {
-            let p = n[0] * b[0] + n[1] * b[1] + n[2] * b[2] + n[3] * b[3];
-            let y = q + (ca * q + cb * qd + cc * qdd);
-            out.phi_y += p * y;
-            out.compliance += p * p * cc;
-            out.bracket_y += pb * y;
-            out.bracket_coupling += pb * p * cc;
-        }
-        out
+        sums::predict(
+            self.level,
+            &self.load(e, n),
+            &s.q,
+            &s.qd,
+            &s.qdd,
+            at_bracket,
+        )
     }
 
     /// The predictor of a step loaded at K points `at` ([`Predictions`]): what [`Self::predict`]
@@ -228,17 +250,9 @@ impl ModalNewmark {
     /// shape functions `n`.
     #[inline]
     pub(crate) fn correct(&self, s: &mut ModalState, e: usize, n: &[f64; 4], force: f64) {
-        let block = self.rail.element_modes(e);
-        let coefs = self.coef_a.iter().zip(&self.coef_b).zip(&self.coef_c);
-        let states = s.q.iter_mut().zip(s.qd.iter_mut()).zip(s.qdd.iter_mut());
-        for ((((ca, cb), cc), ((q, qd), qdd)), b) in coefs.zip(states).zip(block.chunks_exact(4)) {
-            let p = n[0] * b[0] + n[1] * b[1] + n[2] * b[2] + n[3] * b[3];
-            let dq = ca * *q + cb * *qd + cc * (*qdd + p * force);
-            let a_new = self.a0 * dq - self.a1 * *qd - *qdd;
-            *qd += self.half_dt * (*qdd + a_new);
-            *q += dq;
-            *qdd = a_new;
-        }
+        let steps = (self.a0, self.a1, self.half_dt);
+        let state = (&mut s.q[..], &mut s.qd[..], &mut s.qdd[..]);
+        sums::correct(self.level, &self.load(e, n), steps, force, state);
     }
 
     /// One step of the rail alone under a prescribed force `force` \[N\] at `x` \[m\] at t_{n+1}: the

@@ -170,6 +170,13 @@ impl CoupledStepper {
         })
     }
 
+    /// This stepper with its rail's modal loops at `level` ([`super::ModalNewmark::at_level`]);
+    /// the results are bitwise the same at every level.
+    pub fn at_level(mut self, level: crate::real::SimdLevel) -> Self {
+        self.c.modal = Arc::new((*self.c.modal).clone().at_level(level));
+        self
+    }
+
     /// How many collectors run: 1, or a train's.
     pub fn collectors(&self) -> usize {
         1 + self.train.as_ref().map_or(0, |t| t.offsets.len())
