@@ -6,13 +6,17 @@
 # stiffness rail over the same line and the default collector's 2-DOF.
 #
 #   bash benches/dynamic-rail.sh [N]                       # builds --release first
+#   PANTOSWEEP_BIN=target/release/pantosweep bash benches/dynamic-rail.sh [N]   # that binary, no build
 #   BASELINE=/path/to/pantosweep bash benches/dynamic-rail.sh
 #       # also runs each dynamic-rail case on that (older) binary right after this one's, in the
 #       # same run, and prints the ratio
 set -euo pipefail
 cd "$(dirname "$0")/.."
-cargo build --release --quiet
-bin=target/release/pantosweep
+bin=${PANTOSWEEP_BIN:-}
+if [ -z "$bin" ]; then
+  cargo build --release --quiet
+  bin=target/release/pantosweep
+fi
 source benches/metro-case.sh
 n=${1:-1024}
 rate() { sed -n 's/^instance-steps\/s *//p'; }

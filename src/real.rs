@@ -491,10 +491,9 @@ pub fn tanh_precise<T: Real>(x: T) -> T {
 ///
 /// The step is the same generic function on every level, and every level gives bitwise the
 /// same results (IEEE-754 add, sub, mul, div, compare, select and the fused multiply-add of
-/// [`Real::mul_add`](crate::real::Real::mul_add) are exactly rounded on each; nothing is reassociated), so the choice only
-/// changes the speed. `PANTOSWEEP_CPU_SIMD=portable|
-/// avx2|avx512` lowers the level (for tests and comparisons); it never raises it beyond what the
-/// processor has.
+/// [`Real::mul_add`] are exactly rounded on each; nothing is reassociated), so the choice only
+/// changes the speed. `PANTOSWEEP_CPU_SIMD=portable|avx2|avx512` lowers the level (for tests
+/// and comparisons); it never raises it beyond what the processor has.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
 pub enum SimdLevel {
     /// [`Lanes`] of [`crate::engine::cpu::LANES`] elements; the compiler vectorises what it can (SSE2 on x86-64).

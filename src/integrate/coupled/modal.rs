@@ -38,7 +38,7 @@ impl ModalState {
 /// formed in f64: A_j itself is 1 − O(ω²Δt²), whose rounding in f32 would take the low modes'
 /// stiffness with it (the GPU's f32 kernel evaluates the same form).
 ///
-/// The step of one load ([`Self::predict`], [`Self::correct`]) runs over the modes in vector
+/// The step of one load (its `predict` and `correct`) runs over the modes in vector
 /// chunks at the processor's [`SimdLevel`] (`sums`: bitwise the same result at every level).
 #[derive(Debug, Clone)]
 pub struct ModalNewmark {

@@ -5,8 +5,9 @@
 //! the last whole chunk add into the first positions), reduced at the end in a fixed pairwise
 //! order ([`reduce`]). The arithmetic is fixed by the source: IEEE add, sub and mul only, nothing
 //! fused and nothing reassociated by the compiler. So every [`SimdLevel`] gives bitwise the same
-//! result, and the level only chooses the instructions that carry it: one AVX-512F register or two AVX
-//! registers per chunk on x86-64 (`x86`), the portable lanes otherwise. Against a sum in mode order the results
+//! result, and the level only chooses the instructions that carry it: one AVX-512F register per chunk on
+//! x86-64 (`x86`), the portable lanes (which the compiler vectorises for the baseline)
+//! otherwise. Against a sum in mode order the results
 //! differ by rounding only: `tests/it/rail_coupled.rs` checks the step's uplift from these sums
 //! against the rail's position summed in mode order (within 1e-15 m), the corrector against
 //! Newmark's update written mode by mode (bitwise) and whole runs across the levels (bitwise).
@@ -214,20 +215,16 @@ trait Kernel {
     fn run<V: Chunk>(self) -> Self::Output;
 }
 
-/// Runs `k` at `level` (the best level below it that the processor has): AVX-512F's or AVX's
-/// registers (`x86`), else the portable [`Lanes`].
+/// Runs `k` at `level`: on AVX-512F registers (`x86`) at [`SimdLevel::Avx512`] where the
+/// processor has them, else on the portable [`Lanes`]. The AVX2 level runs the portable lanes
+/// too: two AVX registers per chunk measured 0.42× the portable lanes on the project's 2-core
+/// AMD EPYC (docs/performance.md, "The dynamic rail's modal loops").
 #[inline(always)]
 fn at_level<K: Kernel>(level: SimdLevel, k: K) -> K::Output {
     #[cfg(target_arch = "x86_64")]
-    {
-        if level >= SimdLevel::Avx512 && std::arch::is_x86_feature_detected!("avx512f") {
-            // SAFETY: AVX-512F was detected.
-            return unsafe { x86::avx512(k) };
-        }
-        if level >= SimdLevel::Avx2 && std::arch::is_x86_feature_detected!("avx") {
-            // SAFETY: AVX was detected.
-            return unsafe { x86::avx(k) };
-        }
+    if level >= SimdLevel::Avx512 && std::arch::is_x86_feature_detected!("avx512f") {
+        // SAFETY: AVX-512F was detected.
+        return unsafe { x86::avx512(k) };
     }
     let _ = level;
     k.run::<Lanes<f64, WIDTH>>()
@@ -244,11 +241,8 @@ mod x86 {
     /// One `__m512d`; built only inside [`avx512`].
     #[derive(Clone, Copy)]
     pub(super) struct Z8(__m512d);
-    /// Two `__m256d`; built only inside [`avx`].
-    #[derive(Clone, Copy)]
-    pub(super) struct Y8(__m256d, __m256d);
 
-    /// The arithmetic of a register type, each operation `$op` applied to each register.
+    /// The arithmetic of a register type: each operation one intrinsic on each register.
     macro_rules! ops {
         ($t:ident, $add:ident, $sub:ident, $mul:ident, $($i:tt),+) => {
             impl Add for $t {
@@ -284,7 +278,6 @@ mod x86 {
         };
     }
     ops!(Z8, _mm512_add_pd, _mm512_sub_pd, _mm512_mul_pd, 0);
-    ops!(Y8, _mm256_add_pd, _mm256_sub_pd, _mm256_mul_pd, 0, 1);
 
     impl Chunk for Z8 {
         #[inline(always)]
@@ -304,39 +297,10 @@ mod x86 {
         }
     }
 
-    impl Chunk for Y8 {
-        #[inline(always)]
-        fn splat(x: f64) -> Self {
-            // SAFETY: as for `add`.
-            unsafe { Y8(_mm256_set1_pd(x), _mm256_set1_pd(x)) }
-        }
-        #[inline(always)]
-        fn load(v: &[f64; WIDTH]) -> Self {
-            let p = v.as_ptr();
-            // SAFETY: `v` holds 8 f64; as for `add`.
-            unsafe { Y8(_mm256_loadu_pd(p), _mm256_loadu_pd(p.add(4))) }
-        }
-        #[inline(always)]
-        fn store(self, v: &mut [f64; WIDTH]) {
-            let p = v.as_mut_ptr();
-            // SAFETY: `v` holds 8 f64; as for `add`.
-            unsafe {
-                _mm256_storeu_pd(p, self.0);
-                _mm256_storeu_pd(p.add(4), self.1);
-            }
-        }
-    }
-
     /// `k` on [`Z8`]. Safety: the processor has AVX-512F.
     #[target_feature(enable = "avx512f")]
     pub(super) unsafe fn avx512<K: Kernel>(k: K) -> K::Output {
         k.run::<Z8>()
-    }
-
-    /// `k` on [`Y8`]. Safety: the processor has AVX.
-    #[target_feature(enable = "avx")]
-    pub(super) unsafe fn avx<K: Kernel>(k: K) -> K::Output {
-        k.run::<Y8>()
     }
 }
 
