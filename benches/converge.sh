@@ -9,11 +9,7 @@
 #   PANTOSWEEP_BIN=target/debug/pantosweep bash benches/converge.sh   # an existing build
 set -euo pipefail
 cd "$(dirname "$0")/.."
-bin=${PANTOSWEEP_BIN:-}
-if [ -z "$bin" ]; then
-  cargo build --release --quiet
-  bin=target/release/pantosweep
-fi
+source benches/binary.sh
 source benches/metro-case.sh
 # The sweep's own mode count (the default) in place of the bench scripts' 100.
 case_args=()

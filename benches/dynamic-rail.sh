@@ -12,11 +12,7 @@
 #       # same run, and prints the ratio
 set -euo pipefail
 cd "$(dirname "$0")/.."
-bin=${PANTOSWEEP_BIN:-}
-if [ -z "$bin" ]; then
-  cargo build --release --quiet
-  bin=target/release/pantosweep
-fi
+source benches/binary.sh
 source benches/metro-case.sh
 n=${1:-1024}
 rate() { sed -n 's/^instance-steps\/s *//p'; }

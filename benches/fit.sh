@@ -7,11 +7,7 @@
 #   PANTOSWEEP_BIN=target/debug/pantosweep bash benches/fit.sh   # an existing build
 set -euo pipefail
 cd "$(dirname "$0")/.."
-bin=${PANTOSWEEP_BIN:-}
-if [ -z "$bin" ]; then
-  cargo build --release --quiet
-  bin=target/release/pantosweep
-fi
+source benches/binary.sh
 out=$(mktemp -d)
 trap 'rm -rf "$out"' EXIT
 for fit in sweeps/fit-paper-table1.toml sweeps/fit-metro-line-test.toml; do

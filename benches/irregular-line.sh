@@ -9,11 +9,7 @@
 #   PANTOSWEEP_BIN=target/debug/pantosweep bash benches/irregular-line.sh   # an existing build
 set -euo pipefail
 cd "$(dirname "$0")/.."
-bin=${PANTOSWEEP_BIN:-}
-if [ -z "$bin" ]; then
-  cargo build --release --quiet
-  bin=target/release/pantosweep
-fi
+source benches/binary.sh
 source benches/metro-case.sh
 irregular=(
   --set catenary.wear_depth=0.002 --set catenary.wear_wavelength=0.8
