@@ -156,19 +156,9 @@ fn a_fit_recovers_the_parameters_that_made_its_targets() {
     let out = dir.join("fit.parquet");
     let best = dir.join("best.toml");
     let png = dir.join("fit.png");
-    let (json, _) = json_of(&[
-        "fit",
-        file.to_str().unwrap(),
-        "--engine",
-        "cpu",
-        "--out",
-        out.to_str().unwrap(),
-        "--params-out",
-        best.to_str().unwrap(),
-        "--plot",
-        png.to_str().unwrap(),
-        "--json",
-    ]);
+    let mut args = fit_args(&file, &out, &best);
+    args.extend(["--plot".to_string(), png.to_str().unwrap().to_string()]);
+    let (json, _) = json_of(&args.iter().map(String::as_str).collect::<Vec<_>>());
     println!("{json}");
     let found = |k: &str| json["best"][k].as_f64().unwrap();
     assert!(
