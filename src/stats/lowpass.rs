@@ -105,15 +105,6 @@ pub struct Biquad {
 }
 
 impl Biquad {
-    /// y = x: the padding of a shorter cascade in lockstep lanes.
-    pub const IDENTITY: Biquad = Biquad {
-        b0: 1.0,
-        b1: 0.0,
-        b2: 0.0,
-        a1: 0.0,
-        a2: 0.0,
-    };
-
     /// Whether this is a first-order section.
     pub fn is_first_order(&self) -> bool {
         self.a2 == 0.0 && self.b2 == 0.0 && self.b1 != 0.0
