@@ -268,7 +268,7 @@ fn a_killed_fit_resumes_from_its_journal_to_the_uninterrupted_result() {
         &file,
         text.replace(
             "\"simulation.duration\" = 3.0",
-            "\"simulation.duration\" = 40.0",
+            "\"simulation.duration\" = 10.0",
         ),
     )
     .unwrap();

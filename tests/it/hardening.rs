@@ -467,9 +467,9 @@ fn ctrl_c_stops_after_the_current_part_with_130_and_resume_finishes() {
 /// `said`, keeps its whole parts and finishes with `--resume`.
 fn stops_after_the_current_part(signal: &str, code: i32, said: &str) {
     let dir = scratch(&format!("sig{signal}"));
-    // 200 instances × 2 models in parts of 2 instances, the nonlinear model 3 s each: the run
-    // takes tens of seconds, a part well under one.
-    let sweep = parted_sweep(&dir, 200, 2, 3.0);
+    // 40 instances × 2 models in parts of 2 instances, the nonlinear model 3 s each: the run
+    // takes seconds, a part well under one, so that the signal lands with most parts to go.
+    let sweep = parted_sweep(&dir, 40, 2, 3.0);
     let out = dir.join("r.parquet");
     let mut child = crate::common::command()
         .args(["run", sweep.to_str().unwrap(), "--engine", "cpu", "--out"])
@@ -511,8 +511,8 @@ fn stops_after_the_current_part(signal: &str, code: i32, said: &str) {
     assert!(err.contains("--resume") && err.contains(said), "{err}");
     let kept = parts();
     assert!(
-        (seen..100).contains(&kept),
-        "{kept} of 100 parts ({seen} when signalled)"
+        (seen..20).contains(&kept),
+        "{kept} of 20 parts ({seen} when signalled)"
     );
     // It stopped between parts: the part in progress was finished, not abandoned.
     let mut stack = vec![dir.join("r.parts")];
@@ -531,7 +531,7 @@ fn stops_after_the_current_part(signal: &str, code: i32, said: &str) {
         read_file(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
     }
     common::run_sweep_ok(&sweep, &out, &["--resume"]);
-    assert_eq!(read_file(&out).unwrap().rows.len(), 400);
+    assert_eq!(read_file(&out).unwrap().rows.len(), 80);
     let _ = std::fs::remove_dir_all(&dir);
 }
 

@@ -336,7 +336,7 @@ fn a_killed_hunt_resumes_from_its_complete_batches() {
     let dir = scratch("resume");
     let file = dir.join("tolerances.toml");
     // Long enough runs that the hunt is still on batch 2 or 3 when batch 1's part appears.
-    std::fs::write(&file, SWEEP.replace("duration = 8.0", "duration = 40.0")).unwrap();
+    std::fs::write(&file, SWEEP.replace("duration = 8.0", "duration = 20.0")).unwrap();
     let whole = dir.join("whole.parquet");
     let args = |out: &std::path::Path| batched_hunt_args(&file, out);
     let run = crate::common::command()

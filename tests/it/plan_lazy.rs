@@ -45,10 +45,13 @@ fn every_id_of_every_shipped_sweep_has_the_builders_parameters() {
         for id in 0..plan.len() {
             let (lazy, reference) = (plan.instance(id), plan.instance_by_builder(id));
             let (lazy, reference) = (lazy.unwrap(), reference.unwrap());
-            // Debug text: a physical rail's NaN stiffness compares equal to itself there.
+            // The parameter sets and swept values: everything else in a built model is derived
+            // from its parameters (formatting the whole model, its rail tables included, made
+            // this test take minutes).
+            assert_eq!(lazy.values, reference.values, "{} instance {id}", f.display());
             assert_eq!(
-                format!("{lazy:?}"),
-                format!("{reference:?}"),
+                lazy.model.params(),
+                reference.model.params(),
                 "{} instance {id}",
                 f.display()
             );
