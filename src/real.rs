@@ -498,9 +498,11 @@ pub fn tanh_precise<T: Real>(x: T) -> T {
 pub enum SimdLevel {
     /// [`Lanes`] of [`crate::engine::cpu::LANES`] elements; the compiler vectorises what it can (SSE2 on x86-64).
     Portable,
-    /// x86-64 AVX2 with FMA: two 256-bit vectors per group (8 f64 or 16 f32 instances).
+    /// x86-64-v3 (AVX2, FMA, BMI1/2, F16C, LZCNT, MOVBE: `pulp`'s V3 set): groups of 8 f64 or
+    /// 16 f32 instances.
     Avx2,
-    /// x86-64 AVX-512F: two 512-bit vectors per group (16 f64 or 32 f32 instances).
+    /// x86-64-v4 (the above and AVX-512F/BW/CD/DQ/VL: `pulp`'s V4 set): groups of 16 f64 or 32
+    /// f32 instances.
     Avx512,
 }
 
@@ -513,11 +515,9 @@ impl SimdLevel {
     /// `tests/it/engine_cpu.rs`, on the library as users build it.
     pub fn detect() -> Self {
         #[cfg(all(target_arch = "x86_64", not(test)))]
-        let best = if std::arch::is_x86_feature_detected!("avx512f") {
+        let best = if pulp::x86::V4::try_new().is_some() {
             SimdLevel::Avx512
-        } else if std::arch::is_x86_feature_detected!("avx2")
-            && std::arch::is_x86_feature_detected!("fma")
-        {
+        } else if pulp::x86::V3::try_new().is_some() {
             SimdLevel::Avx2
         } else {
             SimdLevel::Portable

@@ -164,10 +164,12 @@ pub fn bench(args: BenchArgs) -> Result<()> {
     let results: Vec<RunResult> = if nonlinear && args.scalar_reference {
         pantosweep::engine::cpu::run_nonlinear_reference(&params, &|_| {})
     } else if nonlinear && (args.autovectorised || args.hand_vectorised) {
-        pantosweep::engine::cpu::run_nonlinear_avx512_variant(&params, args.autovectorised)
-            .ok_or_else(|| {
-                InputError("bench --autovectorised/--hand-vectorised need AVX-512F".into())
-            })?
+        return Err(InputError(
+            "bench --autovectorised/--hand-vectorised measure the linear model only (the \
+             nonlinear frame always runs the compiler-vectorised lanes)"
+                .into(),
+        )
+        .into());
     } else if nonlinear {
         pantosweep::engine::cpu::run_nonlinear(&params, &|_| {})
     } else if args.autovectorised || args.hand_vectorised {

@@ -48,7 +48,12 @@ fn every_id_of_every_shipped_sweep_has_the_builders_parameters() {
             // The parameter sets and swept values: everything else in a built model is derived
             // from its parameters (formatting the whole model, its rail tables included, made
             // this test take minutes).
-            assert_eq!(lazy.values, reference.values, "{} instance {id}", f.display());
+            assert_eq!(
+                lazy.values,
+                reference.values,
+                "{} instance {id}",
+                f.display()
+            );
             assert_eq!(
                 lazy.model.params(),
                 reference.model.params(),

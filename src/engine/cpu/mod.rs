@@ -3,11 +3,14 @@
 //! Each group of instances is one lane bundle per state variable (structure of arrays); a
 //! model's [`Stepper`] is generic over [`Real`](crate::real::Real), so the very function that is the scalar
 //! reference runs all lanes at once, branch-free, through the one time loop of
-//! [`super::time_loop`]. The bundle is chosen at run time ([`SimdLevel`]): on x86-64 with
-//! AVX-512F two 512-bit registers per variable (16 f64 or 32 f32 instances per group), with AVX2
-//! two 256-bit ones, elsewhere the portable [`Lanes`] that the compiler vectorises as it can.
-//! Every level computes bitwise the same results (the vector types do exactly the scalar IEEE
-//! operations; `tests/it/engine_cpu.rs` checks each level), so a binary built without
+//! [`super::time_loop`]. The bundle is chosen at run time ([`SimdLevel`]): on x86-64-v4
+//! (AVX-512) groups of 16 f64 or 32 f32 instances, on x86-64-v3 (AVX2) 8 f64 or 16 f32. In f64
+//! they are the portable [`Lanes`] compiled under `pulp`'s dispatch for the level and vectorised
+//! by the compiler; in f32, hand-written vector types of two registers per variable (the
+//! compiler's f32 lanes are slower; docs/performance.md). Elsewhere the portable [`Lanes`] run
+//! as the compiler vectorises them for the build's own target. Every level computes bitwise
+//! the same results (the vector types do exactly the scalar IEEE operations;
+//! `tests/it/engine_cpu.rs` checks each level), so a binary built without
 //! `target-cpu=native` is both portable and fast. Groups are independent and each is computed in
 //! a fixed order, so results do not depend on the number of threads (`tests/it/engine_cpu.rs`).
 //!
@@ -303,8 +306,8 @@ impl LanePrecision for f64 {
             // equal.
             SimdLevel::Avx512 => x86::autovec_avx512_f64(model, params, timing),
             #[cfg(all(target_arch = "x86_64", not(test)))]
-            // SAFETY: `run_lanes_in` checked that the processor has the level's features.
-            SimdLevel::Avx2 => unsafe { x86::avx2_f64(model, params, timing) },
+            // The same at AVX2, under pulp's V3 (docs/performance.md, "Build time").
+            SimdLevel::Avx2 => x86::autovec_avx2_f64(model, params, timing),
             _ => run_portable::<Lanes<f64, LANES>, M>(model, params, timing),
         }
     }
@@ -333,7 +336,7 @@ impl LanePrecision for f32 {
 /// The linear model at AVX-512F in groups of 16 (f64) or 32 (f32), on the portable lanes
 /// vectorised by the compiler (`autovectorised`: the runtime-dispatch-over-portable-code
 /// alternative) or on the hand-written vector types, for `pantosweep bench --autovectorised` /
-/// `--hand-vectorised`. Returns `None` where the processor has no AVX-512F (and in the
+/// `--hand-vectorised`. Returns `None` below the AVX-512 level (and in the
 /// library's unit-test build, which compiles no x86 entry point).
 #[doc(hidden)]
 pub fn run_linear_avx512_variant(
@@ -342,11 +345,11 @@ pub fn run_linear_avx512_variant(
     autovectorised: bool,
 ) -> Option<Vec<RunResult>> {
     #[cfg(all(target_arch = "x86_64", not(test)))]
-    if std::arch::is_x86_feature_detected!("avx512f") {
+    if SimdLevel::detect() == SimdLevel::Avx512 {
         let width = SimdLevel::Avx512.group_width(precision);
         let model = &LinearModel;
         let run = |lanes: &[&BuiltModel], timing: Timing| {
-            // SAFETY: AVX-512F was detected above.
+            // SAFETY: the AVX-512 level (AVX-512F among its features) was detected above.
             unsafe {
                 match (precision, autovectorised) {
                     (Precision::F64, true) => x86::autovec_avx512_f64(model, lanes, timing),
@@ -359,28 +362,6 @@ pub fn run_linear_avx512_variant(
         return Some(run_in_groups(params, width, &|_| {}, run));
     }
     let _ = (params, precision, autovectorised);
-    None
-}
-
-/// [`run_linear_avx512_variant`] for the nonlinear frame, f64 (every instance's frame must
-/// build).
-#[doc(hidden)]
-pub fn run_nonlinear_avx512_variant(
-    params: &[BuiltModel],
-    autovectorised: bool,
-) -> Option<Vec<RunResult>> {
-    #[cfg(all(target_arch = "x86_64", not(test)))]
-    if std::arch::is_x86_feature_detected!("avx512f") {
-        let width = SimdLevel::Avx512.group_width(Precision::F64);
-        let model = &NonlinearLaneModel;
-        let run = |lanes: &[&BuiltModel], timing: Timing| match autovectorised {
-            true => x86::autovec_avx512_f64(model, lanes, timing),
-            // SAFETY: AVX-512F was detected above.
-            false => unsafe { x86::avx512_f64(model, lanes, timing) },
-        };
-        return Some(run_in_groups(params, width, &|_| {}, run));
-    }
-    let _ = (params, autovectorised);
     None
 }
 

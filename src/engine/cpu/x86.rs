@@ -23,7 +23,7 @@ mod wide;
 
 #[cfg(not(test))]
 pub(super) use entry::{
-    autovec_avx512_f32, autovec_avx512_f64, avx2_f32, avx2_f64, avx512_f32, avx512_f64,
+    autovec_avx2_f64, autovec_avx512_f32, autovec_avx512_f64, avx2_f32, avx512_f32, avx512_f64,
 };
 use wide::Wide;
 
@@ -334,32 +334,6 @@ macro_rules! avx2_type {
 }
 
 avx2_type!(
-    F64x4,
-    M64x4,
-    f64,
-    i64,
-    4,
-    __m256d,
-    _mm256_loadu_pd,
-    _mm256_storeu_pd,
-    _mm256_set1_pd,
-    _mm256_add_pd,
-    _mm256_sub_pd,
-    _mm256_mul_pd,
-    _mm256_div_pd,
-    _mm256_fmadd_pd,
-    _mm256_cmp_pd,
-    _mm256_blendv_pd,
-    _mm256_max_pd,
-    _mm256_min_pd,
-    _mm256_sqrt_pd,
-    _mm256_and_pd,
-    _mm256_andnot_pd,
-    _mm256_xor_pd,
-    _mm256_castpd_si256,
-    _mm256_castsi256_pd
-);
-avx2_type!(
     F32x8,
     M32x8,
     f32,
@@ -509,7 +483,6 @@ mod tests {
     fn vector_types_are_the_scalar_operations_lane_by_lane() {
         if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
         {
-            check_against_scalar::<Wide<F64x4, 2>>();
             check_against_scalar::<Wide<F32x8, 2>>();
         } else {
             eprintln!("no AVX2 here: its vector types are not checked");

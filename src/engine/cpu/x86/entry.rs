@@ -9,15 +9,15 @@
 
 use super::super::run_portable as group;
 use super::super::LaneModel;
-use super::{F32x16, F32x8, F64x4, F64x8, Wide};
+use super::{F32x16, F32x8, F64x8, Wide};
 use crate::engine::timing::Timing;
 use crate::engine::RunResult;
 use crate::model::BuiltModel;
 
 pub(in crate::engine::cpu) use self::autovec_f32::autovec_avx512_f32;
 pub(in crate::engine::cpu) use self::autovec_f64::autovec_avx512_f64;
+pub(in crate::engine::cpu) use self::autovec_f64_avx2::autovec_avx2_f64;
 pub(in crate::engine::cpu) use self::avx2_f32::avx2_f32;
-pub(in crate::engine::cpu) use self::avx2_f64::avx2_f64;
 pub(in crate::engine::cpu) use self::avx512_f32::avx512_f32;
 pub(in crate::engine::cpu) use self::avx512_f64::avx512_f64;
 
@@ -49,20 +49,6 @@ mod avx512_f32 {
     }
 }
 
-mod avx2_f64 {
-    use super::*;
-
-    /// Lane group of 8 f64 instances in two `__m256d`.
-    #[target_feature(enable = "avx2,fma")]
-    pub(in crate::engine::cpu) fn avx2_f64<M: LaneModel>(
-        m: &M,
-        p: &[&BuiltModel],
-        timing: Timing,
-    ) -> Vec<RunResult> {
-        group::<Wide<F64x4, 2>, M>(m, p, timing)
-    }
-}
-
 mod avx2_f32 {
     use super::*;
 
@@ -85,8 +71,7 @@ mod autovec_f64 {
     /// compiler's vectoriser, which at f64 is faster than the hand-written vector types and
     /// gives the same results bit for bit (docs/performance.md has the measurements). In f32
     /// the compiler's version is slower ([`autovec_avx512_f32`](super::autovec_avx512_f32))
-    /// and the hand-written types stay. On an AVX-512F processor without pulp's V4 set, the
-    /// hand-written types run.
+    /// and the hand-written types stay. The AVX-512 level requires pulp's V4 set.
     pub(in crate::engine::cpu) fn autovec_avx512_f64<M: LaneModel>(
         m: &M,
         p: &[&BuiltModel],
@@ -104,11 +89,37 @@ mod autovec_f64 {
                 group::<crate::real::Lanes<f64, 16>, M>(self.m, self.p, self.timing)
             }
         }
-        match pulp::x86::V4::try_new() {
-            Some(v4) => pulp::Simd::vectorize(v4, Group { m, p, timing }),
-            // SAFETY: called at `SimdLevel::Avx512` only, where AVX-512F was detected.
-            None => unsafe { super::avx512_f64(m, p, timing) },
+        let v4 = pulp::x86::V4::try_new().expect("the AVX-512 level has pulp's V4 set");
+        pulp::Simd::vectorize(v4, Group { m, p, timing })
+    }
+}
+
+mod autovec_f64_avx2 {
+    use super::*;
+
+    /// Lane group of 8 f64 instances on the portable [`Lanes`](crate::real::Lanes), run under
+    /// `pulp`'s runtime dispatch (its V3 token: AVX2, FMA, BMI1/2, F16C, LZCNT, MOVBE) and left
+    /// to the compiler's vectoriser, as [`autovec_avx512_f64`](super::autovec_avx512_f64) at
+    /// AVX-512. The AVX2 level requires pulp's V3 set.
+    pub(in crate::engine::cpu) fn autovec_avx2_f64<M: LaneModel>(
+        m: &M,
+        p: &[&BuiltModel],
+        timing: Timing,
+    ) -> Vec<RunResult> {
+        struct Group<'a, M> {
+            m: &'a M,
+            p: &'a [&'a BuiltModel],
+            timing: Timing,
         }
+        impl<M: LaneModel> pulp::WithSimd for Group<'_, M> {
+            type Output = Vec<RunResult>;
+            #[inline(always)]
+            fn with_simd<S: pulp::Simd>(self, _simd: S) -> Vec<RunResult> {
+                group::<crate::real::Lanes<f64, 8>, M>(self.m, self.p, self.timing)
+            }
+        }
+        let v3 = pulp::x86::V3::try_new().expect("the AVX2 level has pulp's V3 set");
+        pulp::Simd::vectorize(v3, Group { m, p, timing })
     }
 }
 

@@ -1,5 +1,12 @@
 //! [`Wide`]: K vectors of one level as one lane bundle of K × W lanes, every operation done
 //! vector by vector (the same IEEE operation in every lane as the vectors' own).
+//!
+//! Every operation is a plain loop over the K vectors, never `array::map` or `array::from_fn`:
+//! their closures are compiled without the entry point's target features, so the vector
+//! intrinsics inside would not inline into them. In the release build `map` itself was not
+//! inlined either: `perf` found `array::try_map`, `_mm512_storeu_ps`, `_mm512_loadu_ps`,
+//! `_mm512_xor_si512` and `_mm512_castsi512_pd` called out of line from the f32 AVX-512 lane
+//! group, 31 % of its samples (docs/performance.md).
 
 use crate::real::{LaneBundle, Real};
 use std::ops::{Add, AddAssign, Div, Mul, Neg, Sub};
@@ -39,7 +46,11 @@ impl<V: Real, const K: usize> Neg for Wide<V, K> {
     type Output = Self;
     #[inline(always)]
     fn neg(self) -> Self {
-        Wide(self.0.map(|x| -x))
+        let mut r = self.0;
+        for x in r.iter_mut() {
+            *x = -*x;
+        }
+        Wide(r)
     }
 }
 
@@ -60,23 +71,38 @@ impl<V: Real, const K: usize> Real for Wide<V, K> {
     }
     #[inline(always)]
     fn round(self) -> Self {
-        Wide(self.0.map(V::round))
+        let mut r = self.0;
+        for x in r.iter_mut() {
+            *x = x.round();
+        }
+        Wide(r)
     }
     #[inline(always)]
     fn abs(self) -> Self {
-        Wide(self.0.map(V::abs))
+        let mut r = self.0;
+        for x in r.iter_mut() {
+            *x = x.abs();
+        }
+        Wide(r)
     }
     #[inline(always)]
     fn max(self, o: Self) -> Self {
-        Wide(std::array::from_fn(|i| self.0[i].max(o.0[i])))
+        let mut r = self.0;
+        for (x, y) in r.iter_mut().zip(o.0) {
+            *x = x.max(y);
+        }
+        Wide(r)
     }
     #[inline(always)]
     fn min(self, o: Self) -> Self {
-        Wide(std::array::from_fn(|i| self.0[i].min(o.0[i])))
+        let mut r = self.0;
+        for (x, y) in r.iter_mut().zip(o.0) {
+            *x = x.min(y);
+        }
+        Wide(r)
     }
     #[inline(always)]
     fn sqrt(self) -> Self {
-        // A loop, as in `mul_add` below.
         let mut r = self.0;
         for x in r.iter_mut() {
             *x = x.sqrt();
@@ -86,8 +112,6 @@ impl<V: Real, const K: usize> Real for Wide<V, K> {
     #[inline(always)]
     #[allow(clippy::needless_range_loop)] // three arrays indexed alike, without a closure
     fn mul_add(self, a: Self, b: Self) -> Self {
-        // A loop, not `from_fn`'s closure: a closure is compiled without the entry point's
-        // target features, and the fused multiply-add intrinsic would not inline into it.
         let mut r = self.0;
         for i in 0..K {
             r[i] = self.0[i].mul_add(a.0[i], b.0[i]);
@@ -96,19 +120,36 @@ impl<V: Real, const K: usize> Real for Wide<V, K> {
     }
     #[inline(always)]
     fn gt(self, o: Self) -> Self::Mask {
-        std::array::from_fn(|i| self.0[i].gt(o.0[i]))
+        let mut r = [self.0[0].gt(o.0[0]); K];
+        for (i, m) in r.iter_mut().enumerate().skip(1) {
+            *m = self.0[i].gt(o.0[i]);
+        }
+        r
     }
     #[inline(always)]
     fn lt(self, o: Self) -> Self::Mask {
-        std::array::from_fn(|i| self.0[i].lt(o.0[i]))
+        let mut r = [self.0[0].lt(o.0[0]); K];
+        for (i, m) in r.iter_mut().enumerate().skip(1) {
+            *m = self.0[i].lt(o.0[i]);
+        }
+        r
     }
     #[inline(always)]
     fn and(a: Self::Mask, b: Self::Mask) -> Self::Mask {
-        std::array::from_fn(|i| V::and(a[i], b[i]))
+        let mut r = a;
+        for (x, y) in r.iter_mut().zip(b) {
+            *x = V::and(*x, y);
+        }
+        r
     }
     #[inline(always)]
+    #[allow(clippy::needless_range_loop)] // three arrays indexed alike, without a closure
     fn select(mask: Self::Mask, a: Self, b: Self) -> Self {
-        Wide(std::array::from_fn(|i| V::select(mask[i], a.0[i], b.0[i])))
+        let mut r = a.0;
+        for i in 0..K {
+            r[i] = V::select(mask[i], a.0[i], b.0[i]);
+        }
+        Wide(r)
     }
 }
 
