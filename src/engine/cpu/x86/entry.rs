@@ -13,6 +13,7 @@ use super::{F32x16, F32x8, F64x8, Wide};
 use crate::engine::timing::Timing;
 use crate::engine::RunResult;
 use crate::model::BuiltModel;
+use crate::real::{LaneBundle, Lanes};
 
 pub(in crate::engine::cpu) use self::autovec_f32::autovec_avx512_f32;
 pub(in crate::engine::cpu) use self::autovec_f64::autovec_avx512_f64;
@@ -63,6 +64,37 @@ mod avx2_f32 {
     }
 }
 
+/// One lane group of the portable lanes `V` run under `pulp`'s dispatch token `simd`: the step
+/// compiled with the token's target features and left to the compiler's vectoriser.
+#[inline(always)]
+fn under_pulp<V: LaneBundle, M: LaneModel>(
+    simd: impl pulp::Simd,
+    m: &M,
+    p: &[&BuiltModel],
+    timing: Timing,
+) -> Vec<RunResult> {
+    struct Group<'a, V, M> {
+        m: &'a M,
+        p: &'a [&'a BuiltModel],
+        timing: Timing,
+        lanes: std::marker::PhantomData<V>,
+    }
+    impl<V: LaneBundle, M: LaneModel> pulp::WithSimd for Group<'_, V, M> {
+        type Output = Vec<RunResult>;
+        #[inline(always)]
+        fn with_simd<S: pulp::Simd>(self, _simd: S) -> Vec<RunResult> {
+            group::<V, M>(self.m, self.p, self.timing)
+        }
+    }
+    let lanes = std::marker::PhantomData::<V>;
+    simd.vectorize(Group {
+        m,
+        p,
+        timing,
+        lanes,
+    })
+}
+
 mod autovec_f64 {
     use super::*;
 
@@ -77,20 +109,8 @@ mod autovec_f64 {
         p: &[&BuiltModel],
         timing: Timing,
     ) -> Vec<RunResult> {
-        struct Group<'a, M> {
-            m: &'a M,
-            p: &'a [&'a BuiltModel],
-            timing: Timing,
-        }
-        impl<M: LaneModel> pulp::WithSimd for Group<'_, M> {
-            type Output = Vec<RunResult>;
-            #[inline(always)]
-            fn with_simd<S: pulp::Simd>(self, _simd: S) -> Vec<RunResult> {
-                group::<crate::real::Lanes<f64, 16>, M>(self.m, self.p, self.timing)
-            }
-        }
         let v4 = pulp::x86::V4::try_new().expect("the AVX-512 level has pulp's V4 set");
-        pulp::Simd::vectorize(v4, Group { m, p, timing })
+        under_pulp::<Lanes<f64, 16>, M>(v4, m, p, timing)
     }
 }
 
@@ -106,20 +126,8 @@ mod autovec_f64_avx2 {
         p: &[&BuiltModel],
         timing: Timing,
     ) -> Vec<RunResult> {
-        struct Group<'a, M> {
-            m: &'a M,
-            p: &'a [&'a BuiltModel],
-            timing: Timing,
-        }
-        impl<M: LaneModel> pulp::WithSimd for Group<'_, M> {
-            type Output = Vec<RunResult>;
-            #[inline(always)]
-            fn with_simd<S: pulp::Simd>(self, _simd: S) -> Vec<RunResult> {
-                group::<crate::real::Lanes<f64, 8>, M>(self.m, self.p, self.timing)
-            }
-        }
         let v3 = pulp::x86::V3::try_new().expect("the AVX2 level has pulp's V3 set");
-        pulp::Simd::vectorize(v3, Group { m, p, timing })
+        under_pulp::<Lanes<f64, 8>, M>(v3, m, p, timing)
     }
 }
 
@@ -135,6 +143,6 @@ mod autovec_f32 {
         p: &[&BuiltModel],
         timing: Timing,
     ) -> Vec<RunResult> {
-        group::<crate::real::Lanes<f32, 32>, M>(m, p, timing)
+        group::<Lanes<f32, 32>, M>(m, p, timing)
     }
 }
