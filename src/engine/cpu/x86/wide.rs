@@ -5,8 +5,8 @@
 //! their closures are compiled without the entry point's target features, so the vector
 //! intrinsics inside would not inline into them. In the release build `map` itself was not
 //! inlined either: `perf` found `array::try_map`, `_mm512_storeu_ps`, `_mm512_loadu_ps`,
-//! `_mm512_xor_si512` and `_mm512_castsi512_pd` called out of line from the f32 AVX-512 lane
-//! group, 31 % of its samples (docs/performance.md).
+//! `_mm512_xor_si512`, `_mm512_castsi512_pd` and `_mm512_castps_si512` called out of line from
+//! the f32 AVX-512 lane group, 35 % of the run's samples (docs/performance.md).
 
 use crate::real::{LaneBundle, Real};
 use std::ops::{Add, AddAssign, Div, Mul, Neg, Sub};
